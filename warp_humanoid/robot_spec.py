@@ -160,6 +160,8 @@ class RobotSpec:
     loop_solref: tuple[float, float] = (0.004, 1.0)
     loop_solimp: tuple[float, float, float] = (0.99, 0.999, 0.001)
     timestep: float = 0.001  # [s], Sect. 3.1
+    solver_iterations: int = 20  # Newton; converges in 1-3 on this model (NOTES.md)
+    ls_iterations: int = 10
 
     def joint_limits(self, side: str, joint: str) -> Limits:
         """Physical range of a non-linkage joint (``hip_*``, ``knee_pitch``, ``ankle_*``,
