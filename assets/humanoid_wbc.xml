@@ -51,8 +51,8 @@
               <geom size="0.009 0.0187268" pos="-0.012415 0 -0.01402" quat="0.935056 0 0.3545 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
               <body name="l_knee_rod" pos="-0.02483 0 -0.02804">
                 <inertial pos="0.000245 0 -0.152105" mass="0.04" diaginertia="0.000308813 0.000308813 6.66667e-07"/>
-                <joint name="l_knee_rod_u1" range="-1.2 1.2" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
-                <joint name="l_knee_rod_u2" range="-1.2 1.2" armature="0.0005" damping="0.02" axis="-0.999999 0 -0.00161073" limited="true"/>
+                <joint name="l_knee_rod_u1" range="-2.8 2.8" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
+                <joint name="l_knee_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.999999 0 -0.00161073" limited="true"/>
                 <geom size="0.006 0.152105" pos="0.000245 0 -0.152105" quat="1 0 -0.000805364 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
               </body>
             </body>
@@ -67,8 +67,8 @@
                 <geom size="0.009 0.0160775" pos="-0.01413 0 0.00767" quat="0.511339 0 0.859379 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
                 <body name="l_ankle_upper_rod" pos="-0.02826 0 0.01534">
                   <inertial pos="-0.003975 0.00754 -0.02861" mass="0.04" diaginertia="1.22158e-05 1.22158e-05 6.66667e-07"/>
-                  <joint name="l_ankle_upper_rod_u1" range="-1.2 1.2" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
-                  <joint name="l_ankle_upper_rod_u2" range="-1.2 1.2" armature="0.0005" damping="0.02" axis="-0.990486 0 0.137616" limited="true"/>
+                  <joint name="l_ankle_upper_rod_u1" range="-2.8 2.8" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
+                  <joint name="l_ankle_upper_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.990486 0 0.137616" limited="true"/>
                   <geom size="0.006 0.0298527" pos="-0.003975 0.00754 -0.02861" quat="0.989538 0.127622 0.0672807 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
                   <geom name="l_ankle_upper_rod_box" size="0.015 0.015 0.0298527" pos="-0.003975 0.00754 -0.02861" quat="0.144271 -0.875345 -0.461472 0" type="box" contype="0" conaffinity="0" group="3" rgba="0.2 0.8 0.2 0.15" mass="0"/>
                 </body>
@@ -79,8 +79,8 @@
                 <geom size="0.009 0.0154496" pos="-0.01388 0 0.006785" quat="0.529542 0 0.848283 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
                 <body name="l_ankle_lower_rod" pos="-0.02776 0 0.01357">
                   <inertial pos="-5e-05 -0.01086 -0.030735" mass="0.04" diaginertia="1.45011e-05 1.45011e-05 6.66667e-07"/>
-                  <joint name="l_ankle_lower_rod_u1" range="-1.2 1.2" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
-                  <joint name="l_ankle_lower_rod_u2" range="-1.2 1.2" armature="0.0005" damping="0.02" axis="-0.999999 0 0.00162681" limited="true"/>
+                  <joint name="l_ankle_lower_rod_u1" range="-2.8 2.8" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
+                  <joint name="l_ankle_lower_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.999999 0 0.00162681" limited="true"/>
                   <geom size="0.006 0.0325973" pos="-5e-05 -0.01086 -0.030735" quat="0.985614 -0.16901 0.000778129 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
                 </body>
               </body>
@@ -120,8 +120,8 @@
               <geom size="0.009 0.0187268" pos="-0.012415 0 -0.01402" quat="0.935056 0 0.3545 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
               <body name="r_knee_rod" pos="-0.02483 0 -0.02804">
                 <inertial pos="0.000245 0 -0.152105" mass="0.04" diaginertia="0.000308813 0.000308813 6.66667e-07"/>
-                <joint name="r_knee_rod_u1" range="-1.2 1.2" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
-                <joint name="r_knee_rod_u2" range="-1.2 1.2" armature="0.0005" damping="0.02" axis="-0.999999 0 -0.00161073" limited="true"/>
+                <joint name="r_knee_rod_u1" range="-2.8 2.8" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
+                <joint name="r_knee_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.999999 0 -0.00161073" limited="true"/>
                 <geom size="0.006 0.152105" pos="0.000245 0 -0.152105" quat="1 0 -0.000805364 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
               </body>
             </body>
@@ -136,8 +136,8 @@
                 <geom size="0.009 0.0160775" pos="-0.01413 0 0.00767" quat="0.511339 0 0.859379 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
                 <body name="r_ankle_upper_rod" pos="-0.02826 0 0.01534">
                   <inertial pos="-0.003975 -0.00754 -0.02861" mass="0.04" diaginertia="1.22158e-05 1.22158e-05 6.66667e-07"/>
-                  <joint name="r_ankle_upper_rod_u1" range="-1.2 1.2" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
-                  <joint name="r_ankle_upper_rod_u2" range="-1.2 1.2" armature="0.0005" damping="0.02" axis="-0.990486 0 0.137616" limited="true"/>
+                  <joint name="r_ankle_upper_rod_u1" range="-2.8 2.8" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
+                  <joint name="r_ankle_upper_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.990486 0 0.137616" limited="true"/>
                   <geom size="0.006 0.0298527" pos="-0.003975 -0.00754 -0.02861" quat="0.989538 -0.127622 0.0672807 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
                   <geom name="r_ankle_upper_rod_box" size="0.015 0.015 0.0298527" pos="-0.003975 -0.00754 -0.02861" quat="0.144271 0.875345 -0.461472 0" type="box" contype="0" conaffinity="0" group="3" rgba="0.2 0.8 0.2 0.15" mass="0"/>
                 </body>
@@ -148,8 +148,8 @@
                 <geom size="0.009 0.0154496" pos="-0.01388 0 0.006785" quat="0.529542 0 0.848283 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
                 <body name="r_ankle_lower_rod" pos="-0.02776 0 0.01357">
                   <inertial pos="-5e-05 0.01086 -0.030735" mass="0.04" diaginertia="1.45011e-05 1.45011e-05 6.66667e-07"/>
-                  <joint name="r_ankle_lower_rod_u1" range="-1.2 1.2" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
-                  <joint name="r_ankle_lower_rod_u2" range="-1.2 1.2" armature="0.0005" damping="0.02" axis="-0.999999 0 0.00162681" limited="true"/>
+                  <joint name="r_ankle_lower_rod_u1" range="-2.8 2.8" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
+                  <joint name="r_ankle_lower_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.999999 0 0.00162681" limited="true"/>
                   <geom size="0.006 0.0325973" pos="-5e-05 0.01086 -0.030735" quat="0.985614 0.16901 0.000778129 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
                 </body>
               </body>

@@ -27,7 +27,9 @@ from .robot_spec import ASSETS_DIR, RobotSpec, default_spec
 
 VARIANTS = ("legs", "wbc")
 LINKAGE_MOTOR_MARGIN = 0.05  # crank joint range beyond the actuated range [rad]: the passive joints' stops bind first
-ROD_HINGE_RANGE = 1.2        # universal-joint range of every rod [rad] (tests check it is never reached)
+# Universal-joint ranges of every rod [rad] (tests check they are never reached): the pitch hinge
+# follows the crank's large rotation relative to the nearly parallel rod, the tilt hinge stays small.
+ROD_HINGE_RANGE = {"u1": 2.8, "u2": 0.8}
 
 
 def asset_path(variant: str) -> Path:
@@ -104,7 +106,8 @@ def _rod(parent, name: str, pos: np.ndarray, vec: np.ndarray, spec: RobotSpec, b
     e2 = np.cross([0.0, 1.0, 0.0], vec)
     e2 /= np.linalg.norm(e2)
     for suffix, axis in (("u1", [0.0, 1.0, 0.0]), ("u2", e2)):
-        _hinge(rod, f"{name}_{suffix}", axis, (-ROD_HINGE_RANGE, ROD_HINGE_RANGE), armature=5e-4, damping=0.02)
+        lim = ROD_HINGE_RANGE[suffix]
+        _hinge(rod, f"{name}_{suffix}", axis, (-lim, lim), armature=5e-4, damping=0.02)
     _visual(rod, mujoco.mjtGeom.mjGEOM_CAPSULE, [0.006], fromto=[0, 0, 0, *vec], rgba=(0.85, 0.55, 0.2, 1))
     if box_name:
         g = _visual(rod, mujoco.mjtGeom.mjGEOM_BOX, [0.015, 0.015, length / 2], pos=vec / 2, quat=_quat_z_to(vec),
