@@ -43,43 +43,43 @@
             <inertial pos="0 0 -0.15" mass="5.5" diaginertia="0.0799333 0.0799333 0.0132"/>
             <joint name="l_hip_pitch" range="-1.75 0.75" armature="0.03" axis="0 1 0" limited="true"/>
             <geom size="0.05 0.2" pos="0 0 -0.2" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.7 0.7 0.75 1" mass="0"/>
-            <body name="l_knee_motor_crank" pos="-0.01221 0 -0.10048">
-              <inertial pos="-0.012415 0 -0.01402" mass="0.08" diaginertia="1.20185e-05 1.20185e-05 5.33333e-06"/>
-              <joint name="l_knee_motor" range="-0.05 2.08457" armature="0.03" axis="0 1 0" limited="true"/>
-              <geom size="0.009 0.0187268" pos="-0.012415 0 -0.01402" quat="0.935056 0 0.3545 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
-              <body name="l_knee_rod" pos="-0.02483 0 -0.02804">
-                <inertial pos="0.000245 0 -0.152105" mass="0.04" diaginertia="0.000308813 0.000308813 6.66667e-07"/>
+            <body name="l_knee_motor_crank" pos="-0.01224 0 -0.10065">
+              <inertial pos="-0.012315 0 -0.01385" mass="0.08" diaginertia="1.18262e-05 1.18262e-05 5.33333e-06"/>
+              <joint name="l_knee_motor" range="-0.05 2.08497" armature="0.03" axis="0 1 0" limited="true"/>
+              <geom size="0.009 0.0185333" pos="-0.012315 0 -0.01385" quat="0.934694 0 0.355454 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
+              <body name="l_knee_rod" pos="-0.02463 0 -0.0277">
+                <inertial pos="0.000295 0 -0.15194" mass="0.04" diaginertia="0.000308145 0.000308145 6.66667e-07"/>
                 <joint name="l_knee_rod_u1" range="-2.8 2.8" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
-                <joint name="l_knee_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.999999 0 -0.00161073" limited="true"/>
-                <geom size="0.006 0.152105" pos="0.000245 0 -0.152105" quat="1 0 -0.000805364 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
+                <joint name="l_knee_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.999998 0 -0.00194155" limited="true"/>
+                <geom size="0.006 0.15194" pos="0.000295 0 -0.15194" quat="1 0 -0.000970777 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
               </body>
             </body>
             <body name="l_shank" pos="0 0 -0.4">
               <inertial pos="0 0 -0.12" mass="3" diaginertia="0.042025 0.042025 0.00405"/>
               <joint name="l_knee_pitch" range="0 1.3963" armature="0.001" damping="0.1" axis="0 1 0" limited="true"/>
               <geom size="0.04 0.2" pos="0 0 -0.2" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.7 0.7 0.75 1" mass="0"/>
-              <geom size="0.008 0.0245314" pos="-0.018275 0 -0.016365" quat="0.912991 0 0.40798 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
-              <body name="l_ankle_upper_motor_crank" pos="-0.01634 -0.05544 -0.37994">
-                <inertial pos="-0.01413 0 0.00767" mass="0.08" diaginertia="9.55962e-06 9.55962e-06 5.33333e-06"/>
-                <joint name="l_ankle_upper_motor" range="-1.74595 0.645088" armature="0.01" axis="0 1 0" limited="true"/>
-                <geom size="0.009 0.0160775" pos="-0.01413 0 0.00767" quat="0.511339 0 0.859379 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
-                <body name="l_ankle_upper_rod" pos="-0.02826 0 0.01534">
-                  <inertial pos="-0.003975 0.00754 -0.02861" mass="0.04" diaginertia="1.22158e-05 1.22158e-05 6.66667e-07"/>
+              <geom size="0.008 0.0242642" pos="-0.01814 0 -0.016115" quat="0.91218 0 0.409789 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
+              <body name="l_ankle_upper_motor_crank" pos="-0.01656 -0.04067 -0.14984">
+                <inertial pos="-0.01404 0 0.00877" mass="0.08" diaginertia="9.97425e-06 9.97425e-06 5.33333e-06"/>
+                <joint name="l_ankle_upper_motor" range="-1.74578 0.645207" armature="0.01" axis="0 1 0" limited="true"/>
+                <geom size="0.009 0.016554" pos="-0.01404 0 0.00877" quat="0.484881 0 0.87458 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
+                <body name="l_ankle_upper_rod" pos="-0.02808 0 0.01754">
+                  <inertial pos="-0.001435 0.005195 -0.13009" mass="0.04" diaginertia="0.000226366 0.000226366 6.66667e-07"/>
                   <joint name="l_ankle_upper_rod_u1" range="-2.8 2.8" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
-                  <joint name="l_ankle_upper_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.990486 0 0.137616" limited="true"/>
-                  <geom size="0.006 0.0298527" pos="-0.003975 0.00754 -0.02861" quat="0.989538 0.127622 0.0672807 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
-                  <geom name="l_ankle_upper_rod_box" size="0.015 0.015 0.0298527" pos="-0.003975 0.00754 -0.02861" quat="0.144271 -0.875345 -0.461472 0" type="box" contype="0" conaffinity="0" group="3" rgba="0.2 0.8 0.2 0.15" mass="0"/>
+                  <joint name="l_ankle_upper_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.999939 0 0.0110302" limited="true"/>
+                  <geom size="0.006 0.130202" pos="-0.001435 0.005195 -0.13009" quat="0.999786 0.0199541 0.00551187 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
+                  <geom name="l_ankle_upper_rod_box" size="0.015 0.015 0.130202" pos="-0.001435 0.005195 -0.13009" quat="0.0207014 -0.963696 -0.266199 0" type="box" contype="0" conaffinity="0" group="3" rgba="0.2 0.8 0.2 0.15" mass="0"/>
                 </body>
               </body>
-              <body name="l_ankle_lower_motor_crank" pos="-0.02152 0.03532 -0.36909">
-                <inertial pos="-0.01388 0 0.006785" mass="0.08" diaginertia="9.03175e-06 9.03175e-06 5.33333e-06"/>
-                <joint name="l_ankle_lower_motor" range="-1.67994 0.530172" armature="0.01" axis="0 1 0" limited="true"/>
-                <geom size="0.009 0.0154496" pos="-0.01388 0 0.006785" quat="0.529542 0 0.848283 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
-                <body name="l_ankle_lower_rod" pos="-0.02776 0 0.01357">
-                  <inertial pos="-5e-05 -0.01086 -0.030735" mass="0.04" diaginertia="1.45011e-05 1.45011e-05 6.66667e-07"/>
+              <body name="l_ankle_lower_motor_crank" pos="-0.01293 0.03908 -0.25064">
+                <inertial pos="-0.01498 0 0.008085" mass="0.08" diaginertia="1.03938e-05 1.03938e-05 5.33333e-06"/>
+                <joint name="l_ankle_lower_motor" range="-1.68061 0.530548" armature="0.01" axis="0 1 0" limited="true"/>
+                <geom size="0.009 0.0170226" pos="-0.01498 0 0.008085" quat="0.512368 0 0.858766 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
+                <body name="l_ankle_lower_rod" pos="-0.02996 0 0.01617">
+                  <inertial pos="-0.007115 -0.010835 -0.086425" mass="0.04" diaginertia="0.000102164 0.000102164 6.66667e-07"/>
                   <joint name="l_ankle_lower_rod_u1" range="-2.8 2.8" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
-                  <joint name="l_ankle_lower_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.999999 0 0.00162681" limited="true"/>
-                  <geom size="0.006 0.0325973" pos="-5e-05 -0.01086 -0.030735" quat="0.985614 -0.16901 0.000778129 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
+                  <joint name="l_ankle_lower_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.996628 0 0.0820481" limited="true"/>
+                  <geom size="0.006 0.0873917" pos="-0.007115 -0.010835 -0.086425" quat="0.997231 -0.0621632 0.0408206 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
                 </body>
               </body>
               <body name="l_ankle_ujoint" pos="0 0 -0.4">
@@ -112,43 +112,43 @@
             <inertial pos="0 0 -0.15" mass="5.5" diaginertia="0.0799333 0.0799333 0.0132"/>
             <joint name="r_hip_pitch" range="-1.75 0.75" armature="0.03" axis="0 1 0" limited="true"/>
             <geom size="0.05 0.2" pos="0 0 -0.2" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.7 0.7 0.75 1" mass="0"/>
-            <body name="r_knee_motor_crank" pos="-0.01221 0 -0.10048">
-              <inertial pos="-0.012415 0 -0.01402" mass="0.08" diaginertia="1.20185e-05 1.20185e-05 5.33333e-06"/>
-              <joint name="r_knee_motor" range="-0.05 2.08457" armature="0.03" axis="0 1 0" limited="true"/>
-              <geom size="0.009 0.0187268" pos="-0.012415 0 -0.01402" quat="0.935056 0 0.3545 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
-              <body name="r_knee_rod" pos="-0.02483 0 -0.02804">
-                <inertial pos="0.000245 0 -0.152105" mass="0.04" diaginertia="0.000308813 0.000308813 6.66667e-07"/>
+            <body name="r_knee_motor_crank" pos="-0.01224 0 -0.10065">
+              <inertial pos="-0.012315 0 -0.01385" mass="0.08" diaginertia="1.18262e-05 1.18262e-05 5.33333e-06"/>
+              <joint name="r_knee_motor" range="-0.05 2.08497" armature="0.03" axis="0 1 0" limited="true"/>
+              <geom size="0.009 0.0185333" pos="-0.012315 0 -0.01385" quat="0.934694 0 0.355454 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
+              <body name="r_knee_rod" pos="-0.02463 0 -0.0277">
+                <inertial pos="0.000295 0 -0.15194" mass="0.04" diaginertia="0.000308145 0.000308145 6.66667e-07"/>
                 <joint name="r_knee_rod_u1" range="-2.8 2.8" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
-                <joint name="r_knee_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.999999 0 -0.00161073" limited="true"/>
-                <geom size="0.006 0.152105" pos="0.000245 0 -0.152105" quat="1 0 -0.000805364 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
+                <joint name="r_knee_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.999998 0 -0.00194155" limited="true"/>
+                <geom size="0.006 0.15194" pos="0.000295 0 -0.15194" quat="1 0 -0.000970777 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
               </body>
             </body>
             <body name="r_shank" pos="0 0 -0.4">
               <inertial pos="0 0 -0.12" mass="3" diaginertia="0.042025 0.042025 0.00405"/>
               <joint name="r_knee_pitch" range="0 1.3963" armature="0.001" damping="0.1" axis="0 1 0" limited="true"/>
               <geom size="0.04 0.2" pos="0 0 -0.2" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.7 0.7 0.75 1" mass="0"/>
-              <geom size="0.008 0.0245314" pos="-0.018275 0 -0.016365" quat="0.912991 0 0.40798 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
-              <body name="r_ankle_upper_motor_crank" pos="-0.01634 0.05544 -0.37994">
-                <inertial pos="-0.01413 0 0.00767" mass="0.08" diaginertia="9.55962e-06 9.55962e-06 5.33333e-06"/>
-                <joint name="r_ankle_upper_motor" range="-1.74595 0.645088" armature="0.01" axis="0 1 0" limited="true"/>
-                <geom size="0.009 0.0160775" pos="-0.01413 0 0.00767" quat="0.511339 0 0.859379 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
-                <body name="r_ankle_upper_rod" pos="-0.02826 0 0.01534">
-                  <inertial pos="-0.003975 -0.00754 -0.02861" mass="0.04" diaginertia="1.22158e-05 1.22158e-05 6.66667e-07"/>
+              <geom size="0.008 0.0242642" pos="-0.01814 0 -0.016115" quat="0.91218 0 0.409789 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
+              <body name="r_ankle_upper_motor_crank" pos="-0.01656 0.04067 -0.14984">
+                <inertial pos="-0.01404 0 0.00877" mass="0.08" diaginertia="9.97425e-06 9.97425e-06 5.33333e-06"/>
+                <joint name="r_ankle_upper_motor" range="-1.74578 0.645207" armature="0.01" axis="0 1 0" limited="true"/>
+                <geom size="0.009 0.016554" pos="-0.01404 0 0.00877" quat="0.484881 0 0.87458 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
+                <body name="r_ankle_upper_rod" pos="-0.02808 0 0.01754">
+                  <inertial pos="-0.001435 -0.005195 -0.13009" mass="0.04" diaginertia="0.000226366 0.000226366 6.66667e-07"/>
                   <joint name="r_ankle_upper_rod_u1" range="-2.8 2.8" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
-                  <joint name="r_ankle_upper_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.990486 0 0.137616" limited="true"/>
-                  <geom size="0.006 0.0298527" pos="-0.003975 -0.00754 -0.02861" quat="0.989538 -0.127622 0.0672807 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
-                  <geom name="r_ankle_upper_rod_box" size="0.015 0.015 0.0298527" pos="-0.003975 -0.00754 -0.02861" quat="0.144271 0.875345 -0.461472 0" type="box" contype="0" conaffinity="0" group="3" rgba="0.2 0.8 0.2 0.15" mass="0"/>
+                  <joint name="r_ankle_upper_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.999939 0 0.0110302" limited="true"/>
+                  <geom size="0.006 0.130202" pos="-0.001435 -0.005195 -0.13009" quat="0.999786 -0.0199541 0.00551187 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
+                  <geom name="r_ankle_upper_rod_box" size="0.015 0.015 0.130202" pos="-0.001435 -0.005195 -0.13009" quat="0.0207014 0.963696 -0.266199 0" type="box" contype="0" conaffinity="0" group="3" rgba="0.2 0.8 0.2 0.15" mass="0"/>
                 </body>
               </body>
-              <body name="r_ankle_lower_motor_crank" pos="-0.02152 -0.03532 -0.36909">
-                <inertial pos="-0.01388 0 0.006785" mass="0.08" diaginertia="9.03175e-06 9.03175e-06 5.33333e-06"/>
-                <joint name="r_ankle_lower_motor" range="-1.67994 0.530172" armature="0.01" axis="0 1 0" limited="true"/>
-                <geom size="0.009 0.0154496" pos="-0.01388 0 0.006785" quat="0.529542 0 0.848283 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
-                <body name="r_ankle_lower_rod" pos="-0.02776 0 0.01357">
-                  <inertial pos="-5e-05 0.01086 -0.030735" mass="0.04" diaginertia="1.45011e-05 1.45011e-05 6.66667e-07"/>
+              <body name="r_ankle_lower_motor_crank" pos="-0.01293 -0.03908 -0.25064">
+                <inertial pos="-0.01498 0 0.008085" mass="0.08" diaginertia="1.03938e-05 1.03938e-05 5.33333e-06"/>
+                <joint name="r_ankle_lower_motor" range="-1.68061 0.530548" armature="0.01" axis="0 1 0" limited="true"/>
+                <geom size="0.009 0.0170226" pos="-0.01498 0 0.008085" quat="0.512368 0 0.858766 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.3 0.3 0.35 1" mass="0"/>
+                <body name="r_ankle_lower_rod" pos="-0.02996 0 0.01617">
+                  <inertial pos="-0.007115 0.010835 -0.086425" mass="0.04" diaginertia="0.000102164 0.000102164 6.66667e-07"/>
                   <joint name="r_ankle_lower_rod_u1" range="-2.8 2.8" armature="0.0005" damping="0.02" axis="0 1 0" limited="true"/>
-                  <joint name="r_ankle_lower_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.999999 0 0.00162681" limited="true"/>
-                  <geom size="0.006 0.0325973" pos="-5e-05 0.01086 -0.030735" quat="0.985614 0.16901 0.000778129 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
+                  <joint name="r_ankle_lower_rod_u2" range="-0.8 0.8" armature="0.0005" damping="0.02" axis="-0.996628 0 0.0820481" limited="true"/>
+                  <geom size="0.006 0.0873917" pos="-0.007115 0.010835 -0.086425" quat="0.997231 0.0621632 0.0408206 0" type="capsule" contype="0" conaffinity="0" group="1" rgba="0.85 0.55 0.2 1" mass="0"/>
                 </body>
               </body>
               <body name="r_ankle_ujoint" pos="0 0 -0.4">
@@ -173,30 +173,30 @@
   </worldbody>
 
   <equality>
-    <connect name="l_knee_loop" body1="l_knee_rod" body2="l_shank" anchor="0.00049 0 -0.30421" solref="0.004" solimp="0.99 0.999"/>
-    <connect name="l_ankle_upper_loop" body1="l_ankle_upper_rod" body2="l_foot" anchor="-0.00795 0.01508 -0.05722" solref="0.004" solimp="0.99 0.999"/>
-    <connect name="l_ankle_lower_loop" body1="l_ankle_lower_rod" body2="l_foot" anchor="-0.0001 -0.02172 -0.06147" solref="0.004" solimp="0.99 0.999"/>
-    <connect name="r_knee_loop" body1="r_knee_rod" body2="r_shank" anchor="0.00049 0 -0.30421" solref="0.004" solimp="0.99 0.999"/>
-    <connect name="r_ankle_upper_loop" body1="r_ankle_upper_rod" body2="r_foot" anchor="-0.00795 -0.01508 -0.05722" solref="0.004" solimp="0.99 0.999"/>
-    <connect name="r_ankle_lower_loop" body1="r_ankle_lower_rod" body2="r_foot" anchor="-0.0001 0.02172 -0.06147" solref="0.004" solimp="0.99 0.999"/>
+    <connect name="l_knee_loop" body1="l_knee_rod" body2="l_shank" anchor="0.00059 0 -0.30388" solref="0.004" solimp="0.99 0.999"/>
+    <connect name="l_ankle_upper_loop" body1="l_ankle_upper_rod" body2="l_foot" anchor="-0.00287 0.01039 -0.26018" solref="0.004" solimp="0.99 0.999"/>
+    <connect name="l_ankle_lower_loop" body1="l_ankle_lower_rod" body2="l_foot" anchor="-0.01423 -0.02167 -0.17285" solref="0.004" solimp="0.99 0.999"/>
+    <connect name="r_knee_loop" body1="r_knee_rod" body2="r_shank" anchor="0.00059 0 -0.30388" solref="0.004" solimp="0.99 0.999"/>
+    <connect name="r_ankle_upper_loop" body1="r_ankle_upper_rod" body2="r_foot" anchor="-0.00287 -0.01039 -0.26018" solref="0.004" solimp="0.99 0.999"/>
+    <connect name="r_ankle_lower_loop" body1="r_ankle_lower_rod" body2="r_foot" anchor="-0.01423 0.02167 -0.17285" solref="0.004" solimp="0.99 0.999"/>
   </equality>
 
   <actuator>
     <general name="l_hip_yaw" joint="l_hip_yaw" ctrlrange="-0.35 0.35" ctrllimited="true" forcelimited="true" forcerange="-90 90" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
     <general name="l_hip_roll" joint="l_hip_roll" ctrlrange="-0.35 0.35" ctrllimited="true" forcelimited="true" forcerange="-150 150" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
     <general name="l_hip_pitch" joint="l_hip_pitch" ctrlrange="-1.75 0.75" ctrllimited="true" forcelimited="true" forcerange="-250 250" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
-    <general name="l_knee_motor" joint="l_knee_motor" ctrlrange="0 2.03457" ctrllimited="true" forcelimited="true" forcerange="-250 250" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
-    <general name="l_ankle_upper_motor" joint="l_ankle_upper_motor" ctrlrange="-1.69595 0.595088" ctrllimited="true" forcelimited="true" forcerange="-100 100" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
-    <general name="l_ankle_lower_motor" joint="l_ankle_lower_motor" ctrlrange="-1.62994 0.480172" ctrllimited="true" forcelimited="true" forcerange="-100 100" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
+    <general name="l_knee_motor" joint="l_knee_motor" ctrlrange="0 2.03497" ctrllimited="true" forcelimited="true" forcerange="-250 250" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
+    <general name="l_ankle_upper_motor" joint="l_ankle_upper_motor" ctrlrange="-1.69578 0.595207" ctrllimited="true" forcelimited="true" forcerange="-100 100" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
+    <general name="l_ankle_lower_motor" joint="l_ankle_lower_motor" ctrlrange="-1.63061 0.480548" ctrllimited="true" forcelimited="true" forcerange="-100 100" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
     <general name="r_hip_yaw" joint="r_hip_yaw" ctrlrange="-0.35 0.35" ctrllimited="true" forcelimited="true" forcerange="-90 90" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
     <general name="r_hip_roll" joint="r_hip_roll" ctrlrange="-0.35 0.35" ctrllimited="true" forcelimited="true" forcerange="-150 150" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
     <general name="r_hip_pitch" joint="r_hip_pitch" ctrlrange="-1.75 0.75" ctrllimited="true" forcelimited="true" forcerange="-250 250" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
-    <general name="r_knee_motor" joint="r_knee_motor" ctrlrange="0 2.03457" ctrllimited="true" forcelimited="true" forcerange="-250 250" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
-    <general name="r_ankle_upper_motor" joint="r_ankle_upper_motor" ctrlrange="-1.69595 0.595088" ctrllimited="true" forcelimited="true" forcerange="-100 100" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
-    <general name="r_ankle_lower_motor" joint="r_ankle_lower_motor" ctrlrange="-1.62994 0.480172" ctrllimited="true" forcelimited="true" forcerange="-100 100" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
+    <general name="r_knee_motor" joint="r_knee_motor" ctrlrange="0 2.03497" ctrllimited="true" forcelimited="true" forcerange="-250 250" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
+    <general name="r_ankle_upper_motor" joint="r_ankle_upper_motor" ctrlrange="-1.69578 0.595207" ctrllimited="true" forcelimited="true" forcerange="-100 100" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
+    <general name="r_ankle_lower_motor" joint="r_ankle_lower_motor" ctrlrange="-1.63061 0.480548" ctrllimited="true" forcelimited="true" forcerange="-100 100" input="pos" biastype="affine" gainprm="100" biasprm="0 -100 -10"/>
   </actuator>
 
   <keyframe>
-    <key name="init" qpos="0 0 0.915054 1 0 0 0 0 0 -0.4363 1.16238 -1.15827 0 0.8727 -0.656297 0.349831 0 -0.693631 0.462788 0 -0.4363 0 0 0 -0.4363 1.16238 -1.15827 0 0.8727 -0.656297 0.349831 0 -0.693631 0.462788 0 -0.4363 0" ctrl="0 0 -0.4363 1.16238 -0.656297 -0.693631 0 0 -0.4363 1.16238 -0.656297 -0.693631"/>
+    <key name="init" qpos="0 0 0.915054 1 0 0 0 0 0 -0.4363 1.16249 -1.15868 0 0.8727 -0.656556 0.632953 0 -0.693426 0.624946 0 -0.4363 0 0 0 -0.4363 1.16249 -1.15868 0 0.8727 -0.656556 0.632953 0 -0.693426 0.624946 0 -0.4363 0" ctrl="0 0 -0.4363 1.16249 -0.656556 -0.693426 0 0 -0.4363 1.16249 -0.656556 -0.693426"/>
   </keyframe>
 </mujoco>

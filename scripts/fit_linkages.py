@@ -30,8 +30,8 @@ KNEE_NOMINAL = np.array([-0.015, 0.300, -0.034, 0.271, -0.038, -0.032])
 # Ankle rods, shank frame at the u-joint: N (x, y, z), crank P0 - N as (x, z), Q (x, y, z).
 UPPER_NOMINAL = np.array([-0.010, 0.040, 0.250, -0.030, 0.0177, -0.045, 0.045, -0.020])
 LOWER_NOMINAL = np.array([-0.010, -0.040, 0.150, -0.030, 0.0177, -0.045, -0.045, -0.020])
-REGULARISATION = 0.05  # rad of residual per m of deviation from the nominal design
-DEAD_POINT_MARGIN = 0.85  # keep |cos(NP, NQ)| of Eq. (6) below this over the whole joint box
+REGULARISATION = 0.3  # rad of residual per m of deviation from the nominal design
+DEAD_POINT_MARGIN = 0.92  # keep |cos(NP, NQ)| of Eq. (6) below this over the whole joint box
 MARGIN_WEIGHT = 3.0
 
 T4 = table4()
