@@ -1,0 +1,98 @@
+"""Train a locomotion policy with RSL-RL PPO on the batched MuJoCo-Warp environment.
+
+    python scripts/train.py --task wbc_varying                 # GPU: 'fast' preset
+    python scripts/train.py --list-tasks
+    python scripts/train.py --task sym6 --num-envs 8 --max-iterations 2 --device cpu --log-dir /tmp/run
+    python scripts/train.py --task sym6 --resume logs/sym6/<stamp>/model_100.pt
+
+TensorBoard: ``tensorboard --logdir logs``. Checkpoints ``model_<it>.pt`` and the resolved
+configuration ``config.json`` are written to ``logs/<task>/<timestamp>/`` (or ``--log-dir``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime as dt
+import json
+import os
+import sys
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", help="task name (see --list-tasks)")
+    ap.add_argument("--list-tasks", action="store_true", help="list the registered tasks and exit")
+    ap.add_argument("--preset", choices=("paper", "fast"), help="PPO preset (default: fast on CUDA, paper on CPU)")
+    ap.add_argument("--num-envs", type=int, help="parallel worlds (default: the preset's)")
+    grp = ap.add_mutually_exclusive_group()
+    grp.add_argument("--max-iterations", type=int, help="learning iterations")
+    grp.add_argument("--timesteps", type=int, help="environment steps (default: the preset's, 10 M)")
+    ap.add_argument("--device", help="'cpu', 'cuda' or 'cuda:N' (default: CUDA if available)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--log-dir", help="run directory (default: logs/<task>/<timestamp>)")
+    ap.add_argument("--resume", help="checkpoint to continue from (iteration count and optimizer state)")
+    return ap.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    import tasks  # noqa: F401  (registers the task table)
+    from warp_humanoid import make_env
+    from warp_humanoid.envs.registry import task_names, task_spec
+    from warp_humanoid.training import Runner, check_checkpoint_matches, get_preset, read_checkpoint, train_config
+
+    if args.list_tasks:
+        for name in task_names():
+            print(f"{name:16s} {task_spec(name).description}")
+        return 0
+    if not args.task:
+        print("error: --task is required (see --list-tasks)", file=sys.stderr)
+        return 2
+    task_spec(args.task)  # unknown task -> clear error listing the known ones
+    device = args.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
+    preset = get_preset(args.preset or ("fast" if device.startswith("cuda") else "paper"))
+    num_envs = args.num_envs or preset.num_envs
+    if num_envs < 1:
+        raise SystemExit(f"error: --num-envs must be >= 1, got {num_envs}")
+    ckpt = read_checkpoint(args.resume) if args.resume else None
+
+    torch.manual_seed(args.seed)
+    env = make_env(args.task, num_envs=num_envs, device=device, seed=args.seed)
+    obs = env.get_observations()
+    if ckpt is not None:
+        check_checkpoint_matches(ckpt, args.resume, obs["policy"].shape[1], env.num_actions, args.task)
+    cfg = train_config(preset, num_envs)
+    iterations = args.max_iterations or preset.iterations(num_envs, args.timesteps)
+
+    stamp = dt.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
+    log_dir = Path(args.log_dir or Path("logs") / args.task / stamp)
+    log_dir.mkdir(parents=True, exist_ok=True)
+    resolved = {"task": args.task, "device": device, "seed": args.seed, "num_envs": num_envs, "iterations": iterations,
+                "preset": dataclasses.asdict(preset), "train_cfg": cfg, "env_cfg": env.cfg.to_dict(),
+                "resume": args.resume}
+    (log_dir / "config.json").write_text(json.dumps(resolved, indent=2, default=str) + "\n")
+
+    runner = Runner(env, cfg, log_dir=str(log_dir), device=device)
+    if ckpt is not None:
+        runner.load(args.resume, map_location=device)
+        runner.current_learning_iteration += 1  # continue at the next iteration
+    print(f"[train] task {args.task} on {device}: {num_envs} worlds x {cfg['num_steps_per_env']} steps, "
+          f"{iterations} iterations ({iterations * num_envs * cfg['num_steps_per_env']:,} env steps) -> {log_dir}")
+    try:
+        runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=True)
+    except KeyboardInterrupt:
+        path = log_dir / f"model_{runner.current_learning_iteration}.pt"
+        runner.save(str(path))
+        print(f"\n[train] interrupted: saved {path}")
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,21 @@
+"""The paper's training scenarios (Sect. 5), one task each, registered by name.
+
+A task fixes only the model variant, the velocity command schedule, the velocity tracking
+function, the clock observation and reward overrides; everything else is the shared
+:class:`warp_humanoid.envs.config.EnvConfig`. 0 km/h means stepping in place, negative means
+walking backwards. Episodes last 20 s; the time-varying schedules of Sect. 5.5 / Fig. 21 use
+segments of a few seconds:
+
+* ``wbc_varying_a``: 6 / 8 / 10 km/h, segments start at 0, 7, 14 s
+* ``wbc_varying_b``: 0 / 2 / 4 / 6 km/h, every 5 s
+* ``wbc_varying_c``: 0 / 2 / 4 / 2 / 0 km/h, every 4 s
+* ``wbc_varying_d``: 0 / -2 / -4 / -2 / 0 km/h, every 4 s
+"""
+
+from __future__ import annotations
+
+from .scenarios import SCENARIOS, Scenario, register_all
+
+register_all()
+
+__all__ = ["SCENARIOS", "Scenario", "register_all"]

@@ -1,0 +1,68 @@
+"""Task table of the paper's scenarios (Sect. 5) and their registration."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from warp_humanoid.envs.config import EnvConfig
+from warp_humanoid.envs.registry import register_task
+from warp_humanoid.rewards import RewardConfig
+
+KMH = 1.0 / 3.6  # [m/s per km/h]
+
+
+def kmh_schedule(starts_s: tuple[float, ...], speeds_kmh: tuple[float, ...]) -> tuple[tuple[float, float], ...]:
+    """Piecewise-constant command (start [s], v_x^cmd [m/s]) from speeds in km/h."""
+    return tuple((float(t), v * KMH) for t, v in zip(starts_s, speeds_kmh))
+
+
+SCHEDULE_A = kmh_schedule((0, 7, 14), (6, 8, 10))
+SCHEDULE_B = kmh_schedule((0, 5, 10, 15), (0, 2, 4, 6))
+SCHEDULE_C = kmh_schedule((0, 4, 8, 12, 16), (0, 2, 4, 2, 0))
+SCHEDULE_D = kmh_schedule((0, 4, 8, 12, 16), (0, -2, -4, -2, 0))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One row of the task table."""
+
+    name: str
+    paper: str
+    variant: str
+    schedule: tuple[tuple[float, float], ...]
+    tracking: str = "exp2"
+    clock: bool = True
+    reward_overrides: dict = field(default_factory=dict)
+    description: str = ""
+
+    def env_config(self) -> EnvConfig:
+        return EnvConfig(variant=self.variant, clock=self.clock, command_schedule=self.schedule,
+                         reward=RewardConfig(tracking=self.tracking, **self.reward_overrides))
+
+
+SCENARIOS: tuple[Scenario, ...] = (
+    Scenario("sym6", "Sect. 5.2", "legs", kmh_schedule((0,), (6,)), description="legs, 6 km/h from standstill"),
+    Scenario("sym6_noclock", "Fig. 11 ablation", "legs", kmh_schedule((0,), (6,)), clock=False,
+             description="legs, 6 km/h, no clock phases in the observation"),
+    Scenario("sym10_exp2", "Sect. 5.3, Fig. 15", "legs", kmh_schedule((0,), (10,)), tracking="exp2",
+             description="legs, 10 km/h from standstill, exp(-2e^2) tracking (the paper's failure case)"),
+    Scenario("sym10_exp05", "Sect. 5.3, Fig. 15", "legs", kmh_schedule((0,), (10,)), tracking="exp05",
+             description="legs, 10 km/h, exp(-0.5e^2) tracking"),
+    Scenario("sym10_min", "Sect. 5.3, Fig. 15", "legs", kmh_schedule((0,), (10,)), tracking="min",
+             description="legs, 10 km/h, min(v/v_cmd, 1) tracking"),
+    Scenario("sym10", "Sect. 5.3", "legs", kmh_schedule((0,), (10,)), tracking="absmod",
+             description="legs, 10 km/h, 1-|v/v_cmd-1| tracking (the paper's choice)"),
+    Scenario("wbc6", "Sect. 5.4", "wbc", kmh_schedule((0,), (6,)), description="whole-body coordination, 6 km/h"),
+    Scenario("wbc10", "Sect. 5.4", "wbc", kmh_schedule((0,), (10,)), tracking="absmod",
+             description="whole-body coordination, 10 km/h, absmod tracking"),
+    Scenario("wbc_varying_a", "Sect. 5.5, Fig. 21a", "wbc", SCHEDULE_A, description="wbc, 6/8/10 km/h (0, 7, 14 s)"),
+    Scenario("wbc_varying_b", "Sect. 5.5, Fig. 21b", "wbc", SCHEDULE_B, description="wbc, 0/2/4/6 km/h (every 5 s)"),
+    Scenario("wbc_varying_c", "Sect. 5.5, Fig. 21c", "wbc", SCHEDULE_C, description="wbc, 0/2/4/2/0 km/h (every 4 s)"),
+    Scenario("wbc_varying_d", "Sect. 5.5, Fig. 21d", "wbc", SCHEDULE_D,
+             description="wbc, 0/-2/-4/-2/0 km/h (every 4 s), walking backwards"),
+)
+
+
+def register_all() -> None:
+    for s in SCENARIOS:
+        register_task(s.name, s.env_config, f"{s.description} [{s.paper}]", overwrite=True)

@@ -1,0 +1,134 @@
+"""PPO training configuration (RSL-RL 5.5) and a runner with atomic checkpoints.
+
+Two presets, both with the paper's networks (two hidden layers of 256 ReLU units, actor and
+critic, Sect. 4):
+
+* ``paper``: Table 3 mapped onto RSL-RL — 32 envs, 256 steps per env per update, mini-batch 256
+  (so 32 mini-batches), gamma 0.95, fixed learning rate 3e-5, entropy 0.001, clip 0.2, 5 epochs,
+  max grad norm 2, 10 M timesteps. Stable-Baselines3 defaults fill what Table 3 leaves open
+  (GAE lambda 0.95, value coefficient 0.5, initial action std 1).
+* ``fast``: thousands of GPU worlds with short rollouts and an adaptive learning rate, the usual
+  recipe of GPU locomotion training (legged_gym, Isaac Lab, mjlab).
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from dataclasses import dataclass
+
+from rsl_rl.runners import OnPolicyRunner
+
+PRESETS = ("paper", "fast")
+
+
+@dataclass
+class PPOPreset:
+    num_envs: int
+    num_steps_per_env: int
+    num_mini_batches: int
+    gamma: float
+    lam: float
+    learning_rate: float
+    schedule: str
+    desired_kl: float
+    entropy_coef: float
+    value_loss_coef: float
+    clip_param: float
+    num_learning_epochs: int
+    max_grad_norm: float
+    init_std: float
+    timesteps: int
+    hidden_dims: tuple[int, ...] = (256, 256)
+    activation: str = "relu"
+    save_interval: int = 50
+
+    def iterations(self, num_envs: int, timesteps: int | None = None) -> int:
+        """Learning iterations needed for ``timesteps`` environment steps with ``num_envs`` worlds."""
+        steps = self.timesteps if timesteps is None else timesteps
+        return max(1, -(-steps // (num_envs * self.num_steps_per_env)))
+
+
+PAPER = PPOPreset(num_envs=32, num_steps_per_env=256, num_mini_batches=32, gamma=0.95, lam=0.95,
+                  learning_rate=3e-5, schedule="fixed", desired_kl=0.01, entropy_coef=0.001, value_loss_coef=0.5,
+                  clip_param=0.2, num_learning_epochs=5, max_grad_norm=2.0, init_std=1.0, timesteps=10_000_000,
+                  save_interval=100)
+FAST = PPOPreset(num_envs=4096, num_steps_per_env=24, num_mini_batches=4, gamma=0.99, lam=0.95,
+                 learning_rate=1e-3, schedule="adaptive", desired_kl=0.01, entropy_coef=0.005, value_loss_coef=1.0,
+                 clip_param=0.2, num_learning_epochs=5, max_grad_norm=1.0, init_std=1.0, timesteps=10_000_000,
+                 save_interval=25)
+
+
+def get_preset(name: str) -> PPOPreset:
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; allowed: {', '.join(PRESETS)}")
+    return copy.deepcopy(PAPER if name == "paper" else FAST)
+
+
+def train_config(preset: PPOPreset, num_envs: int | None = None) -> dict:
+    """The flat RSL-RL 5.5 train config (see NOTES.md: ``obs_groups`` with ``actor``/``critic``,
+    ``MLPModel`` actor and critic, ``GaussianDistribution``; observation normalisation by RSL-RL)."""
+    n = num_envs or preset.num_envs
+    if (n * preset.num_steps_per_env) % preset.num_mini_batches:
+        raise ValueError(f"num_envs x num_steps_per_env = {n * preset.num_steps_per_env} is not divisible by "
+                         f"num_mini_batches = {preset.num_mini_batches}")
+    model = {"class_name": "MLPModel", "hidden_dims": list(preset.hidden_dims), "activation": preset.activation,
+             "obs_normalization": True}
+    return {
+        "num_steps_per_env": preset.num_steps_per_env,
+        "save_interval": preset.save_interval,
+        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        "logger": "tensorboard",
+        "algorithm": {
+            "class_name": "PPO", "num_learning_epochs": preset.num_learning_epochs,
+            "num_mini_batches": preset.num_mini_batches, "clip_param": preset.clip_param, "gamma": preset.gamma,
+            "lam": preset.lam, "value_loss_coef": preset.value_loss_coef, "entropy_coef": preset.entropy_coef,
+            "learning_rate": preset.learning_rate, "max_grad_norm": preset.max_grad_norm,
+            "schedule": preset.schedule, "desired_kl": preset.desired_kl, "use_clipped_value_loss": True,
+        },
+        "actor": {**model, "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": preset.init_std}},
+        "critic": copy.deepcopy(model),
+    }
+
+
+class Runner(OnPolicyRunner):
+    """OnPolicyRunner whose checkpoints are written atomically (temp file + rename), so a crash or
+    Ctrl-C never leaves a truncated ``model_*.pt``."""
+
+    def save(self, path: str, infos: dict | None = None) -> None:
+        tmp = f"{path}.tmp"
+        super().save(tmp, infos)
+        os.replace(tmp, path)
+
+
+__all__ = ["PPOPreset", "PAPER", "FAST", "PRESETS", "get_preset", "train_config", "Runner"]
+
+
+def read_checkpoint(path: str) -> dict:
+    """Load an RSL-RL checkpoint with a clear error for a missing, corrupt or foreign file."""
+    import torch
+
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"checkpoint {path!r} does not exist")
+    try:
+        ckpt = torch.load(path, weights_only=False, map_location="cpu")
+    except Exception as e:  # torch raises several types for truncated / non-torch files
+        raise ValueError(f"checkpoint {path!r} could not be read ({type(e).__name__}: {e}); is it a complete "
+                         "model_*.pt written by scripts/train.py?") from e
+    if not isinstance(ckpt, dict) or "actor_state_dict" not in ckpt:
+        raise ValueError(f"checkpoint {path!r} is not an RSL-RL checkpoint (no 'actor_state_dict')")
+    return ckpt
+
+
+def checkpoint_dims(ckpt: dict) -> tuple[int, int]:
+    """(observation size, action size) of the actor stored in a checkpoint."""
+    sd = ckpt["actor_state_dict"]
+    weights = [k for k in sd if k.endswith("weight") and sd[k].ndim == 2]
+    return int(sd[weights[0]].shape[1]), int(sd[weights[-1]].shape[0])
+
+
+def check_checkpoint_matches(ckpt: dict, path: str, num_obs: int, num_actions: int, task: str) -> None:
+    obs, act = checkpoint_dims(ckpt)
+    if (obs, act) != (num_obs, num_actions):
+        raise ValueError(f"checkpoint {path!r} was trained with {obs} observations and {act} actions, but task "
+                         f"{task!r} has {num_obs} and {num_actions}: it belongs to another task")
