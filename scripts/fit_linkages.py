@@ -22,7 +22,7 @@ import numpy as np
 import warp as wp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from warp_humanoid.kinematics import wp_ankle_cos_npq, wp_ankle_motor_angle, wp_knee_motor_angle  # noqa: E402
+from warp_humanoid.kinematics_warp import wp_ankle_cos_npq, wp_ankle_motor_angle, wp_knee_motor_angle  # noqa: E402
 from warp_humanoid.robot_spec import LINKAGE_FIT_FILE, table4  # noqa: E402
 
 # Nominal design [m] (right leg). Knee, thigh frame at the knee axis: A, C0, D0 as (x, z).

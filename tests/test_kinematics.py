@@ -11,7 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from warp_humanoid.kinematics import LegKinematics, inverse_warp, kinematics_table
+from warp_humanoid.kinematics import LegKinematics, kinematics_table
+from warp_humanoid.kinematics_warp import inverse_warp
 from warp_humanoid.robot_spec import default_spec, table4
 
 ROOT = Path(__file__).resolve().parent.parent
