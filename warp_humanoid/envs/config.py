@@ -1,0 +1,125 @@
+"""Typed configuration of the locomotion environment (Sects. 3.1-3.5).
+
+All quantities are SI (m, s, rad, m/s). The physics timestep is not configured here: it is read
+from the compiled model (``robot_spec.timestep`` = 1 ms, Sect. 3.1), so the control period is
+``decimation * timestep`` (25 x 1 ms = T_s = 25 ms by default).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+from ..rewards import RewardConfig
+
+VARIANTS = ("legs", "wbc")
+SIX_KMH = 6.0 / 3.6  # [m/s]
+
+
+@dataclass
+class EnvConfig:
+    """Everything that defines one training task (the registry maps a name to a factory of these)."""
+
+    variant: str = "legs"
+    """Model variant: "legs" (12 motors) or "wbc" (12 + 2 shoulder pitch motors)."""
+    num_envs: int = 4096
+    """Number of parallel worlds (``make_env`` overrides it with its argument)."""
+    decimation: int = 25
+    """Physics steps per control step: T_s = decimation * timestep (25 x 1 ms, Sect. 3.1)."""
+    episode_length_s: float = 20.0
+    """Time limit [s]; max_episode_length = round(episode_length_s / T_s) control steps (800)."""
+    clock: bool = True
+    """Include the clock phases cos(2 pi t/T), sin(2 pi t/T) in the observation (T = reward.period)."""
+    command_schedule: tuple[tuple[float, float], ...] = ((0.0, SIX_KMH),)
+    """Piecewise-constant forward velocity command: segments (start_time_s, vx_cmd [m/s]), the
+    first starting at 0 s, start times strictly increasing; t is the episode time (0 at reset)."""
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    """Reward weights and gait clock (Table 2); ``reward.control_dt`` must equal T_s."""
+    init_noise_hip: float = 0.02
+    """Half-width [rad] of the uniform noise added at reset to the six hip joints (yaw, roll,
+    pitch of both legs) of the init keyframe; their PD targets follow. The hips are outside the
+    four-bar loops, so the loops stay closed."""
+    init_noise_yaw: float = 0.02
+    """Half-width [rad] of the uniform noise on the pelvis heading (rotation about world z) at
+    reset; it changes no height, so the feet stay on the ground."""
+    seed: int = 0
+    """Seed of the on-device reset noise (Warp's counter-based RNG)."""
+    max_lateral: float = 1.0
+    """Termination if |y| > max_lateral [m] (Sect. 3.5)."""
+    min_height_change: float = -0.5
+    """Termination if dz <= min_height_change [m] (Sect. 3.5)."""
+    max_tilt: float = math.pi / 4
+    """Termination if |alpha|, |beta| or |gamma| > max_tilt [rad] (Sect. 3.5)."""
+    nconmax: Optional[int] = None
+    """Contacts per world to allocate (the pool holds nconmax * num_envs); None: from the model."""
+    njmax: Optional[int] = None
+    """Constraint rows per world to allocate; None: from the model."""
+    size_safety_factor: float = 1.5
+    """Safety factor on the model-derived worst-case nconmax / njmax."""
+    overflow_check_interval: int = 200
+    """Check the contact/constraint overflow state every this many control steps (one host
+    sync); 0 = only when ``check_overflow()`` is called."""
+    cuda_graph: bool = True
+    """Capture the control step as one CUDA graph on CUDA devices (ignored on CPU)."""
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"unknown variant {self.variant!r}; allowed: {', '.join(VARIANTS)}")
+        _check_int(self, "num_envs", 1)
+        _check_int(self, "decimation", 1)
+        _check_int(self, "overflow_check_interval", 0)
+        for name in ("episode_length_s", "size_safety_factor", "max_lateral", "max_tilt"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"EnvConfig.{name} must be a finite number > 0, got {v!r}")
+        if not (math.isfinite(self.min_height_change) and self.min_height_change < 0):
+            raise ValueError(f"EnvConfig.min_height_change must be < 0 [m], got {self.min_height_change!r}")
+        for name in ("init_noise_hip", "init_noise_yaw"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"EnvConfig.{name} must be finite and >= 0, got {v!r}")
+        for name in ("nconmax", "njmax"):
+            v = getattr(self, name)
+            if v is not None and (not isinstance(v, int) or v < 1):
+                raise ValueError(f"EnvConfig.{name} must be None or an int >= 1, got {v!r}")
+        if not isinstance(self.reward, RewardConfig):
+            raise TypeError(f"EnvConfig.reward must be a RewardConfig, got {type(self.reward).__name__}")
+        self.command_schedule = _normalise_schedule(self.command_schedule)
+
+    def max_episode_length(self, timestep: float) -> int:
+        """Episode limit in control steps for a physics ``timestep`` [s]."""
+        return int(round(self.episode_length_s / (self.decimation * timestep)))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (the RSL-RL logger stores it with the run)."""
+        return dataclasses.asdict(self)
+
+
+def _check_int(cfg: EnvConfig, name: str, lo: int) -> None:
+    v = getattr(cfg, name)
+    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+        raise ValueError(f"EnvConfig.{name} must be an int >= {lo}, got {v!r}")
+
+
+def _normalise_schedule(schedule) -> tuple[tuple[float, float], ...]:
+    try:
+        segs = tuple((float(t0), float(v)) for t0, v in schedule)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"command_schedule must be a sequence of (start_time_s, vx_cmd) pairs, got "
+                         f"{schedule!r}") from e
+    if not segs:
+        raise ValueError("command_schedule must have at least one (start_time_s, vx_cmd) segment")
+    if segs[0][0] != 0.0:
+        raise ValueError(f"the first command segment must start at 0 s, got {segs[0][0]}")
+    for (a, _), (b, _) in zip(segs, segs[1:]):
+        if not b > a:
+            raise ValueError(f"command segment start times must be strictly increasing, got {a} then {b}")
+    for t0, v in segs:
+        if not (math.isfinite(t0) and math.isfinite(v)):
+            raise ValueError(f"command segments must be finite, got ({t0}, {v})")
+    return segs
+
+
+__all__ = ["EnvConfig", "VARIANTS", "SIX_KMH"]

@@ -1,0 +1,370 @@
+"""Warp kernels of the control step: action scaling (Eq. 7), per-foot contact forces, the fused
+state/observation/termination kernel (Table 1, Sect. 3.5), resets and episode bookkeeping.
+
+Frames and units: world x forward, y left, z up (Sect. 2.1); SI units. Pelvis linear velocity is
+in the world frame (free-joint qvel[0:3]); pelvis angular velocity is in the pelvis (body) frame
+(free-joint qvel[3:6], what an IMU gyro measures). mujoco_warp stores quaternions (w, x, y, z).
+
+Timing: qpos/qvel-derived quantities are those after the last physics substep; body, geom and
+contact quantities (foot heights, foot velocities, contact forces, box poses) come from that
+substep's forward pass, i.e. they are at most one physics step (1 ms) old.
+"""
+
+from __future__ import annotations
+
+import math
+
+import warp as wp
+
+from ..geometry import cardan_xyz_from_quat, quat_from_wxyz
+
+N_CAUSES = 5
+CAUSES = ("lateral", "fall", "orientation", "time_out", "nonfinite")
+"""Columns of the per-world cause flags: |y| > 1 m, dz <= -0.5 m, a Cardan angle > pi/4,
+the time limit, and a non-finite state (reset on the spot)."""
+
+
+def policy_layout(num_motors: int, clock: bool) -> dict[str, slice]:
+    """Index ranges of the ``policy`` observation (Table 1 order); 50 / 56 / 48 / 54 entries for
+    legs / wbc with clock and legs / wbc without."""
+    sizes = [("y", 1), ("dz", 1), ("euler", 3), ("lin_vel", 3), ("ang_vel", 3), ("motor_q", num_motors),
+             ("motor_qd", num_motors), ("prev_actions", num_motors)]
+    if clock:
+        sizes.append(("clock", 2))
+    sizes.append(("vx_cmd", 1))
+    return _slices(sizes)
+
+
+def critic_layout(num_motors: int, clock: bool) -> dict[str, slice]:
+    """``critic`` = the policy observation followed by privileged state: foot normal forces / G
+    (left, right), foot sole-centre velocities (world, left xyz then right xyz), foot heights
+    (lowest sole sphere bottom above ground, left, right) and the passive joint angles
+    (knee pitch, ankle pitch, ankle roll; left then right)."""
+    n = sum(s.stop - s.start for s in policy_layout(num_motors, clock).values())
+    sizes = [("policy", n), ("foot_force", 2), ("foot_vel", 6), ("foot_height", 2), ("passive_q", 6)]
+    return _slices(sizes)
+
+
+def _slices(sizes) -> dict[str, slice]:
+    out, k = {}, 0
+    for name, n in sizes:
+        out[name] = slice(k, k + n)
+        k += n
+    return out
+
+
+@wp.struct
+class ObsParams:
+    pelvis_qadr: int      # qpos address of the free joint (x, y, z, qw, qx, qy, qz)
+    pelvis_dadr: int      # qvel address (vx, vy, vz world; wx, wy, wz body)
+    init_z: float         # pelvis height of the init keyframe [m]
+    control_dt: float     # T_s [s]
+    clock: int
+    clock_period: float   # T [s]
+    weight: float         # G [N]
+    max_ep_len: int       # control steps
+    max_lateral: float
+    min_dz: float
+    max_tilt: float
+
+
+@wp.struct
+class ObsIndex:
+    motor_qadr: wp.array(dtype=wp.int32)    # (M,)
+    motor_dadr: wp.array(dtype=wp.int32)    # (M,)
+    passive_qadr: wp.array(dtype=wp.int32)  # (6,)
+    sole_geom: wp.array(dtype=wp.int32)     # (8,) left 4 then right 4
+    sole_radius: wp.array(dtype=float)      # (8,)
+    foot_body: wp.array(dtype=wp.int32)     # (2,)
+    foot_root: wp.array(dtype=wp.int32)     # (2,) root body of each foot's tree
+    cmd_start: wp.array(dtype=float)        # (S,) segment start times [s]
+    cmd_vx: wp.array(dtype=float)           # (S,) [m/s]
+
+
+@wp.func
+def command_at(t: float, start: wp.array(dtype=float), vx: wp.array(dtype=float)) -> float:
+    """Piecewise-constant schedule: value of the last segment with start <= t."""
+    v = vx[0]
+    for s in range(start.shape[0]):
+        if start[s] <= t:
+            v = vx[s]
+    return v
+
+
+@wp.kernel
+def apply_actions_kernel(actions_in: wp.array2d(dtype=float), ctrl_lo: wp.array(dtype=float),
+                         ctrl_hi: wp.array(dtype=float), act: wp.array2d(dtype=float),
+                         act1: wp.array2d(dtype=float), act2: wp.array2d(dtype=float),
+                         ctrl: wp.array2d(dtype=float), nonfinite_actions: wp.array(dtype=wp.int32)):
+    """Shift the action history (a_{t-2} <- a_{t-1} <- a_t), clip a_t to [-1, 1] and write the
+    PD target of Eq. (7), theta_d = (hi - lo)/2 a + (hi + lo)/2, into ctrl. A non-finite action
+    (a broken policy) is replaced by 0 and counted."""
+    w, i = wp.tid()
+    a = actions_in[w, i]
+    if not wp.isfinite(a):
+        a = 0.0
+        wp.atomic_add(nonfinite_actions, 0, 1)
+    a = wp.clamp(a, -1.0, 1.0)
+    act2[w, i] = act1[w, i]
+    act1[w, i] = act[w, i]
+    act[w, i] = a
+    lo = ctrl_lo[i]
+    hi = ctrl_hi[i]
+    ctrl[w, i] = 0.5 * (hi - lo) * a + 0.5 * (hi + lo)
+
+
+@wp.kernel
+def advance_kernel(qpos: wp.array2d(dtype=float), qvel: wp.array2d(dtype=float), ep_steps: wp.array(dtype=wp.int32),
+                   ep_len_buf: wp.array(dtype=wp.int32), nonfinite: wp.array(dtype=wp.int32)):
+    """After the physics substeps: count the control step and flag worlds whose state is NaN/Inf."""
+    w = wp.tid()
+    bad = int(0)
+    for i in range(qpos.shape[1]):
+        if not wp.isfinite(qpos[w, i]):
+            bad = 1
+    for i in range(qvel.shape[1]):
+        if not wp.isfinite(qvel[w, i]):
+            bad = 1
+    nonfinite[w] = bad
+    ep_steps[w] = ep_steps[w] + 1
+    ep_len_buf[w] = ep_len_buf[w] + 1
+
+
+@wp.kernel
+def zero_foot_force_kernel(mask: wp.array(dtype=wp.bool), foot_fn: wp.array2d(dtype=float)):
+    w = wp.tid()
+    if mask[w]:
+        foot_fn[w, 0] = 0.0
+        foot_fn[w, 1] = 0.0
+
+
+@wp.kernel
+def accumulate_foot_force_kernel(mask: wp.array(dtype=wp.bool), nacon: wp.array(dtype=int), naconmax: int,
+                                 contact_worldid: wp.array(dtype=int), contact_geom: wp.array(dtype=wp.vec2i),
+                                 contact_force: wp.array(dtype=wp.spatial_vector),
+                                 geom_foot: wp.array(dtype=wp.int32), foot_fn: wp.array2d(dtype=float)):
+    """foot_fn[w, side] += normal force of every contact of a sole sphere of that foot (the
+    contact-frame x component of mj_contactForce, i.e. the summed pyramid normal force) [N]."""
+    c = wp.tid()
+    if c >= wp.min(nacon[0], naconmax):
+        return
+    w = contact_worldid[c]
+    if w < 0 or not mask[w]:
+        return
+    g = contact_geom[c]
+    side = geom_foot[g[0]]
+    if side < 0:
+        side = geom_foot[g[1]]
+    if side >= 0:
+        wp.atomic_add(foot_fn, w, side, wp.spatial_top(contact_force[c])[0])
+
+
+@wp.kernel
+def observe_kernel(
+    p: ObsParams, ix: ObsIndex, mask: wp.array(dtype=wp.bool), update_done: int,
+    qpos: wp.array2d(dtype=float), qvel: wp.array2d(dtype=float), geom_xpos: wp.array2d(dtype=wp.vec3),
+    cvel: wp.array2d(dtype=wp.spatial_vector), subtree_com: wp.array2d(dtype=wp.vec3),
+    ep_steps: wp.array(dtype=wp.int32), ep_len_buf: wp.array(dtype=wp.int32), foot_fn: wp.array2d(dtype=float),
+    act: wp.array2d(dtype=float), nonfinite: wp.array(dtype=wp.int32),
+    # outputs
+    obs_policy: wp.array2d(dtype=float), obs_critic: wp.array2d(dtype=float),
+    vx: wp.array(dtype=float), vx_cmd: wp.array(dtype=float), y_out: wp.array(dtype=float),
+    dz_out: wp.array(dtype=float), euler_out: wp.array2d(dtype=float), motor_q: wp.array2d(dtype=float),
+    motor_qd: wp.array2d(dtype=float), foot_vel: wp.array2d(dtype=float), foot_z: wp.array2d(dtype=float),
+    foot_contact: wp.array2d(dtype=wp.int32), t_out: wp.array(dtype=float),
+    causes: wp.array2d(dtype=wp.int32), done: wp.array(dtype=wp.int32), time_out: wp.array(dtype=wp.int32),
+    reset_mask: wp.array(dtype=wp.bool),
+):
+    """One world: Table 1 observation (policy row), privileged critic row, the reward inputs and,
+    if ``update_done``, the Sect. 3.5 terminations and the reset mask. Worlds with mask False are
+    left untouched (the post-reset pass recomputes only the reset worlds)."""
+    w = wp.tid()
+    if not mask[w]:
+        return
+    a0 = p.pelvis_qadr
+    d0 = p.pelvis_dadr
+    y = qpos[w, a0 + 1]
+    dz = qpos[w, a0 + 2] - p.init_z
+    e = cardan_xyz_from_quat(quat_from_wxyz(qpos[w, a0 + 3], qpos[w, a0 + 4], qpos[w, a0 + 5], qpos[w, a0 + 6]))
+    t = float(ep_steps[w]) * p.control_dt
+    cmd = command_at(t, ix.cmd_start, ix.cmd_vx)
+    nm = ix.motor_qadr.shape[0]
+
+    k = int(0)
+    obs_policy[w, k] = y
+    k += 1
+    obs_policy[w, k] = dz
+    k += 1
+    for i in range(3):
+        obs_policy[w, k] = e[i]
+        euler_out[w, i] = e[i]
+        k += 1
+    for i in range(6):
+        obs_policy[w, k] = qvel[w, d0 + i]
+        k += 1
+    for i in range(nm):
+        q = qpos[w, ix.motor_qadr[i]]
+        obs_policy[w, k] = q
+        motor_q[w, i] = q
+        k += 1
+    for i in range(nm):
+        qd = qvel[w, ix.motor_dadr[i]]
+        obs_policy[w, k] = qd
+        motor_qd[w, i] = qd
+        k += 1
+    for i in range(nm):
+        obs_policy[w, k] = act[w, i]
+        k += 1
+    if p.clock != 0:
+        ph = 2.0 * wp.pi * t / p.clock_period
+        obs_policy[w, k] = wp.cos(ph)
+        k += 1
+        obs_policy[w, k] = wp.sin(ph)
+        k += 1
+    obs_policy[w, k] = cmd
+    k += 1
+
+    finite = int(1)
+    for i in range(k):
+        ov = obs_policy[w, i]
+        obs_critic[w, i] = ov
+        if not wp.isfinite(ov):
+            finite = 0
+
+    # privileged: foot forces / G, sole-centre velocities, sole heights, passive joints
+    for s in range(2):
+        fn = foot_fn[w, s]
+        obs_critic[w, k + s] = fn / p.weight
+        foot_contact[w, s] = wp.where(fn > 0.0, 1, 0)
+    for s in range(2):
+        c = wp.vec3(0.0)
+        zmin = float(1.0e10)
+        for j in range(4):
+            g = ix.sole_geom[4 * s + j]
+            gp = geom_xpos[w, g]
+            c = c + gp
+            zmin = wp.min(zmin, gp[2] - ix.sole_radius[4 * s + j])
+        c = c * 0.25
+        b = ix.foot_body[s]
+        cv = cvel[w, b]
+        fv = wp.spatial_bottom(cv) + wp.cross(wp.spatial_top(cv), c - subtree_com[w, ix.foot_root[s]])
+        for i in range(3):
+            foot_vel[w, 3 * s + i] = fv[i]
+            obs_critic[w, k + 2 + 3 * s + i] = fv[i]
+        foot_z[w, s] = zmin
+        obs_critic[w, k + 8 + s] = zmin
+    for i in range(6):
+        obs_critic[w, k + 10 + i] = qpos[w, ix.passive_qadr[i]]
+    for i in range(k, k + 16):
+        if not wp.isfinite(obs_critic[w, i]):
+            finite = 0
+
+    vx[w] = qvel[w, d0]
+    vx_cmd[w] = cmd
+    y_out[w] = y
+    dz_out[w] = dz
+    t_out[w] = t
+
+    if update_done != 0:
+        bad = int(0)
+        if nonfinite[w] != 0 or finite == 0:
+            bad = 1
+            nonfinite[w] = 1
+        lateral = wp.where(wp.abs(y) > p.max_lateral, 1, 0)
+        fall = wp.where(dz <= p.min_dz, 1, 0)
+        tilt = int(0)
+        for i in range(3):
+            if wp.abs(e[i]) > p.max_tilt:
+                tilt = 1
+        terminated = int(0)
+        if bad != 0 or lateral != 0 or fall != 0 or tilt != 0:
+            terminated = 1
+        limit = wp.where(ep_len_buf[w] >= p.max_ep_len, 1, 0)
+        tout = wp.where(terminated == 0 and limit != 0, 1, 0)
+        causes[w, 0] = lateral * (1 - bad)
+        causes[w, 1] = fall * (1 - bad)
+        causes[w, 2] = tilt * (1 - bad)
+        causes[w, 3] = tout
+        causes[w, 4] = bad
+        dn = wp.where(terminated != 0 or limit != 0, 1, 0)
+        done[w] = dn
+        time_out[w] = tout
+        reset_mask[w] = dn != 0
+
+
+@wp.kernel
+def episode_stats_kernel(nonfinite: wp.array(dtype=wp.int32), done: wp.array(dtype=wp.int32),
+                         ep_steps: wp.array(dtype=wp.int32), terms: wp.array2d(dtype=float),
+                         total: wp.array(dtype=float), ep_sum: wp.array2d(dtype=float),
+                         last_ep: wp.array2d(dtype=float), has_last: wp.array(dtype=float)):
+    """Zero the reward of non-finite worlds (no NaN reaches the learner), accumulate the weighted
+    terms of the episode and, for ended worlds, store the per-step mean of each term."""
+    w = wp.tid()
+    K = terms.shape[1]
+    ok = nonfinite[w] == 0 and wp.isfinite(total[w])
+    if not ok:
+        total[w] = 0.0
+    for k in range(K):
+        if ok:
+            ep_sum[w, k] = ep_sum[w, k] + terms[w, k]
+        else:
+            terms[w, k] = 0.0
+    if done[w] != 0:
+        n = float(wp.max(ep_steps[w], 1))
+        for k in range(K):
+            last_ep[w, k] = ep_sum[w, k] / n
+        has_last[w] = 1.0
+
+
+@wp.kernel
+def reset_init_kernel(mask: wp.array(dtype=wp.bool), key_qpos: wp.array(dtype=float), key_ctrl: wp.array(dtype=float),
+                      hip_qadr: wp.array(dtype=wp.int32), hip_act: wp.array(dtype=wp.int32), noise_hip: float,
+                      noise_yaw: float, pelvis_qadr: int, seed: int, rng_counter: wp.array(dtype=wp.int32),
+                      qpos: wp.array2d(dtype=float), ctrl: wp.array2d(dtype=float), act: wp.array2d(dtype=float),
+                      act1: wp.array2d(dtype=float), act2: wp.array2d(dtype=float), ep_steps: wp.array(dtype=wp.int32),
+                      ep_len_buf: wp.array(dtype=wp.int32), ep_sum: wp.array2d(dtype=float)):
+    """Masked worlds (already cleared by mujoco_warp reset_data): init keyframe qpos and ctrl,
+    uniform noise on the hip joints (PD targets follow) and the pelvis heading, zero action
+    history, episode counters and episode reward sums."""
+    w = wp.tid()
+    if not mask[w]:
+        return
+    nw = qpos.shape[0]
+    rng = wp.rand_init(seed, rng_counter[0] * nw + w)
+    for i in range(qpos.shape[1]):
+        qpos[w, i] = key_qpos[i]
+    for i in range(ctrl.shape[1]):
+        ctrl[w, i] = key_ctrl[i]
+    for j in range(hip_qadr.shape[0]):
+        q = key_qpos[hip_qadr[j]] + noise_hip * (2.0 * wp.randf(rng) - 1.0)
+        qpos[w, hip_qadr[j]] = q
+        ctrl[w, hip_act[j]] = q
+    # heading noise: q = Rz(psi) * q_key, quaternions (w, x, y, z)
+    psi = noise_yaw * (2.0 * wp.randf(rng) - 1.0)
+    cw = wp.cos(0.5 * psi)
+    sz = wp.sin(0.5 * psi)
+    a = pelvis_qadr + 3
+    qw = key_qpos[a]
+    qx = key_qpos[a + 1]
+    qy = key_qpos[a + 2]
+    qz = key_qpos[a + 3]
+    qpos[w, a] = cw * qw - sz * qz
+    qpos[w, a + 1] = cw * qx - sz * qy
+    qpos[w, a + 2] = cw * qy + sz * qx
+    qpos[w, a + 3] = cw * qz + sz * qw
+    for i in range(act.shape[1]):
+        act[w, i] = 0.0
+        act1[w, i] = 0.0
+        act2[w, i] = 0.0
+    ep_steps[w] = 0
+    ep_len_buf[w] = 0
+    for k in range(ep_sum.shape[1]):
+        ep_sum[w, k] = 0.0
+
+
+@wp.kernel
+def advance_rng_kernel(rng_counter: wp.array(dtype=wp.int32)):
+    rng_counter[0] = rng_counter[0] + 1
+
+
+__all__ = ["policy_layout", "critic_layout", "CAUSES", "ObsParams", "ObsIndex"]

@@ -1,0 +1,76 @@
+"""Task registry: a task name maps to a factory of :class:`EnvConfig` and a one-line description.
+
+Built-in tasks (more are registered from ``tasks/``)::
+
+    sym6          legs, 6 km/h, clock on
+    sym6_noclock  legs, 6 km/h, clock off (48-dim observation)
+    wbc6          whole-body (shoulder pitch released), 6 km/h
+
+    register_task("my_task", lambda: EnvConfig(...), "what it trains")
+    cfg = make_task_config("sym6", num_envs=64, clock=False)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Callable
+
+from .config import SIX_KMH, EnvConfig
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    name: str
+    factory: Callable[[], EnvConfig]
+    description: str
+
+
+_TASKS: dict[str, TaskSpec] = {}
+
+
+def register_task(name: str, factory: Callable[[], EnvConfig], description: str, *,
+                  overwrite: bool = False) -> None:
+    """Register ``factory`` (no arguments, returns a fresh EnvConfig) under ``name``.
+    Re-registering a name raises unless ``overwrite=True``."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"task name must be a non-empty string, got {name!r}")
+    if not callable(factory):
+        raise TypeError(f"factory of task {name!r} must be callable, got {type(factory).__name__}")
+    if name in _TASKS and not overwrite:
+        raise ValueError(f"task {name!r} is already registered (pass overwrite=True to replace it)")
+    _TASKS[name] = TaskSpec(name, factory, str(description))
+
+
+def task_names() -> tuple[str, ...]:
+    """Registered task names, sorted."""
+    return tuple(sorted(_TASKS))
+
+
+def task_spec(name: str) -> TaskSpec:
+    if name not in _TASKS:
+        raise ValueError(f"unknown task {name!r}; known tasks: {', '.join(task_names())}")
+    return _TASKS[name]
+
+
+def make_task_config(name: str, **overrides) -> EnvConfig:
+    """A fresh EnvConfig of task ``name`` with top-level fields replaced by ``overrides``
+    (validated again by ``EnvConfig.__post_init__``)."""
+    cfg = task_spec(name).factory()
+    if not isinstance(cfg, EnvConfig):
+        raise TypeError(f"factory of task {name!r} returned {type(cfg).__name__}, not EnvConfig")
+    allowed = {f.name for f in dataclasses.fields(EnvConfig)}
+    unknown = sorted(set(overrides) - allowed)
+    if unknown:
+        raise ValueError(f"unknown EnvConfig override(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
+    return dataclasses.replace(cfg, **overrides) if overrides else cfg
+
+
+register_task("sym6", lambda: EnvConfig(variant="legs", command_schedule=((0.0, SIX_KMH),)),
+              "legs, forward walking at 6 km/h with the 2 Hz clock (50-dim observation)")
+register_task("sym6_noclock", lambda: EnvConfig(variant="legs", clock=False, command_schedule=((0.0, SIX_KMH),)),
+              "legs, forward walking at 6 km/h without clock phases (48-dim observation)")
+register_task("wbc6", lambda: EnvConfig(variant="wbc", command_schedule=((0.0, SIX_KMH),)),
+              "whole-body coordination (shoulder pitch released), 6 km/h (56-dim observation)")
+
+__all__ = ["TaskSpec", "register_task", "task_names", "task_spec", "make_task_config"]

@@ -1,0 +1,196 @@
+"""mujoco_warp model/data for N worlds: buffer sizing from the model, the physics substeps,
+the on-device overflow flag and CUDA-graph capture of a whole control step."""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Optional
+
+import mujoco
+import mujoco_warp as mjw
+import numpy as np
+import warp as wp
+
+from ..mjcf import load_model
+
+# Overflow bits that mean dropped contacts or constraint rows (solver iteration caps are not
+# errors: Newton stops at its cap with a usable solution).
+FATAL_OVERFLOW = int(mjw.OverflowType.NEFC | mjw.OverflowType.NJMAX_NNZ | mjw.OverflowType.BROADPHASE
+                     | mjw.OverflowType.NARROWPHASE | mjw.OverflowType.CCD | mjw.OverflowType.NVMAX)
+# Our own bits (above mujoco_warp's) in the sticky flag.
+OWN_NACON_BIT = 1 << 20
+OWN_NEFC_BIT = 1 << 21
+
+
+class SimulationOverflowError(RuntimeError):
+    """Contacts or constraint rows did not fit the allocated buffers (they would be dropped)."""
+
+
+def _rows_per_contact(mjm: mujoco.MjModel, condim: int) -> int:
+    if condim == 1:
+        return 1
+    return 2 * (condim - 1) if mjm.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL else condim
+
+
+def _contacts_per_pair(t1: int, t2: int) -> int:
+    """Upper bound of contacts MuJoCo generates for one geom pair of these types."""
+    G = mujoco.mjtGeom
+    types = {t1, t2}
+    if G.mjGEOM_SPHERE in types:
+        return 1
+    if G.mjGEOM_CAPSULE in types and G.mjGEOM_PLANE in types:
+        return 2
+    return 8  # box/mesh pairs (mjMAXCONPAIR bound used by MuJoCo is 50; our model has none)
+
+
+def colliding_pairs(mjm: mujoco.MjModel) -> list[tuple[int, int]]:
+    """Geom pairs that pass MuJoCo's contype/conaffinity filter (different, non-welded bodies,
+    parent-child filtered as MuJoCo does by default) plus explicit <pair>s."""
+    pairs = []
+    body_weld = mjm.body_weldid
+    for i in range(mjm.ngeom):
+        for j in range(i + 1, mjm.ngeom):
+            ci, ai, cj, aj = mjm.geom_contype[i], mjm.geom_conaffinity[i], mjm.geom_contype[j], mjm.geom_conaffinity[j]
+            if not ((ci & aj) or (cj & ai)):
+                continue
+            bi, bj = mjm.geom_bodyid[i], mjm.geom_bodyid[j]
+            if body_weld[bi] == body_weld[bj]:
+                continue
+            pi, pj = body_weld[mjm.body_parentid[body_weld[bi]]], body_weld[mjm.body_parentid[body_weld[bj]]]
+            if not (mjm.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_FILTERPARENT):
+                if (pi == body_weld[bj] and body_weld[bj] != 0) or (pj == body_weld[bi] and body_weld[bi] != 0):
+                    continue
+            pairs.append((i, j))
+    for p in range(mjm.npair):
+        pairs.append((int(mjm.pair_geom1[p]), int(mjm.pair_geom2[p])))
+    return pairs
+
+
+def worst_case_sizes(mjm: mujoco.MjModel) -> tuple[int, int]:
+    """(contacts, constraint rows) per world in the worst case: every colliding pair in contact,
+    every equality row, every joint limit active and every dof with friction loss."""
+    ncon, nrows_con = 0, 0
+    for i, j in colliding_pairs(mjm):
+        k = _contacts_per_pair(int(mjm.geom_type[i]), int(mjm.geom_type[j]))
+        condim = max(int(mjm.geom_condim[i]), int(mjm.geom_condim[j]))
+        ncon += k
+        nrows_con += k * _rows_per_contact(mjm, condim)
+    eq_rows = {int(mujoco.mjtEq.mjEQ_CONNECT): 3, int(mujoco.mjtEq.mjEQ_WELD): 6}
+    neq_rows = sum(eq_rows.get(int(t), 1) for t in mjm.eq_type)
+    nlimit = int(np.sum(mjm.jnt_limited)) + (int(np.sum(mjm.tendon_limited)) if mjm.ntendon else 0)
+    nfriction = int(np.sum(mjm.dof_frictionloss > 0))
+    return ncon, neq_rows + nrows_con + nlimit + nfriction
+
+
+class Simulation:
+    """``num_envs`` worlds of one model variant on one Warp device.
+
+    ``nconmax``/``njmax`` default to the model's worst case (see :func:`worst_case_sizes`:
+    legs: 8 sole contacts; 18 loop-closure rows + 8 x 4 pyramidal contact rows + 30 joint limits
+    = 80 rows) times ``safety``. Overflow is accumulated on device into a sticky flag by
+    :meth:`record_overflow` (graph-capturable, no host sync) and raised by :meth:`check_overflow`.
+    """
+
+    def __init__(self, variant: str, num_envs: int, device: wp.context.Device, nconmax: Optional[int] = None,
+                 njmax: Optional[int] = None, safety: float = 1.5) -> None:
+        self.variant = variant
+        self.num_envs = int(num_envs)
+        self.device = device
+        self.mjm = load_model(variant)
+        ncon, nrows = worst_case_sizes(self.mjm)
+        self.nconmax = int(nconmax) if nconmax is not None else max(1, math.ceil(safety * ncon))
+        self.njmax = int(njmax) if njmax is not None else max(1, math.ceil(safety * nrows))
+        with wp.ScopedDevice(device):
+            self.m = mjw.put_model(self.mjm)
+            self.d = mjw.make_data(self.mjm, nworld=self.num_envs, nconmax=self.nconmax, njmax=self.njmax)
+            self.overflow_flag = wp.zeros(1, dtype=wp.int32)
+        self.timestep = float(self.mjm.opt.timestep)
+
+    @property
+    def naconmax(self) -> int:
+        return int(self.d.naconmax)
+
+    def step(self, nsteps: int) -> None:
+        """``nsteps`` physics steps of every world (ctrl held)."""
+        for _ in range(nsteps):
+            mjw.step(self.m, self.d)
+
+    def record_overflow(self) -> None:
+        """OR this step's overflow state of every world into the sticky flag (device only)."""
+        wp.launch(_record_overflow_kernel, self.num_envs,
+                  inputs=[self.d.overflow, self.d.nacon, self.d.nefc, self.naconmax, self.njmax, FATAL_OVERFLOW],
+                  outputs=[self.overflow_flag], device=self.device)
+
+    def clear_overflow(self) -> None:
+        self.overflow_flag.zero_()
+
+    def check_overflow(self) -> None:
+        """Raise :class:`SimulationOverflowError` if any recorded step overflowed (host sync)."""
+        flag = int(self.overflow_flag.numpy()[0])
+        if flag == 0:
+            return
+        names = [t.name for t in mjw.OverflowType if t.value and t.value & flag and t != mjw.OverflowType.ALL]
+        if flag & OWN_NACON_BIT:
+            names.append("nacon > naconmax")
+        if flag & OWN_NEFC_BIT:
+            names.append("nefc > njmax")
+        raise SimulationOverflowError(
+            f"mujoco_warp buffer overflow ({', '.join(sorted(set(names)))}): contacts or constraint rows were "
+            f"dropped. Allocated nconmax={self.nconmax} per world (naconmax={self.naconmax}), njmax={self.njmax}; "
+            "raise EnvConfig.nconmax / njmax / size_safety_factor.")
+
+
+@wp.kernel
+def _record_overflow_kernel(overflow: wp.array(dtype=int), nacon: wp.array(dtype=int), nefc: wp.array(dtype=int),
+                            naconmax: int, njmax: int, fatal: int, flag: wp.array(dtype=wp.int32)):
+    w = wp.tid()
+    bits = overflow[w] & fatal
+    if w == 0 and nacon[0] > naconmax:
+        bits = bits | 1048576  # OWN_NACON_BIT
+    if nefc[w] > njmax:
+        bits = bits | 2097152  # OWN_NEFC_BIT
+    if bits != 0:
+        wp.atomic_or(flag, 0, bits)
+
+
+class ControlStepGraph:
+    """Runs ``fn`` (a sequence of Warp launches writing only preallocated arrays), captured once
+    as a CUDA graph and replayed on CUDA devices; called directly on CPU or when disabled.
+
+    The first call on CUDA runs ``fn`` eagerly (loads every module), the second captures it;
+    ``warmup()`` does the eager run explicitly so that the caller can undo its effect."""
+
+    def __init__(self, fn: Callable[[], None], device: wp.context.Device, enabled: bool = True) -> None:
+        self.fn = fn
+        self.device = device
+        self.enabled = bool(enabled and device.is_cuda)
+        self.graph = None
+        self._warm = False
+
+    @property
+    def captured(self) -> bool:
+        return self.graph is not None
+
+    def warmup(self) -> None:
+        with wp.ScopedDevice(self.device):
+            self.fn()
+        self._warm = True
+
+    def capture(self) -> None:
+        if not self.enabled or self.graph is not None:
+            return
+        with wp.ScopedDevice(self.device):
+            with wp.ScopedCapture() as cap:
+                self.fn()
+        self.graph = cap.graph
+
+    def __call__(self) -> None:
+        if self.graph is not None:
+            wp.capture_launch(self.graph)
+        else:
+            with wp.ScopedDevice(self.device):
+                self.fn()
+
+
+__all__ = ["Simulation", "SimulationOverflowError", "ControlStepGraph", "worst_case_sizes", "colliding_pairs",
+           "FATAL_OVERFLOW"]

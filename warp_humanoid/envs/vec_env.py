@@ -1,0 +1,331 @@
+"""The RSL-RL ``VecEnv`` of the humanoid: N mujoco_warp worlds stepped on one device.
+
+One ``step`` = write the actions into a persistent buffer, run the control step (captured once
+as a CUDA graph on CUDA, called directly on CPU) and wrap the result buffers as torch tensors
+(zero-copy views, cloned once for the caller). The control step, all on device:
+
+1. clip a to [-1, 1] (RSL-RL's Gaussian samples are unbounded), PD targets of Eq. (7) -> ctrl;
+2. ``decimation`` mujoco_warp steps; the position actuators apply Eq. (8) every substep with
+   the model's gains and torque limits (forcerange);
+3. overflow state -> sticky flag; episode counters; non-finite state detection;
+4. per-foot contact forces, fused observation / termination kernel, leg-box overlap;
+5. rewards (RewardComputer), reward of non-finite worlds set to 0, episode statistics;
+6. masked reset of ended worlds: ``reset_data(mask)``, init keyframe + noise, reward state,
+   ``mjw.forward`` (kinematics, velocities and contacts of the new states; it also restores the
+   shared contact count that resetting world 0 zeroes), observations of the reset worlds.
+
+Returned observations of ended worlds are those of their new episode (RSL-RL convention);
+rewards, dones and ``time_outs`` belong to the step that ended them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import mujoco_warp as mjw
+import numpy as np
+import torch
+import warp as wp
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from ..geometry import leg_overlap
+from ..names import PASSIVE_JOINTS, SIDES, bounding_box_names, motor_names, sole_sphere_names
+from ..rewards import TERM_NAMES, RewardComputer, RewardInputs
+from ..robot_spec import default_spec
+from . import observations as ob
+from .config import EnvConfig
+from .sim import ControlStepGraph, Simulation
+
+
+class HumanoidVecEnv(VecEnv):
+    """RSL-RL vectorised environment (rsl-rl-lib 5.5 interface).
+
+    Attributes: ``num_envs``, ``num_actions`` (12 legs / 14 wbc), ``max_episode_length``
+    (control steps), ``episode_length_buf`` (torch int32 (N,); assigning a tensor copies it
+    into the device buffer that drives the time limit), ``device`` (torch device string),
+    ``cfg`` (:class:`EnvConfig`), ``policy_layout`` / ``critic_layout`` (name -> slice),
+    ``reward_terms`` (term -> weighted (N,) of the last step, views), ``sim`` (:class:`Simulation`).
+    """
+
+    def __init__(self, cfg: EnvConfig, device: str = "cpu") -> None:
+        self.cfg = cfg
+        self.wp_device = wp.get_device(device)
+        self.device = str(wp.device_to_torch(self.wp_device))
+        self.num_envs = N = cfg.num_envs
+        self.sim = sim = Simulation(cfg.variant, N, self.wp_device, cfg.nconmax, cfg.njmax, cfg.size_safety_factor)
+        mjm = sim.mjm
+        self.motor_names = motor_names(cfg.variant)
+        self.num_actions = M = len(self.motor_names)
+        act_names = tuple(mjm.actuator(i).name for i in range(mjm.nu))
+        if act_names != self.motor_names:
+            raise RuntimeError(f"model actuators {act_names} are not the motors {self.motor_names} in order")
+        self.control_dt = sim.timestep * cfg.decimation
+        if not math.isclose(cfg.reward.control_dt, self.control_dt, rel_tol=1e-9, abs_tol=1e-12):
+            raise ValueError(f"reward.control_dt = {cfg.reward.control_dt} s but decimation x timestep = "
+                             f"{cfg.decimation} x {sim.timestep} = {self.control_dt} s; set both consistently")
+        self.max_episode_length = cfg.max_episode_length(sim.timestep)
+        if self.max_episode_length < 1:
+            raise ValueError(f"episode_length_s = {cfg.episode_length_s} s is shorter than one control step")
+        self.robot_weight = float(default_spec().weight())
+        self.policy_layout = ob.policy_layout(M, cfg.clock)
+        self.critic_layout = ob.critic_layout(M, cfg.clock)
+        self.num_obs = self.policy_layout["vx_cmd"].stop
+        self.num_critic_obs = self.critic_layout["passive_q"].stop
+
+        with wp.ScopedDevice(self.wp_device):
+            self._build_indices()
+            self._allocate(N, M)
+            self.rewards = RewardComputer(cfg.reward, N, M, cfg.variant == "wbc", self.wp_device)
+            self._reward_inputs = RewardInputs(
+                vx=self._vx, vx_cmd=self._vx_cmd, y=self._y, dz=self._dz, euler=self._euler, motor_q=self._motor_q,
+                motor_qd=self._motor_qd, motor_tau=sim.d.actuator_force, foot_vel=self._foot_vel,
+                foot_fn=self._foot_fn, foot_z=self._foot_z, t=self._t, actions=self._act, prev_actions=self._act1,
+                prev_prev_actions=self._act2, robot_weight=self.robot_weight)
+        self._torch_views()
+        self._graph = ControlStepGraph(self._control_step, self.wp_device, cfg.cuda_graph)
+        if self._graph.enabled:
+            self._graph.warmup()        # eager run: loads every module before capture
+        self.reset()                    # undoes the warm-up: every world, counter and statistic
+        self._graph.capture()
+        self._step_count = 0
+
+    # ------------------------------------------------------------------ setup
+    def _build_indices(self) -> None:
+        mjm, cfg = self.sim.mjm, self.cfg
+        jq = lambda name: int(mjm.jnt_qposadr[mjm.joint(name).id])
+        jd = lambda name: int(mjm.jnt_dofadr[mjm.joint(name).id])
+        i32 = lambda v: wp.array(np.asarray(v, dtype=np.int32), dtype=wp.int32)
+        f32 = lambda v: wp.array(np.asarray(v, dtype=np.float32), dtype=float)
+        pelvis = mjm.joint("pelvis").id
+        key = mjm.key("init")
+        self._key_qpos = f32(key.qpos)
+        self._key_ctrl = f32(key.ctrl)
+        sole = [mjm.geom(n).id for s in SIDES for n in sole_sphere_names(s)]
+        feet = [mjm.body(f"{s}_foot").id for s in SIDES]
+        geom_foot = np.full(mjm.ngeom, -1, dtype=np.int32)
+        for k, g in enumerate(sole):
+            geom_foot[g] = k // 4
+        self._geom_foot = i32(geom_foot)
+        self._box_ids = i32([mjm.geom(n).id for s in SIDES for n in bounding_box_names(s)])
+        ix = ob.ObsIndex()
+        ix.motor_qadr = i32([jq(n) for n in self.motor_names])
+        ix.motor_dadr = i32([jd(n) for n in self.motor_names])
+        ix.passive_qadr = i32([jq(f"{s}_{j}") for s in SIDES for j in PASSIVE_JOINTS])
+        ix.sole_geom = i32(sole)
+        ix.sole_radius = f32([mjm.geom_size[g][0] for g in sole])
+        ix.foot_body = i32(feet)
+        ix.foot_root = i32([mjm.body_rootid[b] for b in feet])
+        ix.cmd_start = f32([s[0] for s in cfg.command_schedule])
+        ix.cmd_vx = f32([s[1] for s in cfg.command_schedule])
+        self._ix = ix
+        p = ob.ObsParams()
+        p.pelvis_qadr = int(mjm.jnt_qposadr[pelvis])
+        p.pelvis_dadr = int(mjm.jnt_dofadr[pelvis])
+        p.init_z = float(key.qpos[p.pelvis_qadr + 2])
+        p.control_dt = float(self.control_dt)
+        p.clock = 1 if cfg.clock else 0
+        p.clock_period = float(cfg.reward.period)
+        p.weight = self.robot_weight
+        p.max_ep_len = int(self.max_episode_length)
+        p.max_lateral = float(cfg.max_lateral)
+        p.min_dz = float(cfg.min_height_change)
+        p.max_tilt = float(cfg.max_tilt)
+        self._p = p
+        hips = [f"{s}_{j}" for s in SIDES for j in ("hip_yaw", "hip_roll", "hip_pitch")]
+        self._hip_qadr = i32([jq(n) for n in hips])
+        self._hip_act = i32([self.motor_names.index(n) for n in hips])
+        lo, hi = mjm.actuator_ctrlrange[:, 0], mjm.actuator_ctrlrange[:, 1]
+        if not np.all(mjm.actuator_ctrllimited) or not np.all(hi > lo):
+            raise RuntimeError("every actuator needs a ctrlrange (the motor limits of Eq. 7)")
+        self.ctrl_lower, self.ctrl_upper = lo.astype(np.float64).copy(), hi.astype(np.float64).copy()
+        self._ctrl_lo, self._ctrl_hi = f32(lo), f32(hi)
+
+    def _allocate(self, N: int, M: int) -> None:
+        z = lambda *shape, dtype=float: wp.zeros(shape, dtype=dtype)
+        self._actions_in = z(N, M)
+        self._act, self._act1, self._act2 = z(N, M), z(N, M), z(N, M)
+        self._obs_policy = z(N, self.num_obs)
+        self._obs_critic = z(N, self.num_critic_obs)
+        self._vx, self._vx_cmd, self._y, self._dz, self._t = z(N), z(N), z(N), z(N), z(N)
+        self._euler = z(N, 3)
+        self._motor_q, self._motor_qd = z(N, M), z(N, M)
+        self._foot_vel, self._foot_fn, self._foot_z = z(N, 6), z(N, 2), z(N, 2)
+        self._foot_contact = z(N, 2, dtype=wp.int32)
+        self._overlap = z(N, dtype=wp.int32)
+        self._ep_steps = z(N, dtype=wp.int32)
+        self._ep_len_buf = z(N, dtype=wp.int32)
+        self._nonfinite = z(N, dtype=wp.int32)
+        self._causes = z(N, ob.N_CAUSES, dtype=wp.int32)
+        self._done = z(N, dtype=wp.int32)
+        self._time_out = z(N, dtype=wp.int32)
+        self._reset_mask = z(N, dtype=wp.bool)
+        self._all_mask = wp.array(np.ones(N, dtype=bool), dtype=wp.bool)
+        K = len(TERM_NAMES)
+        self._ep_sum, self._last_ep, self._has_last = z(N, K), z(N, K), z(N)
+        self._rng_counter = z(1, dtype=wp.int32)
+        self._nonfinite_actions = z(1, dtype=wp.int32)
+        self._contact_ids = wp.array(np.arange(self.sim.naconmax, dtype=np.int32), dtype=wp.int32)
+        self._contact_force = wp.zeros(self.sim.naconmax, dtype=wp.spatial_vector)
+
+    def _torch_views(self) -> None:
+        t = wp.to_torch
+        self._t_actions_in = t(self._actions_in)
+        self._t_obs_policy, self._t_obs_critic = t(self._obs_policy), t(self._obs_critic)
+        self._t_total, self._t_terms = t(self.rewards.total), t(self.rewards.terms)
+        self._t_done, self._t_time_out, self._t_causes = t(self._done), t(self._time_out), t(self._causes)
+        self._t_ep_len_buf = t(self._ep_len_buf)
+        self._t_last_ep, self._t_has_last = t(self._last_ep), t(self._has_last)
+        self._t_overlap, self._t_foot_contact = t(self._overlap), t(self._foot_contact)
+        self._t_nonfinite_actions = t(self._nonfinite_actions)
+        self.reward_terms = {name: self._t_terms[:, k] for k, name in enumerate(TERM_NAMES)}
+
+    # ------------------------------------------------------------------ device work
+    def _observe(self, mask: wp.array, update_done: bool) -> None:
+        d = self.sim.d
+        mjw.contact_force(self.sim.m, d, self._contact_ids, False, self._contact_force)
+        wp.launch(ob.zero_foot_force_kernel, self.num_envs, inputs=[mask], outputs=[self._foot_fn])
+        wp.launch(ob.accumulate_foot_force_kernel, self.sim.naconmax,
+                  inputs=[mask, d.nacon, self.sim.naconmax, d.contact.worldid, d.contact.geom, self._contact_force,
+                          self._geom_foot], outputs=[self._foot_fn])
+        wp.launch(ob.observe_kernel, self.num_envs,
+                  inputs=[self._p, self._ix, mask, 1 if update_done else 0, d.qpos, d.qvel, d.geom_xpos, d.cvel,
+                          d.subtree_com, self._ep_steps, self._ep_len_buf, self._foot_fn, self._act, self._nonfinite],
+                  outputs=[self._obs_policy, self._obs_critic, self._vx, self._vx_cmd, self._y, self._dz, self._euler,
+                           self._motor_q, self._motor_qd, self._foot_vel, self._foot_z, self._foot_contact, self._t,
+                           self._causes, self._done, self._time_out, self._reset_mask])
+
+    def _reset_masked(self) -> None:
+        """Reset the worlds in ``_reset_mask`` (device only, graph-capturable)."""
+        sim, cfg = self.sim, self.cfg
+        mjw.reset_data(sim.m, sim.d, reset=self._reset_mask)
+        wp.launch(ob.reset_init_kernel, self.num_envs,
+                  inputs=[self._reset_mask, self._key_qpos, self._key_ctrl, self._hip_qadr, self._hip_act,
+                          float(cfg.init_noise_hip), float(cfg.init_noise_yaw), self._p.pelvis_qadr, int(cfg.seed),
+                          self._rng_counter],
+                  outputs=[sim.d.qpos, sim.d.ctrl, self._act, self._act1, self._act2, self._ep_steps,
+                           self._ep_len_buf, self._ep_sum])
+        wp.launch(ob.advance_rng_kernel, 1, outputs=[self._rng_counter])
+        self.rewards.reset(self._reset_mask)
+        mjw.forward(sim.m, sim.d)
+        self._observe(self._reset_mask, update_done=False)
+
+    def _control_step(self) -> None:
+        sim, N, M = self.sim, self.num_envs, self.num_actions
+        d = sim.d
+        self._nonfinite_actions.zero_()
+        wp.launch(ob.apply_actions_kernel, (N, M), inputs=[self._actions_in, self._ctrl_lo, self._ctrl_hi],
+                  outputs=[self._act, self._act1, self._act2, d.ctrl, self._nonfinite_actions])
+        sim.step(self.cfg.decimation)
+        sim.record_overflow()
+        wp.launch(ob.advance_kernel, N, inputs=[d.qpos, d.qvel], outputs=[self._ep_steps, self._ep_len_buf,
+                                                                           self._nonfinite])
+        self._observe(self._all_mask, update_done=True)
+        leg_overlap(d.geom_xpos, d.geom_xmat, self._box_ids, sim.m.geom_size, self._overlap)
+        self.rewards.compute(self._reward_inputs)
+        wp.launch(ob.episode_stats_kernel, N,
+                  inputs=[self._nonfinite, self._done, self._ep_steps],
+                  outputs=[self.rewards.terms, self.rewards.total, self._ep_sum, self._last_ep, self._has_last])
+        self._reset_masked()
+
+    def _run_on_device(self, fn) -> None:
+        """Run ``fn`` on Warp's stream, ordered after/before the current torch stream on CUDA."""
+        if not self.wp_device.is_cuda:
+            fn()
+            return
+        torch_stream = wp.stream_from_torch(torch.cuda.current_stream(self.device))
+        warp_stream = wp.get_stream(self.wp_device)
+        warp_stream.wait_stream(torch_stream)
+        fn()
+        torch_stream.wait_stream(warp_stream)
+
+    # ------------------------------------------------------------------ VecEnv API
+    @property
+    def episode_length_buf(self) -> torch.Tensor:
+        """Control steps since reset as seen by the time limit (torch int32 view of the device buffer)."""
+        return self._t_ep_len_buf
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        value = torch.as_tensor(value, device=self.device)
+        if value.shape != (self.num_envs,):
+            raise ValueError(f"episode_length_buf must have shape ({self.num_envs},), got {tuple(value.shape)}")
+        self._t_ep_len_buf.copy_(value.to(torch.int32))
+
+    def get_observations(self) -> TensorDict:
+        """Current observations: groups ``policy`` (N, 50/56/48/54) and ``critic`` (policy + 16
+        privileged values), fresh copies."""
+        return TensorDict({"policy": self._t_obs_policy.clone(), "critic": self._t_obs_critic.clone()},
+                          batch_size=[self.num_envs], device=self.device)
+
+    def reset(self) -> TensorDict:
+        """Reset every world (new episodes, zero statistics and overflow flag); returns the observations."""
+        def fn():
+            self._reset_mask.fill_(True)
+            self._last_ep.zero_()
+            self._has_last.zero_()
+            self._causes.zero_()
+            self._done.zero_()
+            self._time_out.zero_()
+            self._nonfinite.zero_()
+            self._overlap.zero_()
+            self._rng_counter.zero_()
+            self.rewards.total.zero_()
+            self.rewards.terms.zero_()
+            self._reset_masked()
+            self._reset_mask.fill_(False)
+            self.sim.clear_overflow()
+        with wp.ScopedDevice(self.wp_device):
+            self._run_on_device(fn)
+        return self.get_observations()
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        if not isinstance(actions, torch.Tensor):
+            raise TypeError(f"actions must be a torch.Tensor, got {type(actions).__name__}")
+        if tuple(actions.shape) != (self.num_envs, self.num_actions):
+            raise ValueError(f"actions must have shape ({self.num_envs}, {self.num_actions}), got {tuple(actions.shape)}")
+        self._t_actions_in.copy_(actions)
+        self._run_on_device(self._graph)
+        self._step_count += 1
+        k = self.cfg.overflow_check_interval
+        if k and self._step_count % k == 0:
+            self.sim.check_overflow()
+        extras = {"time_outs": self._t_time_out.bool(), "log": self._episode_log()}
+        return self.get_observations(), self._t_total.clone(), self._t_done.long(), extras
+
+    def check_overflow(self) -> None:
+        """Raise SimulationOverflowError if any step so far overflowed the contact/constraint buffers."""
+        self.sim.check_overflow()
+
+    # ------------------------------------------------------------------ logging
+    def _episode_log(self) -> dict[str, torch.Tensor]:
+        """Sync-free log scalars: the per-step mean of each weighted reward term over the last
+        completed episode of every world that completed one (``Episode_Reward/<term>``),
+        this step's termination counts by cause, non-finite resets and the leg-overlap rate."""
+        has = self._t_has_last
+        means = (self._t_last_ep * has[:, None]).sum(0) / has.sum().clamp(min=1.0)
+        log = {f"Episode_Reward/{name}": means[k] for k, name in enumerate(TERM_NAMES)}
+        counts = self._t_causes.sum(0).float()
+        for i, cause in enumerate(ob.CAUSES[:4]):
+            log[f"Episode_Termination/{cause}"] = counts[i]
+        log["nonfinite_resets"] = counts[4]
+        log["Metrics/leg_overlap_rate"] = self._t_overlap.float().mean()
+        log["Metrics/nonfinite_actions"] = self._t_nonfinite_actions[0].float()
+        return log
+
+    @property
+    def foot_contact(self) -> torch.Tensor:
+        """(N, 2) int32 per-foot in-contact flag (summed sole normal force > 0), left, right."""
+        return self._t_foot_contact
+
+    @property
+    def leg_overlap(self) -> torch.Tensor:
+        """(N,) int32: 1 where a left leg box overlaps a right leg box (Sect. 2.4), last step."""
+        return self._t_overlap
+
+    def close(self) -> None:
+        self._graph = None
+
+
+__all__ = ["HumanoidVecEnv"]
