@@ -105,6 +105,30 @@ class Simulation:
             self.d = mjw.make_data(self.mjm, nworld=self.num_envs, nconmax=self.nconmax, njmax=self.njmax)
             self.overflow_flag = wp.zeros(1, dtype=wp.int32)
         self.timestep = float(self.mjm.opt.timestep)
+        self._scrub_views = self._per_world_float_views()
+
+    def _per_world_float_views(self) -> list[wp.array]:
+        """(nworld, -1) float32 views of every per-world float array of Data (and its efc)."""
+        views = []
+        for obj in (self.d, self.d.efc):
+            for name in sorted(vars(obj)):
+                a = getattr(obj, name, None)
+                if not isinstance(a, wp.array) or a.ndim < 1 or a.shape[0] != self.num_envs or a.size == 0:
+                    continue
+                if getattr(a.dtype, "_wp_scalar_type_", a.dtype) != wp.float32 or not a.is_contiguous:
+                    continue
+                flat = a.view(wp.float32) if a.dtype != wp.float32 else a
+                views.append(flat.reshape((self.num_envs, flat.size // self.num_envs)))
+        return views
+
+    def scrub_nonfinite(self, mask: wp.array) -> None:
+        """Replace NaN/Inf by 0 in every per-world float array of the masked worlds.
+
+        ``reset_data`` resets the state, but mujoco_warp's forward pass reads some derived arrays
+        before rewriting them (``cvel``/``cdof_dot`` were observed), so a NaN of a diverged world
+        would survive its reset; finite values are left untouched."""
+        for v in self._scrub_views:
+            wp.launch(_scrub_kernel, v.shape, inputs=[mask], outputs=[v], device=self.device)
 
     @property
     def naconmax(self) -> int:
@@ -151,6 +175,13 @@ def _record_overflow_kernel(overflow: wp.array(dtype=int), nacon: wp.array(dtype
         bits = bits | 2097152  # OWN_NEFC_BIT
     if bits != 0:
         wp.atomic_or(flag, 0, bits)
+
+
+@wp.kernel
+def _scrub_kernel(mask: wp.array(dtype=wp.bool), a: wp.array2d(dtype=wp.float32)):
+    w, i = wp.tid()
+    if mask[w] and not wp.isfinite(a[w, i]):
+        a[w, i] = 0.0
 
 
 class ControlStepGraph:

@@ -200,6 +200,7 @@ class HumanoidVecEnv(VecEnv):
         """Reset the worlds in ``_reset_mask`` (device only, graph-capturable)."""
         sim, cfg = self.sim, self.cfg
         mjw.reset_data(sim.m, sim.d, reset=self._reset_mask)
+        sim.scrub_nonfinite(self._reset_mask)
         wp.launch(ob.reset_init_kernel, self.num_envs,
                   inputs=[self._reset_mask, self._key_qpos, self._key_ctrl, self._hip_qadr, self._hip_act,
                           float(cfg.init_noise_hip), float(cfg.init_noise_yaw), self._p.pelvis_qadr, int(cfg.seed),
@@ -279,6 +280,40 @@ class HumanoidVecEnv(VecEnv):
         with wp.ScopedDevice(self.wp_device):
             self._run_on_device(fn)
         return self.get_observations()
+
+    def reset_worlds(self, mask: torch.Tensor) -> TensorDict:
+        """Reset only the worlds where ``mask`` (bool (N,)) is True, as an ended episode would be
+        reset inside ``step``; the other worlds are untouched. Returns the observations."""
+        mask = torch.as_tensor(mask, device=self.device)
+        if mask.dtype != torch.bool or tuple(mask.shape) != (self.num_envs,):
+            raise ValueError(f"mask must be a bool tensor of shape ({self.num_envs},), got {mask.dtype} "
+                             f"{tuple(mask.shape)}")
+        t_mask = wp.to_torch(self._reset_mask)
+
+        def fn():
+            t_mask.copy_(mask)
+            self._reset_masked()
+        with wp.ScopedDevice(self.wp_device):
+            self._run_on_device(fn)
+        return self.get_observations()
+
+    def observe_state(self) -> TensorDict:
+        """Recompute kinematics (``mjw.forward``), observations and the termination flags of the
+        current simulator state without stepping or resetting (for tools and tests that edit
+        ``sim.d.qpos``). Returns the observations; flags are in ``termination_causes``."""
+        def fn():
+            mjw.forward(self.sim.m, self.sim.d)
+            self._nonfinite.zero_()
+            self._observe(self._all_mask, update_done=True)
+        with wp.ScopedDevice(self.wp_device):
+            self._run_on_device(fn)
+        return self.get_observations()
+
+    @property
+    def termination_causes(self) -> dict[str, torch.Tensor]:
+        """Cause -> (N,) int32 flags of the last evaluation ("lateral", "fall", "orientation",
+        "time_out", "nonfinite"); views."""
+        return {c: self._t_causes[:, i] for i, c in enumerate(ob.CAUSES)}
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         if not isinstance(actions, torch.Tensor):
