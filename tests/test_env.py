@@ -320,11 +320,10 @@ def test_partial_reset_touches_only_masked_worlds(legs_env):
 
 
 # ------------------------------------------------------------------------------ RSL-RL
-def test_rsl_rl_learn_two_iterations(legs_env, tmp_path):
-    from rsl_rl.runners import OnPolicyRunner
-
+def tiny_train_cfg() -> dict:
+    """Flat RSL-RL 5.5 train config (NOTES.md): obs_groups actor/critic, MLPModel, GaussianDistribution."""
     model = {"class_name": "MLPModel", "hidden_dims": [32, 32], "activation": "elu", "obs_normalization": True}
-    cfg = {
+    return {
         "num_steps_per_env": 4, "save_interval": 100, "logger": "tensorboard",
         "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
         "algorithm": {"class_name": "PPO", "num_learning_epochs": 1, "num_mini_batches": 2, "clip_param": 0.2,
@@ -334,6 +333,12 @@ def test_rsl_rl_learn_two_iterations(legs_env, tmp_path):
         "actor": {**model, "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0}},
         "critic": dict(model),
     }
+
+
+def test_rsl_rl_learn_two_iterations(legs_env, tmp_path):
+    from rsl_rl.runners import OnPolicyRunner
+
+    cfg = tiny_train_cfg()
     env = legs_env
     env.reset()
     runner = OnPolicyRunner(env, cfg, log_dir=str(tmp_path), device="cpu")
@@ -405,3 +410,41 @@ def test_benchmark_script_runs_on_cpu(capsys):
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     for k in ("physics_steps_per_s", "env_steps_per_s", "ratio", "nconmax", "njmax"):
         assert k in out and out[k] > 0
+
+
+# ------------------------------------------------------------------------------ CUDA (skipped without a GPU)
+cuda = pytest.mark.skipif(not (wp.is_cuda_available() and torch.cuda.is_available()), reason="needs a CUDA GPU")
+
+
+@cuda
+def test_cuda_graph_env_matches_eager_and_handles_nan():
+    """The captured control step gives the eager result (up to float atomics order) and the
+    non-finite guard works inside the graph."""
+    n = 64
+    graph = make_env("sym6", n, "cuda:0")
+    eager = make_env("sym6", n, "cuda:0", cuda_graph=False)
+    assert graph._graph.captured and not eager._graph.captured
+    gen = torch.Generator(device="cuda:0").manual_seed(0)
+    for _ in range(3):
+        a = torch.rand(n, 12, device="cuda:0", generator=gen) * 2 - 1
+        o1, r1, d1, _ = graph.step(a)
+        o2, r2, d2, _ = eager.step(a)
+        torch.testing.assert_close(o1["critic"], o2["critic"], atol=2e-3, rtol=1e-3)
+        torch.testing.assert_close(r1, r2, atol=1e-4, rtol=1e-3)
+    qpos = graph.sim.d.qpos.numpy()
+    qpos[5, 9] = np.inf
+    graph.sim.d.qpos.assign(qpos)
+    o, r, d, ex = graph.step(torch.zeros(n, 12, device="cuda:0"))
+    assert d[5].item() == 1 and r[5].item() == 0.0 and float(ex["log"]["nonfinite_resets"]) == 1.0
+    assert torch.isfinite(o["critic"]).all() and torch.isfinite(r).all()
+    graph.check_overflow()
+
+
+@cuda
+def test_cuda_rsl_rl_learn(tmp_path):
+    from rsl_rl.runners import OnPolicyRunner
+
+    env = make_env("wbc6", 256, "cuda:0")
+    runner = OnPolicyRunner(env, tiny_train_cfg(), log_dir=str(tmp_path), device="cuda:0")
+    runner.learn(2, init_at_random_ep_len=True)
+    env.check_overflow()

@@ -288,13 +288,9 @@ class HumanoidVecEnv(VecEnv):
         if mask.dtype != torch.bool or tuple(mask.shape) != (self.num_envs,):
             raise ValueError(f"mask must be a bool tensor of shape ({self.num_envs},), got {mask.dtype} "
                              f"{tuple(mask.shape)}")
-        t_mask = wp.to_torch(self._reset_mask)
-
-        def fn():
-            t_mask.copy_(mask)
-            self._reset_masked()
+        wp.to_torch(self._reset_mask).copy_(mask)  # on torch's stream; _run_on_device orders Warp after it
         with wp.ScopedDevice(self.wp_device):
-            self._run_on_device(fn)
+            self._run_on_device(self._reset_masked)
         return self.get_observations()
 
     def observe_state(self) -> TensorDict:
