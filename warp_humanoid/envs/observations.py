@@ -1,5 +1,5 @@
-"""Warp kernels of the control step: action scaling (Eq. 7), per-foot contact forces, the fused
-state/observation/termination kernel (Table 1, Sect. 3.5), resets and episode bookkeeping.
+"""Observation layout (Table 1) and the fused state/observation/termination kernel (Sect. 3.5):
+one thread per world writes both groups (policy, critic), the reward inputs and the reset mask.
 
 Frames and units: world x forward, y left, z up (Sect. 2.1); SI units. Pelvis linear velocity is
 in the world frame (free-joint qvel[0:3]); pelvis angular velocity is in the pelvis (body) frame
@@ -11,8 +11,6 @@ substep's forward pass, i.e. they are at most one physics step (1 ms) old.
 """
 
 from __future__ import annotations
-
-import math
 
 import warp as wp
 
@@ -89,74 +87,6 @@ def command_at(t: float, start: wp.array(dtype=float), vx: wp.array(dtype=float)
         if start[s] <= t:
             v = vx[s]
     return v
-
-
-@wp.kernel
-def apply_actions_kernel(actions_in: wp.array2d(dtype=float), ctrl_lo: wp.array(dtype=float),
-                         ctrl_hi: wp.array(dtype=float), act: wp.array2d(dtype=float),
-                         act1: wp.array2d(dtype=float), act2: wp.array2d(dtype=float),
-                         ctrl: wp.array2d(dtype=float), nonfinite_actions: wp.array(dtype=wp.int32)):
-    """Shift the action history (a_{t-2} <- a_{t-1} <- a_t), clip a_t to [-1, 1] and write the
-    PD target of Eq. (7), theta_d = (hi - lo)/2 a + (hi + lo)/2, into ctrl. A non-finite action
-    (a broken policy) is replaced by 0 and counted."""
-    w, i = wp.tid()
-    a = actions_in[w, i]
-    if not wp.isfinite(a):
-        a = 0.0
-        wp.atomic_add(nonfinite_actions, 0, 1)
-    a = wp.clamp(a, -1.0, 1.0)
-    act2[w, i] = act1[w, i]
-    act1[w, i] = act[w, i]
-    act[w, i] = a
-    lo = ctrl_lo[i]
-    hi = ctrl_hi[i]
-    ctrl[w, i] = 0.5 * (hi - lo) * a + 0.5 * (hi + lo)
-
-
-@wp.kernel
-def advance_kernel(qpos: wp.array2d(dtype=float), qvel: wp.array2d(dtype=float), ep_steps: wp.array(dtype=wp.int32),
-                   ep_len_buf: wp.array(dtype=wp.int32), nonfinite: wp.array(dtype=wp.int32)):
-    """After the physics substeps: count the control step and flag worlds whose state is NaN/Inf."""
-    w = wp.tid()
-    bad = int(0)
-    for i in range(qpos.shape[1]):
-        if not wp.isfinite(qpos[w, i]):
-            bad = 1
-    for i in range(qvel.shape[1]):
-        if not wp.isfinite(qvel[w, i]):
-            bad = 1
-    nonfinite[w] = bad
-    ep_steps[w] = ep_steps[w] + 1
-    ep_len_buf[w] = ep_len_buf[w] + 1
-
-
-@wp.kernel
-def zero_foot_force_kernel(mask: wp.array(dtype=wp.bool), foot_fn: wp.array2d(dtype=float)):
-    w = wp.tid()
-    if mask[w]:
-        foot_fn[w, 0] = 0.0
-        foot_fn[w, 1] = 0.0
-
-
-@wp.kernel
-def accumulate_foot_force_kernel(mask: wp.array(dtype=wp.bool), nacon: wp.array(dtype=int), naconmax: int,
-                                 contact_worldid: wp.array(dtype=int), contact_geom: wp.array(dtype=wp.vec2i),
-                                 contact_force: wp.array(dtype=wp.spatial_vector),
-                                 geom_foot: wp.array(dtype=wp.int32), foot_fn: wp.array2d(dtype=float)):
-    """foot_fn[w, side] += normal force of every contact of a sole sphere of that foot (the
-    contact-frame x component of mj_contactForce, i.e. the summed pyramid normal force) [N]."""
-    c = wp.tid()
-    if c >= wp.min(nacon[0], naconmax):
-        return
-    w = contact_worldid[c]
-    if w < 0 or not mask[w]:
-        return
-    g = contact_geom[c]
-    side = geom_foot[g[0]]
-    if side < 0:
-        side = geom_foot[g[1]]
-    if side >= 0:
-        wp.atomic_add(foot_fn, w, side, wp.spatial_top(contact_force[c])[0])
 
 
 @wp.kernel
@@ -292,79 +222,4 @@ def observe_kernel(
         reset_mask[w] = dn != 0
 
 
-@wp.kernel
-def episode_stats_kernel(nonfinite: wp.array(dtype=wp.int32), done: wp.array(dtype=wp.int32),
-                         ep_steps: wp.array(dtype=wp.int32), terms: wp.array2d(dtype=float),
-                         total: wp.array(dtype=float), ep_sum: wp.array2d(dtype=float),
-                         last_ep: wp.array2d(dtype=float), has_last: wp.array(dtype=float)):
-    """Zero the reward of non-finite worlds (no NaN reaches the learner), accumulate the weighted
-    terms of the episode and, for ended worlds, store the per-step mean of each term."""
-    w = wp.tid()
-    K = terms.shape[1]
-    ok = nonfinite[w] == 0 and wp.isfinite(total[w])
-    if not ok:
-        total[w] = 0.0
-    for k in range(K):
-        if ok:
-            ep_sum[w, k] = ep_sum[w, k] + terms[w, k]
-        else:
-            terms[w, k] = 0.0
-    if done[w] != 0:
-        n = float(wp.max(ep_steps[w], 1))
-        for k in range(K):
-            last_ep[w, k] = ep_sum[w, k] / n
-        has_last[w] = 1.0
-
-
-@wp.kernel
-def reset_init_kernel(mask: wp.array(dtype=wp.bool), key_qpos: wp.array(dtype=float), key_ctrl: wp.array(dtype=float),
-                      hip_qadr: wp.array(dtype=wp.int32), hip_act: wp.array(dtype=wp.int32), noise_hip: float,
-                      noise_yaw: float, pelvis_qadr: int, seed: int, rng_counter: wp.array(dtype=wp.int32),
-                      qpos: wp.array2d(dtype=float), ctrl: wp.array2d(dtype=float), act: wp.array2d(dtype=float),
-                      act1: wp.array2d(dtype=float), act2: wp.array2d(dtype=float), ep_steps: wp.array(dtype=wp.int32),
-                      ep_len_buf: wp.array(dtype=wp.int32), ep_sum: wp.array2d(dtype=float)):
-    """Masked worlds (already cleared by mujoco_warp reset_data): init keyframe qpos and ctrl,
-    uniform noise on the hip joints (PD targets follow) and the pelvis heading, zero action
-    history, episode counters and episode reward sums."""
-    w = wp.tid()
-    if not mask[w]:
-        return
-    nw = qpos.shape[0]
-    rng = wp.rand_init(seed, rng_counter[0] * nw + w)
-    for i in range(qpos.shape[1]):
-        qpos[w, i] = key_qpos[i]
-    for i in range(ctrl.shape[1]):
-        ctrl[w, i] = key_ctrl[i]
-    for j in range(hip_qadr.shape[0]):
-        q = key_qpos[hip_qadr[j]] + noise_hip * (2.0 * wp.randf(rng) - 1.0)
-        qpos[w, hip_qadr[j]] = q
-        ctrl[w, hip_act[j]] = q
-    # heading noise: q = Rz(psi) * q_key, quaternions (w, x, y, z)
-    psi = noise_yaw * (2.0 * wp.randf(rng) - 1.0)
-    cw = wp.cos(0.5 * psi)
-    sz = wp.sin(0.5 * psi)
-    a = pelvis_qadr + 3
-    qw = key_qpos[a]
-    qx = key_qpos[a + 1]
-    qy = key_qpos[a + 2]
-    qz = key_qpos[a + 3]
-    qpos[w, a] = cw * qw - sz * qz
-    qpos[w, a + 1] = cw * qx - sz * qy
-    qpos[w, a + 2] = cw * qy + sz * qx
-    qpos[w, a + 3] = cw * qz + sz * qw
-    for i in range(act.shape[1]):
-        act[w, i] = 0.0
-        act1[w, i] = 0.0
-        act2[w, i] = 0.0
-    ep_steps[w] = 0
-    ep_len_buf[w] = 0
-    for k in range(ep_sum.shape[1]):
-        ep_sum[w, k] = 0.0
-
-
-@wp.kernel
-def advance_rng_kernel(rng_counter: wp.array(dtype=wp.int32)):
-    rng_counter[0] = rng_counter[0] + 1
-
-
-__all__ = ["policy_layout", "critic_layout", "CAUSES", "ObsParams", "ObsIndex"]
+__all__ = ["policy_layout", "critic_layout", "CAUSES", "N_CAUSES", "ObsParams", "ObsIndex", "observe_kernel"]

@@ -35,6 +35,8 @@ from ..names import PASSIVE_JOINTS, SIDES, bounding_box_names, motor_names, sole
 from ..rewards import TERM_NAMES, RewardComputer, RewardInputs
 from ..robot_spec import default_spec
 from . import observations as ob
+from . import resets as rs
+from . import step_kernels as sk
 from .config import EnvConfig
 from .sim import ControlStepGraph, Simulation
 
@@ -185,8 +187,8 @@ class HumanoidVecEnv(VecEnv):
     def _observe(self, mask: wp.array, update_done: bool) -> None:
         d = self.sim.d
         mjw.contact_force(self.sim.m, d, self._contact_ids, False, self._contact_force)
-        wp.launch(ob.zero_foot_force_kernel, self.num_envs, inputs=[mask], outputs=[self._foot_fn])
-        wp.launch(ob.accumulate_foot_force_kernel, self.sim.naconmax,
+        wp.launch(sk.zero_foot_force_kernel, self.num_envs, inputs=[mask], outputs=[self._foot_fn])
+        wp.launch(sk.accumulate_foot_force_kernel, self.sim.naconmax,
                   inputs=[mask, d.nacon, self.sim.naconmax, d.contact.worldid, d.contact.geom, self._contact_force,
                           self._geom_foot], outputs=[self._foot_fn])
         wp.launch(ob.observe_kernel, self.num_envs,
@@ -201,13 +203,13 @@ class HumanoidVecEnv(VecEnv):
         sim, cfg = self.sim, self.cfg
         mjw.reset_data(sim.m, sim.d, reset=self._reset_mask)
         sim.scrub_nonfinite(self._reset_mask)
-        wp.launch(ob.reset_init_kernel, self.num_envs,
+        wp.launch(rs.reset_init_kernel, self.num_envs,
                   inputs=[self._reset_mask, self._key_qpos, self._key_ctrl, self._hip_qadr, self._hip_act,
                           float(cfg.init_noise_hip), float(cfg.init_noise_yaw), self._p.pelvis_qadr, int(cfg.seed),
                           self._rng_counter],
                   outputs=[sim.d.qpos, sim.d.ctrl, self._act, self._act1, self._act2, self._ep_steps,
                            self._ep_len_buf, self._ep_sum])
-        wp.launch(ob.advance_rng_kernel, 1, outputs=[self._rng_counter])
+        wp.launch(rs.advance_rng_kernel, 1, outputs=[self._rng_counter])
         self.rewards.reset(self._reset_mask)
         mjw.forward(sim.m, sim.d)
         self._observe(self._reset_mask, update_done=False)
@@ -216,16 +218,16 @@ class HumanoidVecEnv(VecEnv):
         sim, N, M = self.sim, self.num_envs, self.num_actions
         d = sim.d
         self._nonfinite_actions.zero_()
-        wp.launch(ob.apply_actions_kernel, (N, M), inputs=[self._actions_in, self._ctrl_lo, self._ctrl_hi],
+        wp.launch(sk.apply_actions_kernel, (N, M), inputs=[self._actions_in, self._ctrl_lo, self._ctrl_hi],
                   outputs=[self._act, self._act1, self._act2, d.ctrl, self._nonfinite_actions])
         sim.step(self.cfg.decimation)
         sim.record_overflow()
-        wp.launch(ob.advance_kernel, N, inputs=[d.qpos, d.qvel], outputs=[self._ep_steps, self._ep_len_buf,
+        wp.launch(sk.advance_kernel, N, inputs=[d.qpos, d.qvel], outputs=[self._ep_steps, self._ep_len_buf,
                                                                            self._nonfinite])
         self._observe(self._all_mask, update_done=True)
         leg_overlap(d.geom_xpos, d.geom_xmat, self._box_ids, sim.m.geom_size, self._overlap)
         self.rewards.compute(self._reward_inputs)
-        wp.launch(ob.episode_stats_kernel, N,
+        wp.launch(sk.episode_stats_kernel, N,
                   inputs=[self._nonfinite, self._done, self._ep_steps],
                   outputs=[self.rewards.terms, self.rewards.total, self._ep_sum, self._last_ep, self._has_last])
         self._reset_masked()

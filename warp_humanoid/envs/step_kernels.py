@@ -1,0 +1,98 @@
+"""Warp kernels of the control step around the observation: action scaling (Eq. 7), episode
+counters and non-finite detection, per-foot contact normal forces, reward guard and episode
+statistics. One thread per world (or per contact / per world-and-motor)."""
+
+from __future__ import annotations
+
+import warp as wp
+
+@wp.kernel
+def apply_actions_kernel(actions_in: wp.array2d(dtype=float), ctrl_lo: wp.array(dtype=float),
+                         ctrl_hi: wp.array(dtype=float), act: wp.array2d(dtype=float),
+                         act1: wp.array2d(dtype=float), act2: wp.array2d(dtype=float),
+                         ctrl: wp.array2d(dtype=float), nonfinite_actions: wp.array(dtype=wp.int32)):
+    """Shift the action history (a_{t-2} <- a_{t-1} <- a_t), clip a_t to [-1, 1] and write the
+    PD target of Eq. (7), theta_d = (hi - lo)/2 a + (hi + lo)/2, into ctrl. A non-finite action
+    (a broken policy) is replaced by 0 and counted."""
+    w, i = wp.tid()
+    a = actions_in[w, i]
+    if not wp.isfinite(a):
+        a = 0.0
+        wp.atomic_add(nonfinite_actions, 0, 1)
+    a = wp.clamp(a, -1.0, 1.0)
+    act2[w, i] = act1[w, i]
+    act1[w, i] = act[w, i]
+    act[w, i] = a
+    lo = ctrl_lo[i]
+    hi = ctrl_hi[i]
+    ctrl[w, i] = 0.5 * (hi - lo) * a + 0.5 * (hi + lo)
+
+
+@wp.kernel
+def advance_kernel(qpos: wp.array2d(dtype=float), qvel: wp.array2d(dtype=float), ep_steps: wp.array(dtype=wp.int32),
+                   ep_len_buf: wp.array(dtype=wp.int32), nonfinite: wp.array(dtype=wp.int32)):
+    """After the physics substeps: count the control step and flag worlds whose state is NaN/Inf."""
+    w = wp.tid()
+    bad = int(0)
+    for i in range(qpos.shape[1]):
+        if not wp.isfinite(qpos[w, i]):
+            bad = 1
+    for i in range(qvel.shape[1]):
+        if not wp.isfinite(qvel[w, i]):
+            bad = 1
+    nonfinite[w] = bad
+    ep_steps[w] = ep_steps[w] + 1
+    ep_len_buf[w] = ep_len_buf[w] + 1
+
+
+@wp.kernel
+def zero_foot_force_kernel(mask: wp.array(dtype=wp.bool), foot_fn: wp.array2d(dtype=float)):
+    w = wp.tid()
+    if mask[w]:
+        foot_fn[w, 0] = 0.0
+        foot_fn[w, 1] = 0.0
+
+
+@wp.kernel
+def accumulate_foot_force_kernel(mask: wp.array(dtype=wp.bool), nacon: wp.array(dtype=int), naconmax: int,
+                                 contact_worldid: wp.array(dtype=int), contact_geom: wp.array(dtype=wp.vec2i),
+                                 contact_force: wp.array(dtype=wp.spatial_vector),
+                                 geom_foot: wp.array(dtype=wp.int32), foot_fn: wp.array2d(dtype=float)):
+    """foot_fn[w, side] += normal force of every contact of a sole sphere of that foot (the
+    contact-frame x component of mj_contactForce, i.e. the summed pyramid normal force) [N]."""
+    c = wp.tid()
+    if c >= wp.min(nacon[0], naconmax):
+        return
+    w = contact_worldid[c]
+    if w < 0 or not mask[w]:
+        return
+    g = contact_geom[c]
+    side = geom_foot[g[0]]
+    if side < 0:
+        side = geom_foot[g[1]]
+    if side >= 0:
+        wp.atomic_add(foot_fn, w, side, wp.spatial_top(contact_force[c])[0])
+
+
+@wp.kernel
+def episode_stats_kernel(nonfinite: wp.array(dtype=wp.int32), done: wp.array(dtype=wp.int32),
+                         ep_steps: wp.array(dtype=wp.int32), terms: wp.array2d(dtype=float),
+                         total: wp.array(dtype=float), ep_sum: wp.array2d(dtype=float),
+                         last_ep: wp.array2d(dtype=float), has_last: wp.array(dtype=float)):
+    """Zero the reward of non-finite worlds (no NaN reaches the learner), accumulate the weighted
+    terms of the episode and, for ended worlds, store the per-step mean of each term."""
+    w = wp.tid()
+    K = terms.shape[1]
+    ok = nonfinite[w] == 0 and wp.isfinite(total[w])
+    if not ok:
+        total[w] = 0.0
+    for k in range(K):
+        if ok:
+            ep_sum[w, k] = ep_sum[w, k] + terms[w, k]
+        else:
+            terms[w, k] = 0.0
+    if done[w] != 0:
+        n = float(wp.max(ep_steps[w], 1))
+        for k in range(K):
+            last_ep[w, k] = ep_sum[w, k] / n
+        has_last[w] = 1.0
