@@ -17,7 +17,7 @@ import torch
 import warp as wp
 
 from warp_humanoid import make_env
-from warp_humanoid.envs import (CAUSES, EnvConfig, Simulation, SimulationOverflowError, critic_layout,
+from warp_humanoid.envs import (EnvConfig, Simulation, SimulationOverflowError, critic_layout,
                                 make_task_config, policy_layout, register_task, task_names)
 from warp_humanoid.kinematics import kinematics_table
 from warp_humanoid.mjcf import motor_ranges

@@ -21,7 +21,6 @@ rewards, dones and ``time_outs`` belong to the step that ended them.
 from __future__ import annotations
 
 import math
-from typing import Optional
 
 import mujoco_warp as mjw
 import numpy as np
