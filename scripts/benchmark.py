@@ -103,7 +103,7 @@ def main(argv=None) -> int:
         "num_envs": args.num_envs, "steps": args.steps, "decimation": env.cfg.decimation,
         "physics_steps_per_s": phys, "env_steps_per_s": rate, "ratio": rate * env.cfg.decimation / phys,
         "nconmax": env.sim.nconmax, "naconmax": env.sim.naconmax, "njmax": env.sim.njmax,
-        "cuda_graph": bool(env._graph.captured),
+        "graph_captured": bool(env._graph.captured),
     }
     if env.wp_device.is_cuda:
         import torch

@@ -10,12 +10,13 @@ segments of a few seconds:
 * ``wbc_varying_b``: 0 / 2 / 4 / 6 km/h, every 5 s
 * ``wbc_varying_c``: 0 / 2 / 4 / 2 / 0 km/h, every 4 s
 * ``wbc_varying_d``: 0 / -2 / -4 / -2 / 0 km/h, every 4 s
+* ``wbc_varying`` (beyond the paper): one policy; each episode draws one of the schedules a-d
 """
 
 from __future__ import annotations
 
-from .scenarios import SCENARIOS, Scenario, register_all
+from .scenarios import SCENARIOS, TERMINATION_REWARD, Scenario, register_all
 
 register_all()
 
-__all__ = ["SCENARIOS", "Scenario", "register_all"]
+__all__ = ["SCENARIOS", "TERMINATION_REWARD", "Scenario", "register_all"]

@@ -10,6 +10,14 @@ from warp_humanoid.rewards import RewardConfig
 
 KMH = 1.0 / 3.6  # [m/s per km/h]
 
+TERMINATION_REWARD = -10.0
+"""Beyond the paper, in every task: reward of the step on which an episode fails. With Table 2
+alone the per-step reward of a robot that has not learnt to walk is about -0.06 (foot-cycle and
+action penalties dwarf the 0.005 alive bonus), so ending the episode is the best return and PPO
+learns to fall: measured on sym6 with the fast preset (H200, 150 iterations), the mean episode
+length collapsed to 6 control steps. -10 outweighs the discounted penalties of staying alive
+(about -0.06 / (1 - gamma) = -6 at gamma 0.99)."""
+
 
 def kmh_schedule(starts_s: tuple[float, ...], speeds_kmh: tuple[float, ...]) -> tuple[tuple[float, float], ...]:
     """Piecewise-constant command (start [s], v_x^cmd [m/s]) from speeds in km/h."""
@@ -34,10 +42,13 @@ class Scenario:
     clock: bool = True
     reward_overrides: dict = field(default_factory=dict)
     description: str = ""
+    alt_schedules: tuple = ()
 
     def env_config(self) -> EnvConfig:
+        reward = {"w_termination": TERMINATION_REWARD, **self.reward_overrides}
         return EnvConfig(variant=self.variant, clock=self.clock, command_schedule=self.schedule,
-                         reward=RewardConfig(tracking=self.tracking, **self.reward_overrides))
+                         alt_command_schedules=self.alt_schedules,
+                         reward=RewardConfig(tracking=self.tracking, **reward))
 
 
 SCENARIOS: tuple[Scenario, ...] = (
@@ -60,6 +71,9 @@ SCENARIOS: tuple[Scenario, ...] = (
     Scenario("wbc_varying_c", "Sect. 5.5, Fig. 21c", "wbc", SCHEDULE_C, description="wbc, 0/2/4/2/0 km/h (every 4 s)"),
     Scenario("wbc_varying_d", "Sect. 5.5, Fig. 21d", "wbc", SCHEDULE_D,
              description="wbc, 0/-2/-4/-2/0 km/h (every 4 s), walking backwards"),
+    Scenario("wbc_varying", "beyond the paper (Sect. 6 future work)", "wbc", SCHEDULE_A,
+             alt_schedules=(SCHEDULE_B, SCHEDULE_C, SCHEDULE_D),
+             description="wbc, one policy for all four schedules a-d, one drawn per episode"),
 )
 
 

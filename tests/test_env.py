@@ -422,7 +422,7 @@ def test_cuda_graph_env_matches_eager_and_handles_nan():
     non-finite guard works inside the graph."""
     n = 64
     graph = make_env("sym6", n, "cuda:0")
-    eager = make_env("sym6", n, "cuda:0", cuda_graph=False)
+    eager = make_env("sym6", n, "cuda:0", capture_graph=False)
     assert graph._graph.captured and not eager._graph.captured
     gen = torch.Generator(device="cuda:0").manual_seed(0)
     for _ in range(3):

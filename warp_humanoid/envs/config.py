@@ -35,6 +35,10 @@ class EnvConfig:
     command_schedule: tuple[tuple[float, float], ...] = ((0.0, SIX_KMH),)
     """Piecewise-constant forward velocity command: segments (start_time_s, vx_cmd [m/s]), the
     first starting at 0 s, start times strictly increasing; t is the episode time (0 at reset)."""
+    alt_command_schedules: tuple[tuple[tuple[float, float], ...], ...] = ()
+    """Further schedules (same format). With any given, every episode draws its schedule
+    uniformly from (command_schedule, *alt_command_schedules) at reset (one policy for several
+    velocity profiles, the ``wbc_varying`` task)."""
     reward: RewardConfig = field(default_factory=RewardConfig)
     """Reward weights and gait clock (Table 2); ``reward.control_dt`` must equal T_s."""
     init_noise_hip: float = 0.02
@@ -61,8 +65,10 @@ class EnvConfig:
     overflow_check_interval: int = 200
     """Check the contact/constraint overflow state every this many control steps (one host
     sync); 0 = only when ``check_overflow()`` is called."""
-    cuda_graph: bool = True
-    """Capture the control step as one CUDA graph on CUDA devices (ignored on CPU)."""
+    capture_graph: bool = True
+    """Capture the control step once as a graph and replay it: a CUDA graph on GPU, Warp's CPU
+    capture on the CPU (which skips the per-launch Python cost: about 5x faster mujoco_warp steps
+    measured on this project's 2-core CI machine). False runs every launch eagerly."""
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -87,6 +93,12 @@ class EnvConfig:
         if not isinstance(self.reward, RewardConfig):
             raise TypeError(f"EnvConfig.reward must be a RewardConfig, got {type(self.reward).__name__}")
         self.command_schedule = _normalise_schedule(self.command_schedule)
+        self.alt_command_schedules = tuple(_normalise_schedule(s) for s in self.alt_command_schedules)
+
+    @property
+    def command_schedules(self) -> tuple[tuple[tuple[float, float], ...], ...]:
+        """All schedules an episode can draw from (the first is ``command_schedule``)."""
+        return (self.command_schedule, *self.alt_command_schedules)
 
     def max_episode_length(self, timestep: float) -> int:
         """Episode limit in control steps for a physics ``timestep`` [s]."""

@@ -75,17 +75,18 @@ class ObsIndex:
     sole_radius: wp.array(dtype=float)      # (8,)
     foot_body: wp.array(dtype=wp.int32)     # (2,)
     foot_root: wp.array(dtype=wp.int32)     # (2,) root body of each foot's tree
-    cmd_start: wp.array(dtype=float)        # (S,) segment start times [s]
-    cmd_vx: wp.array(dtype=float)           # (S,) [m/s]
+    cmd_start: wp.array2d(dtype=float)      # (P, S) segment start times [s] of P schedules (padded: +1e9)
+    cmd_vx: wp.array2d(dtype=float)         # (P, S) [m/s]
+    cmd_choice: wp.array(dtype=wp.int32)    # (N,) schedule of each world's episode (drawn at reset)
 
 
 @wp.func
-def command_at(t: float, start: wp.array(dtype=float), vx: wp.array(dtype=float)) -> float:
-    """Piecewise-constant schedule: value of the last segment with start <= t."""
-    v = vx[0]
-    for s in range(start.shape[0]):
-        if start[s] <= t:
-            v = vx[s]
+def command_at(t: float, start: wp.array2d(dtype=float), vx: wp.array2d(dtype=float), row: int) -> float:
+    """Piecewise-constant schedule ``row``: value of the last segment with start <= t."""
+    v = vx[row, 0]
+    for s in range(start.shape[1]):
+        if start[row, s] <= t:
+            v = vx[row, s]
     return v
 
 
@@ -117,7 +118,7 @@ def observe_kernel(
     dz = qpos[w, a0 + 2] - p.init_z
     e = cardan_xyz_from_quat(quat_from_wxyz(qpos[w, a0 + 3], qpos[w, a0 + 4], qpos[w, a0 + 5], qpos[w, a0 + 6]))
     t = float(ep_steps[w]) * p.control_dt
-    cmd = command_at(t, ix.cmd_start, ix.cmd_vx)
+    cmd = command_at(t, ix.cmd_start, ix.cmd_vx, ix.cmd_choice[w])
     nm = ix.motor_qadr.shape[0]
 
     k = int(0)

@@ -1,10 +1,6 @@
 """Task registry: a task name maps to a factory of :class:`EnvConfig` and a one-line description.
 
-Built-in tasks (more are registered from ``tasks/``)::
-
-    sym6          legs, 6 km/h, clock on
-    sym6_noclock  legs, 6 km/h, clock off (48-dim observation)
-    wbc6          whole-body (shoulder pitch released), 6 km/h
+The paper's scenarios live in the top-level ``tasks`` package, imported on the first lookup::
 
     register_task("my_task", lambda: EnvConfig(...), "what it trains")
     cfg = make_task_config("sym6", num_envs=64, clock=False)
@@ -16,7 +12,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Callable
 
-from .config import SIX_KMH, EnvConfig
+from .config import EnvConfig
 
 
 @dataclass(frozen=True)
@@ -42,12 +38,19 @@ def register_task(name: str, factory: Callable[[], EnvConfig], description: str,
     _TASKS[name] = TaskSpec(name, factory, str(description))
 
 
+def _load_task_table() -> None:
+    """Import the ``tasks`` package once: it registers the task table of Sect. 5."""
+    import tasks  # noqa: F401
+
+
 def task_names() -> tuple[str, ...]:
     """Registered task names, sorted."""
+    _load_task_table()
     return tuple(sorted(_TASKS))
 
 
 def task_spec(name: str) -> TaskSpec:
+    _load_task_table()
     if name not in _TASKS:
         raise ValueError(f"unknown task {name!r}; known tasks: {', '.join(task_names())}")
     return _TASKS[name]
@@ -66,11 +69,12 @@ def make_task_config(name: str, **overrides) -> EnvConfig:
     return dataclasses.replace(cfg, **overrides) if overrides else cfg
 
 
-register_task("sym6", lambda: EnvConfig(variant="legs", command_schedule=((0.0, SIX_KMH),)),
-              "legs, forward walking at 6 km/h with the 2 Hz clock (50-dim observation)")
-register_task("sym6_noclock", lambda: EnvConfig(variant="legs", clock=False, command_schedule=((0.0, SIX_KMH),)),
-              "legs, forward walking at 6 km/h without clock phases (48-dim observation)")
-register_task("wbc6", lambda: EnvConfig(variant="wbc", command_schedule=((0.0, SIX_KMH),)),
-              "whole-body coordination (shoulder pitch released), 6 km/h (56-dim observation)")
+def schedule_overrides(task: str | None) -> dict:
+    """EnvConfig overrides that replace a task's command schedule(s) by the single schedule of
+    ``task`` (None: no override) — e.g. to measure the ``wbc_varying`` policy on one profile."""
+    if task is None:
+        return {}
+    return {"command_schedule": make_task_config(task).command_schedule, "alt_command_schedules": ()}
 
-__all__ = ["TaskSpec", "register_task", "task_names", "task_spec", "make_task_config"]
+
+__all__ = ["schedule_overrides", "TaskSpec", "register_task", "task_names", "task_spec", "make_task_config"]

@@ -9,12 +9,14 @@ import warp as wp
 def reset_init_kernel(mask: wp.array(dtype=wp.bool), key_qpos: wp.array(dtype=float), key_ctrl: wp.array(dtype=float),
                       hip_qadr: wp.array(dtype=wp.int32), hip_act: wp.array(dtype=wp.int32), noise_hip: float,
                       noise_yaw: float, pelvis_qadr: int, seed: int, rng_counter: wp.array(dtype=wp.int32),
+                      num_schedules: int,
                       qpos: wp.array2d(dtype=float), ctrl: wp.array2d(dtype=float), act: wp.array2d(dtype=float),
                       act1: wp.array2d(dtype=float), act2: wp.array2d(dtype=float), ep_steps: wp.array(dtype=wp.int32),
-                      ep_len_buf: wp.array(dtype=wp.int32), ep_sum: wp.array2d(dtype=float)):
+                      ep_len_buf: wp.array(dtype=wp.int32), ep_sum: wp.array2d(dtype=float),
+                      cmd_choice: wp.array(dtype=wp.int32)):
     """Masked worlds (already cleared by mujoco_warp reset_data): init keyframe qpos and ctrl,
     uniform noise on the hip joints (PD targets follow) and the pelvis heading, zero action
-    history, episode counters and episode reward sums."""
+    history, episode counters and episode reward sums; draw the episode's command schedule."""
     w = wp.tid()
     if not mask[w]:
         return
@@ -49,6 +51,10 @@ def reset_init_kernel(mask: wp.array(dtype=wp.bool), key_qpos: wp.array(dtype=fl
     ep_len_buf[w] = 0
     for k in range(ep_sum.shape[1]):
         ep_sum[w, k] = 0.0
+    # command schedule of the new episode, uniform over the configured ones
+    cmd_choice[w] = 0
+    if num_schedules > 1:
+        cmd_choice[w] = wp.min(int(wp.randf(rng) * float(num_schedules)), num_schedules - 1)
 
 
 @wp.kernel

@@ -186,7 +186,8 @@ def _scrub_kernel(mask: wp.array(dtype=wp.bool), a: wp.array2d(dtype=wp.float32)
 
 class ControlStepGraph:
     """Runs ``fn`` (a sequence of Warp launches writing only preallocated arrays), captured once
-    as a CUDA graph and replayed on CUDA devices; called directly on CPU or when disabled.
+    as a graph and replayed (CUDA graph on GPU, Warp's CPU capture on the CPU); called directly
+    when disabled.
 
     The first call on CUDA runs ``fn`` eagerly (loads every module), the second captures it;
     ``warmup()`` does the eager run explicitly so that the caller can undo its effect."""
@@ -194,7 +195,7 @@ class ControlStepGraph:
     def __init__(self, fn: Callable[[], None], device: wp.context.Device, enabled: bool = True) -> None:
         self.fn = fn
         self.device = device
-        self.enabled = bool(enabled and device.is_cuda)
+        self.enabled = bool(enabled)
         self.graph = None
         self._warm = False
 

@@ -85,7 +85,7 @@ class HumanoidVecEnv(VecEnv):
                 foot_fn=self._foot_fn, foot_z=self._foot_z, t=self._t, actions=self._act, prev_actions=self._act1,
                 prev_prev_actions=self._act2, robot_weight=self.robot_weight)
         self._torch_views()
-        self._graph = ControlStepGraph(self._control_step, self.wp_device, cfg.cuda_graph)
+        self._graph = ControlStepGraph(self._control_step, self.wp_device, cfg.capture_graph)
         if self._graph.enabled:
             self._graph.warmup()        # eager run: loads every module before capture
         self.reset()                    # undoes the warm-up: every world, counter and statistic
@@ -118,8 +118,16 @@ class HumanoidVecEnv(VecEnv):
         ix.sole_radius = f32([mjm.geom_size[g][0] for g in sole])
         ix.foot_body = i32(feet)
         ix.foot_root = i32([mjm.body_rootid[b] for b in feet])
-        ix.cmd_start = f32([s[0] for s in cfg.command_schedule])
-        ix.cmd_vx = f32([s[1] for s in cfg.command_schedule])
+        scheds = cfg.command_schedules
+        width = max(len(s) for s in scheds)
+        start = np.full((len(scheds), width), 1e9, dtype=np.float32)   # padding never starts
+        vx = np.zeros((len(scheds), width), dtype=np.float32)
+        for r, s in enumerate(scheds):
+            start[r, :len(s)] = [seg[0] for seg in s]
+            vx[r, :len(s)] = [seg[1] for seg in s]
+        ix.cmd_start = wp.array(start, dtype=float)
+        ix.cmd_vx = wp.array(vx, dtype=float)
+        ix.cmd_choice = wp.zeros(self.num_envs, dtype=wp.int32)
         self._ix = ix
         p = ob.ObsParams()
         p.pelvis_qadr = int(mjm.jnt_qposadr[pelvis])
@@ -161,6 +169,7 @@ class HumanoidVecEnv(VecEnv):
         self._causes = z(N, ob.N_CAUSES, dtype=wp.int32)
         self._done = z(N, dtype=wp.int32)
         self._time_out = z(N, dtype=wp.int32)
+        self._termination = z(N)
         self._reset_mask = z(N, dtype=wp.bool)
         self._all_mask = wp.array(np.ones(N, dtype=bool), dtype=wp.bool)
         K = len(TERM_NAMES)
@@ -181,6 +190,7 @@ class HumanoidVecEnv(VecEnv):
         self._t_overlap, self._t_foot_contact = t(self._overlap), t(self._foot_contact)
         self._t_nonfinite_actions = t(self._nonfinite_actions)
         self.reward_terms = {name: self._t_terms[:, k] for k, name in enumerate(TERM_NAMES)}
+        self.reward_terms["termination"] = wp.to_torch(self._termination)
 
     # ------------------------------------------------------------------ device work
     def _observe(self, mask: wp.array, update_done: bool) -> None:
@@ -205,9 +215,9 @@ class HumanoidVecEnv(VecEnv):
         wp.launch(rs.reset_init_kernel, self.num_envs,
                   inputs=[self._reset_mask, self._key_qpos, self._key_ctrl, self._hip_qadr, self._hip_act,
                           float(cfg.init_noise_hip), float(cfg.init_noise_yaw), self._p.pelvis_qadr, int(cfg.seed),
-                          self._rng_counter],
+                          self._rng_counter, len(cfg.command_schedules)],
                   outputs=[sim.d.qpos, sim.d.ctrl, self._act, self._act1, self._act2, self._ep_steps,
-                           self._ep_len_buf, self._ep_sum])
+                           self._ep_len_buf, self._ep_sum, self._ix.cmd_choice])
         wp.launch(rs.advance_rng_kernel, 1, outputs=[self._rng_counter])
         self.rewards.reset(self._reset_mask)
         mjw.forward(sim.m, sim.d)
@@ -227,8 +237,10 @@ class HumanoidVecEnv(VecEnv):
         leg_overlap(d.geom_xpos, d.geom_xmat, self._box_ids, sim.m.geom_size, self._overlap)
         self.rewards.compute(self._reward_inputs)
         wp.launch(sk.episode_stats_kernel, N,
-                  inputs=[self._nonfinite, self._done, self._ep_steps],
-                  outputs=[self.rewards.terms, self.rewards.total, self._ep_sum, self._last_ep, self._has_last])
+                  inputs=[self._nonfinite, self._done, self._time_out, float(self.cfg.reward.w_termination),
+                          self._ep_steps],
+                  outputs=[self.rewards.terms, self.rewards.total, self._ep_sum, self._last_ep, self._has_last,
+                           self._termination])
         self._reset_masked()
 
     def _run_on_device(self, fn) -> None:
@@ -338,6 +350,8 @@ class HumanoidVecEnv(VecEnv):
         has = self._t_has_last
         means = (self._t_last_ep * has[:, None]).sum(0) / has.sum().clamp(min=1.0)
         log = {f"Episode_Reward/{name}": means[k] for k, name in enumerate(TERM_NAMES)}
+        # the termination reward falls on one step per failed episode: log this step's mean
+        log["Episode_Reward/termination"] = self.reward_terms["termination"].mean()
         counts = self._t_causes.sum(0).float()
         for i, cause in enumerate(ob.CAUSES[:4]):
             log[f"Episode_Termination/{cause}"] = counts[i]

@@ -41,6 +41,11 @@ class RewardConfig:
     w_wbc: float = -0.5
     w_action_rate: float = -0.004
     w_action_smoothness: float = -0.004
+    # --- beyond Table 2 ---
+    w_termination: float = 0.0
+    """Reward of the step on which an episode fails (any Sect. 3.5 termination; not a time-out,
+    not a non-finite reset). Not in the paper (0 = Table 2 as published). Applied by the
+    environment, which knows the terminations; exposed as ``env.reward_terms["termination"]``."""
 
     tracking: str = "exp2"
     """Velocity tracking function: "exp2" exp(-2e^2) (Table 2), "exp05" exp(-0.5e^2),

@@ -1,0 +1,63 @@
+"""Measure a policy with the paper's gait metrics and write them as JSON (and figures).
+
+    python scripts/evaluate.py --task sym6 --policy policies/sym6.onnx
+    python scripts/evaluate.py --task sym6 --policy logs/sym6/<stamp>/model_99.pt --out m.json --plots figs/
+
+Runs the policy deterministically (mean actions) for ``--duration`` simulated seconds (>= 20 s by
+default) in ``--num-envs`` worlds; metrics are computed in steady state (after 3 s), see
+``warp_humanoid/metrics.py``. Works on the Warp CPU device (``--device cpu``) as on CUDA.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", required=True)
+    ap.add_argument("--policy", required=True, help="model_*.pt checkpoint or exported .onnx")
+    ap.add_argument("--num-envs", type=int, default=16)
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds")
+    ap.add_argument("--steady-after", type=float, default=3.0, help="start of the steady-state window [s]")
+    ap.add_argument("--schedule", metavar="TASK", help="use TASK's command schedule instead (e.g. evaluate the "
+                    "wbc_varying policy on wbc_varying_d's schedule)")
+    ap.add_argument("--device", default=None)
+    ap.add_argument("--out", help="metrics JSON (default: print it)")
+    ap.add_argument("--plots", metavar="DIR", help="write the figures (PNG)")
+    args = ap.parse_args(argv)
+
+    import tasks  # noqa: F401
+    from warp_humanoid import make_env
+    from warp_humanoid.metrics import gait_metrics, json_clean, segment_targets, targets_sym6
+    from warp_humanoid.policy_io import load_policy
+    from warp_humanoid.rollout import record_rollout
+    from warp_humanoid.summary import print_summary
+
+    from warp_humanoid.envs.registry import schedule_overrides
+    env = make_env(args.task, num_envs=args.num_envs, device=args.device, episode_length_s=args.duration + 1.0,
+                   **schedule_overrides(args.schedule))
+    act, _ = load_policy(args.policy, env, args.task)
+    rollout = record_rollout(env, act, args.duration)
+    metrics = gait_metrics(rollout, env.cfg.reward, steady_after=args.steady_after)
+    metrics["task"], metrics["policy"] = args.task, str(args.policy)
+    metrics["targets"] = {"sym6": targets_sym6(metrics), "segments_0.15": segment_targets(metrics, 0.15)}
+    print_summary(args.task, metrics)
+    text = json.dumps(json_clean(metrics), indent=2, allow_nan=False)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+        print(f"[evaluate] wrote {args.out}")
+    if args.plots:
+        from warp_humanoid.plots import plot_rollout
+        for p in plot_rollout(rollout, env.cfg.reward, args.plots, title=args.task):
+            print(f"[evaluate] wrote {p}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,39 @@
+"""Replay recorded ``qpos`` frames of one world in C MuJoCo: an MP4 through the offscreen
+renderer (headless: set ``MUJOCO_GL=egl`` or ``osmesa``) and imageio, or the interactive viewer."""
+
+from __future__ import annotations
+
+import time
+
+import mujoco
+import numpy as np
+
+
+def write_video(mjm: mujoco.MjModel, frames: list[np.ndarray], control_dt: float, path: str,
+                width: int = 640, height: int = 480) -> None:
+    try:
+        import imageio.v2 as imageio
+    except ImportError as e:
+        raise RuntimeError("video export needs imageio and imageio-ffmpeg: pip install -e '.[video]'") from e
+    d = mujoco.MjData(mjm)
+    fps = 1.0 / control_dt
+    with mujoco.Renderer(mjm, height=height, width=width) as r, imageio.get_writer(path, fps=fps) as w:
+        for q in frames:
+            d.qpos[:] = q
+            mujoco.mj_forward(mjm, d)
+            r.update_scene(d, camera="track")
+            w.append_data(r.render())
+
+
+def replay_in_viewer(mjm: mujoco.MjModel, frames: list[np.ndarray], control_dt: float) -> None:
+    import mujoco.viewer
+
+    d = mujoco.MjData(mjm)
+    with mujoco.viewer.launch_passive(mjm, d) as v:
+        for q in frames:
+            if not v.is_running():
+                break
+            d.qpos[:] = q
+            mujoco.mj_forward(mjm, d)
+            v.sync()
+            time.sleep(control_dt)
