@@ -1,0 +1,194 @@
+"""Tasks, training (RSL-RL PPO), resume, play/export and their errors, on the Warp CPU device."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import tasks
+from warp_humanoid import make_env
+from warp_humanoid.envs.registry import task_names
+from warp_humanoid.policy_io import export_policy, load_policy
+from warp_humanoid.rollout import torch_policy
+from warp_humanoid.training import Runner, get_preset, train_config
+
+ROOT = Path(__file__).resolve().parent.parent
+TASK_TABLE = {"sym6", "sym6_noclock", "sym10_exp2", "sym10_exp05", "sym10_min", "sym10", "wbc6", "wbc10",
+              "wbc_varying_a", "wbc_varying_b", "wbc_varying_c", "wbc_varying_d", "wbc_varying"}
+
+
+def run_script(*args, check=True) -> subprocess.CompletedProcess:
+    r = subprocess.run([sys.executable, *map(str, args)], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    if check and r.returncode != 0:
+        raise AssertionError(f"{args} failed ({r.returncode}):\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
+    return r
+
+
+def test_task_table_is_registered_with_descriptions():
+    assert TASK_TABLE <= set(task_names())
+    out = run_script(ROOT / "scripts/train.py", "--list-tasks").stdout
+    for name in TASK_TABLE:
+        line = next(l for l in out.splitlines() if l.split()[0] == name)
+        assert len(line.split()) > 3  # name + a one-line description
+
+
+@pytest.mark.parametrize("task", sorted(TASK_TABLE))
+def test_every_task_builds_and_steps(task):
+    env = make_env(task, 2, "cpu")
+    spec = {s.name: s for s in tasks.SCENARIOS}[task]
+    assert env.cfg.variant == spec.variant and env.cfg.reward.tracking == spec.tracking
+    assert env.num_obs == {("legs", True): 50, ("legs", False): 48, ("wbc", True): 56, ("wbc", False): 54}[
+        (spec.variant, spec.clock)]
+    obs, rew, done, extras = env.step(torch.zeros(2, env.num_actions))
+    assert torch.isfinite(obs["policy"]).all() and torch.isfinite(rew).all()
+    firsts = [sched[0][1] for sched in (spec.schedule, *spec.alt_schedules)]
+    cmd = obs["policy"][0, env.policy_layout["vx_cmd"]].item()
+    assert min(abs(cmd - v) for v in firsts) < 1e-6, (cmd, firsts)
+
+
+def test_wbc_varying_draws_a_schedule_per_episode():
+    env = make_env("wbc_varying", 64, "cpu")
+    env.reset()
+    choice = env._ix.cmd_choice.numpy()
+    assert set(choice) == {0, 1, 2, 3}  # 64 draws cover the four schedules
+    # schedule a starts at 6 km/h, the others at 0 km/h: the command observation follows the draw
+    cmd = env.get_observations()["policy"][:, env.policy_layout["vx_cmd"]].numpy()[:, 0]
+    np.testing.assert_allclose(cmd, np.where(choice == 0, 6 / 3.6, 0.0), atol=1e-6)
+
+
+def test_termination_reward_only_on_failures():
+    env = make_env("sym6", 3, "cpu")
+    env.reset()
+    buf = torch.zeros(3, dtype=torch.int64)
+    buf[2] = env.max_episode_length - 1            # world 2 times out
+    env.episode_length_buf = buf
+    qpos = env.sim.d.qpos.numpy()
+    qpos[1, 1] = 1.5                                # world 1 leaves the corridor |y| > 1 m
+    env.sim.d.qpos.assign(qpos)
+    _, rew, done, extras = env.step(torch.zeros(3, 12))
+    term = env.reward_terms["termination"].numpy()
+    assert done.tolist() == [0, 1, 1] and extras["time_outs"].tolist() == [False, False, True]
+    np.testing.assert_allclose(term, [0.0, tasks.TERMINATION_REWARD, 0.0])
+    others = sum(env.reward_terms[k] for k in env.reward_terms if k != "termination")
+    torch.testing.assert_close(rew, others + env.reward_terms["termination"])
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    """scripts/train.py as a user types it (paper preset on CPU), then --resume one iteration."""
+    d = tmp_path_factory.mktemp("run")
+    run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "2",
+               "--device", "cpu", "--log-dir", d)
+    resumed = d / "resumed"
+    r = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "1",
+                   "--device", "cpu", "--log-dir", resumed, "--resume", d / "model_1.pt")
+    return d, resumed, r.stdout
+
+
+def test_train_writes_checkpoints_config_and_tensorboard(trained_run):
+    d, _, _ = trained_run
+    assert (d / "model_0.pt").is_file() and (d / "model_1.pt").is_file()
+    assert list(d.glob("events.out.tfevents.*"))
+    cfg = json.loads((d / "config.json").read_text())
+    assert cfg["task"] == "sym6" and cfg["train_cfg"]["algorithm"]["gamma"] == 0.95  # paper preset on CPU
+    assert not list(d.glob("*.tmp"))  # atomic saves leave no temporaries
+
+
+def test_resume_continues_at_the_next_iteration(trained_run):
+    d, resumed, out = trained_run
+    assert (resumed / "model_2.pt").is_file() and not (resumed / "model_0.pt").exists()
+    ck = torch.load(resumed / "model_2.pt", weights_only=False)
+    assert ck["iter"] == 2
+    before = torch.load(d / "model_1.pt", weights_only=False)
+    # the optimizer state was carried over (Adam step counts grow), not re-initialised
+    steps_before = next(iter(before["optimizer_state_dict"]["state"].values()))["step"]
+    steps_after = next(iter(ck["optimizer_state_dict"]["state"].values()))["step"]
+    assert steps_after > steps_before
+
+
+def test_export_onnx_and_torchscript_reproduce_torch_policy(trained_run, tmp_path):
+    import onnxruntime as ort
+    from tensordict import TensorDict
+
+    d, _, _ = trained_run
+    env = make_env("sym6", 4, "cpu")
+    _, runner = load_policy(d / "model_1.pt", env, "sym6")
+    out = export_policy(runner, env, "sym6", tmp_path)
+    policy = runner.get_inference_policy("cpu")
+    obs = torch.randn(17, env.num_obs) * 3.0  # a batch size the export never saw: dynamic batch axis
+    with torch.inference_mode():
+        ref = policy(TensorDict({"policy": obs}, batch_size=[17])).numpy()
+    sess = ort.InferenceSession(str(out["onnx"]), providers=["CPUExecutionProvider"])
+    got = sess.run(None, {sess.get_inputs()[0].name: obs.numpy()})[0]
+    assert np.abs(got - ref).max() < 1e-5
+    jit = torch.jit.load(str(out["torchscript"]))
+    assert np.abs(jit(obs).detach().numpy() - ref).max() < 1e-5
+    from warp_humanoid.export import read_onnx_metadata
+    meta = read_onnx_metadata(out["onnx"])
+    lo, hi = env.ctrl_lower, env.ctrl_upper
+    np.testing.assert_allclose(meta["action_offset"], (hi + lo) / 2, atol=1e-6)
+    assert meta["num_obs"] == 50 and meta["motor_names"][0] == "l_hip_yaw" and meta["kp"][0] == 100.0
+
+
+def test_play_script_exports_and_summarises(trained_run, tmp_path):
+    d, _, _ = trained_run
+    r = run_script(ROOT / "scripts/play.py", "--task", "sym6", "--checkpoint", d / "model_1.pt", "--num-envs", "2",
+                   "--duration", "1", "--device", "cpu", "--export", tmp_path / "exp")
+    assert (tmp_path / "exp/policy.onnx").is_file() and (tmp_path / "exp/policy.pt").is_file()
+    assert "survival" in r.stdout
+
+
+def test_evaluate_script_writes_metrics(trained_run, tmp_path):
+    d, _, _ = trained_run
+    out = tmp_path / "m.json"
+    run_script(ROOT / "scripts/evaluate.py", "--task", "sym6", "--policy", d / "model_1.pt", "--num-envs", "2",
+               "--duration", "2", "--steady-after", "0.5", "--device", "cpu", "--out", out)
+    m = json.loads(out.read_text())
+    assert {"velocity", "gait", "symmetry", "pelvis", "torque", "survival", "targets"} <= set(m)
+    assert 0.0 <= m["survival"] <= 1.0 and m["num_worlds"] == 2
+
+
+def test_bad_task_and_checkpoints_give_clear_errors(trained_run, tmp_path):
+    d, _, _ = trained_run
+    r = run_script(ROOT / "scripts/train.py", "--task", "nope", "--device", "cpu", check=False)
+    assert r.returncode != 0 and "unknown task 'nope'" in r.stderr and "sym6" in r.stderr
+    env = make_env("wbc6", 2, "cpu")
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_policy(tmp_path / "missing.pt", env, "wbc6")
+    bad = tmp_path / "corrupt.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="could not be read"):
+        load_policy(bad, env, "wbc6")
+    with pytest.raises(ValueError, match="belongs to another task"):
+        load_policy(d / "model_1.pt", env, "wbc6")  # sym6 (50 obs, 12 actions) into wbc6 (56, 14)
+
+
+def test_ppo_improves_sym6_on_a_tiny_configuration():
+    """5 PPO iterations (32 worlds x 24 steps) raise the deterministic 1.5 s return measurably.
+    CPU runs are deterministic, so this is a fixed check, not a flaky one."""
+    torch.manual_seed(0)
+    env = make_env("sym6", 32, "cpu", seed=0)
+    preset = get_preset("fast")
+    preset.num_steps_per_env, preset.num_mini_batches, preset.init_std = 24, 4, 0.5
+    runner = Runner(env, train_config(preset, 32), log_dir=None, device="cpu")
+
+    def deterministic_return(steps=60):
+        act = torch_policy(runner.get_inference_policy("cpu"))
+        runner.alg.train_mode()
+        obs, total, alive = env.reset(), torch.zeros(32), torch.ones(32)
+        for _ in range(steps):
+            obs, r, d, _ = env.step(act(obs["policy"]))
+            total += r * alive
+            alive *= 1.0 - d.float()
+        return float(total.mean())
+
+    before = deterministic_return()
+    runner.learn(5)
+    after = deterministic_return()
+    assert after > before + 2.0, (before, after)
