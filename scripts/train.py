@@ -4,6 +4,7 @@
     python scripts/train.py --list-tasks
     python scripts/train.py --task sym6 --num-envs 8 --max-iterations 2 --device cpu --log-dir /tmp/run
     python scripts/train.py --task sym6 --resume logs/sym6/<stamp>/model_100.pt
+    torchrun --nproc_per_node=4 scripts/train.py --task wbc_varying --distributed   # 4 GPUs, docs/multi_gpu.md
 
 TensorBoard: ``tensorboard --logdir logs``. Checkpoints ``model_<it>.pt`` and the resolved
 configuration ``config.json`` are written to ``logs/<task>/<timestamp>/`` (or ``--log-dir``).
@@ -37,6 +38,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--log-dir", help="run directory (default: logs/<task>/<timestamp>)")
     ap.add_argument("--resume", help="checkpoint to continue from (iteration count and optimizer state)")
+    ap.add_argument("--distributed", action="store_true",
+                    help="data-parallel PPO under torchrun: one process per GPU (cuda:LOCAL_RANK, NCCL) or, with "
+                         "--device cpu, per CPU process (gloo); --num-envs is per rank, seeds are seed + rank, "
+                         "--timesteps counts all ranks; rank 0 writes the run directory (docs/multi_gpu.md)")
     return ap.parse_args(argv)
 
 
@@ -45,6 +50,8 @@ def main(argv=None) -> int:
     import tasks  # noqa: F401  (registers the task table)
     from warp_humanoid import make_env
     from warp_humanoid.envs.registry import task_names, task_spec
+    from warp_humanoid.distributed import (DistributedRunner, RankInfo, bind_device, cleanup, rank_device,
+                                           rank_info, rank_seed)
     from warp_humanoid.training import Runner, check_checkpoint_matches, get_preset, read_checkpoint, train_config
 
     if args.list_tasks:
@@ -55,42 +62,55 @@ def main(argv=None) -> int:
         print("error: --task is required (see --list-tasks)", file=sys.stderr)
         return 2
     task_spec(args.task)  # unknown task -> clear error listing the known ones
-    device = args.device or ("cuda:0" if torch.cuda.is_available() else "cpu")
+    rank = rank_info() if args.distributed else RankInfo(1, 0, 0)
+    device = (rank_device(args.device, rank) if args.distributed
+              else args.device or ("cuda:0" if torch.cuda.is_available() else "cpu"))
+    seed = rank_seed(args.seed, rank)
+    if args.distributed:
+        bind_device(device)
     preset = get_preset(args.preset or ("fast" if device.startswith("cuda") else "paper"))
     num_envs = args.num_envs or preset.num_envs
     if num_envs < 1:
         raise SystemExit(f"error: --num-envs must be >= 1, got {num_envs}")
     ckpt = read_checkpoint(args.resume) if args.resume else None
 
-    torch.manual_seed(args.seed)
-    env = make_env(args.task, num_envs=num_envs, device=device, seed=args.seed)
+    torch.manual_seed(seed)
+    env = make_env(args.task, num_envs=num_envs, device=device, seed=seed)
     obs = env.get_observations()
     if ckpt is not None:
         check_checkpoint_matches(ckpt, args.resume, obs["policy"].shape[1], env.num_actions, args.task)
     cfg = train_config(preset, num_envs)
-    iterations = args.max_iterations or preset.iterations(num_envs, args.timesteps)
+    iterations = args.max_iterations or preset.iterations(num_envs * rank.world_size, args.timesteps)
 
     stamp = dt.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
     log_dir = Path(args.log_dir or Path("logs") / args.task / stamp)
-    log_dir.mkdir(parents=True, exist_ok=True)
-    resolved = {"task": args.task, "device": device, "seed": args.seed, "num_envs": num_envs, "iterations": iterations,
-                "preset": dataclasses.asdict(preset), "train_cfg": cfg, "env_cfg": env.cfg.to_dict(),
-                "resume": args.resume}
-    (log_dir / "config.json").write_text(json.dumps(resolved, indent=2, default=str) + "\n")
+    if rank.is_main:
+        log_dir.mkdir(parents=True, exist_ok=True)
+        resolved = {"task": args.task, "device": device, "seed": args.seed, "num_envs": num_envs,
+                    "iterations": iterations, "world_size": rank.world_size,
+                    "preset": dataclasses.asdict(preset), "train_cfg": cfg, "env_cfg": env.cfg.to_dict(),
+                    "resume": args.resume}
+        (log_dir / "config.json").write_text(json.dumps(resolved, indent=2, default=str) + "\n")
 
-    runner = Runner(env, cfg, log_dir=str(log_dir), device=device)
+    runner = (DistributedRunner if args.distributed else Runner)(env, cfg, log_dir=str(log_dir), device=device)
     if ckpt is not None:
         runner.load(args.resume, map_location=device)
         runner.current_learning_iteration += 1  # continue at the next iteration
-    print(f"[train] task {args.task} on {device}: {num_envs} worlds x {cfg['num_steps_per_env']} steps, "
-          f"{iterations} iterations ({iterations * num_envs * cfg['num_steps_per_env']:,} env steps) -> {log_dir}")
+    if rank.is_main:
+        ranks = f" x {rank.world_size} ranks" if rank.is_distributed else ""
+        print(f"[train] task {args.task} on {device}: {num_envs} worlds{ranks} x {cfg['num_steps_per_env']} steps, "
+              f"{iterations} iterations ({iterations * num_envs * rank.world_size * cfg['num_steps_per_env']:,} "
+              f"env steps) -> {log_dir}")
     try:
         runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=True)
     except KeyboardInterrupt:
-        path = log_dir / f"model_{runner.current_learning_iteration}.pt"
-        runner.save(str(path))
-        print(f"\n[train] interrupted: saved {path}")
+        if rank.is_main:
+            path = log_dir / f"model_{runner.current_learning_iteration}.pt"
+            runner.save(str(path))
+            print(f"\n[train] interrupted: saved {path}")
         return 130
+    finally:
+        cleanup()
     return 0
 
 
