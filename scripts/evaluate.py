@@ -2,10 +2,13 @@
 
     python scripts/evaluate.py --task sym6 --policy policies/sym6.onnx
     python scripts/evaluate.py --task sym6 --policy logs/sym6/<stamp>/model_99.pt --out m.json --plots figs/
+    python scripts/evaluate.py --task sym6 --policy policies/sym6.onnx --engine mujoco   # sim-to-sim check
 
 Runs the policy deterministically (mean actions) for ``--duration`` simulated seconds (>= 20 s by
 default) in ``--num-envs`` worlds; metrics are computed in steady state (after 3 s), see
 ``warp_humanoid/metrics.py``. Works on the Warp CPU device (``--device cpu``) as on CUDA.
+``--engine mujoco`` runs an ONNX policy in C MuJoCo instead (``warp_humanoid/sim2sim.py``:
+``--num-envs`` independent instances one after the other, double precision, same metrics).
 """
 
 from __future__ import annotations
@@ -28,6 +31,8 @@ def main(argv=None) -> int:
     ap.add_argument("--schedule", metavar="TASK", help="use TASK's command schedule instead (e.g. evaluate the "
                     "wbc_varying policy on wbc_varying_d's schedule)")
     ap.add_argument("--device", default=None)
+    ap.add_argument("--engine", choices=("warp", "mujoco"), default="warp",
+                    help="simulator: the batched Warp env, or C MuJoCo (sim-to-sim, .onnx policies only)")
     ap.add_argument("--out", help="metrics JSON (default: print it)")
     ap.add_argument("--plots", metavar="DIR", help="write the figures (PNG)")
     args = ap.parse_args(argv)
@@ -40,11 +45,22 @@ def main(argv=None) -> int:
     from warp_humanoid.summary import print_summary
 
     from warp_humanoid.envs.registry import schedule_overrides
-    env = make_env(args.task, num_envs=args.num_envs, device=args.device, episode_length_s=args.duration + 1.0,
-                   **schedule_overrides(args.schedule))
-    act, _ = load_policy(args.policy, env, args.task)
-    rollout = record_rollout(env, act, args.duration)
-    metrics = gait_metrics(rollout, env.cfg.reward, steady_after=args.steady_after)
+    if args.engine == "mujoco":
+        from warp_humanoid.envs.registry import make_task_config
+        from warp_humanoid.sim2sim import rollout_mujoco
+
+        if not str(args.policy).endswith(".onnx"):
+            ap.error("--engine mujoco runs exported .onnx policies")
+        cfg = make_task_config(args.task, **schedule_overrides(args.schedule))
+        rollout = rollout_mujoco(args.policy, args.duration, args.num_envs, cfg.command_schedule, task=args.task)
+        reward_cfg = cfg.reward
+    else:
+        env = make_env(args.task, num_envs=args.num_envs, device=args.device, episode_length_s=args.duration + 1.0,
+                       **schedule_overrides(args.schedule))
+        act, _ = load_policy(args.policy, env, args.task)
+        rollout = record_rollout(env, act, args.duration)
+        reward_cfg = env.cfg.reward
+    metrics = gait_metrics(rollout, reward_cfg, steady_after=args.steady_after)
     metrics["task"], metrics["policy"] = args.task, str(args.policy)
     metrics["targets"] = {"sym6": targets_sym6(metrics), "segments_0.15": segment_targets(metrics, 0.15)}
     print_summary(args.task, metrics)
@@ -54,7 +70,7 @@ def main(argv=None) -> int:
         print(f"[evaluate] wrote {args.out}")
     if args.plots:
         from warp_humanoid.plots import plot_rollout
-        for p in plot_rollout(rollout, env.cfg.reward, args.plots, title=args.task):
+        for p in plot_rollout(rollout, reward_cfg, args.plots, title=args.task):
             print(f"[evaluate] wrote {p}")
     return 0
 

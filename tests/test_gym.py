@@ -18,7 +18,8 @@ from gymnasium.utils.env_checker import check_env
 from gymnasium.vector import AutoresetMode
 
 from warp_humanoid.envs import task_names
-from warp_humanoid.gym_env import WarpHumanoidEnv, WarpHumanoidVectorEnv, gym_id, make_warp_env
+from warp_humanoid.gym_env import (WarpHumanoidEnv, WarpHumanoidVectorEnv, gym_id, make_warp_env,
+                                   register_gymnasium_envs)
 
 ROOT = Path(__file__).resolve().parent.parent
 N = 3
@@ -41,6 +42,7 @@ def key_actions(envs) -> np.ndarray:
 
 
 def test_every_task_registered():
+    register_gymnasium_envs()  # again: tasks registered after the first import (tests do that) get ids too
     for task in task_names():
         spec = gymnasium.spec(gym_id(task))
         assert spec.kwargs["task"] == task and spec.vector_entry_point is not None

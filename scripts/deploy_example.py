@@ -1,0 +1,123 @@
+"""The minimal control loop of a robot running an exported policy, without Warp or torch.
+
+    python scripts/deploy_example.py --policy policies/sym6.onnx --steps 400 --vx 1.667
+
+Every control period (T_s from the ONNX metadata, 25 ms):
+
+1. read the motor encoders (angles, velocities) and the pelvis state (IMU quaternion and gyro,
+   world-frame linear velocity, lateral position and height change from a state estimator);
+2. build the observation in the order of the metadata's ``obs_layout``
+   (``warp_humanoid.sim2sim.build_observation``, the same code the sim-to-sim check uses);
+3. run the ONNX network with onnxruntime;
+4. clip the actions to [-1, 1] and map them to motor position targets with the metadata's
+   ``action_offset`` / ``action_scale`` (Eq. 7); the motor drivers track them with the PD gains
+   ``kp`` / ``kd`` and ``torque_limit`` of the metadata (Eq. 8);
+5. report the knee and ankle joint angles, which have no encoders (they sit behind the four-bar
+   linkages), by forward kinematics of the motor angles (``LegKinematics.forward``).
+
+Here a C MuJoCo simulation of the robot stands in for the hardware (``SimulatedRobot``): its
+position actuators are the motor drivers, and its passive joint angles check the kinematics.
+Nothing imported here pulls in Warp or torch (``--check-imports`` asserts it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import onnxruntime as ort
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from warp_humanoid.kinematics import LegKinematics  # noqa: E402
+from warp_humanoid.mjcf import load_model  # noqa: E402
+from warp_humanoid.names import PASSIVE_JOINTS, SIDES  # noqa: E402
+from warp_humanoid.sim2sim import (ModelIndex, actions_to_targets, build_observation, check_model_matches,  # noqa: E402
+                                   metadata_from_session, reset_to_init)
+
+LINKAGE_MOTORS = ("knee_motor", "ankle_upper_motor", "ankle_lower_motor")
+
+
+class SimulatedRobot:
+    """C MuJoCo stand-in for the robot's drivers: sensors in, motor targets out."""
+
+    def __init__(self, meta: dict, seed: int = 0):
+        self.m = load_model(meta["variant"])
+        self.d = mujoco.MjData(self.m)
+        self.substeps = check_model_matches(self.m, meta)
+        self.ix = ModelIndex.from_model(self.m, meta)
+        reset_to_init(self.m, self.d, np.random.default_rng(seed), 0.02, 0.02)
+        jq = lambda n: self.m.jnt_qposadr[mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_JOINT, n)]
+        self.passive_qadr = {s: [jq(f"{s}_{j}") for j in PASSIVE_JOINTS] for s in SIDES}
+
+    def read_sensors(self) -> dict:
+        """Encoders [rad, rad/s] and pelvis state: position y and height change dz [m] (state
+        estimator), quaternion (w, x, y, z), world linear velocity [m/s], body angular velocity [rad/s]."""
+        q, v, a, b = self.d.qpos, self.d.qvel, self.ix.pelvis_qadr, self.ix.pelvis_dadr
+        return {"motor_q": q[self.ix.motor_qadr].copy(), "motor_qd": v[self.ix.motor_dadr].copy(),
+                "y": float(q[a + 1]), "dz": float(q[a + 2] - self.ix.init_z), "quat_wxyz": q[a + 3:a + 7].copy(),
+                "lin_vel_world": v[b:b + 3].copy(), "ang_vel_body": v[b + 3:b + 6].copy()}
+
+    def send_targets(self, targets: np.ndarray) -> None:
+        self.d.ctrl[self.ix.actuator_ids] = targets
+
+    def wait_control_period(self) -> None:
+        for _ in range(self.substeps):
+            mujoco.mj_step(self.m, self.d)
+
+    def passive_joints(self, side: str) -> np.ndarray:
+        """Ground truth of the simulation (not available on hardware)."""
+        return self.d.qpos[self.passive_qadr[side]].copy()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--policy", required=True, help="ONNX file exported by warp_humanoid")
+    ap.add_argument("--steps", type=int, default=200, help="control periods to run")
+    ap.add_argument("--vx", type=float, default=6.0 / 3.6, help="forward velocity command [m/s]")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the simulated robot's initial pose noise")
+    ap.add_argument("--print-every", type=int, default=40)
+    ap.add_argument("--check-imports", action="store_true", help="fail if warp or torch got imported")
+    args = ap.parse_args(argv)
+    if args.steps < 1:
+        ap.error("--steps must be >= 1")
+
+    session = ort.InferenceSession(args.policy, providers=["CPUExecutionProvider"])
+    meta = metadata_from_session(session)
+    input_name = session.get_inputs()[0].name
+    robot = SimulatedRobot(meta, args.seed)
+    names = meta["motor_names"]
+    legs = {s: (LegKinematics(side=s), [names.index(f"{s}_{j}") for j in LINKAGE_MOTORS]) for s in SIDES}
+    dt = float(meta["control_dt"])
+    prev = np.zeros(int(meta["num_actions"]))
+    fk_err = 0.0
+    print(f"[deploy] {meta['task']} ({meta['variant']}): {meta['num_obs']} observations, {len(names)} motors, "
+          f"T_s = {dt * 1e3:.0f} ms, vx_cmd = {args.vx:.3f} m/s")
+    for k in range(args.steps):
+        s = robot.read_sensors()
+        obs = build_observation(meta, prev_actions=prev, t=k * dt, vx_cmd=args.vx, **s)
+        raw = session.run(None, {input_name: obs[None]})[0][0]
+        prev, targets = actions_to_targets(raw, meta)
+        robot.send_targets(targets)
+        robot.wait_control_period()
+        joints = {side: kin.forward(robot.read_sensors()["motor_q"][idx]) for side, (kin, idx) in legs.items()}
+        fk_err = max(fk_err, *(float(np.abs(joints[side] - robot.passive_joints(side)).max()) for side in SIDES))
+        if k % args.print_every == 0 or k == args.steps - 1:
+            j = " ".join(f"{side}: knee {joints[side][0]:+.3f} ankle {joints[side][1]:+.3f}/{joints[side][2]:+.3f}"
+                         for side in SIDES)
+            print(f"[deploy] t={(k + 1) * dt:6.3f} s  vx={s['lin_vel_world'][0]:+.3f} m/s  dz={s['dz']:+.3f} m  "
+                  f"{j} rad")
+    print(f"[deploy] max |FK(motor) - simulated joint| = {fk_err:.2e} rad over {args.steps} steps")
+    heavy = sorted(m for m in ("warp", "torch") if m in sys.modules)
+    print(f"[deploy] heavy modules imported: {heavy or 'none'}")
+    if args.check_imports and heavy:
+        print(f"[deploy] ERROR: {', '.join(heavy)} imported by the deployment path", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
