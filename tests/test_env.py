@@ -177,7 +177,8 @@ def test_contact_forces_sum_to_weight_when_standing(legs_env):
     within 2 %, shared about equally by both feet."""
     env = legs_env
     m = env.sim.m
-    gain, bias = m.actuator_gainprm.numpy(), m.actuator_biasprm.numpy()
+    # copies: on the CPU device .numpy() shares memory with the model, so a view would not restore
+    gain, bias = m.actuator_gainprm.numpy().copy(), m.actuator_biasprm.numpy().copy()
     try:
         g, b = gain.copy(), bias.copy()
         g[..., 0] *= 3.0

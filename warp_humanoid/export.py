@@ -36,6 +36,7 @@ def deployment_metadata(task: str, variant: str, obs_layout: list[tuple[str, int
         "action_clip": 1.0,
         "kp": m.actuator_gainprm[ids, 0].tolist(), "kd": (-m.actuator_biasprm[ids, 2]).tolist(),
         "torque_limit": m.actuator_forcerange[ids, 1].tolist(),
+        "init_pelvis_z": float(m.key("init").qpos[2]),  # the reference of the Δz observation [m]
         "control_dt": control_dt, "physics_dt": float(m.opt.timestep), "clock_period": clock_period, "clock": clock,
         "obs_layout": [[n, int(a), int(b)] for n, a, b in obs_layout],
         "num_obs": int(obs_layout[-1][2]), "num_actions": len(names),

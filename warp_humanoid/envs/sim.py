@@ -126,9 +126,10 @@ class Simulation:
 
         ``reset_data`` resets the state, but mujoco_warp's forward pass reads some derived arrays
         before rewriting them (``cvel``/``cdof_dot`` were observed), so a NaN of a diverged world
-        would survive its reset; finite values are left untouched."""
+        would survive its reset; finite values are left untouched. One thread per world walks its
+        row, so worlds that are not reset cost one read of the mask, not a pass over their data."""
         for v in self._scrub_views:
-            wp.launch(_scrub_kernel, v.shape, inputs=[mask], outputs=[v], device=self.device)
+            wp.launch(_scrub_kernel, self.num_envs, inputs=[mask], outputs=[v], device=self.device)
 
     @property
     def naconmax(self) -> int:
@@ -179,9 +180,12 @@ def _record_overflow_kernel(overflow: wp.array(dtype=int), nacon: wp.array(dtype
 
 @wp.kernel
 def _scrub_kernel(mask: wp.array(dtype=wp.bool), a: wp.array2d(dtype=wp.float32)):
-    w, i = wp.tid()
-    if mask[w] and not wp.isfinite(a[w, i]):
-        a[w, i] = 0.0
+    w = wp.tid()
+    if not mask[w]:
+        return
+    for i in range(a.shape[1]):
+        if not wp.isfinite(a[w, i]):
+            a[w, i] = 0.0
 
 
 class ControlStepGraph:
