@@ -37,38 +37,33 @@ def wp_knee_motor_angle(q: float, a_pt: wp.vec3, c_pt: wp.vec3, d_pt: wp.vec3) -
 
 
 @wp.func
-def wp_ankle_cos_npq(theta: float, phi: float, n_pt: wp.vec3, q_pt: wp.vec3, l_np: float, l_pq: float) -> float:
-    """The acos argument of Eq. (6): cosine of the angle between NP and NQ in the x-z plane.
-    |value| -> 1 is a dead point of the linkage (crank and rod aligned)."""
+def wp_ankle_r_nq(theta: float, phi: float, n_pt: wp.vec3, q_pt: wp.vec3) -> wp.vec3:
+    """Eqs. (2)-(4): S r_NQ = A_SF F r_UQ - S r_UN, with A_SF = Ry(θ) Rx(φ)."""
     ct = wp.cos(theta)
     st = wp.sin(theta)
     cp = wp.cos(phi)
     sp = wp.sin(phi)
     qy = cp * q_pt[1] - sp * q_pt[2]
     qz = sp * q_pt[1] + cp * q_pt[2]
-    x = ct * q_pt[0] + st * qz - n_pt[0]
-    y = qy - n_pt[1]
-    z = -st * q_pt[0] + ct * qz - n_pt[2]
-    b = wp.sqrt(x * x + z * z)
-    c2 = wp.max(l_pq * l_pq - y * y, 0.0)
+    return wp.vec3(ct * q_pt[0] + st * qz - n_pt[0], qy - n_pt[1], -st * q_pt[0] + ct * qz - n_pt[2])
+
+
+@wp.func
+def wp_ankle_cos_npq(theta: float, phi: float, n_pt: wp.vec3, q_pt: wp.vec3, l_np: float, l_pq: float) -> float:
+    """The acos argument of Eq. (6) (Eq. 5 lengths): cosine of the angle between NP and NQ in
+    the x-z plane. |value| -> 1 is a dead point of the linkage (crank and rod aligned)."""
+    r = wp_ankle_r_nq(theta, phi, n_pt, q_pt)
+    b = wp.sqrt(r[0] * r[0] + r[2] * r[2])
+    c2 = wp.max(l_pq * l_pq - r[1] * r[1], 0.0)
     return (l_np * l_np + b * b - c2) / (2.0 * l_np * b)
 
 
 @wp.func
 def wp_ankle_alpha(theta: float, phi: float, n_pt: wp.vec3, q_pt: wp.vec3, l_np: float, l_pq: float) -> float:
     """Eqs. (2)-(6): absolute crank angle α (see :func:`_ankle_alpha`)."""
-    ct = wp.cos(theta)
-    st = wp.sin(theta)
-    cp = wp.cos(phi)
-    sp = wp.sin(phi)
-    qy = cp * q_pt[1] - sp * q_pt[2]
-    qz = sp * q_pt[1] + cp * q_pt[2]
-    x = ct * q_pt[0] + st * qz - n_pt[0]
-    y = qy - n_pt[1]
-    z = -st * q_pt[0] + ct * qz - n_pt[2]
-    b = wp.sqrt(x * x + z * z)
-    c2 = wp.max(l_pq * l_pq - y * y, 0.0)
-    return wp.atan2(-x, -z) + wp.acos(wp.clamp((l_np * l_np + b * b - c2) / (2.0 * l_np * b), -1.0, 1.0))
+    r = wp_ankle_r_nq(theta, phi, n_pt, q_pt)
+    cos_arg = wp_ankle_cos_npq(theta, phi, n_pt, q_pt, l_np, l_pq)
+    return wp.atan2(-r[0], -r[2]) + wp.acos(wp.clamp(cos_arg, -1.0, 1.0))
 
 
 @wp.func
