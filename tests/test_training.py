@@ -192,3 +192,39 @@ def test_ppo_improves_sym6_on_a_tiny_configuration():
     runner.learn(5)
     after = deterministic_return()
     assert after > before + 2.0, (before, after)
+
+
+def test_ctrl_c_saves_a_final_checkpoint(tmp_path):
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts/train.py"), "--task", "sym6", "--num-envs", "4",
+                             "--max-iterations", "1000", "--device", "cpu", "--log-dir", str(tmp_path)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 300
+        while not (tmp_path / "model_0.pt").exists():  # the first periodic checkpoint: training is under way
+            assert proc.poll() is None and time.time() < deadline, proc.communicate()
+            time.sleep(0.5)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=300)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err[-2000:]
+    saved = Path(out.split("interrupted: saved ")[1].split()[0])  # the last completed iteration's state
+    ck = torch.load(saved, weights_only=False)
+    assert saved.parent == tmp_path and saved.name == f"model_{ck['iter']}.pt" and "actor_state_dict" in ck
+
+
+def test_play_records_a_video(trained_run, tmp_path):
+    pytest.importorskip("imageio_ffmpeg", reason="video export needs the [video] extra")
+    d, _, _ = trained_run
+    video = tmp_path / "run.mp4"
+    env = dict(__import__("os").environ, MUJOCO_GL="egl")
+    r = subprocess.run([sys.executable, str(ROOT / "scripts/play.py"), "--task", "sym6", "--checkpoint",
+                        str(d / "model_1.pt"), "--num-envs", "1", "--duration", "0.5", "--device", "cpu",
+                        "--video", str(video)], cwd=ROOT, capture_output=True, text=True, env=env, timeout=300)
+    if r.returncode != 0 and ("EGL" in r.stderr or "gladLoadGL" in r.stderr or "OpenGL" in r.stderr):
+        pytest.skip(f"no headless OpenGL here: {r.stderr.strip().splitlines()[-1]}")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert video.stat().st_size > 1000
