@@ -2,6 +2,12 @@
 
     python scripts/benchmark.py --device cuda --num-envs 4096 --steps 200
     python scripts/benchmark.py --device cpu --num-envs 16 --steps 20 --json
+    python scripts/benchmark.py --device cuda --num-envs 1024,4096,8192,16384 --compare-humanoid --json
+
+With several world counts, one row (one JSON line with ``--json``) per count: where the GPU
+saturates, and the environment's memory per world. ``--compare-humanoid`` adds the raw physics
+rate of mujoco_warp's own test humanoid (``test_data/humanoid/humanoid.xml``) at the same world
+count: what our loop closures cost.
 
 * physics rate: ``mujoco_warp.step`` alone on a separate Simulation of the same size (one
   captured CUDA graph of ``decimation`` steps on CUDA), physics steps/s = nworld x steps/s;
@@ -24,12 +30,18 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--device", default=None, help="'cpu', 'cuda' or 'cuda:N' (default: CUDA if available)")
-    ap.add_argument("--num-envs", type=int, default=1024)
+    ap.add_argument("--num-envs", default="1024", help="world count, or a comma-separated list of them")
     ap.add_argument("--steps", type=int, default=100, help="timed control steps (after 2 warm-up steps)")
     ap.add_argument("--task", default="sym6")
-    ap.add_argument("--json", action="store_true", help="print one JSON line instead of a table")
+    ap.add_argument("--compare-humanoid", action="store_true",
+                    help="also time mujoco_warp's test humanoid (raw physics) at each world count")
+    ap.add_argument("--json", action="store_true", help="print one JSON line per world count instead of a table")
     args = ap.parse_args(argv)
-    if args.num_envs < 1 or args.steps < 1:
+    try:
+        args.num_envs = [int(n) for n in str(args.num_envs).split(",")]
+    except ValueError:
+        ap.error(f"--num-envs must be an int or a comma-separated list of ints, got {args.num_envs!r}")
+    if min(args.num_envs) < 1 or args.steps < 1:
         ap.error("--num-envs and --steps must be >= 1")
     return args
 
@@ -63,6 +75,52 @@ def physics_rate(sim, decimation: int, steps: int) -> float:
     return sim.num_envs * steps * decimation / (time.perf_counter() - t0)
 
 
+def humanoid_physics_rate(num_envs: int, device, decimation: int, steps: int) -> float:
+    """Raw physics rate of mujoco_warp's test humanoid (no loops), same method as ours."""
+    import os
+
+    import mujoco
+    import mujoco_warp as mjw
+    import warp as wp
+
+    from warp_humanoid.envs.sim import ControlStepGraph
+
+    path = os.path.join(os.path.dirname(mjw.__file__), "test_data", "humanoid", "humanoid.xml")
+    mjm = mujoco.MjModel.from_xml_path(path)
+    mjd = mujoco.MjData(mjm)
+    mujoco.mj_forward(mjm, mjd)
+    with wp.ScopedDevice(device):
+        m = mjw.put_model(mjm)
+        # its line search hits the iteration cap now and then (a warning, not an error): keep it quiet
+        m.opt.warn_overflow = m.opt.warn_overflow & ~int(mjw.OverflowType.LS_ITERATIONS)
+        d = mjw.put_data(mjm, mjd, nworld=num_envs, nconmax=24, njmax=128)
+
+    def run():
+        for _ in range(decimation):
+            mjw.step(m, d)
+    block = ControlStepGraph(run, device, enabled=True)
+    block.warmup()
+    block.capture()
+    block()
+    _sync(device)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        block()
+    _sync(device)
+    return num_envs * steps * decimation / (time.perf_counter() - t0)
+
+
+def gpu_used_bytes(device) -> int | None:
+    if not device.is_cuda:
+        return None
+    import torch
+    import warp as wp
+
+    wp.synchronize_device(device)
+    free, total = torch.cuda.mem_get_info(device.ordinal)
+    return total - free
+
+
 def env_rate(env, steps: int) -> float:
     """Control steps per second over all worlds (full env.step with random actions)."""
     import torch
@@ -84,38 +142,65 @@ def env_rate(env, steps: int) -> float:
     return rate
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
+def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool) -> dict:
+    """One row: physics and env rates (and the humanoid's) at ``num_envs`` worlds."""
+    import gc
+
     import warp as wp
 
-    wp.config.log_level = wp.LOG_WARNING
-    import tasks  # noqa: F401  (registers the task table)
     from warp_humanoid import make_env
     from warp_humanoid.envs.sim import Simulation
 
-    env = make_env(args.task, args.num_envs, args.device)
-    sim = Simulation(env.cfg.variant, args.num_envs, env.wp_device, env.sim.nconmax, env.sim.njmax)
-    phys = physics_rate(sim, env.cfg.decimation, args.steps)
+    before = gpu_used_bytes(wp.get_device(device)) if device is not None else None
+    env = make_env(task, num_envs, device)
+    after = gpu_used_bytes(env.wp_device)
+    sim = Simulation(env.cfg.variant, num_envs, env.wp_device, env.sim.nconmax, env.sim.njmax)
+    phys = physics_rate(sim, env.cfg.decimation, steps)
     sim.check_overflow()
-    rate = env_rate(env, args.steps)
+    rate = env_rate(env, steps)
     out = {
-        "task": args.task, "device": str(env.wp_device), "device_name": env.wp_device.name,
-        "num_envs": args.num_envs, "steps": args.steps, "decimation": env.cfg.decimation,
+        "task": task, "device": str(env.wp_device), "device_name": env.wp_device.name,
+        "num_envs": num_envs, "steps": steps, "decimation": env.cfg.decimation,
         "physics_steps_per_s": phys, "env_steps_per_s": rate, "ratio": rate * env.cfg.decimation / phys,
         "nconmax": env.sim.nconmax, "naconmax": env.sim.naconmax, "njmax": env.sim.njmax,
         "graph_captured": bool(env._graph.captured),
     }
+    if compare_humanoid:
+        hum = humanoid_physics_rate(num_envs, env.wp_device, env.cfg.decimation, steps)
+        out["humanoid_physics_steps_per_s"] = hum
+        out["physics_vs_humanoid"] = phys / hum
     if env.wp_device.is_cuda:
         import torch
 
         free, total = torch.cuda.mem_get_info(env.wp_device.ordinal)
         out["gpu_memory_used_gib"] = (total - free) / 2**30
         out["gpu_memory_total_gib"] = total / 2**30
-    if args.json:
-        print(json.dumps(out))
-    else:
-        for k, v in out.items():
-            print(f"{k:22s} {v:.4g}" if isinstance(v, float) else f"{k:22s} {v}")
+        if before is not None and after is not None:
+            out["env_memory_per_world_kib"] = (after - before) / num_envs / 1024
+    del env, sim
+    gc.collect()
+    return out
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING
+    import tasks  # noqa: F401  (registers the task table)
+    from warp_humanoid.make import resolve_device
+
+    device = resolve_device(args.device)
+    if device.startswith("cuda"):
+        wp.set_mempool_release_threshold(device, 0)  # freed worlds go back, so per-count memory deltas are real
+    for n in args.num_envs:
+        out = measure(args.task, n, device, args.steps, args.compare_humanoid)
+        if args.json:
+            print(json.dumps(out), flush=True)
+        else:
+            for k, v in out.items():
+                print(f"{k:28s} {v:.4g}" if isinstance(v, float) else f"{k:28s} {v}")
+            print(flush=True)
     return 0
 
 
