@@ -13,7 +13,10 @@ count: what our loop closures cost.
   captured CUDA graph of ``decimation`` steps on CUDA), physics steps/s = nworld x steps/s;
 * env rate: ``env.step`` with uniform random actions in [-1, 1] (observations, rewards,
   terminations and resets included), control steps/s = nworld x steps/s;
-* ratio = env_steps/s x decimation / physics_steps/s (1.0 = the env adds no overhead).
+* ratio = env_steps/s x decimation / physics_steps/s (1.0 = the env adds no overhead);
+* same_state_*: env steps and bare physics blocks timed alternately on the same worlds, so that
+  both see the same states (random actions make robots fall and hit joint limits, which costs
+  the solver more than the standing init pose does): the environment's own overhead.
 """
 
 from __future__ import annotations
@@ -142,6 +145,39 @@ def env_rate(env, steps: int) -> float:
     return rate
 
 
+def same_state_rates(env, steps: int) -> tuple[float, float]:
+    """(env control steps/s, physics steps/s) timed alternately on the SAME worlds: each env.step
+    (random actions, with resets) is followed by one replay of a graph of ``decimation`` bare
+    mujoco_warp steps on the env's own data. Both then see the same state distribution (falling
+    robots, active joint limits), so their ratio is the environment's own overhead, which the
+    init-pose physics rate above does not isolate."""
+    import torch
+    import warp as wp
+
+    from warp_humanoid.envs.sim import ControlStepGraph
+
+    gen = torch.Generator(device=env.device).manual_seed(1)
+    phys = ControlStepGraph(lambda: env.sim.step(env.cfg.decimation), env.wp_device, enabled=True)
+    phys.warmup()
+    phys.capture()
+    t_env = t_phys = 0.0
+    for k in range(steps + 2):
+        a = torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2.0 - 1.0
+        _sync(env.wp_device)
+        t0 = time.perf_counter()
+        env.step(a)
+        _sync(env.wp_device)
+        t1 = time.perf_counter()
+        phys()
+        _sync(env.wp_device)
+        t2 = time.perf_counter()
+        if k >= 2:
+            t_env, t_phys = t_env + t1 - t0, t_phys + t2 - t1
+    env.check_overflow()
+    n = env.num_envs * steps
+    return n / t_env, n * env.cfg.decimation / t_phys
+
+
 def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool) -> dict:
     """One row: physics and env rates (and the humanoid's) at ``num_envs`` worlds."""
     import gc
@@ -165,6 +201,10 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
         "nconmax": env.sim.nconmax, "naconmax": env.sim.naconmax, "njmax": env.sim.njmax,
         "graph_captured": bool(env._graph.captured),
     }
+    env_ss, phys_ss = same_state_rates(env, steps)
+    out["same_state_env_steps_per_s"] = env_ss
+    out["same_state_physics_steps_per_s"] = phys_ss
+    out["same_state_ratio"] = env_ss * env.cfg.decimation / phys_ss
     if compare_humanoid:
         hum = humanoid_physics_rate(num_envs, env.wp_device, env.cfg.decimation, steps)
         out["humanoid_physics_steps_per_s"] = hum

@@ -40,7 +40,13 @@ def register_task(name: str, factory: Callable[[], EnvConfig], description: str,
 
 def _load_task_table() -> None:
     """Import the ``tasks`` package once: it registers the task table of Sect. 5."""
-    import tasks  # noqa: F401
+    import tasks
+
+    if not hasattr(tasks, "register_all"):
+        where = getattr(tasks, "__file__", None) or list(getattr(tasks, "__path__", []))
+        raise ImportError(f"the module 'tasks' found at {where} is not warp_humanoid's task table (a folder named "
+                          "'tasks' on sys.path shadows it); run from the repository root or install the project "
+                          "with `pip install -e .`")
 
 
 def task_names() -> tuple[str, ...]:
