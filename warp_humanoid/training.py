@@ -55,8 +55,11 @@ PAPER = PPOPreset(num_envs=32, num_steps_per_env=256, num_mini_batches=32, gamma
                   save_interval=100)
 FAST = PPOPreset(num_envs=4096, num_steps_per_env=24, num_mini_batches=4, gamma=0.99, lam=0.95,
                  learning_rate=1e-3, schedule="adaptive", desired_kl=0.01, entropy_coef=0.005, value_loss_coef=1.0,
-                 clip_param=0.2, num_learning_epochs=5, max_grad_norm=1.0, init_std=1.0, timesteps=10_000_000,
+                 clip_param=0.2, num_learning_epochs=5, max_grad_norm=1.0, init_std=0.5, timesteps=10_000_000,
                  save_interval=25)
+"""``init_std`` 0.5, not 1: a normalised action spans a motor's whole range (Eq. 7), so a unit
+standard deviation is noise of half the range (about 1.2 rad on hip pitch), which throws the robot
+over within a few steps. A choice, not yet tuned by measurement."""
 
 
 def get_preset(name: str) -> PPOPreset:
