@@ -10,13 +10,16 @@ from warp_humanoid.rewards import RewardConfig
 
 KMH = 1.0 / 3.6  # [m/s per km/h]
 
-TERMINATION_REWARD = -10.0
-"""Beyond the paper, in every task: reward of the step on which an episode fails. With Table 2
-alone the per-step reward of a robot that has not learnt to walk is about -0.06 (foot-cycle and
-action penalties dwarf the 0.005 alive bonus), so ending the episode is the best return and PPO
-learns to fall: measured on sym6 with the fast preset (H200, 150 iterations), the mean episode
-length collapsed to 6 control steps. -10 outweighs the discounted penalties of staying alive
-(about -0.06 / (1 - gamma) = -6 at gamma 0.99)."""
+TERMINATION_REWARD = -50.0
+"""Beyond the paper, in every task: reward of the step on which an episode fails (Sect. 3.5
+conditions; not time-outs). With Table 2 alone, a robot that has not learnt to walk collects
+penalties far larger than the 0.005 alive bonus (about -0.35 per step while the actions are still
+noisy: action rate/smoothness and foot cycle), so ending the episode is the best return and PPO
+learns to fall. Measured: sym6, fast preset, H200, no termination reward: mean episode length
+24 -> 6 control steps in 150 iterations. On this project's 2-core CPU (sym6, 64 worlds, fast
+preset): -10 with initial action std 1.0 still collapsed it (34 -> 8 steps in 40 iterations);
+-10 with std 0.5 kept it flat near 40 steps (39 iterations); -50 with std 0.5 made it grow
+(40 -> 53 steps in 36 iterations). Short runs, one seed each: a first indication, not a tuning."""
 
 
 def kmh_schedule(starts_s: tuple[float, ...], speeds_kmh: tuple[float, ...]) -> tuple[tuple[float, float], ...]:
