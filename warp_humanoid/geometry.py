@@ -180,6 +180,15 @@ def obb_overlap(
     return True
 
 
+@wp.func
+def _boxes_overlap(geom_xpos: wp.array2d(dtype=wp.vec3), geom_xmat: wp.array2d(dtype=wp.mat33), w: int,
+                   gi: int, hi: wp.vec3, gj: int, hj: wp.vec3) -> int:
+    """1 if boxes ``gi`` and ``gj`` of world ``w`` overlap."""
+    if obb_overlap(geom_xpos[w, gi], geom_xmat[w, gi], hi, geom_xpos[w, gj], geom_xmat[w, gj], hj):
+        return 1
+    return 0
+
+
 @wp.kernel
 def leg_overlap_kernel(
     geom_xpos: wp.array2d(dtype=wp.vec3),
@@ -195,14 +204,9 @@ def leg_overlap_kernel(
     w = wp.tid()
     flag = int(0)
     for i in range(2):
-        gi = box_geom_ids[i]
         for j in range(2, 4):
-            gj = box_geom_ids[j]
-            if obb_overlap(
-                geom_xpos[w, gi], geom_xmat[w, gi], half_sizes[i],
-                geom_xpos[w, gj], geom_xmat[w, gj], half_sizes[j],
-            ):
-                flag = 1
+            flag = flag | _boxes_overlap(geom_xpos, geom_xmat, w, box_geom_ids[i], half_sizes[i],
+                                         box_geom_ids[j], half_sizes[j])
     out_flags[w] = flag
 
 
@@ -226,11 +230,7 @@ def leg_overlap_geom_size_kernel(
         gi = box_geom_ids[i]
         for j in range(2, 4):
             gj = box_geom_ids[j]
-            if obb_overlap(
-                geom_xpos[w, gi], geom_xmat[w, gi], geom_size[ws, gi],
-                geom_xpos[w, gj], geom_xmat[w, gj], geom_size[ws, gj],
-            ):
-                flag = 1
+            flag = flag | _boxes_overlap(geom_xpos, geom_xmat, w, gi, geom_size[ws, gi], gj, geom_size[ws, gj])
     out_flags[w] = flag
 
 
