@@ -4,7 +4,8 @@ metadata) and TorchScript, and read the metadata back.
 The metadata is what a robot controller needs besides the network (see
 ``scripts/deploy_example.py``): observation layout, action scaling of Eq. (7), motor names and
 limits, PD gains of Eq. (8), control period and clock period. It is read from the compiled MJCF
-(the single source of truth), never typed here.
+(the single source of truth), never typed here. torch is imported only by the export functions,
+so the C MuJoCo side (``sim2sim``, the deployment example) can share ``META_KEY`` without it.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-import torch
 
 from .mjcf import load_model
 from .names import motor_names
@@ -48,6 +48,7 @@ def deployment_metadata(task: str, variant: str, obs_layout: list[tuple[str, int
 def export_onnx(policy: torch.nn.Module, path: str | Path, metadata: dict) -> Path:
     """Write the actor (with RSL-RL's observation normaliser) as ONNX with a dynamic batch axis."""
     import onnx
+    import torch
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -64,6 +65,8 @@ def export_onnx(policy: torch.nn.Module, path: str | Path, metadata: dict) -> Pa
 
 
 def export_torchscript(policy: torch.nn.Module, path: str | Path) -> Path:
+    import torch
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     torch.jit.script(policy.as_jit().to("cpu").eval()).save(str(path))

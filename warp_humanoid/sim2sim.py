@@ -34,11 +34,9 @@ from typing import Callable, Optional, Sequence
 import mujoco
 import numpy as np
 
+from .export import META_KEY
 from .mjcf import load_model
 from .names import SIDES, bounding_box_names, sole_sphere_names
-
-META_KEY = "warp_humanoid"
-"""ONNX metadata key written by ``warp_humanoid.export`` (repeated here: export imports torch)."""
 
 MAX_LATERAL = 1.0
 """Sect. 3.5: terminate if |y| > 1 m (``EnvConfig.max_lateral``)."""
