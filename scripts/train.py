@@ -38,6 +38,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--log-dir", help="run directory (default: logs/<task>/<timestamp>)")
     ap.add_argument("--resume", help="checkpoint to continue from (iteration count and optimizer state)")
+    ap.add_argument("--ppo", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="override fields of the preset, e.g. --ppo init_std=0.25 num_mini_batches=8 "
+                         "(fields of warp_humanoid.training.PPOPreset)")
     ap.add_argument("--distributed", action="store_true",
                     help="data-parallel PPO under torchrun: one process per GPU (cuda:LOCAL_RANK, NCCL) or, with "
                          "--device cpu, per CPU process (gloo); --num-envs is per rank, seeds are seed + rank, "
@@ -52,7 +55,8 @@ def main(argv=None) -> int:
     from warp_humanoid.envs.registry import task_names, task_spec
     from warp_humanoid.distributed import (DistributedRunner, RankInfo, bind_device, cleanup, rank_device,
                                            rank_info, rank_seed)
-    from warp_humanoid.training import Runner, check_checkpoint_matches, get_preset, read_checkpoint, train_config
+    from warp_humanoid.training import (Runner, check_checkpoint_matches, get_preset, override_preset, read_checkpoint,
+                                        train_config)
 
     if args.list_tasks:
         for name in task_names():
@@ -68,7 +72,7 @@ def main(argv=None) -> int:
     seed = rank_seed(args.seed, rank)
     if args.distributed:
         bind_device(device)
-    preset = get_preset(args.preset or ("fast" if device.startswith("cuda") else "paper"))
+    preset = override_preset(get_preset(args.preset or ("fast" if device.startswith("cuda") else "paper")), args.ppo)
     num_envs = args.num_envs or preset.num_envs
     if num_envs < 1:
         raise SystemExit(f"error: --num-envs must be >= 1, got {num_envs}")

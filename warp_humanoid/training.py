@@ -14,6 +14,7 @@ critic, Sect. 4):
 from __future__ import annotations
 
 import copy
+import dataclasses
 import os
 from dataclasses import dataclass
 
@@ -68,6 +69,26 @@ def get_preset(name: str) -> PPOPreset:
     return copy.deepcopy(PAPER if name == "paper" else FAST)
 
 
+def override_preset(preset: PPOPreset, items: list[str]) -> PPOPreset:
+    """``preset`` with fields replaced from ``KEY=VALUE`` strings (values parsed as the field's type)."""
+    names = {f.name: f for f in dataclasses.fields(PPOPreset)}
+    changes = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or key not in names:
+            raise ValueError(f"preset override {item!r} must be KEY=VALUE with KEY one of: {', '.join(names)}")
+        current = getattr(preset, key)
+        try:
+            if isinstance(current, tuple):
+                value = tuple(int(v) for v in text.split(","))
+            else:
+                value = type(current)(text)
+        except ValueError as e:
+            raise ValueError(f"preset override {item!r}: {text!r} is not a valid {type(current).__name__}") from e
+        changes[key] = value
+    return dataclasses.replace(preset, **changes)
+
+
 def train_config(preset: PPOPreset, num_envs: int | None = None) -> dict:
     """The flat RSL-RL 5.5 train config (see NOTES.md: ``obs_groups`` with ``actor``/``critic``,
     ``MLPModel`` actor and critic, ``GaussianDistribution``; observation normalisation by RSL-RL)."""
@@ -104,7 +125,7 @@ class Runner(OnPolicyRunner):
         os.replace(tmp, path)
 
 
-__all__ = ["PPOPreset", "PAPER", "FAST", "PRESETS", "get_preset", "train_config", "Runner"]
+__all__ = ["PPOPreset", "PAPER", "FAST", "PRESETS", "get_preset", "override_preset", "train_config", "Runner"]
 
 
 def read_checkpoint(path: str) -> dict:

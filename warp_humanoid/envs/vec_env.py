@@ -11,8 +11,12 @@ as a CUDA graph on CUDA, called directly on CPU) and wrap the result buffers as 
 4. per-foot contact forces, fused observation / termination kernel, leg-box overlap;
 5. rewards (RewardComputer), reward of non-finite worlds set to 0, episode statistics;
 6. masked reset of ended worlds: ``reset_data(mask)``, init keyframe + noise, reward state,
-   ``mjw.forward`` (kinematics, velocities and contacts of the new states; it also restores the
-   shared contact count that resetting world 0 zeroes), observations of the reset worlds.
+   kinematics and body velocities of the new states (``mjw.kinematics``, ``com_pos``,
+   ``com_vel``: what the observation reads), observations of the reset worlds. No collision or
+   constraint solve here (a full ``mjw.forward`` costs about one of the 25 substeps): the next
+   ``mjw.step`` starts with its own forward pass, which also restores the shared contact count
+   that resetting world 0 zeroes. So the first observation of an episode reports zero foot
+   contact force (privileged critic input only; the policy's Table 1 observation has none).
 
 Returned observations of ended worlds are those of their new episode (RSL-RL convention);
 rewards, dones and ``time_outs`` belong to the step that ended them.
@@ -193,13 +197,16 @@ class HumanoidVecEnv(VecEnv):
         self.reward_terms["termination"] = wp.to_torch(self._termination)
 
     # ------------------------------------------------------------------ device work
-    def _observe(self, mask: wp.array, update_done: bool) -> None:
+    def _observe(self, mask: wp.array, update_done: bool, contacts: bool = True) -> None:
+        """Observations, contact quantities and termination flags of the worlds in ``mask``;
+        ``contacts=False`` (after a reset, where no collision pass ran) reports zero foot force."""
         d = self.sim.d
-        mjw.contact_force(self.sim.m, d, self._contact_ids, False, self._contact_force)
         wp.launch(sk.zero_foot_force_kernel, self.num_envs, inputs=[mask], outputs=[self._foot_fn])
-        wp.launch(sk.accumulate_foot_force_kernel, self.sim.naconmax,
-                  inputs=[mask, d.nacon, self.sim.naconmax, d.contact.worldid, d.contact.geom, self._contact_force,
-                          self._geom_foot], outputs=[self._foot_fn])
+        if contacts:
+            mjw.contact_force(self.sim.m, d, self._contact_ids, False, self._contact_force)
+            wp.launch(sk.accumulate_foot_force_kernel, self.sim.naconmax,
+                      inputs=[mask, d.nacon, self.sim.naconmax, d.contact.worldid, d.contact.geom,
+                              self._contact_force, self._geom_foot], outputs=[self._foot_fn])
         wp.launch(ob.observe_kernel, self.num_envs,
                   inputs=[self._p, self._ix, mask, 1 if update_done else 0, d.qpos, d.qvel, d.geom_xpos, d.cvel,
                           d.subtree_com, self._ep_steps, self._ep_len_buf, self._foot_fn, self._act, self._nonfinite],
@@ -220,8 +227,10 @@ class HumanoidVecEnv(VecEnv):
                            self._ep_len_buf, self._ep_sum, self._ix.cmd_choice])
         wp.launch(rs.advance_rng_kernel, 1, outputs=[self._rng_counter])
         self.rewards.reset(self._reset_mask)
-        mjw.forward(sim.m, sim.d)
-        self._observe(self._reset_mask, update_done=False)
+        mjw.kinematics(sim.m, sim.d)
+        mjw.com_pos(sim.m, sim.d)
+        mjw.com_vel(sim.m, sim.d)
+        self._observe(self._reset_mask, update_done=False, contacts=False)
 
     def _control_step(self) -> None:
         sim, N, M = self.sim, self.num_envs, self.num_actions
