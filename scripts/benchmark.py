@@ -3,6 +3,7 @@
     python scripts/benchmark.py --device cuda --num-envs 4096 --steps 200
     python scripts/benchmark.py --device cpu --num-envs 16 --steps 20 --json
     python scripts/benchmark.py --device cuda --num-envs 1024,4096,8192,16384 --compare-humanoid --json
+    python scripts/benchmark.py --device cuda --num-envs 4096 --train-split 3 --task wbc_varying
 
 With several world counts, one row (one JSON line with ``--json``) per count: where the GPU
 saturates, and the environment's memory per world. ``--compare-humanoid`` adds the raw physics
@@ -38,6 +39,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--task", default="sym6")
     ap.add_argument("--compare-humanoid", action="store_true",
                     help="also time mujoco_warp's test humanoid (raw physics) at each world count")
+    ap.add_argument("--train-split", type=int, default=0, metavar="ITERS",
+                    help="also time ITERS PPO iterations of the fast preset at each world count, split into "
+                         "env.step, policy inference, rollout storage and the PPO update")
     ap.add_argument("--json", action="store_true", help="print one JSON line per world count instead of a table")
     args = ap.parse_args(argv)
     try:
@@ -178,7 +182,57 @@ def same_state_rates(env, steps: int) -> tuple[float, float]:
     return n / t_env, n * env.cfg.decimation / t_phys
 
 
-def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool) -> dict:
+def train_split(env, iterations: int) -> dict:
+    """Seconds per PPO iteration of the ``fast`` preset on ``env``, by part, timed with a device
+    sync around each part (so the parts add up; RSL-RL's own loop overlaps them a little):
+    ``env`` (env.step: physics + our kernels), ``act`` (policy inference and sampling),
+    ``store`` (rollout storage), ``update`` (returns + PPO epochs). RSL-RL's logger is off here
+    (no log directory), so its per-step bookkeeping is not included."""
+    import torch
+
+    from warp_humanoid.training import FAST, Runner, train_config
+
+    cfg = train_config(FAST, env.num_envs)
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):  # RSL-RL prints the networks; keep --json output parseable
+        runner = Runner(env, cfg, log_dir=None, device=env.device)
+    alg, T = runner.alg, cfg["num_steps_per_env"]
+    parts = {"env": 0.0, "act": 0.0, "store": 0.0, "update": 0.0}
+    obs = env.get_observations()
+    for it in range(iterations + 1):  # the first iteration warms up (allocations, cuBLAS) and is not counted
+        spent = dict.fromkeys(parts, 0.0)
+
+        def timed(key, fn, *a):
+            _sync(env.wp_device)
+            t0 = time.perf_counter()
+            out = fn(*a)
+            _sync(env.wp_device)
+            spent[key] += time.perf_counter() - t0
+            return out
+
+        with torch.inference_mode():
+            for _ in range(T):
+                actions = timed("act", alg.act, obs)
+                obs, rew, dones, extras = timed("env", env.step, actions)
+                timed("store", alg.process_env_step, obs, rew, dones, extras)
+        def update():
+            with torch.inference_mode():
+                alg.compute_returns(obs)
+            return alg.update()
+        timed("update", update)
+        if it:
+            for k in parts:
+                parts[k] += spent[k] / iterations
+    total = sum(parts.values())
+    out = {f"iter_{k}_s": v for k, v in parts.items()}
+    out["iter_total_s"] = total
+    out["train_steps_per_s"] = env.num_envs * T / total
+    return out
+
+
+def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool, split_iters: int = 0) -> dict:
     """One row: physics and env rates (and the humanoid's) at ``num_envs`` worlds."""
     import gc
 
@@ -209,6 +263,8 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
         hum = humanoid_physics_rate(num_envs, env.wp_device, env.cfg.decimation, steps)
         out["humanoid_physics_steps_per_s"] = hum
         out["physics_vs_humanoid"] = phys / hum
+    if split_iters:
+        out.update(train_split(env, split_iters))
     if env.wp_device.is_cuda:
         import torch
 
@@ -234,7 +290,7 @@ def main(argv=None) -> int:
     if device.startswith("cuda"):
         wp.set_mempool_release_threshold(device, 0)  # freed worlds go back, so per-count memory deltas are real
     for n in args.num_envs:
-        out = measure(args.task, n, device, args.steps, args.compare_humanoid)
+        out = measure(args.task, n, device, args.steps, args.compare_humanoid, args.train_split)
         if args.json:
             print(json.dumps(out), flush=True)
         else:

@@ -407,10 +407,16 @@ def test_benchmark_script_runs_on_cpu(capsys):
     spec = importlib.util.spec_from_file_location("benchmark", ROOT / "scripts" / "benchmark.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    assert bench.main(["--device", "cpu", "--num-envs", "16", "--steps", "20", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    for k in ("physics_steps_per_s", "env_steps_per_s", "ratio", "nconmax", "njmax"):
+    assert bench.main(["--device", "cpu", "--num-envs", "16", "--steps", "20", "--json", "--train-split", "1"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 1  # one JSON line per world count, nothing else on stdout
+    out = json.loads(lines[0])
+    for k in ("physics_steps_per_s", "env_steps_per_s", "ratio", "nconmax", "njmax", "same_state_ratio",
+              "iter_env_s", "iter_act_s", "iter_update_s", "train_steps_per_s"):
         assert k in out and out[k] > 0
+    parts = sum(out[f"iter_{k}_s"] for k in ("env", "act", "store", "update"))
+    assert abs(parts - out["iter_total_s"]) < 1e-9
+    assert out["train_steps_per_s"] == pytest.approx(16 * 24 / out["iter_total_s"])
 
 
 # ------------------------------------------------------------------------------ CUDA (skipped without a GPU)
