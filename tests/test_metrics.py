@@ -261,6 +261,8 @@ def test_dead_world_excluded_after_death():
     json.dumps(m, allow_nan=False)
     assert m["survival"] == pytest.approx(0.75)
     assert m["terminated_worlds"] == 1
+    dt = r.t[1] - r.t[0]
+    assert m["mean_time_alive_s"] == pytest.approx((3 * len(r.t) + die) * dt / 4)
     assert m["velocity"]["segments"][0]["mean_vx"] == pytest.approx(SPEED_6KMH)
     assert len(m["velocity"]["segments"]) == 1
     assert m["torque"]["within_limits"] is True

@@ -561,7 +561,8 @@ def gait_metrics(rollout: Rollout, reward_cfg: RewardConfig, steady_after: float
     ``torque`` {motors: {name: {peak, limit, within_limits}}, within_limits};
     ``overlap_events``, ``overlap_fraction``; ``wbc`` (wbc rollouts only) {shoulder_rmse_rad
     {left, right}, arm_leg_antiphase, arm_leg_antiphase_right_arm, pelvis_yaw_amplitude_deg};
-    ``survival``, ``num_worlds``, ``duration_s``, ``steady_after_s``, ``terminated_worlds``.
+    ``survival``, ``num_worlds``, ``duration_s``, ``steady_after_s``, ``terminated_worlds``,
+    ``mean_time_alive_s`` (time before the termination, or the whole duration, averaged over worlds).
     """
     r = rollout
     r.validate()
@@ -586,6 +587,7 @@ def gait_metrics(rollout: Rollout, reward_cfg: RewardConfig, steady_after: float
         "overlap_fraction": fraction,
         "survival": float(live[-1].mean()),
         "terminated_worlds": int((~live[-1]).sum()),
+        "mean_time_alive_s": float(live.sum(axis=0).mean() * dt),
     }
     if r.wbc:
         out["wbc"] = wbc_metrics(r, reward_cfg, cmd, steady, live, pelvis["pelvis_yaw_amplitude_deg"])

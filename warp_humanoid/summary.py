@@ -9,7 +9,8 @@ def _f(v, fmt="{:.3f}") -> str:
 
 def print_summary(task: str, m: dict) -> None:
     g, p = m["gait"], m["pelvis"]
-    print(f"[{task}] {m['num_worlds']} worlds, {m['duration_s']:.1f} s, survival {m['survival']:.0%}")
+    print(f"[{task}] {m['num_worlds']} worlds, {m['duration_s']:.1f} s, survival {m['survival']:.0%}, "
+          f"mean time alive {_f(m.get('mean_time_alive_s'), '{:.2f}')} s")
     for s in m["velocity"]["segments"]:
         print(f"  command {s['cmd']:+.3f} m/s [{s['start']:.1f}-{s['end']:.1f} s]: mean v_x {_f(s['mean_vx'])}, "
               f"rmse {_f(s['rmse'])}, rise time {_f(s['rise_time'], '{:.2f}')} s")
@@ -18,8 +19,9 @@ def print_summary(task: str, m: dict) -> None:
               f"{_f(g['clock_agreement'][foot], '{:.0%}')}, stride {_f(g['stride_length'][foot])} m, "
               f"duty factor {_f(g['duty_factor'][foot], '{:.2f}')}")
     print(f"  aerial phase: {g['aerial_phase']} ({_f(g['aerial_fraction'], '{:.1%}')} of the time)")
-    sym = [(k, v) for k, v in m["symmetry"].items() if isinstance(v, dict) and "mean_abs_dmu" in v]
-    worst = max((max(v["mean_abs_dmu"] or 0, v["mean_abs_dsigma"] or 0), k) for k, v in sym) if sym else (None, "-")
+    sym = [(k, v) for k, v in m["symmetry"].items() if isinstance(v, dict) and "mean_abs_dmu" in v
+           and v["mean_abs_dmu"] is not None and v["mean_abs_dsigma"] is not None]  # None: no steady-state data
+    worst = max((max(v["mean_abs_dmu"], v["mean_abs_dsigma"]), k) for k, v in sym) if sym else (None, "-")
     print(f"  symmetry: worst |Δμ|/|Δσ| {_f(worst[0])} rad ({worst[1]}), hip pitch phase lag "
           f"{_f(m['symmetry']['hip_pitch_phase_lag']['fraction_of_period'], '{:.2f}')} T")
     print(f"  pelvis RMS roll/pitch/yaw {_f(p['roll_rms_deg'], '{:.2f}')}/{_f(p['pitch_rms_deg'], '{:.2f}')}/"
