@@ -244,7 +244,8 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     before = gpu_used_bytes(wp.get_device(device)) if device is not None else None
     env = make_env(task, num_envs, device)
     after = gpu_used_bytes(env.wp_device)
-    sim = Simulation(env.cfg.variant, num_envs, env.wp_device, env.sim.nconmax, env.sim.njmax)
+    sim = Simulation(env.cfg.variant, num_envs, env.wp_device, env.sim.nconmax, env.sim.njmax,
+                     timestep=env.cfg.timestep)
     phys = physics_rate(sim, env.cfg.decimation, steps)
     sim.check_overflow()
     rate = env_rate(env, steps)

@@ -455,3 +455,14 @@ def test_cuda_rsl_rl_learn(tmp_path):
     runner = OnPolicyRunner(env, tiny_train_cfg(), log_dir=str(tmp_path), device="cuda:0")
     runner.learn(2, init_at_random_ep_len=True)
     env.check_overflow()
+
+
+# ------------------------------------------------------------------------------ physics timestep override
+def test_timestep_override_reaches_the_simulator_and_is_checked():
+    sim = Simulation("legs", 2, wp.get_device("cpu"), timestep=0.0025)
+    assert sim.timestep == 0.0025 and sim.m.opt.timestep.numpy()[0] == pytest.approx(0.0025)
+    for bad in (0.0, -0.001, 0.02, float("nan")):
+        with pytest.raises(ValueError, match="EnvConfig.timestep"):
+            EnvConfig(timestep=bad)
+    with pytest.raises(ValueError, match="decimation x timestep"):  # 25 x 2.5 ms is not T_s = 25 ms
+        make_env("sym6", 2, "cpu", timestep=0.0025)

@@ -1,8 +1,8 @@
 """Typed configuration of the locomotion environment (Sects. 3.1-3.5).
 
-All quantities are SI (m, s, rad, m/s). The physics timestep is not configured here: it is read
-from the compiled model (``robot_spec.timestep`` = 1 ms, Sect. 3.1), so the control period is
-``decimation * timestep`` (25 x 1 ms = T_s = 25 ms by default).
+All quantities are SI (m, s, rad, m/s). The physics timestep is read from the compiled model
+(``robot_spec.timestep`` = 1 ms, Sect. 3.1) unless ``EnvConfig.timestep`` overrides it; the
+control period is ``decimation * timestep`` (25 x 1 ms = T_s = 25 ms by default).
 """
 
 from __future__ import annotations
@@ -28,6 +28,10 @@ class EnvConfig:
     """Number of parallel worlds (``make_env`` overrides it with its argument)."""
     decimation: int = 25
     """Physics steps per control step: T_s = decimation * timestep (25 x 1 ms, Sect. 3.1)."""
+    timestep: Optional[float] = None
+    """Physics timestep override [s]; None keeps the model's (``robot_spec.timestep``, 1 ms, the
+    paper's). Keep ``decimation * timestep`` = ``reward.control_dt`` (25 ms), e.g. 2.5 ms x 10 or
+    5 ms x 5; ``docs/performance.md`` records what larger steps do to the loops and the gait."""
     episode_length_s: float = 20.0
     """Time limit [s]; max_episode_length = round(episode_length_s / T_s) control steps (800)."""
     clock: bool = True
@@ -86,6 +90,9 @@ class EnvConfig:
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"EnvConfig.{name} must be finite and >= 0, got {v!r}")
+        if self.timestep is not None and not (isinstance(self.timestep, (int, float))
+                                              and math.isfinite(self.timestep) and 0 < self.timestep <= 0.01):
+            raise ValueError(f"EnvConfig.timestep must be None or a physics step in (0, 0.01] s, got {self.timestep!r}")
         for name in ("nconmax", "njmax"):
             v = getattr(self, name)
             if v is not None and (not isinstance(v, int) or v < 1):

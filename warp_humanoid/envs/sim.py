@@ -92,11 +92,13 @@ class Simulation:
     """
 
     def __init__(self, variant: str, num_envs: int, device: wp.context.Device, nconmax: Optional[int] = None,
-                 njmax: Optional[int] = None, safety: float = 1.5) -> None:
+                 njmax: Optional[int] = None, safety: float = 1.5, timestep: Optional[float] = None) -> None:
         self.variant = variant
         self.num_envs = int(num_envs)
         self.device = device
         self.mjm = load_model(variant)
+        if timestep is not None:
+            self.mjm.opt.timestep = float(timestep)
         ncon, nrows = worst_case_sizes(self.mjm)
         self.nconmax = int(nconmax) if nconmax is not None else max(1, math.ceil(safety * ncon))
         self.njmax = int(njmax) if njmax is not None else max(1, math.ceil(safety * nrows))
