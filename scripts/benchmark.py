@@ -39,6 +39,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--task", default="sym6")
     ap.add_argument("--compare-humanoid", action="store_true",
                     help="also time mujoco_warp's test humanoid (raw physics) at each world count")
+    ap.add_argument("--timestep", type=float, default=None,
+                    help="physics timestep override [s] (decimation = 25 ms / timestep), e.g. 0.0025")
     ap.add_argument("--train-split", type=int, default=0, metavar="ITERS",
                     help="also time ITERS PPO iterations of the fast preset at each world count, split into "
                          "env.step, policy inference, rollout storage and the PPO update")
@@ -232,7 +234,8 @@ def train_split(env, iterations: int) -> dict:
     return out
 
 
-def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool, split_iters: int = 0) -> dict:
+def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool, split_iters: int = 0,
+            timestep: float | None = None) -> dict:
     """One row: physics and env rates (and the humanoid's) at ``num_envs`` worlds."""
     import gc
 
@@ -242,7 +245,8 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     from warp_humanoid.envs.sim import Simulation
 
     before = gpu_used_bytes(wp.get_device(device)) if device is not None else None
-    env = make_env(task, num_envs, device)
+    overrides = {} if timestep is None else {"timestep": timestep, "decimation": int(round(0.025 / timestep))}
+    env = make_env(task, num_envs, device, **overrides)
     after = gpu_used_bytes(env.wp_device)
     sim = Simulation(env.cfg.variant, num_envs, env.wp_device, env.sim.nconmax, env.sim.njmax,
                      timestep=env.cfg.timestep)
@@ -251,7 +255,7 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     rate = env_rate(env, steps)
     out = {
         "task": task, "device": str(env.wp_device), "device_name": env.wp_device.name,
-        "num_envs": num_envs, "steps": steps, "decimation": env.cfg.decimation,
+        "num_envs": num_envs, "steps": steps, "decimation": env.cfg.decimation, "timestep": env.sim.timestep,
         "physics_steps_per_s": phys, "env_steps_per_s": rate, "ratio": rate * env.cfg.decimation / phys,
         "nconmax": env.sim.nconmax, "naconmax": env.sim.naconmax, "njmax": env.sim.njmax,
         "graph_captured": bool(env._graph.captured),
@@ -291,7 +295,7 @@ def main(argv=None) -> int:
     if device.startswith("cuda"):
         wp.set_mempool_release_threshold(device, 0)  # freed worlds go back, so per-count memory deltas are real
     for n in args.num_envs:
-        out = measure(args.task, n, device, args.steps, args.compare_humanoid, args.train_split)
+        out = measure(args.task, n, device, args.steps, args.compare_humanoid, args.train_split, args.timestep)
         if args.json:
             print(json.dumps(out), flush=True)
         else:

@@ -38,6 +38,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--log-dir", help="run directory (default: logs/<task>/<timestamp>)")
     ap.add_argument("--resume", help="checkpoint to continue from (iteration count and optimizer state)")
+    ap.add_argument("--timestep", type=float,
+                    help="physics timestep [s] for training (decimation = 25 ms / timestep, so T_s stays 25 ms); "
+                         "default: the model's 1 ms. docs/performance.md: 2.5 ms keeps the loops closed")
     ap.add_argument("--ppo", nargs="+", default=[], metavar="KEY=VALUE",
                     help="override fields of the preset, e.g. --ppo init_std=0.25 num_mini_batches=8 "
                          "(fields of warp_humanoid.training.PPOPreset)")
@@ -79,7 +82,14 @@ def main(argv=None) -> int:
     ckpt = read_checkpoint(args.resume) if args.resume else None
 
     torch.manual_seed(seed)
-    env = make_env(args.task, num_envs=num_envs, device=device, seed=seed)
+    env_overrides = {}
+    if args.timestep is not None:
+        steps = 0.025 / args.timestep
+        if args.timestep <= 0 or abs(steps - round(steps)) > 1e-6:
+            raise SystemExit(f"error: --timestep {args.timestep} s must divide the 25 ms control period "
+                             "(e.g. 0.001, 0.0025, 0.005)")
+        env_overrides = {"timestep": args.timestep, "decimation": int(round(steps))}
+    env = make_env(args.task, num_envs=num_envs, device=device, seed=seed, **env_overrides)
     obs = env.get_observations()
     if ckpt is not None:
         check_checkpoint_matches(ckpt, args.resume, obs["policy"].shape[1], env.num_actions, args.task)

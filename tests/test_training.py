@@ -240,3 +240,25 @@ def test_preset_overrides_parse_types_and_reject_unknown_fields():
         override_preset(p, ["init_sd=0.3"])
     with pytest.raises(ValueError, match="not a valid int"):
         override_preset(p, ["num_mini_batches=eight"])
+
+
+def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_path):
+    d, _, _ = trained_run
+    spec_path = ROOT / "scripts" / "reproduce.py"
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("reproduce", spec_path)
+    rep = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(rep)
+    assert rep.latest_checkpoint(d).name == "model_1.pt"  # numeric, not lexical, order
+    assert rep.latest_checkpoint(tmp_path) is None
+    out = tmp_path / "out"
+    run_script(spec_path, "--task", "sym6", "--skip-train", "--run-dir", d, "--out", out, "--device", "cpu",
+               "--eval-envs", "2", "--eval-duration", "1.5")
+    assert (out / "policy.onnx").is_file() and (out / "policy.pt").is_file()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["task"] == "sym6" and metrics["num_worlds"] == 2 and "targets" in metrics
+    assert (out / "checkpoint.txt").read_text().strip().endswith("model_1.pt")
+    assert list(out.glob("*.png"))
+    r = run_script(spec_path, "--task", "sym6", "--skip-train", "--run-dir", tmp_path / "empty", "--out", out,
+                   "--device", "cpu", check=False)
+    assert r.returncode != 0 and "no model_*.pt" in r.stderr
