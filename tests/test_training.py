@@ -262,3 +262,14 @@ def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_
     r = run_script(spec_path, "--task", "sym6", "--skip-train", "--run-dir", tmp_path / "empty", "--out", out,
                    "--device", "cpu", check=False)
     assert r.returncode != 0 and "no model_*.pt" in r.stderr
+
+
+def test_compare_script_draws_two_policies(trained_run, tmp_path):
+    d, _, _ = trained_run
+    out = tmp_path / "cmp.png"
+    r = run_script(ROOT / "scripts/compare.py", "--figure", "velocity", "--out", out, "--duration", "1",
+                   "--device", "cpu", "--run", f"a=sym6:{d / 'model_0.pt'}", "--run", f"b=sym6:{d / 'model_1.pt'}")
+    assert out.read_bytes()[:4] == b"\x89PNG" and "[compare] wrote" in r.stdout
+    r = run_script(ROOT / "scripts/compare.py", "--figure", "velocity", "--out", out, "--device", "cpu",
+                   "--run", f"a=sym6:{tmp_path / 'missing.pt'}", check=False)
+    assert r.returncode != 0 and "does not exist" in r.stderr
