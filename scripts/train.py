@@ -44,6 +44,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--ppo", nargs="+", default=[], metavar="KEY=VALUE",
                     help="override fields of the preset, e.g. --ppo init_std=0.25 num_mini_batches=8 "
                          "(fields of warp_humanoid.training.PPOPreset)")
+    ap.add_argument("--reward", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="override fields of the task's reward configuration, e.g. --reward tracking=absmod "
+                         "w_termination=-20 (fields of warp_humanoid.rewards.RewardConfig; recorded in config.json)")
     ap.add_argument("--distributed", action="store_true",
                     help="data-parallel PPO under torchrun: one process per GPU (cuda:LOCAL_RANK, NCCL) or, with "
                          "--device cpu, per CPU process (gloo); --num-envs is per rank, seeds are seed + rank, "
@@ -75,7 +78,10 @@ def main(argv=None) -> int:
     seed = rank_seed(args.seed, rank)
     if args.distributed:
         bind_device(device)
-    preset = override_preset(get_preset(args.preset or ("fast" if device.startswith("cuda") else "paper")), args.ppo)
+    try:
+        preset = override_preset(get_preset(args.preset or ("fast" if device.startswith("cuda") else "paper")), args.ppo)
+    except ValueError as e:
+        raise SystemExit(f"error: --ppo {e}")
     num_envs = args.num_envs or preset.num_envs
     if num_envs < 1:
         raise SystemExit(f"error: --num-envs must be >= 1, got {num_envs}")
@@ -89,6 +95,14 @@ def main(argv=None) -> int:
             raise SystemExit(f"error: --timestep {args.timestep} s must divide the 25 ms control period "
                              "(e.g. 0.001, 0.0025, 0.005)")
         env_overrides = {"timestep": args.timestep, "decimation": int(round(steps))}
+    if args.reward:
+        from warp_humanoid.envs.registry import make_task_config
+        from warp_humanoid.training import override_fields
+
+        try:
+            env_overrides["reward"] = override_fields(make_task_config(args.task).reward, args.reward)
+        except ValueError as e:
+            raise SystemExit(f"error: --reward {e}")
     env = make_env(args.task, num_envs=num_envs, device=device, seed=seed, **env_overrides)
     obs = env.get_observations()
     if ckpt is not None:

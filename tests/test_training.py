@@ -273,3 +273,16 @@ def test_compare_script_draws_two_policies(trained_run, tmp_path):
     r = run_script(ROOT / "scripts/compare.py", "--figure", "velocity", "--out", out, "--device", "cpu",
                    "--run", f"a=sym6:{tmp_path / 'missing.pt'}", check=False)
     assert r.returncode != 0 and "does not exist" in r.stderr
+
+
+def test_reward_overrides_are_validated_by_the_reward_config():
+    from warp_humanoid.rewards import RewardConfig
+    from warp_humanoid.training import override_fields
+
+    r = override_fields(RewardConfig(), ["tracking=absmod", "w_termination=-20", "symmetry_activation_periods=2"])
+    assert (r.tracking, r.w_termination, r.symmetry_activation_periods) == ("absmod", -20.0, 2)
+    with pytest.raises(ValueError, match="unknown tracking function"):
+        override_fields(RewardConfig(), ["tracking=fast"])
+    res = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--device", "cpu", "--reward", "w_nope=1",
+                     check=False)
+    assert res.returncode != 0 and "error: --reward" in res.stderr and "w_termination" in res.stderr

@@ -69,24 +69,34 @@ def get_preset(name: str) -> PPOPreset:
     return copy.deepcopy(PAPER if name == "paper" else FAST)
 
 
-def override_preset(preset: PPOPreset, items: list[str]) -> PPOPreset:
-    """``preset`` with fields replaced from ``KEY=VALUE`` strings (values parsed as the field's type)."""
-    names = {f.name: f for f in dataclasses.fields(PPOPreset)}
+def override_fields(obj, items: list[str]):
+    """A copy of dataclass ``obj`` with fields replaced from ``KEY=VALUE`` strings, each value
+    parsed as the type of the field's current value (tuples: comma-separated ints)."""
+    names = {f.name for f in dataclasses.fields(obj)}
     changes = {}
     for item in items:
         key, sep, text = item.partition("=")
         if not sep or key not in names:
-            raise ValueError(f"preset override {item!r} must be KEY=VALUE with KEY one of: {', '.join(names)}")
-        current = getattr(preset, key)
+            raise ValueError(f"override {item!r} must be KEY=VALUE with KEY one of: {', '.join(sorted(names))}")
+        current = getattr(obj, key)
         try:
             if isinstance(current, tuple):
                 value = tuple(int(v) for v in text.split(","))
+            elif isinstance(current, bool):
+                if text.lower() not in ("true", "false", "1", "0"):
+                    raise ValueError(text)
+                value = text.lower() in ("true", "1")
             else:
                 value = type(current)(text)
         except ValueError as e:
-            raise ValueError(f"preset override {item!r}: {text!r} is not a valid {type(current).__name__}") from e
+            raise ValueError(f"override {item!r}: {text!r} is not a valid {type(current).__name__}") from e
         changes[key] = value
-    return dataclasses.replace(preset, **changes)
+    return dataclasses.replace(obj, **changes)
+
+
+def override_preset(preset: PPOPreset, items: list[str]) -> PPOPreset:
+    """``preset`` with fields replaced from ``KEY=VALUE`` strings (``train.py --ppo``)."""
+    return override_fields(preset, items)
 
 
 def train_config(preset: PPOPreset, num_envs: int | None = None) -> dict:
@@ -125,7 +135,7 @@ class Runner(OnPolicyRunner):
         os.replace(tmp, path)
 
 
-__all__ = ["PPOPreset", "PAPER", "FAST", "PRESETS", "get_preset", "override_preset", "train_config", "Runner"]
+__all__ = ["PPOPreset", "PAPER", "FAST", "PRESETS", "get_preset", "override_fields", "override_preset", "train_config", "Runner"]
 
 
 def read_checkpoint(path: str) -> dict:
