@@ -58,6 +58,8 @@ def main(argv=None) -> int:
     ap.add_argument("--num-envs", type=int, help="training worlds (default: the preset's)")
     ap.add_argument("--timestep", type=float, help="training physics timestep [s] (train.py --timestep)")
     ap.add_argument("--ppo", nargs="+", default=[], metavar="KEY=VALUE", help="preset overrides (train.py --ppo)")
+    ap.add_argument("--reward", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="reward overrides for training (train.py --reward); evaluation reports the task's metrics")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--eval-envs", type=int, default=16)
     ap.add_argument("--eval-duration", type=float, default=20.0, help="simulated seconds of each evaluation")
@@ -87,6 +89,8 @@ def main(argv=None) -> int:
             cmd += ["--timestep", str(args.timestep)]
         if args.ppo:
             cmd += ["--ppo", *args.ppo]
+        if args.reward:
+            cmd += ["--reward", *args.reward]
         resume = latest_checkpoint(run_dir)
         if resume is not None:
             cmd += ["--resume", str(resume)]
