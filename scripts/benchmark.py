@@ -245,7 +245,9 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     from warp_humanoid.envs.sim import Simulation
 
     before = gpu_used_bytes(wp.get_device(device)) if device is not None else None
-    overrides = {} if timestep is None else {"timestep": timestep, "decimation": int(round(0.025 / timestep))}
+    from warp_humanoid.envs import timestep_overrides
+
+    overrides = {} if timestep is None else timestep_overrides(timestep)
     env = make_env(task, num_envs, device, **overrides)
     after = gpu_used_bytes(env.wp_device)
     sim = Simulation(env.cfg.variant, num_envs, env.wp_device, env.sim.nconmax, env.sim.njmax,

@@ -30,9 +30,6 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-CONTROL_DT = 0.025
-
-
 def _pitch(quat: np.ndarray) -> float:
     w, x, y, z = quat
     return math.asin(max(-1.0, min(1.0, 2.0 * (w * y - z * x))))
@@ -87,8 +84,10 @@ def env_checks(dt: float, device: str, num_envs: int = 64, steps: int = 40) -> d
     from warp_humanoid import make_env
     from warp_humanoid.mjcf import connect_gaps
 
-    decimation = int(round(CONTROL_DT / dt))
-    env = make_env("sym6", num_envs, device, timestep=dt, decimation=decimation)
+    from warp_humanoid.envs import timestep_overrides
+
+    overrides = timestep_overrides(dt)
+    env = make_env("sym6", num_envs, device, **overrides)
     import mujoco
 
     mjm, mjd = env.sim.mjm, mujoco.MjData(env.sim.mjm)
@@ -104,7 +103,7 @@ def env_checks(dt: float, device: str, num_envs: int = 64, steps: int = 40) -> d
             mujoco.mj_kinematics(mjm, mjd)
             worst = max(worst, float(np.linalg.norm(connect_gaps(mjm, mjd), axis=1).max()))
     wp.synchronize()
-    return {"decimation": decimation, "env_gap_mm": 1e3 * worst, "env_nonfinite": nonfinite}
+    return {"decimation": overrides["decimation"], "env_gap_mm": 1e3 * worst, "env_nonfinite": nonfinite}
 
 
 def main(argv=None) -> int:
@@ -117,10 +116,13 @@ def main(argv=None) -> int:
         dts = [float(x) for x in args.timesteps.split(",")]
     except ValueError:
         ap.error(f"--timesteps must be comma-separated numbers, got {args.timesteps!r}")
+    from warp_humanoid.envs import timestep_overrides
+
     for dt in dts:
-        n = CONTROL_DT / dt
-        if dt <= 0 or abs(n - round(n)) > 1e-6:
-            ap.error(f"timestep {dt} s must divide the control period {CONTROL_DT} s")
+        try:
+            timestep_overrides(dt)
+        except ValueError as e:
+            ap.error(str(e))
     import warp as wp
 
     wp.config.quiet = True

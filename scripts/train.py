@@ -90,11 +90,12 @@ def main(argv=None) -> int:
     torch.manual_seed(seed)
     env_overrides = {}
     if args.timestep is not None:
-        steps = 0.025 / args.timestep
-        if args.timestep <= 0 or abs(steps - round(steps)) > 1e-6:
-            raise SystemExit(f"error: --timestep {args.timestep} s must divide the 25 ms control period "
-                             "(e.g. 0.001, 0.0025, 0.005)")
-        env_overrides = {"timestep": args.timestep, "decimation": int(round(steps))}
+        from warp_humanoid.envs import timestep_overrides
+
+        try:
+            env_overrides = timestep_overrides(args.timestep)
+        except ValueError as e:
+            raise SystemExit(f"error: --timestep {e}")
     if args.reward:
         from warp_humanoid.envs.registry import make_task_config
         from warp_humanoid.training import override_fields

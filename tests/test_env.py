@@ -466,3 +466,10 @@ def test_timestep_override_reaches_the_simulator_and_is_checked():
             EnvConfig(timestep=bad)
     with pytest.raises(ValueError, match="decimation x timestep"):  # 25 x 2.5 ms is not T_s = 25 ms
         make_env("sym6", 2, "cpu", timestep=0.0025)
+    from warp_humanoid.envs import timestep_overrides
+
+    assert timestep_overrides(0.0025) == {"timestep": 0.0025, "decimation": 10}
+    assert timestep_overrides(0.001) == {"timestep": 0.001, "decimation": 25}
+    for bad in (0.003, 0.0, 0.05):
+        with pytest.raises(ValueError, match="must divide the control period"):
+            timestep_overrides(bad)

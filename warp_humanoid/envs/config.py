@@ -141,4 +141,16 @@ def _normalise_schedule(schedule) -> tuple[tuple[float, float], ...]:
     return segs
 
 
-__all__ = ["EnvConfig", "VARIANTS", "SIX_KMH"]
+def timestep_overrides(timestep: float, control_dt: float | None = None) -> dict[str, Any]:
+    """EnvConfig overrides ``{"timestep", "decimation"}`` that run the physics at ``timestep`` [s]
+    while keeping the control period T_s = ``control_dt`` (default: RewardConfig's 25 ms, Sect. 3.1).
+    Raises ValueError unless ``timestep`` divides T_s."""
+    control_dt = RewardConfig().control_dt if control_dt is None else control_dt
+    steps = control_dt / timestep if timestep > 0 else 0.0
+    if not (math.isfinite(steps) and steps >= 1 and abs(steps - round(steps)) < 1e-6):
+        raise ValueError(f"timestep {timestep} s must divide the control period {control_dt} s "
+                         "(e.g. 0.001, 0.0025, 0.005)")
+    return {"timestep": float(timestep), "decimation": int(round(steps))}
+
+
+__all__ = ["EnvConfig", "VARIANTS", "SIX_KMH", "timestep_overrides"]
