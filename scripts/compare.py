@@ -57,9 +57,8 @@ def main(argv=None) -> int:
         ap.error("every --run needs its own LABEL")
 
     import tasks  # noqa: F401
-    from warp_humanoid import make_env
-    from warp_humanoid.envs.registry import schedule_overrides, task_spec
-    from warp_humanoid.policy_io import load_policy
+    from warp_humanoid.envs.registry import task_spec
+    from warp_humanoid.policy_io import policy_env
     from warp_humanoid.rollout import record_rollout
 
     rollouts = {}
@@ -67,9 +66,7 @@ def main(argv=None) -> int:
         task_spec(task)  # unknown task -> clear error
         if not Path(policy).is_file():
             ap.error(f"policy file {policy!r} of run {label!r} does not exist")
-        env = make_env(task, num_envs=args.num_envs, device=args.device, episode_length_s=args.duration + 1.0,
-                       **schedule_overrides(schedule))
-        act, _ = load_policy(policy, env, task)
+        env, act, _ = policy_env(task, policy, args.num_envs, args.duration, args.device, schedule)
         rollouts[label] = record_rollout(env, act, args.duration)
         print(f"[compare] {label}: {task} {policy}" + (f" on {schedule}" if schedule else ""))
     print(f"[compare] wrote {FIGURES[args.figure](rollouts, args.out, title=args.title)}")

@@ -38,15 +38,13 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     import tasks  # noqa: F401
-    from warp_humanoid import make_env
     from warp_humanoid.metrics import gait_metrics, json_clean, segment_targets, targets_sym6
-    from warp_humanoid.policy_io import load_policy
+    from warp_humanoid.policy_io import policy_env
     from warp_humanoid.rollout import record_rollout
     from warp_humanoid.summary import print_summary
 
-    from warp_humanoid.envs.registry import schedule_overrides
     if args.engine == "mujoco":
-        from warp_humanoid.envs.registry import make_task_config
+        from warp_humanoid.envs.registry import make_task_config, schedule_overrides
         from warp_humanoid.sim2sim import rollout_mujoco
 
         if not str(args.policy).endswith(".onnx"):
@@ -55,9 +53,7 @@ def main(argv=None) -> int:
         rollout = rollout_mujoco(args.policy, args.duration, args.num_envs, cfg.command_schedule, task=args.task)
         reward_cfg = cfg.reward
     else:
-        env = make_env(args.task, num_envs=args.num_envs, device=args.device, episode_length_s=args.duration + 1.0,
-                       **schedule_overrides(args.schedule))
-        act, _ = load_policy(args.policy, env, args.task)
+        env, act, _ = policy_env(args.task, args.policy, args.num_envs, args.duration, args.device, args.schedule)
         rollout = record_rollout(env, act, args.duration)
         reward_cfg = env.cfg.reward
     metrics = gait_metrics(rollout, reward_cfg, steady_after=args.steady_after)

@@ -36,16 +36,13 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     import tasks  # noqa: F401
-    from warp_humanoid import make_env
     from warp_humanoid.metrics import gait_metrics, json_clean
-    from warp_humanoid.policy_io import export_policy, load_policy
+    from warp_humanoid.policy_io import export_policy, policy_env
     from warp_humanoid.rollout import record_rollout
     from warp_humanoid.summary import print_summary
 
-    from warp_humanoid.envs.registry import schedule_overrides
-    env = make_env(args.task, num_envs=args.num_envs, device=args.device,
-                   episode_length_s=max(20.0, args.duration + 1.0), **schedule_overrides(args.schedule))
-    act, runner = load_policy(args.checkpoint, env, args.task)
+    env, act, runner = policy_env(args.task, args.checkpoint, args.num_envs, args.duration, args.device,
+                                  args.schedule, min_episode_s=20.0)
     if args.export:
         if runner is None:
             raise SystemExit("error: --export needs a .pt checkpoint (the .onnx is already an export)")

@@ -41,6 +41,21 @@ def load_policy(path: str | Path, env, task: str) -> tuple[PolicyFn, Runner | No
     return torch_policy(runner.get_inference_policy(env.device)), runner
 
 
+def policy_env(task: str, policy: str | Path, num_envs: int, duration_s: float, device: str | None = None,
+               schedule: str | None = None, min_episode_s: float = 0.0):
+    """(env, act, runner) for recording ``duration_s`` of ``policy`` on ``task``: episodes last
+    max(``min_episode_s``, duration_s + 1 s) so the time limit never cuts the rollout;
+    ``schedule`` replaces the task's command schedule(s) by that task's (e.g. wbc_varying_d);
+    ``runner`` is None for an ``.onnx`` policy."""
+    from .envs.registry import schedule_overrides
+    from .make import make_env
+
+    env = make_env(task, num_envs=num_envs, device=device, episode_length_s=max(min_episode_s, duration_s + 1.0),
+                   **schedule_overrides(schedule))
+    act, runner = load_policy(policy, env, task)
+    return env, act, runner
+
+
 def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol: float = 1e-5) -> dict[str, Path]:
     """Write ``policy.onnx`` (dynamic batch, normaliser, metadata) and ``policy.pt`` (TorchScript)
     and check that both reproduce the torch policy's actions to ``check_tol`` on random inputs."""
