@@ -190,14 +190,14 @@ def train_split(env, iterations: int) -> dict:
     ``env`` (env.step: physics + our kernels), ``act`` (policy inference and sampling),
     ``store`` (rollout storage), ``update`` (returns + PPO epochs). RSL-RL's logger is off here
     (no log directory), so its per-step bookkeeping is not included."""
+    import contextlib
+    import io
+
     import torch
 
     from warp_humanoid.training import FAST, Runner, train_config
 
     cfg = train_config(FAST, env.num_envs)
-    import contextlib
-    import io
-
     with contextlib.redirect_stdout(io.StringIO()):  # RSL-RL prints the networks; keep --json output parseable
         runner = Runner(env, cfg, log_dir=None, device=env.device)
     alg, T = runner.alg, cfg["num_steps_per_env"]

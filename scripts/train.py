@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     from warp_humanoid.envs.registry import task_names, task_spec
     from warp_humanoid.distributed import (DistributedRunner, RankInfo, bind_device, cleanup, rank_device,
                                            rank_info, rank_seed)
-    from warp_humanoid.training import (Runner, check_checkpoint_matches, get_preset, override_preset, read_checkpoint,
+    from warp_humanoid.training import (Runner, check_checkpoint_matches, get_preset, override_fields, read_checkpoint,
                                         train_config)
 
     if args.list_tasks:
@@ -79,7 +79,7 @@ def main(argv=None) -> int:
     if args.distributed:
         bind_device(device)
     try:
-        preset = override_preset(get_preset(args.preset or ("fast" if device.startswith("cuda") else "paper")), args.ppo)
+        preset = override_fields(get_preset(args.preset or ("fast" if device.startswith("cuda") else "paper")), args.ppo)
     except ValueError as e:
         raise SystemExit(f"error: --ppo {e}")
     num_envs = args.num_envs or preset.num_envs
@@ -98,7 +98,6 @@ def main(argv=None) -> int:
             raise SystemExit(f"error: --timestep {e}")
     if args.reward:
         from warp_humanoid.envs.registry import make_task_config
-        from warp_humanoid.training import override_fields
 
         try:
             env_overrides["reward"] = override_fields(make_task_config(args.task).reward, args.reward)

@@ -231,15 +231,15 @@ def test_play_records_a_video(trained_run, tmp_path):
 
 
 def test_preset_overrides_parse_types_and_reject_unknown_fields():
-    from warp_humanoid.training import get_preset, override_preset
+    from warp_humanoid.training import get_preset, override_fields
 
-    p = override_preset(get_preset("fast"), ["init_std=0.25", "num_mini_batches=8", "hidden_dims=128,128"])
+    p = override_fields(get_preset("fast"), ["init_std=0.25", "num_mini_batches=8", "hidden_dims=128,128"])
     assert (p.init_std, p.num_mini_batches, p.hidden_dims) == (0.25, 8, (128, 128))
     assert get_preset("fast").init_std == 0.5  # the preset itself is untouched
     with pytest.raises(ValueError, match="KEY one of"):
-        override_preset(p, ["init_sd=0.3"])
+        override_fields(p, ["init_sd=0.3"])
     with pytest.raises(ValueError, match="not a valid int"):
-        override_preset(p, ["num_mini_batches=eight"])
+        override_fields(p, ["num_mini_batches=eight"])
 
 
 def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_path):

@@ -94,11 +94,6 @@ def override_fields(obj, items: list[str]):
     return dataclasses.replace(obj, **changes)
 
 
-def override_preset(preset: PPOPreset, items: list[str]) -> PPOPreset:
-    """``preset`` with fields replaced from ``KEY=VALUE`` strings (``train.py --ppo``)."""
-    return override_fields(preset, items)
-
-
 def train_config(preset: PPOPreset, num_envs: int | None = None) -> dict:
     """The flat RSL-RL 5.5 train config (see NOTES.md: ``obs_groups`` with ``actor``/``critic``,
     ``MLPModel`` actor and critic, ``GaussianDistribution``; observation normalisation by RSL-RL)."""
@@ -135,7 +130,7 @@ class Runner(OnPolicyRunner):
         os.replace(tmp, path)
 
 
-__all__ = ["PPOPreset", "PAPER", "FAST", "PRESETS", "get_preset", "override_fields", "override_preset", "train_config", "Runner"]
+__all__ = ["PPOPreset", "PAPER", "FAST", "PRESETS", "get_preset", "override_fields", "train_config", "Runner"]
 
 
 def read_checkpoint(path: str) -> dict:
