@@ -4,6 +4,7 @@
     python scripts/train.py --list-tasks
     python scripts/train.py --task sym6 --num-envs 8 --max-iterations 2 --device cpu --log-dir /tmp/run
     python scripts/train.py --task sym6 --resume logs/sym6/<stamp>/model_100.pt
+    python scripts/train.py --task wbc_varying --init-from /tmp/wbc_init.pt   # from scripts/transplant.py
     torchrun --nproc_per_node=4 scripts/train.py --task wbc_varying --distributed   # 4 GPUs, docs/multi_gpu.md
 
 TensorBoard: ``tensorboard --logdir logs``. Checkpoints ``model_<it>.pt`` and the resolved
@@ -37,7 +38,11 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--device", help="'cpu', 'cuda' or 'cuda:N' (default: CUDA if available)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--log-dir", help="run directory (default: logs/<task>/<timestamp>)")
-    ap.add_argument("--resume", help="checkpoint to continue from (iteration count and optimizer state)")
+    start = ap.add_mutually_exclusive_group()
+    start.add_argument("--resume", help="checkpoint to continue from (iteration count and optimizer state)")
+    start.add_argument("--init-from", metavar="CKPT",
+                       help="checkpoint whose actor and critic weights (normalisers included) start a new run: "
+                            "fresh optimizer, iteration 0 (e.g. a legs policy widened by scripts/transplant.py)")
     ap.add_argument("--timestep", type=float,
                     help="physics timestep [s] for training (decimation = 25 ms / timestep, so T_s stays 25 ms); "
                          "default: the model's 1 ms. docs/performance.md: 2.5 ms keeps the loops closed")
@@ -85,7 +90,8 @@ def main(argv=None) -> int:
     num_envs = args.num_envs or preset.num_envs
     if num_envs < 1:
         raise SystemExit(f"error: --num-envs must be >= 1, got {num_envs}")
-    ckpt = read_checkpoint(args.resume) if args.resume else None
+    ckpt_path = args.resume or args.init_from
+    ckpt = read_checkpoint(ckpt_path) if ckpt_path else None
 
     torch.manual_seed(seed)
     env_overrides = {}
@@ -106,7 +112,7 @@ def main(argv=None) -> int:
     env = make_env(args.task, num_envs=num_envs, device=device, seed=seed, **env_overrides)
     obs = env.get_observations()
     if ckpt is not None:
-        check_checkpoint_matches(ckpt, args.resume, obs["policy"].shape[1], env.num_actions, args.task)
+        check_checkpoint_matches(ckpt, ckpt_path, obs["policy"].shape[1], env.num_actions, args.task)
     cfg = train_config(preset, num_envs)
     iterations = args.max_iterations or preset.iterations(num_envs * rank.world_size, args.timesteps)
 
@@ -117,13 +123,15 @@ def main(argv=None) -> int:
         resolved = {"task": args.task, "device": device, "seed": args.seed, "num_envs": num_envs,
                     "iterations": iterations, "world_size": rank.world_size,
                     "preset": dataclasses.asdict(preset), "train_cfg": cfg, "env_cfg": env.cfg.to_dict(),
-                    "resume": args.resume}
+                    "resume": args.resume, "init_from": args.init_from}
         (log_dir / "config.json").write_text(json.dumps(resolved, indent=2, default=str) + "\n")
 
     runner = (DistributedRunner if args.distributed else Runner)(env, cfg, log_dir=str(log_dir), device=device)
-    if ckpt is not None:
+    if args.resume:
         runner.load(args.resume, map_location=device)
         runner.current_learning_iteration += 1  # continue at the next iteration
+    elif args.init_from:  # weights only: the optimizer and the iteration count start afresh
+        runner.load(args.init_from, load_cfg={"actor": True, "critic": True}, map_location=device)
     if rank.is_main:
         ranks = f" x {rank.world_size} ranks" if rank.is_distributed else ""
         print(f"[train] task {args.task} on {device}: {num_envs} worlds{ranks} x {cfg['num_steps_per_env']} steps, "

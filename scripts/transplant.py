@@ -1,0 +1,51 @@
+"""Widen a ``legs`` checkpoint (12 motors) into a warm start for a ``wbc`` task (14 motors).
+
+    python scripts/transplant.py --from runs/2026-12-13_cpu/sym6_absmod_1ms/model_966.pt \\
+        --legs-task sym6 --wbc-task wbc_varying --out /tmp/wbc_init.pt
+    python scripts/train.py --task wbc_varying --init-from /tmp/wbc_init.pt
+
+The widened networks compute what the legs networks did (arm inputs enter with zero weights, arm
+actions start at 0); see warp_humanoid/transplant.py. Beyond the paper, which trains wbc from scratch.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--from", dest="src", required=True, help="legs checkpoint (model_*.pt)")
+    ap.add_argument("--legs-task", default="sym6", help="task the checkpoint was trained on (default: sym6)")
+    ap.add_argument("--wbc-task", default="wbc_varying", help="wbc task to warm-start (default: wbc_varying)")
+    ap.add_argument("--out", required=True, help="output checkpoint path")
+    return ap.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    import tasks  # noqa: F401  (registers the task table)
+    from warp_humanoid.training import checkpoint_dims, read_checkpoint
+    from warp_humanoid.transplant import legs_to_wbc_checkpoint
+
+    try:
+        out = legs_to_wbc_checkpoint(read_checkpoint(args.src), args.legs_task, args.wbc_task)
+    except (ValueError, FileNotFoundError) as e:
+        raise SystemExit(f"error: {e}")
+    path = Path(args.out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(out, path)
+    obs, act = checkpoint_dims(out)
+    print(f"[transplant] {args.src} ({args.legs_task}) -> {path} ({args.wbc_task}: {obs} observations, {act} "
+          f"actions); train with: python scripts/train.py --task {args.wbc_task} --init-from {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

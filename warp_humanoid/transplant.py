@@ -1,0 +1,191 @@
+"""Warm start for ``wbc`` training: a ``legs`` checkpoint (12 motors) widened to the ``wbc`` model
+(the same 12 leg motors plus left/right shoulder pitch).
+
+Beyond the paper, which trains wbc from scratch (Sect. 5.4): the widened networks compute exactly
+what the legs networks computed — the new inputs (arm angles, velocities, previous actions) enter
+with zero weights and the arm action means start at 0 (Eq. 7: the middle of the shoulder range,
+which is the init pose) — so training starts from a walking gait instead of from noise. Columns and
+rows are matched by observation name and motor name from the env's own layouts, never by index.
+
+Train from the result with ``scripts/train.py --task <wbc task> --init-from OUT.pt`` (weights only:
+the preset's fresh optimizer, iteration 0). The file also carries an empty (freshly initialised)
+Adam state, so every loader that calls ``runner.load(path)`` (evaluate, play, ``--resume``) accepts it.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+
+import torch
+
+from .envs.observations import critic_layout, policy_layout
+from .names import motor_names
+
+_LINEAR = re.compile(r"^mlp\.(\d+)\.weight$")
+_NORM = "obs_normalizer."
+_NORM_FILL = {"_mean": 0.0, "_var": 1.0, "_std": 1.0}
+"""Normaliser state of an input the legs policy never saw: mean 0, variance 1, i.e. the raw value
+(radians, rad/s, normalised actions are all O(1)). It does not affect the initial outputs (the
+column's weights are 0); RSL-RL then updates it with the legs' sample count, so it moves slowly."""
+
+
+def _task_info(task: str, variant: str) -> tuple[tuple[str, ...], bool]:
+    """(motor names, clock flag) of ``task``, which must be of model ``variant``."""
+    from .envs.registry import make_task_config
+
+    cfg = make_task_config(task)
+    if cfg.variant != variant:
+        raise ValueError(f"task {task!r} is of model variant {cfg.variant!r}, expected a {variant!r} task")
+    return motor_names(cfg.variant), bool(cfg.clock)
+
+
+def _column_names(layout: dict[str, slice], motors: tuple[str, ...],
+                  nested: dict[str, list[str]] | None = None) -> list[str]:
+    """One name per observation column: ``block/motor`` for a per-motor block (its length is the
+    motor count), ``block[i]`` otherwise; a block named in ``nested`` expands to those names."""
+    per_motor, out = _per_motor_blocks(), []
+    for block, s in layout.items():
+        if nested and block in nested:
+            out += nested[block]
+        elif block in per_motor:
+            out += [f"{block}/{m}" for m in motors]
+        else:
+            out += [f"{block}[{i}]" for i in range(s.stop - s.start)]
+    return out
+
+
+def _per_motor_blocks() -> frozenset[str]:
+    """Policy blocks whose length is the motor count (found by comparing two motor counts)."""
+    a, b = policy_layout(1, True), policy_layout(2, True)
+    return frozenset(k for k in a if (a[k].stop - a[k].start, b[k].stop - b[k].start) == (1, 2))
+
+
+def observation_columns(motors: tuple[str, ...], clock: bool) -> tuple[list[str], list[str]]:
+    """Column names of the (policy, critic) observations for a motor list and clock flag."""
+    pol = _column_names(policy_layout(len(motors), clock), motors)
+    return pol, _column_names(critic_layout(len(motors), clock), motors, {"policy": pol})
+
+
+def column_map(old: list[str], new: list[str]) -> list[int | None]:
+    """For each new column the index of the same-named old column, or None if it is new. Every old
+    column must survive: dropping one would change what the network computes."""
+    index = {n: i for i, n in enumerate(old)}
+    lost = sorted(set(old) - set(new))
+    if lost:
+        raise ValueError(f"the target observation lacks {len(lost)} column(s) of the source: {', '.join(lost)}")
+    return [index.get(n) for n in new]
+
+
+def _linear_keys(sd: dict) -> list[str]:
+    """``mlp.<k>.weight`` keys of a state dict, in layer order."""
+    keys = [k for k in sd if _LINEAR.match(k)]
+    return sorted(keys, key=lambda k: int(_LINEAR.match(k).group(1)))
+
+
+def _widen_inputs(sd: dict, cols: list[int | None]) -> dict:
+    """State dict with the first layer and the normaliser buffers re-indexed to ``cols``; new
+    columns get zero weights and the ``_NORM_FILL`` statistics."""
+    sd = {k: v.clone() for k, v in sd.items()}
+    first = _linear_keys(sd)[0]
+    old_idx = torch.tensor([i if i is not None else 0 for i in cols])
+    known = torch.tensor([i is not None for i in cols])
+    w = sd[first][:, old_idx]
+    w[:, ~known] = 0.0
+    sd[first] = w
+    for name, fill in _NORM_FILL.items():
+        key = _NORM + name
+        if key in sd:
+            buf = sd[key][..., old_idx]
+            buf[..., ~known] = fill
+            sd[key] = buf
+    return sd
+
+
+def _widen_actions(sd: dict, rows: list[int | None]) -> dict:
+    """Actor state dict with the last layer and the Gaussian std re-indexed to ``rows``: new
+    rows (arm motors) get zero weights and bias, and the mean of the copied std values."""
+    last = _linear_keys(sd)[-1]
+    bias = last[: -len("weight")] + "bias"
+    idx = torch.tensor([i if i is not None else 0 for i in rows])
+    known = torch.tensor([i is not None for i in rows])
+    for key in (last, bias):
+        t = sd[key][idx].clone()
+        t[~known] = 0.0
+        sd[key] = t
+    if "distribution.std_param" in sd:
+        std = sd["distribution.std_param"]
+        out = std[idx].clone()
+        out[~known] = std.mean()
+        sd["distribution.std_param"] = out
+    elif "distribution.log_std_param" in sd:
+        log_std = sd["distribution.log_std_param"]
+        out = log_std[idx].clone()
+        out[~known] = log_std.exp().mean().log()
+        sd["distribution.log_std_param"] = out
+    else:
+        raise ValueError("actor has no Gaussian std parameter ('distribution.std_param' or "
+                         "'distribution.log_std_param'): not a GaussianDistribution actor")
+    return sd
+
+
+def _fresh_optimizer_state(ckpt: dict, n_params: int) -> dict | None:
+    """Adam state as a fresh optimizer has it (no moments; the source's hyperparameters, learning
+    rate included): RSL-RL's full ``load`` requires the key, and the old moments no longer fit.
+    None if the source has none or its parameter count differs."""
+    opt = ckpt.get("optimizer_state_dict")
+    if opt is None or sum(len(g["params"]) for g in opt["param_groups"]) != n_params:
+        return None
+    return {"state": {}, "param_groups": copy.deepcopy(opt["param_groups"])}
+
+
+def _n_params(sd: dict) -> int:
+    """Number of parameter tensors (normaliser entries are buffers)."""
+    return sum(not k.startswith(_NORM) for k in sd)
+
+
+def _check_dims(ckpt: dict, n_policy: int, n_critic: int, n_motors: int, task: str) -> None:
+    from .training import checkpoint_dims
+
+    if "critic_state_dict" not in ckpt or "actor_state_dict" not in ckpt:
+        raise ValueError("not an RSL-RL PPO checkpoint (needs 'actor_state_dict' and 'critic_state_dict')")
+    obs, act = checkpoint_dims(ckpt)
+    critic_w = ckpt["critic_state_dict"][_linear_keys(ckpt["critic_state_dict"])[0]]
+    if (obs, act, critic_w.shape[1]) != (n_policy, n_motors, n_critic):
+        raise ValueError(f"checkpoint has {obs} policy observations, {act} actions and {critic_w.shape[1]} critic "
+                         f"observations, but legs task {task!r} has {n_policy}, {n_motors} and {n_critic}")
+
+
+def legs_to_wbc_checkpoint(ckpt: dict, legs_task: str = "sym6", wbc_task: str = "wbc_varying") -> dict:
+    """A ``wbc_task`` checkpoint whose actor and critic reproduce the ``legs_task`` checkpoint ``ckpt``.
+
+    * first Linear layer of actor and critic: columns of the legs observations copied by name (per
+      motor by motor name); new columns (arm quantities, or clock if only the target has it) zero.
+    * actor last layer: leg-motor rows copied by motor name; arm rows zero weight and bias, so the
+      arm action means are 0 (the middle of the shoulder range, Eq. 7).
+    * Gaussian std of the arm motors: the mean of the legs' std values — the same exploration
+      scale as the legs, rather than the preset's ``init_std`` that the legs have long left.
+    * observation normaliser: leg entries copied by name, new entries mean 0 and variance/std 1;
+      the sample count is kept (so the legs' statistics stay trusted).
+    * critic last layer unchanged (scalar value).
+    * iteration 0 and an empty Adam state (the old moments no longer fit; see
+      ``_fresh_optimizer_state``); ``infos`` records the source.
+    """
+    legs_motors, legs_clock = _task_info(legs_task, "legs")
+    wbc_motors, wbc_clock = _task_info(wbc_task, "wbc")
+    old_pol, old_crit = observation_columns(legs_motors, legs_clock)
+    new_pol, new_crit = observation_columns(wbc_motors, wbc_clock)
+    _check_dims(ckpt, len(old_pol), len(old_crit), len(legs_motors), legs_task)
+
+    actor = _widen_inputs(ckpt["actor_state_dict"], column_map(old_pol, new_pol))
+    actor = _widen_actions(actor, column_map(list(legs_motors), list(wbc_motors)))
+    critic = _widen_inputs(ckpt["critic_state_dict"], column_map(old_crit, new_crit))
+    out = {"actor_state_dict": actor, "critic_state_dict": critic, "iter": 0,
+           "infos": {"transplant": {"legs_task": legs_task, "wbc_task": wbc_task, "source_iter": ckpt.get("iter")}}}
+    opt = _fresh_optimizer_state(ckpt, _n_params(actor) + _n_params(critic))
+    if opt is not None:
+        out["optimizer_state_dict"] = opt
+    return out
+
+
+__all__ = ["legs_to_wbc_checkpoint", "observation_columns", "column_map"]
