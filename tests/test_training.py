@@ -288,19 +288,27 @@ def test_reward_overrides_are_validated_by_the_reward_config():
     assert res.returncode != 0 and "error: --reward" in res.stderr and "w_termination" in res.stderr
 
 
-COMMITTED_SYM6 = ROOT / "policies" / "sym6" / "policy.onnx"
+COMMITTED = {  # task -> v_x command of its first segment [m/s]
+    "sym6": 6 / 3.6,
+    "wbc6": 6 / 3.6,
+}
 
 
-@pytest.mark.skipif(not COMMITTED_SYM6.is_file(), reason="no committed sym6 policy")
-def test_committed_sym6_policy_walks_in_a_short_evaluation(tmp_path):
-    """evaluate.py on the committed ONNX policy, 4 s on the Warp CPU device: it must stay up and
-    move forward at about the command (full 20 s numbers: policies/sym6/README.md)."""
+@pytest.mark.parametrize("task", sorted(COMMITTED))
+def test_committed_policy_walks_in_a_short_evaluation(tmp_path, task):
+    """evaluate.py on a committed ONNX policy, 4 s on the Warp CPU device: it must stay up and
+    move forward at about the command (full 20 s numbers: policies/<task>/README.md)."""
+    policy = ROOT / "policies" / task / "policy.onnx"
+    if not policy.is_file():
+        pytest.skip(f"no committed {task} policy")
     out = tmp_path / "m.json"
-    run_script(ROOT / "scripts/evaluate.py", "--task", "sym6", "--policy", COMMITTED_SYM6, "--num-envs", "2",
+    run_script(ROOT / "scripts/evaluate.py", "--task", task, "--policy", policy, "--num-envs", "2",
                "--duration", "4", "--steady-after", "2", "--device", "cpu", "--out", out)
     m = json.loads(out.read_text())
     for key in ("velocity", "gait", "symmetry", "pelvis", "torque", "survival", "targets"):
         assert key in m
     assert m["survival"] == 1.0 and m["mean_time_alive_s"] == pytest.approx(4.0, abs=0.03)
-    assert abs(m["velocity"]["segments"][0]["mean_vx"] - 1.667) < 0.3
+    assert abs(m["velocity"]["segments"][0]["mean_vx"] - COMMITTED[task]) < 0.3
     assert m["gait"]["num_touchdowns"]["left"] >= 3 and m["torque"]["within_limits"] is True
+    if task.startswith("wbc"):  # the arms swing against the legs (Eq. 12)
+        assert m["wbc"]["arm_leg_antiphase"] > 0.5
