@@ -112,6 +112,30 @@ def test_resume_continues_at_the_next_iteration(trained_run):
     assert steps_after > steps_before
 
 
+def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path):
+    """--init-from: the weights of the checkpoint (here marked by a shift of the first actor layer),
+    but iteration 0 and a fresh optimizer (Adam step counts start again), recorded in config.json;
+    combined with --resume it is refused."""
+    d, _, _ = trained_run
+    src = torch.load(d / "model_1.pt", weights_only=False)
+    src["actor_state_dict"]["mlp.0.weight"] += 0.5
+    marked = tmp_path / "marked.pt"
+    torch.save(src, marked)
+    out = tmp_path / "run"
+    run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "1",
+               "--device", "cpu", "--log-dir", out, "--init-from", marked)
+    ck, first = torch.load(out / "model_0.pt", weights_only=False), torch.load(d / "model_0.pt", weights_only=False)
+    step = lambda c: next(iter(c["optimizer_state_dict"]["state"].values()))["step"]
+    assert ck["iter"] == 0 and step(ck) == step(first) < step(src)
+    w = ck["actor_state_dict"]["mlp.0.weight"]
+    assert (w - src["actor_state_dict"]["mlp.0.weight"]).abs().max() < 0.05  # one small PPO step away
+    assert (w - first["actor_state_dict"]["mlp.0.weight"]).abs().min() > 0.4  # not a fresh initialisation
+    assert json.loads((out / "config.json").read_text())["init_from"] == str(marked)
+    r = subprocess.run([sys.executable, str(ROOT / "scripts/train.py"), "--task", "sym6", "--resume", "a.pt",
+                        "--init-from", "b.pt"], capture_output=True, text=True)
+    assert r.returncode != 0 and "not allowed with argument" in r.stderr
+
+
 def test_export_onnx_and_torchscript_reproduce_torch_policy(trained_run, tmp_path):
     import onnxruntime as ort
     from tensordict import TensorDict
