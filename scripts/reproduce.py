@@ -9,7 +9,7 @@ per command: ``scripts/train.py`` runs until the budget is spent and is then int
 the last completed iteration); if the run directory already holds checkpoints, training resumes
 from the newest. The newest checkpoint is then exported (``play.py --export``: ONNX + TorchScript,
 parity-checked) and evaluated (``evaluate.py``: metrics JSON with the task's targets, figures) at
-the paper's 1 ms physics step; for ``wbc_varying`` also on each of the schedules a-d.
+the paper's 1 ms physics step; ``wbc_varying`` (one schedule drawn per episode) on each of the schedules a-d.
 """
 
 from __future__ import annotations
@@ -110,9 +110,10 @@ def main(argv=None) -> int:
         "--export", str(out))
     onnx = str(out / "policy.onnx")
     common = ["--num-envs", str(args.eval_envs), "--duration", str(args.eval_duration)]
-    run("scripts/evaluate.py", "--task", args.task, "--policy", onnx, "--out", str(out / "metrics.json"),
-        "--plots", str(out), *common)
-    if args.task == "wbc_varying":
+    if args.task != "wbc_varying":  # wbc_varying draws a schedule per episode: evaluated per schedule
+        run("scripts/evaluate.py", "--task", args.task, "--policy", onnx, "--out", str(out / "metrics.json"),
+            "--plots", str(out), *common)
+    else:
         for sched in (n for n in task_names() if re.fullmatch(r"wbc_varying_[a-z]", n)):
             run("scripts/evaluate.py", "--task", args.task, "--policy", onnx, "--schedule", sched,
                 "--out", str(out / f"metrics_{sched}.json"), "--plots", str(out / sched), *common)
