@@ -224,7 +224,9 @@ def test_ctrl_c_saves_a_final_checkpoint(tmp_path):
 
     proc = subprocess.Popen([sys.executable, str(ROOT / "scripts/train.py"), "--task", "sym6", "--num-envs", "4",
                              "--max-iterations", "1000", "--device", "cpu", "--log-dir", str(tmp_path)],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            # a shell's background job inherits SIGINT ignored: restore Ctrl-C for the child
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.time() + 300
         while not (tmp_path / "model_0.pt").exists():  # the first periodic checkpoint: training is under way
