@@ -43,12 +43,11 @@ def main(argv=None) -> int:
     from warp_humanoid.rollout import record_rollout
     from warp_humanoid.summary import print_summary
 
-    from warp_humanoid.envs.registry import make_task_config, schedule_overrides, task_names
+    from warp_humanoid.envs.registry import make_task_config, schedule_overrides, schedule_tasks
 
-    if args.schedule is None and make_task_config(args.task).alt_command_schedules:
+    if args.schedule is None and (choices := schedule_tasks(args.task)):
         ap.error(f"task {args.task!r} draws one of several command schedules per episode, so the per-segment "
-                 f"metrics need one fixed schedule: pass --schedule, one of "
-                 f"{', '.join(n for n in task_names() if n.startswith(args.task + '_'))}")
+                 f"metrics need one fixed schedule: pass --schedule, one of {', '.join(choices)}")
     if args.engine == "mujoco":
         from warp_humanoid.sim2sim import rollout_mujoco
 

@@ -9,7 +9,8 @@ per command: ``scripts/train.py`` runs until the budget is spent and is then int
 the last completed iteration); if the run directory already holds checkpoints, training resumes
 from the newest. The newest checkpoint is then exported (``play.py --export``: ONNX + TorchScript,
 parity-checked) and evaluated (``evaluate.py``: metrics JSON with the task's targets, figures) at
-the paper's 1 ms physics step; ``wbc_varying`` (one schedule drawn per episode) on each of the schedules a-d.
+the paper's 1 ms physics step; a task that draws a schedule per episode (``wbc_varying``) on each
+of them (``wbc_varying_a``..``d``).
 """
 
 from __future__ import annotations
@@ -69,7 +70,7 @@ def main(argv=None) -> int:
         ap.error("--minutes must be > 0")
 
     import tasks  # noqa: F401
-    from warp_humanoid.envs.registry import task_names, task_spec
+    from warp_humanoid.envs.registry import schedule_tasks, task_spec
 
     task_spec(args.task)  # unknown task -> clear error listing the known ones
     run_dir = Path(args.run_dir or ROOT / "logs" / args.task / "reproduce")
@@ -110,11 +111,12 @@ def main(argv=None) -> int:
         "--export", str(out))
     onnx = str(out / "policy.onnx")
     common = ["--num-envs", str(args.eval_envs), "--duration", str(args.eval_duration)]
-    if args.task != "wbc_varying":  # wbc_varying draws a schedule per episode: evaluated per schedule
+    schedules = schedule_tasks(args.task)  # a task drawing a schedule per episode is measured on each
+    if not schedules:
         run("scripts/evaluate.py", "--task", args.task, "--policy", onnx, "--out", str(out / "metrics.json"),
             "--plots", str(out), *common)
     else:
-        for sched in (n for n in task_names() if re.fullmatch(r"wbc_varying_[a-z]", n)):
+        for sched in schedules:
             run("scripts/evaluate.py", "--task", args.task, "--policy", onnx, "--schedule", sched,
                 "--out", str(out / f"metrics_{sched}.json"), "--plots", str(out / sched), *common)
     (out / "checkpoint.txt").write_text(f"{ckpt}\n")

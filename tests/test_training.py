@@ -62,6 +62,19 @@ def test_wbc_varying_draws_a_schedule_per_episode():
     np.testing.assert_allclose(cmd, np.where(choice == 0, 6 / 3.6, 0.0), atol=1e-6)
 
 
+def test_a_multi_schedule_task_is_measured_on_each_of_its_schedules():
+    """wbc_varying's schedules are those of wbc_varying_a..d; evaluate.py asks for one of them
+    instead of failing in the per-segment metrics, and a one-schedule task has none."""
+    from warp_humanoid.envs.registry import make_task_config, schedule_tasks
+
+    names = schedule_tasks("wbc_varying")
+    assert names == tuple(f"wbc_varying_{x}" for x in "abcd") and schedule_tasks("sym6") == ()
+    assert {make_task_config(n).command_schedule for n in names} == set(make_task_config("wbc_varying")
+                                                                        .command_schedules)
+    r = run_script(ROOT / "scripts/evaluate.py", "--task", "wbc_varying", "--policy", "none.onnx", check=False)
+    assert r.returncode != 0 and "pass --schedule, one of wbc_varying_a, wbc_varying_b" in r.stderr
+
+
 def test_termination_reward_only_on_failures():
     env = make_env("sym6", 3, "cpu")
     env.reset()

@@ -83,46 +83,40 @@ def _linear_keys(sd: dict) -> list[str]:
     return sorted(keys, key=lambda k: int(_LINEAR.match(k).group(1)))
 
 
+def _reindex(t: torch.Tensor, idx: list[int | None], fill, dim: int) -> torch.Tensor:
+    """``t`` re-indexed along ``dim``: entry k is old entry ``idx[k]``, or ``fill`` where it is None."""
+    known = torch.tensor([i is not None for i in idx])
+    out = t.index_select(dim, torch.tensor([0 if i is None else i for i in idx])).clone()
+    out.movedim(dim, 0)[~known] = fill
+    return out
+
+
 def _widen_inputs(sd: dict, cols: list[int | None]) -> dict:
     """State dict with the first layer and the normaliser buffers re-indexed to ``cols``; new
-    columns get zero weights and the ``_NORM_FILL`` statistics."""
+    columns get zero weights and the ``_NORM_FILL`` statistics (a copy: the source is untouched)."""
     sd = {k: v.clone() for k, v in sd.items()}
     first = _linear_keys(sd)[0]
-    old_idx = torch.tensor([i if i is not None else 0 for i in cols])
-    known = torch.tensor([i is not None for i in cols])
-    w = sd[first][:, old_idx]
-    w[:, ~known] = 0.0
-    sd[first] = w
+    sd[first] = _reindex(sd[first], cols, 0.0, dim=1)
     for name, fill in _NORM_FILL.items():
         key = _NORM + name
         if key in sd:
-            buf = sd[key][..., old_idx]
-            buf[..., ~known] = fill
-            sd[key] = buf
+            sd[key] = _reindex(sd[key], cols, fill, dim=-1)
     return sd
 
 
 def _widen_actions(sd: dict, rows: list[int | None]) -> dict:
     """Actor state dict with the last layer and the Gaussian std re-indexed to ``rows``: new
     rows (arm motors) get zero weights and bias, and the mean of the copied std values."""
+    sd = dict(sd)
     last = _linear_keys(sd)[-1]
-    bias = last[: -len("weight")] + "bias"
-    idx = torch.tensor([i if i is not None else 0 for i in rows])
-    known = torch.tensor([i is not None for i in rows])
-    for key in (last, bias):
-        t = sd[key][idx].clone()
-        t[~known] = 0.0
-        sd[key] = t
+    for key in (last, last[: -len("weight")] + "bias"):
+        sd[key] = _reindex(sd[key], rows, 0.0, dim=0)
     if "distribution.std_param" in sd:
         std = sd["distribution.std_param"]
-        out = std[idx].clone()
-        out[~known] = std.mean()
-        sd["distribution.std_param"] = out
+        sd["distribution.std_param"] = _reindex(std, rows, std.mean(), dim=0)
     elif "distribution.log_std_param" in sd:
         log_std = sd["distribution.log_std_param"]
-        out = log_std[idx].clone()
-        out[~known] = log_std.exp().mean().log()
-        sd["distribution.log_std_param"] = out
+        sd["distribution.log_std_param"] = _reindex(log_std, rows, log_std.exp().mean().log(), dim=0)
     else:
         raise ValueError("actor has no Gaussian std parameter ('distribution.std_param' or "
                          "'distribution.log_std_param'): not a GaussianDistribution actor")

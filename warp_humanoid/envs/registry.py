@@ -83,4 +83,15 @@ def schedule_overrides(task: str | None) -> dict:
     return {"command_schedule": make_task_config(task).command_schedule, "alt_command_schedules": ()}
 
 
-__all__ = ["schedule_overrides", "TaskSpec", "register_task", "task_names", "task_spec", "make_task_config"]
+def schedule_tasks(task: str) -> tuple[str, ...]:
+    """The one-schedule tasks whose command schedule is one of the several that ``task`` draws
+    from per episode (``wbc_varying`` -> ``wbc_varying_a``..``d``); empty for a one-schedule task.
+    A policy of ``task`` is measured on each of them (``schedule_overrides``)."""
+    scheds = make_task_config(task).command_schedules
+    if len(scheds) == 1:
+        return ()
+    return tuple(n for n in task_names()
+                 if len(cfg := make_task_config(n).command_schedules) == 1 and cfg[0] in scheds)
+
+
+__all__ = ["schedule_overrides", "schedule_tasks", "TaskSpec", "register_task", "task_names", "task_spec", "make_task_config"]
