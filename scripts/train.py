@@ -26,6 +26,29 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 
+def load_warm_start(runner, ckpt: dict, env, log_dir: Path | None, device: str) -> None:
+    """Actor and critic weights of ``ckpt`` for a new run, with the inputs the source task held
+    constant neutralised (warp_humanoid/warm_start.py: a one-speed task's v_cmd); the columns are
+    printed and recorded in ``log_dir/init_from.json``."""
+    import tempfile
+
+    from warp_humanoid.transplant import observation_columns
+    from warp_humanoid.warm_start import neutralise_constant_inputs
+
+    fixed, changed = neutralise_constant_inputs(ckpt)
+    pol, crit = observation_columns(env.motor_names, env.cfg.clock)
+    names = {"actor": [pol[i] for i in changed["actor"]], "critic": [crit[i] for i in changed["critic"]]}
+    if log_dir is not None:
+        (log_dir / "init_from.json").write_text(json.dumps({"constant_inputs_neutralised": names}, indent=2) + "\n")
+        if names["actor"] or names["critic"]:
+            print(f"[train] --init-from: inputs constant in the source task get variance 1 and zero weights: "
+                  f"actor {names['actor']}, critic {names['critic']}")
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "init_from.pt")
+        torch.save(fixed, path)
+        runner.load(path, load_cfg={"actor": True, "critic": True}, map_location=device)
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", help="task name (see --list-tasks)")
@@ -131,7 +154,7 @@ def main(argv=None) -> int:
         runner.load(args.resume, map_location=device)
         runner.current_learning_iteration += 1  # continue at the next iteration
     elif args.init_from:  # weights only: the optimizer and the iteration count start afresh
-        runner.load(args.init_from, load_cfg={"actor": True, "critic": True}, map_location=device)
+        load_warm_start(runner, ckpt, env, log_dir if rank.is_main else None, device)
     if rank.is_main:
         ranks = f" x {rank.world_size} ranks" if rank.is_distributed else ""
         print(f"[train] task {args.task} on {device}: {num_envs} worlds{ranks} x {cfg['num_steps_per_env']} steps, "

@@ -140,9 +140,13 @@ def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path):
     ck, first = torch.load(out / "model_0.pt", weights_only=False), torch.load(d / "model_0.pt", weights_only=False)
     step = lambda c: next(iter(c["optimizer_state_dict"]["state"].values()))["step"]
     assert ck["iter"] == 0 and step(ck) == step(first) < step(src)
+    # sym6 commands one speed: v_cmd (the last policy column) was constant, so it starts with zero
+    # weights (warp_humanoid/warm_start.py); every other column keeps the marked weights
+    assert json.loads((out / "init_from.json").read_text())["constant_inputs_neutralised"]["actor"] == ["vx_cmd[0]"]
     w = ck["actor_state_dict"]["mlp.0.weight"]
-    assert (w - src["actor_state_dict"]["mlp.0.weight"]).abs().max() < 0.05  # one small PPO step away
-    assert (w - first["actor_state_dict"]["mlp.0.weight"]).abs().min() > 0.4  # not a fresh initialisation
+    assert (w[:, :-1] - src["actor_state_dict"]["mlp.0.weight"][:, :-1]).abs().max() < 0.05  # one small PPO step away
+    assert (w[:, :-1] - first["actor_state_dict"]["mlp.0.weight"][:, :-1]).abs().min() > 0.4  # not a fresh init
+    assert w[:, -1].abs().max() < 0.05
     assert json.loads((out / "config.json").read_text())["init_from"] == str(marked)
     r = subprocess.run([sys.executable, str(ROOT / "scripts/train.py"), "--task", "sym6", "--resume", "a.pt",
                         "--init-from", "b.pt"], capture_output=True, text=True)

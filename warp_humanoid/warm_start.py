@@ -1,0 +1,76 @@
+"""Warm start of a new run from another task's checkpoint (``scripts/train.py --init-from``):
+inputs that the source task held constant.
+
+A task with one commanded speed (``sym6``, ``wbc6``, ``sym10``) feeds the policy the same v_cmd in
+every sample. RSL-RL's observation normaliser then learns a standard deviation of about 0 for that
+column, so its normalised value (x - mean) / (std + 0.01) was 0 in every sample and the column's
+first-layer weights never mattered. A target task that varies the input (``wbc_varying``: -4 to
+10 km/h) would feed the warm-started network (x - mean) / 0.01, i.e. values of
++-100 where it only ever saw 0, and the normaliser, which keeps the source's sample count, takes
+millions of samples to widen again (measured: a ``wbc_varying`` run warm-started from ``wbc6``
+still had std 0.34 m/s for v_cmd after 0.73 M steps, against about 1.2 m/s in its schedules).
+
+:func:`neutralise_constant_inputs` gives each such column the raw scale (variance 1: the inputs
+are O(1) in SI units) and zero first-layer weights, in actor and critic. The networks compute
+exactly what they did on the source task (the column's contribution was 0 and stays 0 at the
+source's value), and training learns the column's weights from inputs of sane size.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+
+CONSTANT_STD = 1e-3
+"""A normaliser column with std below this [in the input's units] saw a constant input; 1e-3 is
+far below every varying input of the observation (Table 1) and far above float32 round-off of a
+constant (about 1e-7 of its value)."""
+
+_NORM = "obs_normalizer."
+
+
+def constant_columns(state_dict: dict, min_std: float = CONSTANT_STD) -> list[int]:
+    """Indices of the normaliser columns of an actor or critic state dict whose std < ``min_std``;
+    empty if the network has no normaliser (``obs_normalization`` off)."""
+    std = state_dict.get(_NORM + "_std")
+    if std is None:
+        return []
+    return torch.nonzero(std.reshape(-1) < min_std).flatten().tolist()
+
+
+def _first_weight_key(state_dict: dict) -> str:
+    keys = [k for k in state_dict if k.startswith("mlp.") and k.endswith(".weight")]
+    if not keys:
+        raise ValueError("state dict has no 'mlp.<k>.weight' layer: not an RSL-RL MLPModel")
+    return min(keys, key=lambda k: int(k.split(".")[1]))
+
+
+def neutralise_constant_inputs(ckpt: dict, min_std: float = CONSTANT_STD) -> tuple[dict, dict[str, list[int]]]:
+    """A copy of RSL-RL checkpoint ``ckpt`` in which every observation column that its normaliser
+    saw as constant (std < ``min_std``) has variance/std 1 and zero first-layer weights, in the
+    actor and the critic; the mean (the constant value) and the sample count stay.
+
+    Returns (checkpoint, {"actor": [columns], "critic": [columns]}). Networks without a
+    normaliser are returned unchanged (their raw constant input had full weight: nothing to fix)."""
+    if not min_std > 0.0:
+        raise ValueError(f"min_std must be > 0, got {min_std!r}")
+    out = copy.copy(ckpt)
+    changed: dict[str, list[int]] = {}
+    for role in ("actor", "critic"):
+        key = f"{role}_state_dict"
+        if key not in ckpt:
+            raise ValueError(f"not an RSL-RL PPO checkpoint: no {key!r}")
+        sd = {k: v.clone() for k, v in ckpt[key].items()}
+        cols = constant_columns(sd, min_std)
+        if cols:
+            idx = torch.tensor(cols)
+            sd[_NORM + "_var"][..., idx] = 1.0
+            sd[_NORM + "_std"][..., idx] = 1.0
+            sd[_first_weight_key(sd)][:, idx] = 0.0
+        out[key] = sd
+        changed[role] = cols
+    return out, changed
+
+
+__all__ = ["CONSTANT_STD", "constant_columns", "neutralise_constant_inputs"]
