@@ -18,12 +18,32 @@ import dataclasses
 import datetime as dt
 import json
 import os
+import signal
 import sys
 from pathlib import Path
 
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+
+class StopSignal(KeyboardInterrupt):
+    """Raised by SIGINT or SIGTERM; ``signum`` gives the exit status 128 + signum (130 / 143)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def install_stop_signals() -> None:
+    """SIGINT (Ctrl-C) and SIGTERM (``timeout``, ``kill``, job schedulers) stop training with a
+    final checkpoint. SIGINT is installed explicitly: a background job of a non-interactive shell
+    (``nohup ... &``, ``timeout -s INT ... &`` in a script) starts with SIGINT ignored, and Python
+    then never raises KeyboardInterrupt, so the run would go on and save nothing."""
+    def stop(signum, frame):
+        raise StopSignal(signum)
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
 
 
 def load_warm_start(runner, ckpt: dict, env, log_dir: Path | None, device: str) -> None:
@@ -160,14 +180,15 @@ def main(argv=None) -> int:
         print(f"[train] task {args.task} on {device}: {num_envs} worlds{ranks} x {cfg['num_steps_per_env']} steps, "
               f"{iterations} iterations ({iterations * num_envs * rank.world_size * cfg['num_steps_per_env']:,} "
               f"env steps) -> {log_dir}")
+    install_stop_signals()
     try:
         runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=True)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         if rank.is_main:
             path = log_dir / f"model_{runner.current_learning_iteration}.pt"
             runner.save(str(path))
-            print(f"\n[train] interrupted: saved {path}")
-        return 130
+            print(f"\n[train] interrupted ({e}): saved {path}")
+        return 128 + getattr(e, "signum", signal.SIGINT)
     finally:
         cleanup()
     return 0

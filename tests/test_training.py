@@ -235,26 +235,29 @@ def test_ppo_improves_sym6_on_a_tiny_configuration():
     assert after > before + 2.0, (before, after)
 
 
-def test_ctrl_c_saves_a_final_checkpoint(tmp_path):
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_stop_signal_saves_a_final_checkpoint(tmp_path, sig):
+    """Ctrl-C, ``kill`` and ``timeout`` save the last iteration's state and exit 128 + signum. The
+    child starts with SIGINT ignored, as a background job of a shell script does (``nohup ... &``,
+    ``timeout -s INT ... &``): train.py must re-arm it."""
     import signal
     import time
 
     proc = subprocess.Popen([sys.executable, str(ROOT / "scripts/train.py"), "--task", "sym6", "--num-envs", "4",
                              "--max-iterations", "1000", "--device", "cpu", "--log-dir", str(tmp_path)],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            # a shell's background job inherits SIGINT ignored: restore Ctrl-C for the child
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     try:
         deadline = time.time() + 300
         while not (tmp_path / "model_0.pt").exists():  # the first periodic checkpoint: training is under way
             assert proc.poll() is None and time.time() < deadline, proc.communicate()
             time.sleep(0.5)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(getattr(signal, sig))
         out, err = proc.communicate(timeout=300)
     finally:
         proc.kill()
-    assert proc.returncode == 130, err[-2000:]
-    saved = Path(out.split("interrupted: saved ")[1].split()[0])  # the last completed iteration's state
+    assert proc.returncode == 128 + getattr(signal, sig), err[-2000:]
+    saved = Path(out.split(f"interrupted ({sig}): saved ")[1].split()[0])  # the last completed iteration's state
     ck = torch.load(saved, weights_only=False)
     assert saved.parent == tmp_path and saved.name == f"model_{ck['iter']}.pt" and "actor_state_dict" in ck
 
