@@ -17,7 +17,6 @@ import argparse
 import dataclasses
 import datetime as dt
 import json
-import os
 import signal
 import sys
 from pathlib import Path
@@ -46,12 +45,10 @@ def install_stop_signals() -> None:
     signal.signal(signal.SIGTERM, stop)
 
 
-def load_warm_start(runner, ckpt: dict, env, log_dir: Path | None, device: str) -> None:
+def load_warm_start(runner, ckpt: dict, env, log_dir: Path | None) -> None:
     """Actor and critic weights of ``ckpt`` for a new run, with the inputs the source task held
     constant neutralised (warp_humanoid/warm_start.py: a one-speed task's v_cmd); the columns are
     printed and recorded in ``log_dir/init_from.json``."""
-    import tempfile
-
     from warp_humanoid.transplant import observation_columns
     from warp_humanoid.warm_start import neutralise_constant_inputs
 
@@ -63,10 +60,7 @@ def load_warm_start(runner, ckpt: dict, env, log_dir: Path | None, device: str) 
         if names["actor"] or names["critic"]:
             print(f"[train] --init-from: inputs constant in the source task get variance 1 and zero weights: "
                   f"actor {names['actor']}, critic {names['critic']}")
-    with tempfile.TemporaryDirectory() as tmp:
-        path = os.path.join(tmp, "init_from.pt")
-        torch.save(fixed, path)
-        runner.load(path, load_cfg={"actor": True, "critic": True}, map_location=device)
+    runner.alg.load(fixed, load_cfg={"actor": True, "critic": True}, strict=True)  # what runner.load does after reading
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -174,7 +168,7 @@ def main(argv=None) -> int:
         runner.load(args.resume, map_location=device)
         runner.current_learning_iteration += 1  # continue at the next iteration
     elif args.init_from:  # weights only: the optimizer and the iteration count start afresh
-        load_warm_start(runner, ckpt, env, log_dir if rank.is_main else None, device)
+        load_warm_start(runner, ckpt, env, log_dir if rank.is_main else None)
     if rank.is_main:
         ranks = f" x {rank.world_size} ranks" if rank.is_distributed else ""
         print(f"[train] task {args.task} on {device}: {num_envs} worlds{ranks} x {cfg['num_steps_per_env']} steps, "

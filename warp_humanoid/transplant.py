@@ -15,15 +15,13 @@ Adam state, so every loader that calls ``runner.load(path)`` (evaluate, play, ``
 from __future__ import annotations
 
 import copy
-import re
 
 import torch
 
 from .envs.observations import critic_layout, policy_layout
 from .names import motor_names
+from .warm_start import NORM_PREFIX, linear_keys
 
-_LINEAR = re.compile(r"^mlp\.(\d+)\.weight$")
-_NORM = "obs_normalizer."
 _NORM_FILL = {"_mean": 0.0, "_var": 1.0, "_std": 1.0}
 """Normaliser state of an input the legs policy never saw: mean 0, variance 1, i.e. the raw value
 (radians, rad/s, normalised actions are all O(1)). It does not affect the initial outputs (the
@@ -77,12 +75,6 @@ def column_map(old: list[str], new: list[str]) -> list[int | None]:
     return [index.get(n) for n in new]
 
 
-def _linear_keys(sd: dict) -> list[str]:
-    """``mlp.<k>.weight`` keys of a state dict, in layer order."""
-    keys = [k for k in sd if _LINEAR.match(k)]
-    return sorted(keys, key=lambda k: int(_LINEAR.match(k).group(1)))
-
-
 def _reindex(t: torch.Tensor, idx: list[int | None], fill, dim: int) -> torch.Tensor:
     """``t`` re-indexed along ``dim``: entry k is old entry ``idx[k]``, or ``fill`` where it is None."""
     known = torch.tensor([i is not None for i in idx])
@@ -95,10 +87,10 @@ def _widen_inputs(sd: dict, cols: list[int | None]) -> dict:
     """State dict with the first layer and the normaliser buffers re-indexed to ``cols``; new
     columns get zero weights and the ``_NORM_FILL`` statistics (a copy: the source is untouched)."""
     sd = {k: v.clone() for k, v in sd.items()}
-    first = _linear_keys(sd)[0]
+    first = linear_keys(sd)[0]
     sd[first] = _reindex(sd[first], cols, 0.0, dim=1)
     for name, fill in _NORM_FILL.items():
-        key = _NORM + name
+        key = NORM_PREFIX + name
         if key in sd:
             sd[key] = _reindex(sd[key], cols, fill, dim=-1)
     return sd
@@ -108,7 +100,7 @@ def _widen_actions(sd: dict, rows: list[int | None]) -> dict:
     """Actor state dict with the last layer and the Gaussian std re-indexed to ``rows``: new
     rows (arm motors) get zero weights and bias, and the mean of the copied std values."""
     sd = dict(sd)
-    last = _linear_keys(sd)[-1]
+    last = linear_keys(sd)[-1]
     for key in (last, last[: -len("weight")] + "bias"):
         sd[key] = _reindex(sd[key], rows, 0.0, dim=0)
     if "distribution.std_param" in sd:
@@ -135,7 +127,7 @@ def _fresh_optimizer_state(ckpt: dict, n_params: int) -> dict | None:
 
 def _n_params(sd: dict) -> int:
     """Number of parameter tensors (normaliser entries are buffers)."""
-    return sum(not k.startswith(_NORM) for k in sd)
+    return sum(not k.startswith(NORM_PREFIX) for k in sd)
 
 
 def _check_dims(ckpt: dict, n_policy: int, n_critic: int, n_motors: int, task: str) -> None:
@@ -144,7 +136,7 @@ def _check_dims(ckpt: dict, n_policy: int, n_critic: int, n_motors: int, task: s
     if "critic_state_dict" not in ckpt or "actor_state_dict" not in ckpt:
         raise ValueError("not an RSL-RL PPO checkpoint (needs 'actor_state_dict' and 'critic_state_dict')")
     obs, act = checkpoint_dims(ckpt)
-    critic_w = ckpt["critic_state_dict"][_linear_keys(ckpt["critic_state_dict"])[0]]
+    critic_w = ckpt["critic_state_dict"][linear_keys(ckpt["critic_state_dict"])[0]]
     if (obs, act, critic_w.shape[1]) != (n_policy, n_motors, n_critic):
         raise ValueError(f"checkpoint has {obs} policy observations, {act} actions and {critic_w.shape[1]} critic "
                          f"observations, but legs task {task!r} has {n_policy}, {n_motors} and {n_critic}")

@@ -19,6 +19,7 @@ source's value), and training learns the column's weights from inputs of sane si
 from __future__ import annotations
 
 import copy
+import re
 
 import torch
 
@@ -27,23 +28,24 @@ CONSTANT_STD = 1e-3
 far below every varying input of the observation (Table 1) and far above float32 round-off of a
 constant (about 1e-7 of its value)."""
 
-_NORM = "obs_normalizer."
+NORM_PREFIX = "obs_normalizer."
+"""State-dict prefix of an RSL-RL MLPModel's observation normaliser buffers."""
+_LINEAR = re.compile(r"^mlp\.(\d+)\.weight$")
+
+
+def linear_keys(state_dict: dict) -> list[str]:
+    """``mlp.<k>.weight`` keys of an RSL-RL MLPModel state dict, in layer order."""
+    keys = [k for k in state_dict if _LINEAR.match(k)]
+    return sorted(keys, key=lambda k: int(_LINEAR.match(k).group(1)))
 
 
 def constant_columns(state_dict: dict, min_std: float = CONSTANT_STD) -> list[int]:
     """Indices of the normaliser columns of an actor or critic state dict whose std < ``min_std``;
     empty if the network has no normaliser (``obs_normalization`` off)."""
-    std = state_dict.get(_NORM + "_std")
+    std = state_dict.get(NORM_PREFIX + "_std")
     if std is None:
         return []
     return torch.nonzero(std.reshape(-1) < min_std).flatten().tolist()
-
-
-def _first_weight_key(state_dict: dict) -> str:
-    keys = [k for k in state_dict if k.startswith("mlp.") and k.endswith(".weight")]
-    if not keys:
-        raise ValueError("state dict has no 'mlp.<k>.weight' layer: not an RSL-RL MLPModel")
-    return min(keys, key=lambda k: int(k.split(".")[1]))
 
 
 def neutralise_constant_inputs(ckpt: dict, min_std: float = CONSTANT_STD) -> tuple[dict, dict[str, list[int]]]:
@@ -65,12 +67,15 @@ def neutralise_constant_inputs(ckpt: dict, min_std: float = CONSTANT_STD) -> tup
         cols = constant_columns(sd, min_std)
         if cols:
             idx = torch.tensor(cols)
-            sd[_NORM + "_var"][..., idx] = 1.0
-            sd[_NORM + "_std"][..., idx] = 1.0
-            sd[_first_weight_key(sd)][:, idx] = 0.0
+            sd[NORM_PREFIX + "_var"][..., idx] = 1.0
+            sd[NORM_PREFIX + "_std"][..., idx] = 1.0
+            layers = linear_keys(sd)
+            if not layers:
+                raise ValueError(f"{key} has no 'mlp.<k>.weight' layer: not an RSL-RL MLPModel")
+            sd[layers[0]][:, idx] = 0.0
         out[key] = sd
         changed[role] = cols
     return out, changed
 
 
-__all__ = ["CONSTANT_STD", "constant_columns", "neutralise_constant_inputs"]
+__all__ = ["CONSTANT_STD", "NORM_PREFIX", "constant_columns", "linear_keys", "neutralise_constant_inputs"]
