@@ -18,6 +18,8 @@ count: what our loop closures cost.
 * same_state_*: env steps and bare physics blocks timed alternately on the same worlds, so that
   both see the same states (random actions make robots fall and hit joint limits, which costs
   the solver more than the standing init pose does): the environment's own overhead.
+* step_*_ms: the control step's device work split into physics, our kernels and the reset,
+  each part timed on its own (where the overhead goes).
 """
 
 from __future__ import annotations
@@ -184,6 +186,40 @@ def same_state_rates(env, steps: int) -> tuple[float, float]:
     return n / t_env, n * env.cfg.decimation / t_phys
 
 
+def step_split(env, steps: int) -> dict:
+    """Seconds per control step of each part of ``env.step``'s device work, each part captured
+    as its own graph and replayed in order with a device sync around it (so the parts add up):
+    ``physics`` (Eq. 7 targets + the ``decimation`` substeps), ``kernels`` (observations,
+    contacts, leg overlap, rewards, terminations), ``reset`` (masked reset_data, scrub,
+    re-initialisation, kinematics and observations of the reset worlds). Random actions, as in
+    the env rate. What ``env.step`` adds beyond these (writing the actions, torch views) is the
+    env rate's remainder."""
+    import torch
+
+    from warp_humanoid.envs.sim import ControlStepGraph
+
+    names = {"_actuate_and_simulate": "physics", "_evaluate_step": "kernels", "_reset_masked": "reset"}
+    graphs = {}
+    for attr in env.CONTROL_STEP_PARTS:
+        g = ControlStepGraph(getattr(env, attr), env.wp_device, enabled=True)
+        g.warmup()
+        g.capture()
+        graphs[names[attr]] = g
+    gen = torch.Generator(device=env.device).manual_seed(2)
+    spent = dict.fromkeys(graphs, 0.0)
+    for k in range(steps + 2):
+        env._t_actions_in.copy_(torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2 - 1)
+        for name, g in graphs.items():
+            _sync(env.wp_device)
+            t0 = time.perf_counter()
+            g()
+            _sync(env.wp_device)
+            if k >= 2:
+                spent[name] += time.perf_counter() - t0
+    env.check_overflow()
+    return {f"step_{name}_ms": 1e3 * v / steps for name, v in spent.items()}
+
+
 def train_split(env, iterations: int) -> dict:
     """Seconds per PPO iteration of the ``fast`` preset on ``env``, by part, timed with a device
     sync around each part (so the parts add up; RSL-RL's own loop overlaps them a little):
@@ -266,6 +302,7 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     out["same_state_env_steps_per_s"] = env_ss
     out["same_state_physics_steps_per_s"] = phys_ss
     out["same_state_ratio"] = env_ss * env.cfg.decimation / phys_ss
+    out.update(step_split(env, steps))
     if compare_humanoid:
         hum = humanoid_physics_rate(num_envs, env.wp_device, env.cfg.decimation, steps)
         out["humanoid_physics_steps_per_s"] = hum

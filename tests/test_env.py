@@ -417,6 +417,12 @@ def test_benchmark_script_runs_on_cpu(capsys):
     parts = sum(out[f"iter_{k}_s"] for k in ("env", "act", "store", "update"))
     assert abs(parts - out["iter_total_s"]) < 1e-9
     assert out["train_steps_per_s"] == pytest.approx(16 * 24 / out["iter_total_s"])
+    # the control step's parts, timed one by one, account for the step (loose: timing noise)
+    parts_ms = [out[f"step_{k}_ms"] for k in ("physics", "kernels", "reset")]
+    assert all(p > 0 for p in parts_ms)
+    step_ms = 1e3 * 16 / out["env_steps_per_s"]
+    assert step_ms / 3 < sum(parts_ms) < 3 * step_ms
+    assert out["step_physics_ms"] > out["step_kernels_ms"] + out["step_reset_ms"]
 
 
 # ------------------------------------------------------------------------------ CUDA (skipped without a GPU)

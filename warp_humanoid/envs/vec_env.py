@@ -233,7 +233,9 @@ class HumanoidVecEnv(VecEnv):
         mjw.com_vel(sim.m, sim.d)
         self._observe(self._reset_mask, update_done=False, contacts=False)
 
-    def _control_step(self) -> None:
+    def _actuate_and_simulate(self) -> None:
+        """Eq. (7) targets from the actions, then ``decimation`` physics substeps (PD in the
+        actuators) and the overflow record: the part of a control step that is physics."""
         sim, N, M = self.sim, self.num_envs, self.num_actions
         d = sim.d
         self._nonfinite_actions.zero_()
@@ -241,6 +243,12 @@ class HumanoidVecEnv(VecEnv):
                   outputs=[self._act, self._act1, self._act2, d.ctrl, self._nonfinite_actions])
         sim.step(self.cfg.decimation)
         sim.record_overflow()
+
+    def _evaluate_step(self) -> None:
+        """Episode clocks, observations, contacts, leg overlap, rewards and terminations of the
+        state the substeps reached: our kernels of a control step."""
+        sim, N = self.sim, self.num_envs
+        d = sim.d
         wp.launch(sk.advance_kernel, N, inputs=[d.qpos, d.qvel], outputs=[self._ep_steps, self._ep_len_buf,
                                                                            self._nonfinite])
         self._observe(self._all_mask, update_done=True)
@@ -251,6 +259,13 @@ class HumanoidVecEnv(VecEnv):
                           self._ep_steps],
                   outputs=[self.rewards.terms, self.rewards.total, self._ep_sum, self._last_ep, self._has_last,
                            self._termination])
+
+    # The three parts of one control step, in order (scripts/benchmark.py times them one by one).
+    CONTROL_STEP_PARTS = ("_actuate_and_simulate", "_evaluate_step", "_reset_masked")
+
+    def _control_step(self) -> None:
+        self._actuate_and_simulate()
+        self._evaluate_step()
         self._reset_masked()
 
     def _run_on_device(self, fn) -> None:
