@@ -297,6 +297,61 @@ def test_nan_world_is_reset_and_others_are_bit_identical(legs_env):
     env.reset()
 
 
+def test_world_with_nan_in_all_its_data_recovers_after_reset(legs_env):
+    """A fully diverged world (NaN in every per-world float array of mujoco_warp's Data, not just
+    the state) is reset once and then steps normally; the other worlds never notice."""
+    env = legs_env
+    gen = torch.Generator().manual_seed(1)
+    acts = [torch.rand(4, 12, generator=gen) * 2 - 1 for _ in range(3)]
+
+    def run(inject):
+        env.reset()
+        env.step(acts[0])
+        if inject:
+            for v in env.sim._scrub_views:
+                a = v.numpy()
+                a[1, :] = np.nan
+                v.assign(a)
+        out = []
+        for a in acts[1:]:
+            obs, rew, dones, extras = env.step(a)  # rew/dones are views of device buffers: copy
+            out.append((obs["critic"].clone(), rew.clone(), dones.clone(),
+                        float(extras["log"]["nonfinite_resets"]), state(env)))
+        return out
+
+    ref, nan = run(False), run(True)
+    assert nan[0][3] == 1.0 and nan[0][2][1] == 1
+    obs, rew, dones, n_bad, st = nan[1]
+    assert n_bad == 0.0 and dones[1] == 0, "the reset world steps normally"
+    assert torch.isfinite(obs).all() and torch.isfinite(rew).all()
+    assert all(np.isfinite(v).all() for v in st.values())
+    keep = [0, 2, 3]
+    for (o0, r0, _, _, s0), (o, r, _, _, s) in zip(ref, nan):
+        for k in s0:
+            np.testing.assert_array_equal(s0[k][keep], s[k][keep], err_msg=k)
+        torch.testing.assert_close(r0[keep], r[keep], rtol=0, atol=0)
+        torch.testing.assert_close(o0[keep], o[keep], rtol=0, atol=0)
+    env.reset()
+
+
+def test_scrub_clears_only_flagged_worlds_being_reset(legs_env):
+    sim = legs_env.sim
+    view = next(v for v in sim._scrub_views if v.shape[1] >= 2)
+    saved = view.numpy().copy()
+    a = saved.copy()
+    a[:, 0] = np.nan
+    a[:, 1] = 0.5
+    view.assign(a)
+    mask = wp.array([True, True, False, False], dtype=wp.bool, device=sim.device)
+    flagged = wp.array([1, 0, 1, 0], dtype=wp.int32, device=sim.device)
+    sim.scrub_nonfinite(mask, flagged)
+    out = view.numpy()
+    assert out[0, 0] == 0.0 and out[0, 1] == 0.5, "non-finite zeroed, finite values kept"
+    assert np.isnan(out[1:, 0]).all(), "unflagged or not-reset worlds untouched"
+    view.assign(saved)
+    legs_env.reset()
+
+
 def test_partial_reset_touches_only_masked_worlds(legs_env):
     env = legs_env
     env.reset()

@@ -123,15 +123,18 @@ class Simulation:
                 views.append(flat.reshape((self.num_envs, flat.size // self.num_envs)))
         return views
 
-    def scrub_nonfinite(self, mask: wp.array) -> None:
-        """Replace NaN/Inf by 0 in every per-world float array of the masked worlds.
+    def scrub_nonfinite(self, mask: wp.array, flagged: wp.array) -> None:
+        """Replace NaN/Inf by 0 in every per-world float array of the worlds that are in ``mask``
+        (being reset) and ``flagged`` (int32, non-zero where the state was found non-finite).
 
         ``reset_data`` resets the state, but mujoco_warp's forward pass reads some derived arrays
         before rewriting them (``cvel``/``cdof_dot`` were observed), so a NaN of a diverged world
-        would survive its reset; finite values are left untouched. One thread per world walks its
-        row, so worlds that are not reset cost one read of the mask, not a pass over their data."""
+        would survive its reset; finite values are left untouched. A world that ended normally
+        has finite data (a non-finite derived value reaches qacc and so qvel within a substep,
+        which flags the world), so only flagged worlds walk their rows, one thread per world;
+        the others cost one read of each flag."""
         for v in self._scrub_views:
-            wp.launch(_scrub_kernel, self.num_envs, inputs=[mask], outputs=[v], device=self.device)
+            wp.launch(_scrub_kernel, self.num_envs, inputs=[mask, flagged], outputs=[v], device=self.device)
 
     @property
     def naconmax(self) -> int:
@@ -181,9 +184,9 @@ def _record_overflow_kernel(overflow: wp.array(dtype=int), nacon: wp.array(dtype
 
 
 @wp.kernel
-def _scrub_kernel(mask: wp.array(dtype=wp.bool), a: wp.array2d(dtype=wp.float32)):
+def _scrub_kernel(mask: wp.array(dtype=wp.bool), flagged: wp.array(dtype=wp.int32), a: wp.array2d(dtype=wp.float32)):
     w = wp.tid()
-    if not mask[w]:
+    if not mask[w] or flagged[w] == 0:
         return
     for i in range(a.shape[1]):
         if not wp.isfinite(a[w, i]):

@@ -219,7 +219,7 @@ class HumanoidVecEnv(VecEnv):
         """Reset the worlds in ``_reset_mask`` (device only, graph-capturable)."""
         sim, cfg = self.sim, self.cfg
         mjw.reset_data(sim.m, sim.d, reset=self._reset_mask)
-        sim.scrub_nonfinite(self._reset_mask)
+        sim.scrub_nonfinite(self._reset_mask, self._nonfinite)
         wp.launch(rs.reset_init_kernel, self.num_envs,
                   inputs=[self._reset_mask, self._key_qpos, self._key_ctrl, self._hip_qadr, self._hip_act,
                           float(cfg.init_noise_hip), float(cfg.init_noise_yaw), self._p.pelvis_qadr, int(cfg.seed),
@@ -307,12 +307,13 @@ class HumanoidVecEnv(VecEnv):
             self._causes.zero_()
             self._done.zero_()
             self._time_out.zero_()
-            self._nonfinite.zero_()
+            self._nonfinite.fill_(1)  # a full reset scrubs every world (state edited from outside)
             self._overlap.zero_()
             self._rng_counter.zero_()
             self.rewards.total.zero_()
             self.rewards.terms.zero_()
             self._reset_masked()
+            self._nonfinite.zero_()
             self._reset_mask.fill_(False)
             self.sim.clear_overflow()
         with wp.ScopedDevice(self.wp_device):
