@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -13,7 +14,7 @@ import torch
 
 import tasks
 from warp_humanoid import make_env
-from warp_humanoid.envs.registry import task_names
+from warp_humanoid.envs.registry import make_task_config, task_names
 from warp_humanoid.policy_io import export_policy, load_policy
 from warp_humanoid.rollout import torch_policy
 from warp_humanoid.training import Runner, get_preset, train_config
@@ -90,6 +91,23 @@ def test_termination_reward_only_on_failures():
     np.testing.assert_allclose(term, [0.0, tasks.TERMINATION_REWARD, 0.0])
     others = sum(env.reward_terms[k] for k in env.reward_terms if k != "termination")
     torch.testing.assert_close(rew, others + env.reward_terms["termination"])
+
+
+def test_leg_overlap_reward_only_where_the_leg_boxes_overlap():
+    """w_leg_overlap (0 in Table 2) is paid on the steps where the Sect. 2.4 box test fires."""
+    rc = dataclasses.replace(make_task_config("sym6").reward, w_leg_overlap=-0.3)
+    env = make_env("sym6", 3, "cpu", reward=rc)
+    env.reset()
+    qpos = env.sim.d.qpos.numpy()
+    qpos[1, [8, 23]] = [-0.12, 0.12]                # world 1: both hips rolled inwards, feet cross
+    env.sim.d.qpos.assign(qpos)
+    _, rew, _, extras = env.step(torch.zeros(3, 12))
+    assert env.leg_overlap.tolist() == [0, 1, 0]
+    np.testing.assert_allclose(env.reward_terms["leg_overlap"].numpy(), [0.0, -0.3, 0.0])
+    assert float(extras["log"]["Episode_Reward/leg_overlap"]) == pytest.approx(-0.1)
+    others = sum(env.reward_terms[k] for k in env.reward_terms if k != "leg_overlap")
+    torch.testing.assert_close(rew, others + env.reward_terms["leg_overlap"])
+    assert make_task_config("sym6").reward.w_leg_overlap == 0.0, "the paper's tasks do not pay it"
 
 
 @pytest.fixture(scope="module")

@@ -77,22 +77,28 @@ def accumulate_foot_force_kernel(mask: wp.array(dtype=wp.bool), nacon: wp.array(
 @wp.kernel
 def episode_stats_kernel(nonfinite: wp.array(dtype=wp.int32), done: wp.array(dtype=wp.int32),
                          time_out: wp.array(dtype=wp.int32), w_termination: float,
+                         overlap: wp.array(dtype=wp.int32), w_leg_overlap: float,
                          ep_steps: wp.array(dtype=wp.int32), terms: wp.array2d(dtype=float),
                          total: wp.array(dtype=float), ep_sum: wp.array2d(dtype=float),
                          last_ep: wp.array2d(dtype=float), has_last: wp.array(dtype=float),
-                         termination: wp.array(dtype=float)):
+                         termination: wp.array(dtype=float), overlap_reward: wp.array(dtype=float)):
     """Zero the reward of non-finite worlds (no NaN reaches the learner), add the termination
-    reward of failed episodes, accumulate the weighted terms of the episode and, for ended
-    worlds, store the per-step mean of each term."""
+    reward of failed episodes and the leg-overlap reward, accumulate the weighted Table 2 terms
+    of the episode and, for ended worlds, store the per-step mean of each term."""
     w = wp.tid()
     K = terms.shape[1]
     ok = nonfinite[w] == 0 and wp.isfinite(total[w])
     termination[w] = 0.0
+    overlap_reward[w] = 0.0
     if not ok:
         total[w] = 0.0
-    elif done[w] != 0 and time_out[w] == 0:
-        termination[w] = w_termination
-        total[w] = total[w] + w_termination
+    else:
+        if done[w] != 0 and time_out[w] == 0:
+            termination[w] = w_termination
+            total[w] = total[w] + w_termination
+        if overlap[w] != 0:
+            overlap_reward[w] = w_leg_overlap
+            total[w] = total[w] + w_leg_overlap
     for k in range(K):
         if ok:
             ep_sum[w, k] = ep_sum[w, k] + terms[w, k]

@@ -175,6 +175,7 @@ class HumanoidVecEnv(VecEnv):
         self._done = z(N, dtype=wp.int32)
         self._time_out = z(N, dtype=wp.int32)
         self._termination = z(N)
+        self._overlap_reward = z(N)
         self._reset_mask = z(N, dtype=wp.bool)
         self._all_mask = wp.array(np.ones(N, dtype=bool), dtype=wp.bool)
         K = len(TERM_NAMES)
@@ -196,6 +197,7 @@ class HumanoidVecEnv(VecEnv):
         self._t_nonfinite_actions = t(self._nonfinite_actions)
         self.reward_terms = {name: self._t_terms[:, k] for k, name in enumerate(TERM_NAMES)}
         self.reward_terms["termination"] = wp.to_torch(self._termination)
+        self.reward_terms["leg_overlap"] = wp.to_torch(self._overlap_reward)
 
     # ------------------------------------------------------------------ device work
     def _observe(self, mask: wp.array, update_done: bool, contacts: bool = True) -> None:
@@ -256,9 +258,9 @@ class HumanoidVecEnv(VecEnv):
         self.rewards.compute(self._reward_inputs)
         wp.launch(sk.episode_stats_kernel, N,
                   inputs=[self._nonfinite, self._done, self._time_out, float(self.cfg.reward.w_termination),
-                          self._ep_steps],
+                          self._overlap, float(self.cfg.reward.w_leg_overlap), self._ep_steps],
                   outputs=[self.rewards.terms, self.rewards.total, self._ep_sum, self._last_ep, self._has_last,
-                           self._termination])
+                           self._termination, self._overlap_reward])
 
     # The three parts of one control step, in order (scripts/benchmark.py times them one by one).
     CONTROL_STEP_PARTS = ("_actuate_and_simulate", "_evaluate_step", "_reset_masked")
@@ -378,6 +380,7 @@ class HumanoidVecEnv(VecEnv):
         log = {f"Episode_Reward/{name}": means[k] for k, name in enumerate(TERM_NAMES)}
         # the termination reward falls on one step per failed episode: log this step's mean
         log["Episode_Reward/termination"] = self.reward_terms["termination"].mean()
+        log["Episode_Reward/leg_overlap"] = self.reward_terms["leg_overlap"].mean()
         counts = self._t_causes.sum(0).float()
         for i, cause in enumerate(ob.CAUSES[:4]):
             log[f"Episode_Termination/{cause}"] = counts[i]

@@ -46,6 +46,10 @@ class RewardConfig:
     """Reward of the step on which an episode fails (any Sect. 3.5 termination; not a time-out,
     not a non-finite reset). Not in the paper (0 = Table 2 as published). Applied by the
     environment, which knows the terminations; exposed as ``env.reward_terms["termination"]``."""
+    w_leg_overlap: float = 0.0
+    """Reward of each control step on which a left leg box overlaps a right one (the OBB test of
+    Sect. 2.4; the paper observed no collisions and has no such term, so 0 = Table 2). Applied by
+    the environment, which runs the test; exposed as ``env.reward_terms["leg_overlap"]``."""
 
     tracking: str = "exp2"
     """Velocity tracking function: "exp2" exp(-2e^2) (Table 2), "exp05" exp(-0.5e^2),
