@@ -355,6 +355,7 @@ def test_reward_overrides_are_validated_by_the_reward_config():
 COMMITTED = {  # task -> v_x command of its first segment [m/s]
     "sym6": 6 / 3.6,
     "wbc6": 6 / 3.6,
+    "sym10": 10 / 3.6,
 }
 
 
