@@ -356,6 +356,7 @@ COMMITTED = {  # task -> v_x command of its first segment [m/s]
     "sym6": 6 / 3.6,
     "wbc6": 6 / 3.6,
     "sym10": 10 / 3.6,
+    "wbc10": 10 / 3.6,
 }
 
 
