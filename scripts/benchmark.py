@@ -198,13 +198,12 @@ def step_split(env, steps: int) -> dict:
 
     from warp_humanoid.envs.sim import ControlStepGraph
 
-    names = {"_actuate_and_simulate": "physics", "_evaluate_step": "kernels", "_reset_masked": "reset"}
     graphs = {}
-    for attr in env.CONTROL_STEP_PARTS:
-        g = ControlStepGraph(getattr(env, attr), env.wp_device, enabled=True)
+    for name, part in env.control_step_parts().items():
+        g = ControlStepGraph(part, env.wp_device, enabled=True)
         g.warmup()
         g.capture()
-        graphs[names[attr]] = g
+        graphs[name] = g
     gen = torch.Generator(device=env.device).manual_seed(2)
     spent = dict.fromkeys(graphs, 0.0)
     for k in range(steps + 2):

@@ -25,6 +25,7 @@ rewards, dones and ``time_outs`` belong to the step that ended them.
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import mujoco_warp as mjw
 import numpy as np
@@ -262,13 +263,16 @@ class HumanoidVecEnv(VecEnv):
                   outputs=[self.rewards.terms, self.rewards.total, self._ep_sum, self._last_ep, self._has_last,
                            self._termination, self._overlap_reward])
 
-    # The three parts of one control step, in order (scripts/benchmark.py times them one by one).
-    CONTROL_STEP_PARTS = ("_actuate_and_simulate", "_evaluate_step", "_reset_masked")
+    def control_step_parts(self) -> dict[str, Callable[[], None]]:
+        """The device work of one control step as its three parts, in order: ``physics``,
+        ``kernels`` (ours) and ``reset``. ``_control_step`` runs exactly these;
+        scripts/benchmark.py times them one by one."""
+        return {"physics": self._actuate_and_simulate, "kernels": self._evaluate_step,
+                "reset": self._reset_masked}
 
     def _control_step(self) -> None:
-        self._actuate_and_simulate()
-        self._evaluate_step()
-        self._reset_masked()
+        for part in self.control_step_parts().values():
+            part()
 
     def _run_on_device(self, fn) -> None:
         """Run ``fn`` on Warp's stream, ordered after/before the current torch stream on CUDA."""
