@@ -348,7 +348,7 @@ def gait_cycle_metrics(r: Rollout, cfg: RewardConfig, steady: np.ndarray, live: 
     ``contact`` state. All over steady live samples."""
     valid = live & steady[:, None]
     events = touchdowns(r.contact, live)
-    w_stance, _ = foot_cycle_weights(r.t, cfg, device="cpu")
+    w_stance, _ = foot_cycle_weights(r.t, cfg)  # the default Warp device: a GPU build may lack the CPU compiler
     freq, stride, n_td = [], [], []
     for f in (0, 1):
         dur, dist = touchdown_intervals(events[..., f], r.foot_pos[:, :, f], r.t, valid)
@@ -514,7 +514,7 @@ def wbc_metrics(r: Rollout, cfg: RewardConfig, cmd: np.ndarray, steady: np.ndarr
     (pacing) arm swing. ``arm_leg_antiphase_right_arm`` is the mirror pair (right shoulder,
     left hip pitch)."""
     valid = live & steady[:, None]
-    ref = shoulder_reference(r.t, cmd, cfg, device="cpu").astype(np.float64)  # (K, 2)
+    ref = shoulder_reference(r.t, cmd, cfg).astype(np.float64)  # (K, 2)
     out: dict[str, Any] = {}
     rmse = {}
     for side, col, j in (("left", L_SHOULDER, 0), ("right", R_SHOULDER, 1)):
