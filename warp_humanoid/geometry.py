@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
+
 __all__ = [
     "quat_from_wxyz",
     "cardan_xyz_from_quat",

@@ -16,6 +16,8 @@ import warp as wp
 
 from ..geometry import cardan_xyz_from_quat, quat_from_wxyz
 
+wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
+
 N_CAUSES = 5
 CAUSES = ("lateral", "fall", "orientation", "time_out", "nonfinite")
 """Columns of the per-world cause flags: |y| > 1 m, dz <= -0.5 m, a Cardan angle > pi/4,

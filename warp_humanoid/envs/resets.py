@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
+
+
 @wp.kernel
 def reset_init_kernel(mask: wp.array(dtype=wp.bool), key_qpos: wp.array(dtype=float), key_ctrl: wp.array(dtype=float),
                       hip_qadr: wp.array(dtype=wp.int32), hip_act: wp.array(dtype=wp.int32), noise_hip: float,

@@ -13,6 +13,8 @@ import warp as wp
 
 from ..mjcf import load_model
 
+wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
+
 # Overflow bits that mean dropped contacts or constraint rows (solver iteration caps are not
 # errors: Newton stops at its cap with a usable solution).
 FATAL_OVERFLOW = int(mjw.OverflowType.NEFC | mjw.OverflowType.NJMAX_NNZ | mjw.OverflowType.BROADPHASE

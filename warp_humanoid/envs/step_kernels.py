@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import warp as wp
 
+wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
+
+
 @wp.kernel
 def apply_actions_kernel(actions_in: wp.array2d(dtype=float), ctrl_lo: wp.array(dtype=float),
                          ctrl_hi: wp.array(dtype=float), act: wp.array2d(dtype=float),

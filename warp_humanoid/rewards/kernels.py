@@ -11,6 +11,8 @@ import warp as wp
 from .config import RewardConfig
 from .funcs import shoulder_reference, shoulder_sign_left, swing_weight, velocity_tracking
 
+wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
+
 NUM_LEG_MOTORS = wp.constant(12)
 NUM_LEG_PAIRS = wp.constant(6)
 L_SHOULDER = wp.constant(12)
