@@ -88,3 +88,18 @@ def test_kinematics_table_script_json():
 def test_committed_fit_is_reproducible():
     r = subprocess.run([sys.executable, str(ROOT / "scripts/fit_linkages.py"), "--check"], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_only_the_differentiated_kernel_module_compiles_adjoints():
+    """The simulation's kernel modules skip adjoint code (half their compile time, docs/performance.md);
+    kinematics_warp keeps it because fit_linkages.py differentiates it with wp.Tape."""
+    import importlib
+
+    import warp as wp
+
+    forward_only = ("warp_humanoid.geometry", "warp_humanoid.envs.step_kernels", "warp_humanoid.envs.observations",
+                    "warp_humanoid.envs.sim", "warp_humanoid.envs.resets", "warp_humanoid.rewards.kernels")
+    for name in forward_only:
+        importlib.import_module(name)
+        assert wp.get_module(name).options["enable_backward"] is False, name
+    assert wp.get_module("warp_humanoid.kinematics_warp").options["enable_backward"] is True
