@@ -357,7 +357,9 @@ COMMITTED = {  # task -> v_x command of its first segment [m/s]
     "wbc6": 6 / 3.6,
     "sym10": 10 / 3.6,
     "wbc10": 10 / 3.6,
+    "wbc_varying": 6 / 3.6,  # on schedule a (6 / 8 / 10 km/h), first segment
 }
+SCHEDULE = {"wbc_varying": "wbc_varying_a"}
 
 
 @pytest.mark.parametrize("task", sorted(COMMITTED))
@@ -368,8 +370,9 @@ def test_committed_policy_walks_in_a_short_evaluation(tmp_path, task):
     if not policy.is_file():
         pytest.skip(f"no committed {task} policy")
     out = tmp_path / "m.json"
+    schedule = ("--schedule", SCHEDULE[task]) if task in SCHEDULE else ()
     run_script(ROOT / "scripts/evaluate.py", "--task", task, "--policy", policy, "--num-envs", "2",
-               "--duration", "4", "--steady-after", "2", "--device", "cpu", "--out", out)
+               "--duration", "4", "--steady-after", "2", "--device", "cpu", "--out", out, *schedule)
     m = json.loads(out.read_text())
     for key in ("velocity", "gait", "symmetry", "pelvis", "torque", "survival", "targets"):
         assert key in m
