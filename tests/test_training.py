@@ -352,32 +352,34 @@ def test_reward_overrides_are_validated_by_the_reward_config():
     assert res.returncode != 0 and "error: --reward" in res.stderr and "w_termination" in res.stderr
 
 
-COMMITTED = {  # task -> v_x command of its first segment [m/s]
-    "sym6": 6 / 3.6,
-    "wbc6": 6 / 3.6,
-    "sym10": 10 / 3.6,
-    "wbc10": 10 / 3.6,
-    "wbc_varying": 6 / 3.6,  # on schedule a (6 / 8 / 10 km/h), first segment
+COMMITTED = {  # task -> (evaluated schedule or None, duration [s], checked segment, its v_x command [m/s])
+    "sym6": (None, 4.0, 0, 6 / 3.6),
+    "wbc6": (None, 4.0, 0, 6 / 3.6),
+    "sym10": (None, 4.0, 0, 10 / 3.6),
+    "wbc10": (None, 4.0, 0, 10 / 3.6),
+    "wbc_varying": ("wbc_varying_a", 4.0, 0, 6 / 3.6),  # schedule a (6 / 8 / 10 km/h), first segment
+    "wbc_varying_d": (None, 8.0, 1, -2 / 3.6),  # 0 km/h for 4 s, then backwards at 2 km/h
 }
-SCHEDULE = {"wbc_varying": "wbc_varying_a"}
 
 
 @pytest.mark.parametrize("task", sorted(COMMITTED))
 def test_committed_policy_walks_in_a_short_evaluation(tmp_path, task):
-    """evaluate.py on a committed ONNX policy, 4 s on the Warp CPU device: it must stay up and
-    move forward at about the command (full 20 s numbers: policies/<task>/README.md)."""
+    """evaluate.py on a committed ONNX policy, 4-8 s on the Warp CPU device: it must stay up and
+    move at about the command of one segment (full 20 s numbers: policies/<task>/README.md)."""
     policy = ROOT / "policies" / task / "policy.onnx"
     if not policy.is_file():
         pytest.skip(f"no committed {task} policy")
+    schedule, duration, seg, v_cmd = COMMITTED[task]
     out = tmp_path / "m.json"
-    schedule = ("--schedule", SCHEDULE[task]) if task in SCHEDULE else ()
     run_script(ROOT / "scripts/evaluate.py", "--task", task, "--policy", policy, "--num-envs", "2",
-               "--duration", "4", "--steady-after", "2", "--device", "cpu", "--out", out, *schedule)
+               "--duration", str(duration), "--steady-after", "2", "--device", "cpu", "--out", out,
+               *(("--schedule", schedule) if schedule else ()))
     m = json.loads(out.read_text())
     for key in ("velocity", "gait", "symmetry", "pelvis", "torque", "survival", "targets"):
         assert key in m
-    assert m["survival"] == 1.0 and m["mean_time_alive_s"] == pytest.approx(4.0, abs=0.03)
-    assert abs(m["velocity"]["segments"][0]["mean_vx"] - COMMITTED[task]) < 0.3
+    assert m["survival"] == 1.0 and m["mean_time_alive_s"] == pytest.approx(duration, abs=0.03)
+    assert m["velocity"]["segments"][seg]["cmd"] == pytest.approx(v_cmd)
+    assert abs(m["velocity"]["segments"][seg]["mean_vx"] - v_cmd) < 0.3
     assert m["gait"]["num_touchdowns"]["left"] >= 3 and m["torque"]["within_limits"] is True
     if task.startswith("wbc"):  # the arms swing against the legs (Eq. 12)
         assert m["wbc"]["arm_leg_antiphase"] > 0.5
