@@ -381,5 +381,7 @@ def test_committed_policy_walks_in_a_short_evaluation(tmp_path, task):
     assert m["velocity"]["segments"][seg]["cmd"] == pytest.approx(v_cmd)
     assert abs(m["velocity"]["segments"][seg]["mean_vx"] - v_cmd) < 0.3
     assert m["gait"]["num_touchdowns"]["left"] >= 3 and m["torque"]["within_limits"] is True
-    if task.startswith("wbc"):  # the arms swing against the legs (Eq. 12)
+    if task.startswith("wbc") and v_cmd > 0:  # forwards, the arms swing against the legs (Eq. 12)
         assert m["wbc"]["arm_leg_antiphase"] > 0.5
+    elif task.startswith("wbc"):  # backwards Eq. (12)'s reference flips sign; the arms follow it
+        assert max(m["wbc"]["shoulder_rmse_rad"].values()) < 0.1
