@@ -357,7 +357,10 @@ COMMITTED = {  # task -> (evaluated schedule or None, duration [s], checked segm
     "wbc6": (None, 4.0, 0, 6 / 3.6),
     "sym10": (None, 4.0, 0, 10 / 3.6),
     "wbc10": (None, 4.0, 0, 10 / 3.6),
-    "wbc_varying": ("wbc_varying_a", 4.0, 0, 6 / 3.6),  # schedule a (6 / 8 / 10 km/h), first segment
+    "wbc_varying": ("wbc_varying_d", 8.0, 1, -2 / 3.6),  # the single policy, backwards (schedule d)
+    "wbc_varying_a": (None, 4.0, 0, 6 / 3.6),  # 6 km/h from standing
+    "wbc_varying_b": (None, 7.0, 1, 2 / 3.6),  # 0 km/h for 5 s, then 2 km/h
+    "wbc_varying_c": (None, 6.0, 1, 2 / 3.6),  # 0 km/h for 4 s, then 2 km/h
     "wbc_varying_d": (None, 8.0, 1, -2 / 3.6),  # 0 km/h for 4 s, then backwards at 2 km/h
 }
 
