@@ -19,9 +19,11 @@ from warp_humanoid.envs.observations import critic_layout, policy_layout
 from warp_humanoid.envs.registry import make_task_config
 from warp_humanoid.names import motor_names
 from warp_humanoid.training import get_preset, read_checkpoint, train_config
-from warp_humanoid.transplant import column_map, legs_to_wbc_checkpoint
+from warp_humanoid.transplant import column_map, legs_to_wbc_checkpoint, wbc_to_legs_checkpoint
 
-CKPT = Path(__file__).resolve().parent.parent / "runs/2026-12-13_cpu/sym6_absmod_1ms/model_966.pt"
+ROOT = Path(__file__).resolve().parent.parent
+CKPT = ROOT / "runs/2026-12-13_cpu/sym6_absmod_1ms/model_966.pt"
+WBC_CKPT = ROOT / "runs/2026-12-14_h100_s8/wbc_varying_from_1401/model_1770.pt"
 LEGS, WBC = motor_names("legs"), motor_names("wbc")
 N = 256
 
@@ -43,21 +45,23 @@ def _run(m: MLPModel, x: torch.Tensor) -> torch.Tensor:
         return m(TensorDict({"x": x}, batch_size=[x.shape[0]]))
 
 
-def _embed_policy(x: torch.Tensor, clock_legs: bool, clock_wbc: bool) -> torch.Tensor:
+def _embed_policy(x: torch.Tensor, clock_legs: bool, clock_wbc: bool, fill: float | None = None) -> torch.Tensor:
     """A wbc policy observation holding legs observation ``x`` in its leg entries (the leg motors
-    are the first 12 of the wbc order) and random values, far from 0, everywhere else."""
+    are the first 12 of the wbc order) and ``fill`` everywhere else (default: random values, far
+    from 0)."""
     assert WBC[: len(LEGS)] == LEGS
     src, dst = policy_layout(len(LEGS), clock_legs), policy_layout(len(WBC), clock_wbc)
-    out = 5.0 * torch.randn(x.shape[0], dst["vx_cmd"].stop)
+    out = 5.0 * torch.randn(x.shape[0], dst["vx_cmd"].stop) if fill is None else \
+        torch.full((x.shape[0], dst["vx_cmd"].stop), fill)
     for name, s in src.items():
         t = dst[name]
         out[:, t.start:t.start + s.stop - s.start] = x[:, s]
     return out
 
 
-def _embed_critic(x: torch.Tensor, clock: bool) -> torch.Tensor:
+def _embed_critic(x: torch.Tensor, clock: bool, fill: float | None = None) -> torch.Tensor:
     src, dst = critic_layout(len(LEGS), clock), critic_layout(len(WBC), clock)
-    parts = [_embed_policy(x[:, src["policy"]], clock, clock)]
+    parts = [_embed_policy(x[:, src["policy"]], clock, clock, fill)]
     parts += [x[:, src[name]] for name in dst if name != "policy"]
     return torch.cat(parts, dim=1)
 
@@ -172,3 +176,58 @@ def test_column_map_refuses_to_drop_inputs():
 
 def test_tasks_used_have_the_expected_variants():
     assert (make_task_config("sym6").variant, make_task_config("wbc_varying").variant) == ("legs", "wbc")
+
+
+# ---- wbc -> legs: the narrowed networks compute what the wbc ones do with the arms at rest --------
+
+@pytest.fixture(scope="module")
+def wide_ckpt() -> dict:
+    return read_checkpoint(str(WBC_CKPT))
+
+
+@pytest.fixture(scope="module")
+def narrow_ckpt(wide_ckpt) -> dict:
+    return wbc_to_legs_checkpoint(wide_ckpt, "wbc_varying", "sym6")
+
+
+def test_narrowed_actor_matches_wbc_actor_with_arms_at_rest(wide_ckpt, narrow_ckpt):
+    """Arm angle, velocity and previous action 0 (the legs model's fixed arms): the wbc actor's leg
+    outputs, computed by the network itself, equal the narrowed actor's. With the arm entries
+    anywhere else they differ, so the folded bias is what makes them agree."""
+    wbc = _loaded(wide_ckpt["actor_state_dict"], len(WBC), "actor")
+    legs = _loaded(narrow_ckpt["actor_state_dict"], len(LEGS), "actor")
+    x = _legs_obs(narrow_ckpt["actor_state_dict"])
+    ref = _run(wbc, _embed_policy(x, True, True, fill=0.0))[:, : len(LEGS)]
+    out = _run(legs, x)
+    assert ref.abs().max() > 0.1
+    torch.testing.assert_close(out, ref, atol=1e-4, rtol=1e-5)
+    other = _run(wbc, _embed_policy(x, True, True, fill=0.5))[:, : len(LEGS)]
+    assert (other - out).abs().max() > 1e-2
+    torch.testing.assert_close(narrow_ckpt["actor_state_dict"]["distribution.std_param"],
+                               wide_ckpt["actor_state_dict"]["distribution.std_param"][: len(LEGS)])
+
+
+def test_narrowed_critic_matches_wbc_critic_with_arms_at_rest(wide_ckpt, narrow_ckpt):
+    wbc = _loaded(wide_ckpt["critic_state_dict"], 1, "critic")
+    legs = _loaded(narrow_ckpt["critic_state_dict"], 1, "critic")
+    x = _legs_obs(narrow_ckpt["critic_state_dict"])
+    torch.testing.assert_close(_run(legs, x), _run(wbc, _embed_critic(x, True, fill=0.0)), atol=1e-3, rtol=1e-5)
+    assert narrow_ckpt["iter"] == 0 and narrow_ckpt["infos"]["transplant"]["source_iter"] == wide_ckpt["iter"]
+
+
+def test_widen_then_narrow_gives_back_the_legs_checkpoint(legs_ckpt, wbc_ckpt):
+    """The widened arm columns have zero weights, so folding them back adds nothing."""
+    back = wbc_to_legs_checkpoint(wbc_ckpt, "wbc_varying", "sym6")
+    for part in ("actor_state_dict", "critic_state_dict"):
+        assert back[part].keys() == legs_ckpt[part].keys()
+        for k, v in legs_ckpt[part].items():
+            torch.testing.assert_close(back[part][k], v, atol=1e-6, rtol=1e-6)
+
+
+def test_narrowing_refuses_wrong_inputs(legs_ckpt, wide_ckpt):
+    with pytest.raises(ValueError, match="policy observations"):
+        wbc_to_legs_checkpoint(legs_ckpt, "wbc_varying", "sym6")  # a legs checkpoint
+    with pytest.raises(ValueError, match="expected a 'wbc' task"):
+        wbc_to_legs_checkpoint(wide_ckpt, "sym6", "sym6")
+    with pytest.raises(ValueError, match=r"clock\[0\], clock\[1\]"):
+        wbc_to_legs_checkpoint(wide_ckpt, "wbc_varying", "sym6_noclock")  # only arm inputs may go

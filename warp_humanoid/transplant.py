@@ -1,5 +1,6 @@
-"""Warm start for ``wbc`` training: a ``legs`` checkpoint (12 motors) widened to the ``wbc`` model
-(the same 12 leg motors plus left/right shoulder pitch).
+"""Warm starts between the model variants: a ``legs`` checkpoint (12 motors) widened to the ``wbc``
+model (the same 12 leg motors plus left/right shoulder pitch), and a ``wbc`` checkpoint narrowed to
+``legs`` (``wbc_to_legs_checkpoint``).
 
 Beyond the paper, which trains wbc from scratch (Sect. 5.4): the widened networks compute exactly
 what the legs networks computed — the new inputs (arm angles, velocities, previous actions) enter
@@ -139,7 +140,7 @@ def _check_dims(ckpt: dict, n_policy: int, n_critic: int, n_motors: int, task: s
     critic_w = ckpt["critic_state_dict"][linear_keys(ckpt["critic_state_dict"])[0]]
     if (obs, act, critic_w.shape[1]) != (n_policy, n_motors, n_critic):
         raise ValueError(f"checkpoint has {obs} policy observations, {act} actions and {critic_w.shape[1]} critic "
-                         f"observations, but legs task {task!r} has {n_policy}, {n_motors} and {n_critic}")
+                         f"observations, but task {task!r} has {n_policy}, {n_motors} and {n_critic}")
 
 
 def legs_to_wbc_checkpoint(ckpt: dict, legs_task: str = "sym6", wbc_task: str = "wbc_varying") -> dict:
@@ -174,4 +175,95 @@ def legs_to_wbc_checkpoint(ckpt: dict, legs_task: str = "sym6", wbc_task: str = 
     return out
 
 
-__all__ = ["legs_to_wbc_checkpoint", "observation_columns", "column_map"]
+def _normaliser_eps() -> float:
+    """The ``eps`` RSL-RL's observation normaliser adds to the std (not stored in checkpoints)."""
+    import inspect
+
+    from rsl_rl.modules.normalization import EmpiricalNormalization
+
+    return float(inspect.signature(EmpiricalNormalization.__init__).parameters["eps"].default)
+
+
+def _narrow_inputs(sd: dict, keep: list[int], drop: list[int], value: float = 0.0) -> dict:
+    """State dict restricted to the input columns ``keep``. The dropped columns are inputs the
+    target model holds at the raw ``value``; their first-layer contribution at that value,
+    ``W[:, drop] @ normalise(value)``, is folded into the first bias, so the narrowed network
+    computes what the wide one computed for those inputs held there (a copy)."""
+    sd = {k: v.clone() for k, v in sd.items()}
+    first = linear_keys(sd)[0]
+    bias = first[: -len("weight")] + "bias"
+    z = torch.full((len(drop),), value, dtype=sd[first].dtype)
+    if NORM_PREFIX + "_mean" in sd:
+        mean, std = sd[NORM_PREFIX + "_mean"][0, drop], sd[NORM_PREFIX + "_std"][0, drop]
+        z = (z - mean) / (std + _normaliser_eps())
+    sd[bias] = sd[bias] + sd[first][:, drop] @ z
+    sd[first] = sd[first][:, keep]
+    for name in _NORM_FILL:
+        if NORM_PREFIX + name in sd:
+            sd[NORM_PREFIX + name] = sd[NORM_PREFIX + name][..., keep]
+    return sd
+
+
+def _narrow_actions(sd: dict, rows: list[int]) -> dict:
+    """Actor state dict keeping only the action ``rows`` (last layer, bias and Gaussian std)."""
+    sd = dict(sd)
+    last = linear_keys(sd)[-1]
+    for key in (last, last[: -len("weight")] + "bias"):
+        sd[key] = sd[key][rows].clone()
+    for key in ("distribution.std_param", "distribution.log_std_param"):
+        if key in sd:
+            sd[key] = sd[key][rows].clone()
+            return sd
+    raise ValueError("actor has no Gaussian std parameter ('distribution.std_param' or "
+                     "'distribution.log_std_param'): not a GaussianDistribution actor")
+
+
+def _kept_and_dropped(old: list[str], new: list[str]) -> tuple[list[int], list[int]]:
+    """(index in ``old`` of each ``new`` column, indices of the ``old`` columns ``new`` lacks).
+    Every new column must exist in the old observation."""
+    index = {n: i for i, n in enumerate(old)}
+    missing = [n for n in new if n not in index]
+    if missing:
+        raise ValueError(f"the source observation lacks {len(missing)} column(s) of the target: {', '.join(missing)}")
+    kept = set(new)
+    return [index[n] for n in new], [i for i, n in enumerate(old) if n not in kept]
+
+
+def wbc_to_legs_checkpoint(ckpt: dict, wbc_task: str = "wbc6", legs_task: str = "sym6") -> dict:
+    """A ``legs_task`` checkpoint whose actor and critic compute what the ``wbc_task`` checkpoint
+    ``ckpt`` computes with the arms held where the ``legs`` model fixes them: shoulder angle 0 (the
+    init pose), shoulder velocity 0 and previous shoulder action 0 (Eq. 7: the middle of the range).
+
+    * first Linear layer of actor and critic: the legs columns copied by name; the arm columns
+      dropped, their contribution at those values folded into the first bias (``_narrow_inputs``);
+    * actor last layer and Gaussian std: the leg-motor rows;
+    * observation normaliser: the legs entries, sample count kept;
+    * iteration 0 and an empty Adam state, as ``legs_to_wbc_checkpoint`` does.
+
+    The legs robot cannot swing its arms, so the gait needs training on the legs task afterwards
+    (``scripts/train.py --task <legs task> --init-from OUT.pt``); this only starts it from a gait.
+    """
+    wbc_motors, wbc_clock = _task_info(wbc_task, "wbc")
+    legs_motors, legs_clock = _task_info(legs_task, "legs")
+    old_pol, old_crit = observation_columns(wbc_motors, wbc_clock)
+    new_pol, new_crit = observation_columns(legs_motors, legs_clock)
+    _check_dims(ckpt, len(old_pol), len(old_crit), len(wbc_motors), wbc_task)
+
+    pol, crit = _kept_and_dropped(old_pol, new_pol), _kept_and_dropped(old_crit, new_crit)
+    arms = tuple(f"/{m}" for m in wbc_motors if m not in legs_motors)
+    not_arm = [old_pol[i] for i in pol[1] if not old_pol[i].endswith(arms)]
+    if not_arm:
+        raise ValueError(f"narrowing {wbc_task!r} to {legs_task!r} would drop non-arm inputs ({', '.join(not_arm)}); "
+                         "only the arm columns may be dropped: pick a legs task with the same clock setting")
+    actor = _narrow_inputs(ckpt["actor_state_dict"], *pol)
+    actor = _narrow_actions(actor, _kept_and_dropped(list(wbc_motors), list(legs_motors))[0])
+    critic = _narrow_inputs(ckpt["critic_state_dict"], *crit)
+    out = {"actor_state_dict": actor, "critic_state_dict": critic, "iter": 0,
+           "infos": {"transplant": {"wbc_task": wbc_task, "legs_task": legs_task, "source_iter": ckpt.get("iter")}}}
+    opt = _fresh_optimizer_state(ckpt, _n_params(actor) + _n_params(critic))
+    if opt is not None:
+        out["optimizer_state_dict"] = opt
+    return out
+
+
+__all__ = ["legs_to_wbc_checkpoint", "wbc_to_legs_checkpoint", "observation_columns", "column_map"]
