@@ -131,6 +131,17 @@ def _n_params(sd: dict) -> int:
     return sum(not k.startswith(NORM_PREFIX) for k in sd)
 
 
+def _transplanted(src: dict, actor: dict, critic: dict, **tasks: str) -> dict:
+    """The output checkpoint: iteration 0, ``infos`` naming the tasks and the source iteration,
+    and a fresh Adam state where the source has one (see ``_fresh_optimizer_state``)."""
+    out = {"actor_state_dict": actor, "critic_state_dict": critic, "iter": 0,
+           "infos": {"transplant": {**tasks, "source_iter": src.get("iter")}}}
+    opt = _fresh_optimizer_state(src, _n_params(actor) + _n_params(critic))
+    if opt is not None:
+        out["optimizer_state_dict"] = opt
+    return out
+
+
 def _check_dims(ckpt: dict, n_policy: int, n_critic: int, n_motors: int, task: str) -> None:
     from .training import checkpoint_dims
 
@@ -167,12 +178,7 @@ def legs_to_wbc_checkpoint(ckpt: dict, legs_task: str = "sym6", wbc_task: str = 
     actor = _widen_inputs(ckpt["actor_state_dict"], column_map(old_pol, new_pol))
     actor = _widen_actions(actor, column_map(list(legs_motors), list(wbc_motors)))
     critic = _widen_inputs(ckpt["critic_state_dict"], column_map(old_crit, new_crit))
-    out = {"actor_state_dict": actor, "critic_state_dict": critic, "iter": 0,
-           "infos": {"transplant": {"legs_task": legs_task, "wbc_task": wbc_task, "source_iter": ckpt.get("iter")}}}
-    opt = _fresh_optimizer_state(ckpt, _n_params(actor) + _n_params(critic))
-    if opt is not None:
-        out["optimizer_state_dict"] = opt
-    return out
+    return _transplanted(ckpt, actor, critic, legs_task=legs_task, wbc_task=wbc_task)
 
 
 def _normaliser_eps() -> float:
@@ -258,12 +264,7 @@ def wbc_to_legs_checkpoint(ckpt: dict, wbc_task: str = "wbc6", legs_task: str = 
     actor = _narrow_inputs(ckpt["actor_state_dict"], *pol)
     actor = _narrow_actions(actor, _kept_and_dropped(list(wbc_motors), list(legs_motors))[0])
     critic = _narrow_inputs(ckpt["critic_state_dict"], *crit)
-    out = {"actor_state_dict": actor, "critic_state_dict": critic, "iter": 0,
-           "infos": {"transplant": {"wbc_task": wbc_task, "legs_task": legs_task, "source_iter": ckpt.get("iter")}}}
-    opt = _fresh_optimizer_state(ckpt, _n_params(actor) + _n_params(critic))
-    if opt is not None:
-        out["optimizer_state_dict"] = opt
-    return out
+    return _transplanted(ckpt, actor, critic, wbc_task=wbc_task, legs_task=legs_task)
 
 
 __all__ = ["legs_to_wbc_checkpoint", "wbc_to_legs_checkpoint", "observation_columns", "column_map"]
