@@ -97,6 +97,19 @@ def _widen_inputs(sd: dict, cols: list[int | None]) -> dict:
     return sd
 
 
+_STD_KEYS = ("distribution.std_param", "distribution.log_std_param")
+"""RSL-RL GaussianDistribution's per-action noise parameter: the std itself, or its log."""
+
+
+def _std_key(sd: dict) -> str:
+    """Which of ``_STD_KEYS`` the actor state dict ``sd`` holds."""
+    for key in _STD_KEYS:
+        if key in sd:
+            return key
+    raise ValueError(f"actor has no Gaussian std parameter ({' or '.join(map(repr, _STD_KEYS))}): "
+                     "not a GaussianDistribution actor")
+
+
 def _widen_actions(sd: dict, rows: list[int | None]) -> dict:
     """Actor state dict with the last layer and the Gaussian std re-indexed to ``rows``: new
     rows (arm motors) get zero weights and bias, and the mean of the copied std values."""
@@ -104,15 +117,10 @@ def _widen_actions(sd: dict, rows: list[int | None]) -> dict:
     last = linear_keys(sd)[-1]
     for key in (last, last[: -len("weight")] + "bias"):
         sd[key] = _reindex(sd[key], rows, 0.0, dim=0)
-    if "distribution.std_param" in sd:
-        std = sd["distribution.std_param"]
-        sd["distribution.std_param"] = _reindex(std, rows, std.mean(), dim=0)
-    elif "distribution.log_std_param" in sd:
-        log_std = sd["distribution.log_std_param"]
-        sd["distribution.log_std_param"] = _reindex(log_std, rows, log_std.exp().mean().log(), dim=0)
-    else:
-        raise ValueError("actor has no Gaussian std parameter ('distribution.std_param' or "
-                         "'distribution.log_std_param'): not a GaussianDistribution actor")
+    key = _std_key(sd)
+    std = sd[key]
+    fill = std.mean() if key == _STD_KEYS[0] else std.exp().mean().log()
+    sd[key] = _reindex(std, rows, fill, dim=0)
     return sd
 
 
@@ -216,12 +224,9 @@ def _narrow_actions(sd: dict, rows: list[int]) -> dict:
     last = linear_keys(sd)[-1]
     for key in (last, last[: -len("weight")] + "bias"):
         sd[key] = sd[key][rows].clone()
-    for key in ("distribution.std_param", "distribution.log_std_param"):
-        if key in sd:
-            sd[key] = sd[key][rows].clone()
-            return sd
-    raise ValueError("actor has no Gaussian std parameter ('distribution.std_param' or "
-                     "'distribution.log_std_param'): not a GaussianDistribution actor")
+    key = _std_key(sd)
+    sd[key] = sd[key][rows].clone()
+    return sd
 
 
 def _kept_and_dropped(old: list[str], new: list[str]) -> tuple[list[int], list[int]]:
