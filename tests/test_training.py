@@ -362,7 +362,13 @@ COMMITTED = {  # task -> (evaluated schedule or None, duration [s], checked segm
     "wbc_varying_b": (None, 7.0, 1, 2 / 3.6),  # 0 km/h for 5 s, then 2 km/h
     "wbc_varying_c": (None, 6.0, 1, 2 / 3.6),  # 0 km/h for 4 s, then 2 km/h
     "wbc_varying_d": (None, 8.0, 1, -2 / 3.6),  # 0 km/h for 4 s, then backwards at 2 km/h
+    "sym10_exp2": (None, 4.0, 0, 10 / 3.6),  # Fig. 15b's three other tracking functions
+    "sym10_exp05": (None, 4.0, 0, 10 / 3.6),
+    "sym10_min": (None, 4.0, 0, 10 / 3.6),
 }
+SPEED_TOLERANCE = {"sym10_exp2": 0.45, "sym10_exp05": 0.45, "sym10_min": 0.45}
+"""|mean v_x - command| allowed in the short run [m/s], default 0.3: the Fig. 15b policies had 188
+iterations at 10 km/h and settle at 2.46-2.62 m/s (policies/sym10_exp2/README.md)."""
 
 
 @pytest.mark.parametrize("task", sorted(COMMITTED))
@@ -382,7 +388,7 @@ def test_committed_policy_walks_in_a_short_evaluation(tmp_path, task):
         assert key in m
     assert m["survival"] == 1.0 and m["mean_time_alive_s"] == pytest.approx(duration, abs=0.03)
     assert m["velocity"]["segments"][seg]["cmd"] == pytest.approx(v_cmd)
-    assert abs(m["velocity"]["segments"][seg]["mean_vx"] - v_cmd) < 0.3
+    assert abs(m["velocity"]["segments"][seg]["mean_vx"] - v_cmd) < SPEED_TOLERANCE.get(task, 0.3)
     assert m["gait"]["num_touchdowns"]["left"] >= 3 and m["torque"]["within_limits"] is True
     if task.startswith("wbc") and v_cmd > 0:  # forwards, the arms swing against the legs (Eq. 12)
         assert m["wbc"]["arm_leg_antiphase"] > 0.5
