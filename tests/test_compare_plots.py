@@ -60,3 +60,14 @@ def test_compare_script_parses_runs():
     for bad in ("sym6:m.pt", "a=sym6", "a=:m.pt"):
         with pytest.raises(ValueError, match="LABEL=TASK:POLICY"):
             cmp.parse_run(bad)
+
+
+def test_fig15a_script(tmp_path, capsys):
+    spec = importlib.util.spec_from_file_location("ptf", ROOT / "scripts" / "plot_tracking_functions.py")
+    ptf = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ptf)
+    assert ptf.main(["--cmd-kmh", "6", "--out", str(tmp_path / "f.png")]) == 0
+    assert (tmp_path / "f.png").stat().st_size > 1000
+    with pytest.raises(SystemExit):
+        ptf.main(["--cmd-kmh", "-4", "--out", str(tmp_path / "g.png")])
+    assert "positive forward command" in capsys.readouterr().err

@@ -16,6 +16,7 @@ import warp as wp
 
 from warp_humanoid.rewards import (
     TERM_NAMES, RewardComputer, RewardConfig, RewardInputs, foot_cycle_weights, shoulder_reference,
+    velocity_tracking_values,
 )
 
 DEV = "cpu"
@@ -211,6 +212,30 @@ def test_tracking_hand_values(mode, trackers):
     got = terms[: len(cases), 0] / 0.25
     close(got, [v for _, v in cases], rtol=1e-5, atol=1e-6)
     assert np.all(np.isfinite(terms))
+
+
+@pytest.mark.parametrize("mode", ["exp2", "exp05", "min", "absmod"])
+def test_fig15a_tracking_values_match_reference(mode):
+    """The Fig. 15(a) helper evaluates the reward kernel's function: the NumPy reference at a
+    forward, a backward and a stepping-in-place command (the ratio functions' exp2 fallback), and
+    the hand values above."""
+    cfg = RewardConfig(tracking=mode)
+    vx = np.linspace(-1.0, 3.5, 91)
+    for cmd in (10 / 3.6, -4 / 3.6, 0.05):
+        close(velocity_tracking_values(vx, cmd, cfg, device=DEV), ref_tracking(mode, vx, cmd), atol=2e-6)
+    for (v, c), want in HAND[mode]:
+        close(velocity_tracking_values([v], c, cfg, device=DEV), [want], rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="finite"):
+        velocity_tracking_values([np.nan], 1.0, cfg, device=DEV)
+
+
+def test_fig15a_plot(tmp_path):
+    from warp_humanoid.plots import plot_tracking_functions
+
+    out = plot_tracking_functions(10 / 3.6, tmp_path / "f.png", device=DEV)
+    assert out.is_file() and out.stat().st_size > 1000
+    with pytest.raises(ValueError, match="positive forward command"):
+        plot_tracking_functions(0.0, tmp_path / "g.png", device=DEV)
 
 
 def test_fig8_weights_at_boundaries(cfg):

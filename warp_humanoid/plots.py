@@ -1,7 +1,8 @@
 """Figures in the style of the paper's Sect. 5 from one recorded rollout (world 0 unless noted):
 velocity tracking (Figs. 13a, 15b, 21), normalised normal contact forces over six gait cycles
 (Fig. 13b), left and right motor joint angles (Fig. 14), motor torques (Fig. 17) and, for ``wbc``,
-shoulder pitch against the Eq. (12) reference."""
+shoulder pitch against the Eq. (12) reference; and the four velocity tracking functions (Fig. 15a),
+which need no rollout."""
 
 from __future__ import annotations
 
@@ -95,3 +96,29 @@ def plot_rollout(r: Rollout, reward_cfg, out_dir: str | Path, title: str = "") -
         paths.append(out / "shoulders.png")
         fig.tight_layout(); fig.savefig(paths[-1], dpi=90); plt.close(fig)
     return paths
+
+
+def plot_tracking_functions(v_cmd: float, out: str | Path, vx_max: float | None = None,
+                            device=None) -> Path:
+    """Fig. 15(a): the unweighted velocity tracking reward of each of TRACKING_FUNCTIONS against
+    the forward velocity v_x in [0, vx_max] [m/s] for one command ``v_cmd`` [m/s], evaluated by the
+    reward kernel's own @wp.func (``velocity_tracking_values``)."""
+    from .rewards import TRACKING_FUNCTIONS, RewardConfig, velocity_tracking_values
+
+    if not (np.isfinite(v_cmd) and v_cmd > 0):
+        raise ValueError(f"v_cmd must be a positive forward command [m/s], got {v_cmd!r}")
+    vx_max = 1.25 * v_cmd if vx_max is None else vx_max
+    if not (np.isfinite(vx_max) and vx_max > 0):
+        raise ValueError(f"vx_max must be positive [m/s], got {vx_max!r}")
+    vx = np.linspace(0.0, vx_max, 401)
+    plt, fig, ax = _fig(h=3.5)
+    for name in TRACKING_FUNCTIONS:
+        ax[0, 0].plot(vx, velocity_tracking_values(vx, v_cmd, RewardConfig(tracking=name), device), label=name)
+    ax[0, 0].axvline(v_cmd, color="k", ls="--", lw=0.8, label="$v_x^{cmd}$")
+    ax[0, 0].set(xlabel="$v_x$ [m/s]", ylabel="tracking reward (unweighted)",
+                 title=f"velocity tracking functions at $v_x^{{cmd}}$ = {v_cmd:.2f} m/s ({v_cmd * 3.6:.0f} km/h)")
+    ax[0, 0].legend()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout(); fig.savefig(out, dpi=90); plt.close(fig)
+    return out

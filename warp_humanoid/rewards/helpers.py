@@ -1,5 +1,6 @@
-"""Kernel-backed evaluation helpers (plots, analysis): the Fig. 8 foot weights and the Eq. (12)
-shoulder references, computed by the same @wp.func code the reward kernel uses."""
+"""Kernel-backed evaluation helpers (plots, analysis): the Fig. 8 foot weights, the Eq. (12)
+shoulder references and the velocity tracking functions (Fig. 15a), computed by the same @wp.func
+code the reward kernel uses."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import numpy as np
 import warp as wp
 
 from .config import RewardConfig
-from .kernels import foot_weights_kernel, shoulder_ref_kernel
+from .kernels import foot_weights_kernel, shoulder_ref_kernel, tracking_values_kernel
 
 
 def _host_f32(x, k: Optional[int] = None) -> np.ndarray:
@@ -49,4 +50,19 @@ def shoulder_reference(t, v_cmd, cfg: RewardConfig, device: Optional[wp.DeviceLi
     wp.launch(shoulder_ref_kernel, th.size,
               inputs=[wp.array(th, dtype=wp.float32, device=dev), wp.array(vh, dtype=wp.float32, device=dev),
                       cfg.period, cfg.wbc_ramp_periods, out], device=dev)
+    return out.numpy()
+
+
+def velocity_tracking_values(vx, v_cmd: float, cfg: RewardConfig,
+                             device: Optional[wp.DeviceLike] = None) -> np.ndarray:
+    """Unweighted velocity tracking reward of ``cfg.tracking`` at forward velocities ``vx`` [m/s]
+    (K values) for one command ``v_cmd`` [m/s]: the curves of Fig. 15(a). Returns (K,)."""
+    vh = _host_f32(vx)
+    if not np.isfinite(v_cmd) or not np.all(np.isfinite(vh)):
+        raise ValueError("vx and v_cmd must be finite")
+    dev = wp.get_device(device)
+    out = wp.zeros(vh.size, dtype=wp.float32, device=dev)
+    wp.launch(tracking_values_kernel, vh.size,
+              inputs=[wp.array(vh, dtype=wp.float32, device=dev), float(v_cmd), cfg.tracking_code,
+                      cfg.ratio_min_command, out], device=dev)
     return out.numpy()

@@ -254,6 +254,13 @@ def foot_weights_kernel(t: wp.array(dtype=float), period: float, ramp_width: flo
 
 
 @wp.kernel
+def tracking_values_kernel(vx: wp.array(dtype=float), cmd: float, mode: wp.int32, ratio_min_cmd: float,
+                           out: wp.array(dtype=float)):
+    k = wp.tid()
+    out[k] = velocity_tracking(mode, vx[k], cmd, ratio_min_cmd)
+
+
+@wp.kernel
 def shoulder_ref_kernel(t: wp.array(dtype=float), cmd: wp.array(dtype=float), period: float,
                         ramp_periods: float, ref: wp.array2d(dtype=float)):
     k = wp.tid()
