@@ -25,10 +25,11 @@ def main(argv=None) -> int:
 
     from warp_humanoid.plots import plot_tracking_functions
 
-    if not args.cmd_kmh > 0:
-        ap.error(f"--cmd-kmh must be a positive forward command, got {args.cmd_kmh}")
-    with wp.ScopedDevice("cpu"):
-        print(plot_tracking_functions(args.cmd_kmh / 3.6, args.out, args.vx_max))
+    try:
+        with wp.ScopedDevice("cpu"):
+            print(plot_tracking_functions(args.cmd_kmh / 3.6, args.out, args.vx_max))
+    except ValueError as e:  # the function checks the command and the axis; report them as CLI errors
+        ap.error(f"--cmd-kmh {args.cmd_kmh} km/h, --vx-max {args.vx_max}: {e}")
     return 0
 
 

@@ -71,3 +71,6 @@ def test_fig15a_script(tmp_path, capsys):
     with pytest.raises(SystemExit):
         ptf.main(["--cmd-kmh", "-4", "--out", str(tmp_path / "g.png")])
     assert "positive forward command" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        ptf.main(["--cmd-kmh", "10", "--vx-max", "-1", "--out", str(tmp_path / "h.png")])
+    assert "vx_max must be positive" in capsys.readouterr().err
