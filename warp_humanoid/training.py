@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 from rsl_rl.runners import OnPolicyRunner
 
+from .symmetry import AUGMENT_FUNC
+
 PRESETS = ("paper", "fast")
 
 
@@ -40,6 +42,9 @@ class PPOPreset:
     max_grad_norm: float
     init_std: float
     timesteps: int
+    symmetry: bool = False
+    """Beyond the paper: append the left-right mirror image of every sample to each PPO
+    mini-batch (RSL-RL's symmetry data augmentation, ``warp_humanoid.symmetry``)."""
     hidden_dims: tuple[int, ...] = (256, 256)
     activation: str = "relu"
     save_interval: int = 50
@@ -101,6 +106,16 @@ def train_config(preset: PPOPreset, num_envs: int | None = None) -> dict:
     if (n * preset.num_steps_per_env) % preset.num_mini_batches:
         raise ValueError(f"num_envs x num_steps_per_env = {n * preset.num_steps_per_env} is not divisible by "
                          f"num_mini_batches = {preset.num_mini_batches}")
+    algorithm = {
+        "class_name": "PPO", "num_learning_epochs": preset.num_learning_epochs,
+        "num_mini_batches": preset.num_mini_batches, "clip_param": preset.clip_param, "gamma": preset.gamma,
+        "lam": preset.lam, "value_loss_coef": preset.value_loss_coef, "entropy_coef": preset.entropy_coef,
+        "learning_rate": preset.learning_rate, "max_grad_norm": preset.max_grad_norm,
+        "schedule": preset.schedule, "desired_kl": preset.desired_kl, "use_clipped_value_loss": True,
+    }
+    if preset.symmetry:
+        algorithm["symmetry_cfg"] = {"data_augmentation_func": AUGMENT_FUNC, "use_data_augmentation": True,
+                                     "use_mirror_loss": False, "mirror_loss_coeff": 0.0}
     model = {"class_name": "MLPModel", "hidden_dims": list(preset.hidden_dims), "activation": preset.activation,
              "obs_normalization": True}
     return {
@@ -108,13 +123,7 @@ def train_config(preset: PPOPreset, num_envs: int | None = None) -> dict:
         "save_interval": preset.save_interval,
         "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
         "logger": "tensorboard",
-        "algorithm": {
-            "class_name": "PPO", "num_learning_epochs": preset.num_learning_epochs,
-            "num_mini_batches": preset.num_mini_batches, "clip_param": preset.clip_param, "gamma": preset.gamma,
-            "lam": preset.lam, "value_loss_coef": preset.value_loss_coef, "entropy_coef": preset.entropy_coef,
-            "learning_rate": preset.learning_rate, "max_grad_norm": preset.max_grad_norm,
-            "schedule": preset.schedule, "desired_kl": preset.desired_kl, "use_clipped_value_loss": True,
-        },
+        "algorithm": algorithm,
         "actor": {**model, "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": preset.init_std}},
         "critic": copy.deepcopy(model),
     }
