@@ -45,6 +45,15 @@ def deployment_metadata(task: str, variant: str, obs_layout: list[tuple[str, int
     }
 
 
+def _onnx_module(policy: torch.nn.Module) -> torch.nn.Module:
+    """RSL-RL's ONNX wrapper: rsl-rl-lib 5.5.1 requires ``as_onnx(verbose)``, 5.5.2 takes no argument."""
+    import inspect
+
+    if "verbose" in inspect.signature(policy.as_onnx).parameters:
+        return policy.as_onnx(verbose=False)
+    return policy.as_onnx()
+
+
 def export_onnx(policy: torch.nn.Module, path: str | Path, metadata: dict) -> Path:
     """Write the actor (with RSL-RL's observation normaliser) as ONNX with a dynamic batch axis."""
     import onnx
@@ -52,7 +61,7 @@ def export_onnx(policy: torch.nn.Module, path: str | Path, metadata: dict) -> Pa
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    model = policy.as_onnx(verbose=False).to("cpu").eval()
+    model = _onnx_module(policy).to("cpu").eval()
     dummy = model.get_dummy_inputs()
     torch.onnx.export(model, dummy, str(path), export_params=True, opset_version=18, dynamo=False,
                       input_names=model.input_names, output_names=model.output_names,
