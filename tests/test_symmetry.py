@@ -40,11 +40,12 @@ def test_twin_rejects_unsided_names():
         twin("pelvis")
 
 
-def test_observation_of_mirrored_state_is_mirrored_observation(wbc_env):
+@pytest.mark.parametrize("env_fixture", ["wbc_env", "legs_env"])
+def test_observation_of_mirrored_state_is_mirrored_observation(env_fixture, request):
     """World 1 gets world 0's state mirrored (pelvis, every hinge of the loops, previous
     actions, PD targets, the solver's warm start) and an episode clock T/2 later; ``observe_state`` (mjw.forward, contact forces,
     the observation kernel) must then give the mirror of world 0's observation."""
-    env = wbc_env
+    env = request.getfixturevalue(env_fixture)
     env.reset()
     gen = torch.Generator().manual_seed(3)
     for _ in range(6):
