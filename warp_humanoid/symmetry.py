@@ -40,9 +40,21 @@ class MirrorMap:
     def apply(self, x):
         """Mirror the last axis of a NumPy array or torch tensor."""
         if isinstance(x, torch.Tensor):
-            perm = torch.as_tensor(self.perm, device=x.device)
-            return x[..., perm] * torch.as_tensor(self.sign, dtype=x.dtype, device=x.device)
+            perm, sign = _device_copies(self, x.device, x.dtype)
+            return x[..., perm] * sign
         return np.asarray(x)[..., self.perm] * self.sign
+
+
+_DEVICE_COPIES: dict = {}
+
+
+def _device_copies(m: MirrorMap, device: torch.device, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
+    """``perm`` and ``sign`` of ``m`` on ``device``, copied once (no host-to-device copy per mini-batch)."""
+    key = (id(m), str(device), dtype)
+    if key not in _DEVICE_COPIES:
+        _DEVICE_COPIES[key] = (m, torch.as_tensor(m.perm, device=device),
+                               torch.as_tensor(m.sign, dtype=dtype, device=device))
+    return _DEVICE_COPIES[key][1:]
 
 
 def twin(name: str) -> str:
