@@ -321,6 +321,11 @@ def test_world_with_nan_in_all_its_data_recovers_after_reset(legs_env):
 
     ref, nan = run(False), run(True)
     assert nan[0][3] == 1.0 and nan[0][2][1] == 1
+    # entries no pass rewrites (the world body's frame, so the ground plane's) come back as
+    # make_data wrote them; zeroed, they gave every later contact of the world a wrong force
+    plane = [g for g in range(env.sim.mjm.ngeom) if env.sim.mjm.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE]
+    xmat = env.sim.d.geom_xmat.numpy()
+    assert plane and np.array_equal(xmat[1, plane], xmat[0, plane])
     obs, rew, dones, n_bad, st = nan[1]
     assert n_bad == 0.0 and dones[1] == 0, "the reset world steps normally"
     assert torch.isfinite(obs).all() and torch.isfinite(rew).all()

@@ -110,6 +110,10 @@ class Simulation:
             self.overflow_flag = wp.zeros(1, dtype=wp.int32)
         self.timestep = float(self.mjm.opt.timestep)
         self._scrub_views = self._per_world_float_views()
+        # one world's rows as make_data wrote them: what a non-finite entry is replaced by. Entries
+        # that no pass rewrites (the world body's frame, hence the ground plane's geom_xmat, and
+        # static lights) must get their real values back, not 0.
+        self._scrub_clean = [wp.array(v.numpy()[0], dtype=wp.float32, device=device) for v in self._scrub_views]
 
     def _per_world_float_views(self) -> list[wp.array]:
         """(nworld, -1) float32 views of every per-world float array of Data (and its efc)."""
@@ -126,8 +130,9 @@ class Simulation:
         return views
 
     def scrub_nonfinite(self, mask: wp.array, flagged: wp.array) -> None:
-        """Replace NaN/Inf by 0 in every per-world float array of the worlds that are in ``mask``
-        (being reset) and ``flagged`` (int32, non-zero where the state was found non-finite).
+        """Replace NaN/Inf, in every per-world float array of the worlds that are in ``mask``
+        (being reset) and ``flagged`` (int32, non-zero where the state was found non-finite), by
+        the value ``make_data`` gave that entry (0 for most; the identity frame of the world body).
 
         ``reset_data`` resets the state, but mujoco_warp's forward pass reads some derived arrays
         before rewriting them (``cvel``/``cdof_dot`` were observed), so a NaN of a diverged world
@@ -135,8 +140,8 @@ class Simulation:
         has finite data (a non-finite derived value reaches qacc and so qvel within a substep,
         which flags the world), so only flagged worlds walk their rows, one thread per world;
         the others cost one read of each flag."""
-        for v in self._scrub_views:
-            wp.launch(_scrub_kernel, self.num_envs, inputs=[mask, flagged], outputs=[v], device=self.device)
+        for v, clean in zip(self._scrub_views, self._scrub_clean):
+            wp.launch(_scrub_kernel, self.num_envs, inputs=[mask, flagged, clean], outputs=[v], device=self.device)
 
     @property
     def naconmax(self) -> int:
@@ -186,13 +191,14 @@ def _record_overflow_kernel(overflow: wp.array(dtype=int), nacon: wp.array(dtype
 
 
 @wp.kernel
-def _scrub_kernel(mask: wp.array(dtype=wp.bool), flagged: wp.array(dtype=wp.int32), a: wp.array2d(dtype=wp.float32)):
+def _scrub_kernel(mask: wp.array(dtype=wp.bool), flagged: wp.array(dtype=wp.int32), clean: wp.array(dtype=wp.float32),
+                  a: wp.array2d(dtype=wp.float32)):
     w = wp.tid()
     if not mask[w] or flagged[w] == 0:
         return
     for i in range(a.shape[1]):
         if not wp.isfinite(a[w, i]):
-            a[w, i] = 0.0
+            a[w, i] = clean[i]
 
 
 class ControlStepGraph:
