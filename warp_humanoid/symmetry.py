@@ -16,7 +16,7 @@ velocity (wx, wy, wz) becomes (-wx, wy, -wz) and a world-frame vector (x, y, z) 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import mujoco
@@ -36,25 +36,19 @@ class MirrorMap:
 
     perm: np.ndarray
     sign: np.ndarray
+    _on_device: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    """(device, dtype) -> torch copies of ``perm`` and ``sign``, made once, not per mini-batch."""
 
     def apply(self, x):
         """Mirror the last axis of a NumPy array or torch tensor."""
         if isinstance(x, torch.Tensor):
-            perm, sign = _device_copies(self, x.device, x.dtype)
+            key = (x.device, x.dtype)
+            if key not in self._on_device:
+                self._on_device[key] = (torch.as_tensor(self.perm, device=x.device),
+                                        torch.as_tensor(self.sign, dtype=x.dtype, device=x.device))
+            perm, sign = self._on_device[key]
             return x[..., perm] * sign
         return np.asarray(x)[..., self.perm] * self.sign
-
-
-_DEVICE_COPIES: dict = {}
-
-
-def _device_copies(m: MirrorMap, device: torch.device, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor]:
-    """``perm`` and ``sign`` of ``m`` on ``device``, copied once (no host-to-device copy per mini-batch)."""
-    key = (id(m), str(device), dtype)
-    if key not in _DEVICE_COPIES:
-        _DEVICE_COPIES[key] = (m, torch.as_tensor(m.perm, device=device),
-                               torch.as_tensor(m.sign, dtype=dtype, device=device))
-    return _DEVICE_COPIES[key][1:]
 
 
 def twin(name: str) -> str:
@@ -112,9 +106,6 @@ def mirror_maps(variant: str, clock: bool) -> MirrorMaps:
     M = len(motors)
     action = MirrorMap(np.asarray(m_perm), np.asarray(m_sign))
 
-    def block(perm, sign, offset):
-        return [offset + p for p in perm], list(sign)
-
     lay = policy_layout(M, clock)
     perm, sign = [], []
     scalar = {"y": -1.0, "dz": 1.0, "vx_cmd": 1.0}
@@ -126,7 +117,7 @@ def mirror_maps(variant: str, clock: bool) -> MirrorMaps:
         elif name in vector:
             p, s = list(range(sl.start, sl.stop)), list(vector[name])
         else:  # motor_q, motor_qd, prev_actions: per-motor twins
-            p, s = block(m_perm, m_sign, sl.start)
+            p, s = [sl.start + i for i in m_perm], list(m_sign)
         perm += p
         sign += s
     policy = MirrorMap(np.asarray(perm), np.asarray(sign))

@@ -113,7 +113,7 @@ class Simulation:
         # one world's rows as make_data wrote them: what a non-finite entry is replaced by. Entries
         # that no pass rewrites (the world body's frame, hence the ground plane's geom_xmat, and
         # static lights) must get their real values back, not 0.
-        self._scrub_clean = [wp.array(v.numpy()[0], dtype=wp.float32, device=device) for v in self._scrub_views]
+        self._scrub_clean = [wp.clone(v[0]) for v in self._scrub_views]  # on the device, no host copy
 
     def _per_world_float_views(self) -> list[wp.array]:
         """(nworld, -1) float32 views of every per-world float array of Data (and its efc)."""
