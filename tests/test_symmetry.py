@@ -35,6 +35,17 @@ def test_motor_signs_from_axes_agree_with_the_symmetry_reward():
         assert maps.action.sign[i] == MIRROR_SIGN[n.split("_", 1)[1]], n
 
 
+def test_axis_sign_that_contradicts_the_reward_table_is_refused():
+    """A motor whose MJCF axis mirrors with the other sign than names.MIRROR_SIGN states."""
+    from warp_humanoid.symmetry import _check_reward_signs
+    motors = list(motor_names("legs"))
+    signs = [MIRROR_SIGN[n.split("_", 1)[1]] for n in motors]
+    _check_reward_signs(motors, signs)
+    signs[motors.index("r_hip_roll")] *= -1.0
+    with pytest.raises(ValueError, match="r_hip_roll.*MIRROR_SIGN"):
+        _check_reward_signs(motors, signs)
+
+
 def test_twin_rejects_unsided_names():
     with pytest.raises(ValueError, match="no side prefix"):
         twin("pelvis")

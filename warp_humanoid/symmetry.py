@@ -25,7 +25,7 @@ import torch
 
 from .envs.observations import critic_layout, policy_layout
 from .mjcf import load_model
-from .names import PASSIVE_JOINTS, SIDES, motor_names
+from .names import MIRROR_SIGN, PASSIVE_JOINTS, SIDES, motor_names
 
 MIRROR_Y = np.diag([1.0, -1.0, 1.0])
 
@@ -79,6 +79,16 @@ def hinge_mirror_signs(mjm: mujoco.MjModel) -> dict[str, float]:
     return signs
 
 
+def _check_reward_signs(motors: list[str], signs: list[float]) -> None:
+    """The symmetry reward and metrics pair joints with ``names.MIRROR_SIGN``; a model whose axes
+    mirror otherwise would be rewarded for an asymmetric gait, so refuse it."""
+    for name, s in zip(motors, signs):
+        stated = MIRROR_SIGN[name.split("_", 1)[1]]
+        if s != stated:
+            raise ValueError(f"motor {name!r} mirrors with sign {s:+.0f} by its MJCF axis, but "
+                             f"names.MIRROR_SIGN states {stated:+.0f}; fix the axis or the table")
+
+
 def _pairs_map(names: list[str], signs: dict[str, float]) -> tuple[list[int], list[float]]:
     index = {n: i for i, n in enumerate(names)}
     return [index[twin(n)] for n in names], [signs[n] for n in names]
@@ -102,6 +112,7 @@ def mirror_maps(variant: str, clock: bool) -> MirrorMaps:
     signs = hinge_mirror_signs(mjm)
     motors = list(motor_names(variant))
     m_perm, m_sign = _pairs_map(motors, signs)
+    _check_reward_signs(motors, m_sign)
     _check_ctrl_ranges(mjm, motors, m_perm, m_sign)
     M = len(motors)
     action = MirrorMap(np.asarray(m_perm), np.asarray(m_sign))

@@ -8,6 +8,7 @@ from typing import Any
 
 import warp as wp
 
+from ..names import LEG_MOTORS, MIRROR_SIGN
 from .config import RewardConfig
 from .funcs import shoulder_reference, shoulder_sign_left, swing_weight, velocity_tracking
 
@@ -17,6 +18,7 @@ NUM_LEG_MOTORS = wp.constant(12)
 NUM_LEG_PAIRS = wp.constant(6)
 L_SHOULDER = wp.constant(12)
 R_SHOULDER = wp.constant(13)
+vec6 = wp.types.vector(length=6, dtype=wp.float32)
 
 
 @wp.struct
@@ -48,6 +50,7 @@ class RewardParams:
     wbc_ramp_periods: float
     clip: float
     wbc: wp.int32
+    mirror_sign: vec6  # names.MIRROR_SIGN of the six leg motors, Table 1 order
 
 
 def make_params(cfg: RewardConfig, wbc: bool) -> RewardParams:
@@ -68,6 +71,7 @@ def make_params(cfg: RewardConfig, wbc: bool) -> RewardParams:
     p.wbc_ramp_periods = cfg.wbc_ramp_periods
     p.clip = cfg.input_clip
     p.wbc = 1 if wbc else 0
+    p.mirror_sign = vec6(*(MIRROR_SIGN[m] for m in LEG_MOTORS))
     return p
 
 
@@ -172,9 +176,7 @@ def reward_kernel(
         for i in range(NUM_LEG_PAIRS):
             sl = window_stats(ring, w, i, n)
             sr = window_stats(ring, w, i + NUM_LEG_PAIRS, n)
-            s = float(1.0)
-            if i < 2:
-                s = -1.0  # hip yaw and hip roll mirror with a sign flip (Sect. 3.4.3)
+            s = p.mirror_sign[i]  # -1 for hip yaw and hip roll (Sect. 3.4.3)
             dmu = sl[0] - s * sr[0]
             dsig = sl[1] - sr[1]  # sigma is invariant to the sign flip
             r_sym += 2.0 - wp.exp(-p.sym_gain * dmu * dmu) - wp.exp(-p.sym_gain * dsig * dsig)
