@@ -17,6 +17,7 @@ import argparse
 import dataclasses
 import datetime as dt
 import json
+import math
 import signal
 import sys
 from pathlib import Path
@@ -80,6 +81,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     start.add_argument("--init-from", metavar="CKPT",
                        help="checkpoint whose actor and critic weights (normalisers included) start a new run: "
                             "fresh optimizer, iteration 0 (e.g. a legs policy widened by scripts/transplant.py)")
+    ap.add_argument("--action-std-scale", type=float, metavar="S",
+                    help="with --resume or --init-from: multiply the checkpoint's learned action std by S (> 0) "
+                         "before training on, e.g. 0.5 for a last stage with less exploration noise")
     ap.add_argument("--timestep", type=float,
                     help="physics timestep [s] for training (decimation = 25 ms / timestep, so T_s stays 25 ms); "
                          "default: the model's 1 ms. docs/performance.md: 2.5 ms keeps the loops closed")
@@ -104,7 +108,7 @@ def main(argv=None) -> int:
     from warp_humanoid.distributed import (DistributedRunner, RankInfo, bind_device, cleanup, rank_device,
                                            rank_info, rank_seed)
     from warp_humanoid.training import (Runner, check_checkpoint_matches, get_preset, override_fields, read_checkpoint,
-                                        train_config)
+                                        scale_action_std, train_config)
 
     if args.list_tasks:
         for name in task_names():
@@ -128,6 +132,11 @@ def main(argv=None) -> int:
     if num_envs < 1:
         raise SystemExit(f"error: --num-envs must be >= 1, got {num_envs}")
     ckpt_path = args.resume or args.init_from
+    if args.action_std_scale is not None and not ckpt_path:
+        raise SystemExit("error: --action-std-scale needs --resume or --init-from (a fresh run sets its std "
+                         "with --ppo init_std=...)")
+    if args.action_std_scale is not None and not (args.action_std_scale > 0 and math.isfinite(args.action_std_scale)):
+        raise SystemExit(f"error: --action-std-scale must be a finite number > 0, got {args.action_std_scale}")
     ckpt = read_checkpoint(ckpt_path) if ckpt_path else None
 
     torch.manual_seed(seed)
@@ -169,6 +178,10 @@ def main(argv=None) -> int:
         runner.current_learning_iteration += 1  # continue at the next iteration
     elif args.init_from:  # weights only: the optimizer and the iteration count start afresh
         load_warm_start(runner, ckpt, env, log_dir if rank.is_main else None)
+    if args.action_std_scale is not None:
+        std = scale_action_std(runner.alg.actor, args.action_std_scale)
+        if rank.is_main:
+            print(f"[train] action std x {args.action_std_scale}: now {', '.join(f'{v:.3f}' for v in std.tolist())}")
     if rank.is_main:
         ranks = f" x {rank.world_size} ranks" if rank.is_distributed else ""
         print(f"[train] task {args.task} on {device}: {num_envs} worlds{ranks} x {cfg['num_steps_per_env']} steps, "

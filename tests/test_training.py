@@ -153,8 +153,8 @@ def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path):
     marked = tmp_path / "marked.pt"
     torch.save(src, marked)
     out = tmp_path / "run"
-    run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "1",
-               "--device", "cpu", "--log-dir", out, "--init-from", marked)
+    r = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "1",
+                   "--device", "cpu", "--log-dir", out, "--init-from", marked, "--action-std-scale", "0.5")
     ck, first = torch.load(out / "model_0.pt", weights_only=False), torch.load(d / "model_0.pt", weights_only=False)
     step = lambda c: next(iter(c["optimizer_state_dict"]["state"].values()))["step"]
     assert ck["iter"] == 0 and step(ck) == step(first) < step(src)
@@ -166,9 +166,34 @@ def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path):
     assert (w[:, :-1] - first["actor_state_dict"]["mlp.0.weight"][:, :-1]).abs().min() > 0.4  # not a fresh init
     assert w[:, -1].abs().max() < 0.05
     assert json.loads((out / "config.json").read_text())["init_from"] == str(marked)
+    # --action-std-scale halved the learned std before the (tiny-step) update
+    std_src = src["actor_state_dict"]["distribution.std_param"]
+    assert "action std x 0.5" in r.stdout
+    assert torch.allclose(ck["actor_state_dict"]["distribution.std_param"], 0.5 * std_src, atol=2e-3)
     r = subprocess.run([sys.executable, str(ROOT / "scripts/train.py"), "--task", "sym6", "--resume", "a.pt",
                         "--init-from", "b.pt"], capture_output=True, text=True)
     assert r.returncode != 0 and "not allowed with argument" in r.stderr
+
+
+def test_scale_action_std_for_both_parameterisations_and_bad_input(tmp_path):
+    from rsl_rl.modules import GaussianDistribution
+
+    from warp_humanoid.training import scale_action_std
+
+    for std_type in ("scalar", "log"):
+        actor = torch.nn.Module()
+        actor.distribution = GaussianDistribution(3, init_std=0.4, std_type=std_type)
+        assert torch.allclose(scale_action_std(actor, 0.25), torch.full((3,), 0.1))
+        actor.distribution.update(torch.zeros(1, 3))
+        assert torch.allclose(actor.distribution.std, torch.full((1, 3), 0.1))
+        for bad in (0.0, -1.0, float("nan"), float("inf")):
+            with pytest.raises(ValueError, match="finite number > 0"):
+                scale_action_std(actor, bad)
+    with pytest.raises(ValueError, match="no Gaussian action distribution"):
+        scale_action_std(torch.nn.Linear(2, 2), 0.5)
+    r = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--device", "cpu", "--action-std-scale", "0.5",
+                   check=False)
+    assert r.returncode != 0 and "needs --resume or --init-from" in r.stderr
 
 
 def test_export_onnx_and_torchscript_reproduce_torch_policy(trained_run, tmp_path):

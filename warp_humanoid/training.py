@@ -139,7 +139,34 @@ class Runner(OnPolicyRunner):
         os.replace(tmp, path)
 
 
-__all__ = ["PPOPreset", "PAPER", "FAST", "PRESETS", "get_preset", "override_fields", "train_config", "Runner"]
+def scale_action_std(actor, scale: float) -> "torch.Tensor":
+    """Multiply the learned action standard deviation of an RSL-RL actor (``GaussianDistribution``,
+    scalar or log parameterisation) by ``scale``, in place; returns the new std per action.
+
+    Why: a policy trained with exploration noise learns to track its command *with* that noise, so
+    its mean action (deterministic evaluation, deployment) can walk faster than trained (measured in
+    docs/results.md, eleventh session: 1.80 m/s deterministic against 1.68 m/s with noise). Lowering
+    the std for a last stage of training lets the mean adapt to the smaller noise."""
+    import math
+
+    import torch
+
+    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0.0):
+        raise ValueError(f"action std scale must be a finite number > 0, got {scale!r}")
+    dist = getattr(actor, "distribution", None)
+    with torch.no_grad():
+        if hasattr(dist, "std_param"):
+            dist.std_param.mul_(scale)
+            return dist.std_param.detach().clone()
+        if hasattr(dist, "log_std_param"):
+            dist.log_std_param.add_(math.log(scale))
+            return dist.log_std_param.detach().exp()
+    raise ValueError(f"actor {type(actor).__name__} has no Gaussian action distribution with a learned std "
+                     "(std_param or log_std_param)")
+
+
+__all__ = ["PPOPreset", "PAPER", "FAST", "PRESETS", "get_preset", "override_fields", "train_config", "Runner",
+           "scale_action_std"]
 
 
 def read_checkpoint(path: str) -> dict:
