@@ -25,6 +25,7 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from warp_humanoid.training import PRESETS  # noqa: E402
 
 
 class StopSignal(KeyboardInterrupt):
@@ -68,7 +69,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", help="task name (see --list-tasks)")
     ap.add_argument("--list-tasks", action="store_true", help="list the registered tasks and exit")
-    ap.add_argument("--preset", choices=("paper", "fast"), help="PPO preset (default: fast on CUDA, paper on CPU)")
+    ap.add_argument("--preset", choices=PRESETS,
+                    help="training preset (warp_humanoid/training.py; default: fast on CUDA, paper on CPU)")
     ap.add_argument("--num-envs", type=int, help="parallel worlds (default: the preset's)")
     grp = ap.add_mutually_exclusive_group()
     grp.add_argument("--max-iterations", type=int, help="learning iterations")
@@ -86,7 +88,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "before training on, e.g. 0.5 for a last stage with less exploration noise")
     ap.add_argument("--timestep", type=float,
                     help="physics timestep [s] for training (decimation = 25 ms / timestep, so T_s stays 25 ms); "
-                         "default: the model's 1 ms. docs/performance.md: 2.5 ms keeps the loops closed")
+                         "default: the preset's (fast: 2.5 ms; paper, fast24: the model's 1 ms). "
+                         "docs/performance.md: 2.5 ms keeps the loops closed")
     ap.add_argument("--ppo", nargs="+", default=[], metavar="KEY=VALUE",
                     help="override fields of the preset, e.g. --ppo init_std=0.25 num_mini_batches=8 "
                          "(fields of warp_humanoid.training.PPOPreset)")
@@ -141,11 +144,12 @@ def main(argv=None) -> int:
 
     torch.manual_seed(seed)
     env_overrides = {}
-    if args.timestep is not None:
+    timestep = args.timestep if args.timestep is not None else preset.physics_dt
+    if timestep is not None:
         from warp_humanoid.envs import timestep_overrides
 
         try:
-            env_overrides = timestep_overrides(args.timestep)
+            env_overrides = timestep_overrides(timestep)
         except ValueError as e:
             raise SystemExit(f"error: --timestep {e}")
     if args.reward:

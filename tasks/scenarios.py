@@ -74,9 +74,12 @@ SCENARIOS: tuple[Scenario, ...] = (
     Scenario("wbc_varying_c", "Sect. 5.5, Fig. 21c", "wbc", SCHEDULE_C, description="wbc, 0/2/4/2/0 km/h (every 4 s)"),
     Scenario("wbc_varying_d", "Sect. 5.5, Fig. 21d", "wbc", SCHEDULE_D,
              description="wbc, 0/-2/-4/-2/0 km/h (every 4 s), walking backwards"),
+    # wbc_varying (ours, not a paper scenario) tracks with absmod, the paper's choice where the robot must
+    # reach 10 km/h (Sect. 5.3), not Table 2's exp2 that the a-d cases keep: every walking wbc_varying policy
+    # of this project was trained with absmod; from scratch with exp2 the runs stood (docs/results.md).
     Scenario("wbc_varying", "beyond the paper (Sect. 6 future work)", "wbc", SCHEDULE_A,
-             alt_schedules=(SCHEDULE_B, SCHEDULE_C, SCHEDULE_D),
-             description="wbc, one policy for all four schedules a-d, one drawn per episode"),
+             alt_schedules=(SCHEDULE_B, SCHEDULE_C, SCHEDULE_D), tracking="absmod",
+             description="wbc, one policy for all four schedules a-d, one drawn per episode, absmod tracking"),
 )
 
 

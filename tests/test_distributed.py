@@ -7,6 +7,7 @@ is also the per-rank worker: ``python -m torch.distributed.run ... tests/test_di
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import subprocess
@@ -119,6 +120,8 @@ def test_train_script_distributed_and_resume(tmp_path):
     assert sorted(p.name for p in run.glob("model_*.pt")) == ["model_0.pt", "model_1.pt"]
     assert len(list(run.glob("events.out.tfevents.*"))) == 1  # one writer: rank 0's
     assert '"world_size": 2' in (run / "config.json").read_text()
+    cfg = json.loads((run / "config.json").read_text())  # the fast preset trains at 2.5 ms, decimation 10
+    assert (cfg["env_cfg"]["timestep"], cfg["env_cfg"]["decimation"], cfg["preset"]["symmetry"]) == (0.0025, 10, True)
 
     resumed = tmp_path / "resumed"
     _torchrun([*common, "--max-iterations", "1", "--log-dir", str(resumed), "--resume", str(run / "model_1.pt")])

@@ -116,7 +116,8 @@ def test_ppo_with_symmetry_augmentation_trains_on_the_doubled_batch(wbc_env):
     preset = dataclasses.replace(get_preset("fast"), num_steps_per_env=4, num_mini_batches=2, symmetry=True)
     cfg = train_config(preset, wbc_env.num_envs)
     assert cfg["algorithm"]["symmetry_cfg"]["data_augmentation_func"] == "warp_humanoid.symmetry:augment"
-    assert "symmetry_cfg" not in train_config(get_preset("fast"), 4096)["algorithm"]
+    assert "symmetry_cfg" in train_config(get_preset("fast"), 4096)["algorithm"]  # on in the fast preset
+    assert "symmetry_cfg" not in train_config(get_preset("fast24"), 4096)["algorithm"]
     wbc_env.reset()
     runner = Runner(wbc_env, cfg, log_dir=None, device="cpu")
     seen = []

@@ -258,7 +258,7 @@ def test_ppo_improves_sym6_on_a_tiny_configuration():
     CPU runs are deterministic, so this is a fixed check, not a flaky one."""
     torch.manual_seed(0)
     env = make_env("sym6", 32, "cpu", seed=0)
-    preset = get_preset("fast")
+    preset = get_preset("fast24")
     preset.num_steps_per_env, preset.num_mini_batches, preset.init_std = 24, 4, 0.5
     runner = Runner(env, train_config(preset, 32), log_dir=None, device="cpu")
 

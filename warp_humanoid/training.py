@@ -7,8 +7,14 @@ critic, Sect. 4):
   (so 32 mini-batches), gamma 0.95, fixed learning rate 3e-5, entropy 0.001, clip 0.2, 5 epochs,
   max grad norm 2, 10 M timesteps. Stable-Baselines3 defaults fill what Table 3 leaves open
   (GAE lambda 0.95, value coefficient 0.5, initial action std 1).
-* ``fast``: thousands of GPU worlds with short rollouts and an adaptive learning rate, the usual
-  recipe of GPU locomotion training (legged_gym, Isaac Lab, mjlab).
+* ``fast``: thousands of GPU worlds with very short rollouts, the paper's discount and an adaptive
+  learning rate: 4096 worlds x 6 steps, gamma 0.95, desired KL 0.02, mirror-symmetry augmentation,
+  physics at 2.5 ms. The recipe that learns ``wbc_varying`` from scratch in 10 M steps
+  (docs/performance.md, twelfth session: three seeds walk, 107-131 s each on one H200).
+* ``fast24``: the earlier ``fast`` preset (until the twelfth session), the usual GPU recipe of
+  legged_gym, Isaac Lab and mjlab: 4096 worlds x 24 steps, gamma 0.99, desired KL 0.01, 1 ms
+  physics. In 10 M steps its policies learn to stand, not to walk (docs/results.md); kept so
+  that the earlier runs' commands (``--preset fast`` there) can be rerun as ``--preset fast24``.
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ from rsl_rl.runners import OnPolicyRunner
 
 from .symmetry import AUGMENT_FUNC
 
-PRESETS = ("paper", "fast")
+PRESETS = ("paper", "fast", "fast24")
 
 
 @dataclass
@@ -48,6 +54,9 @@ class PPOPreset:
     hidden_dims: tuple[int, ...] = (256, 256)
     activation: str = "relu"
     save_interval: int = 50
+    physics_dt: float | None = None
+    """Physics timestep [s] for training (``scripts/train.py --timestep`` overrides it); None keeps
+    the model's 1 ms. Decimation follows, so the control period stays 25 ms."""
 
     def iterations(self, num_envs: int, timesteps: int | None = None) -> int:
         """Learning iterations needed for ``timesteps`` environment steps with ``num_envs`` worlds."""
@@ -59,19 +68,30 @@ PAPER = PPOPreset(num_envs=32, num_steps_per_env=256, num_mini_batches=32, gamma
                   learning_rate=3e-5, schedule="fixed", desired_kl=0.01, entropy_coef=0.001, value_loss_coef=0.5,
                   clip_param=0.2, num_learning_epochs=5, max_grad_norm=2.0, init_std=1.0, timesteps=10_000_000,
                   save_interval=100)
-FAST = PPOPreset(num_envs=4096, num_steps_per_env=24, num_mini_batches=4, gamma=0.99, lam=0.95,
-                 learning_rate=1e-3, schedule="adaptive", desired_kl=0.01, entropy_coef=0.005, value_loss_coef=1.0,
-                 clip_param=0.2, num_learning_epochs=5, max_grad_norm=1.0, init_std=0.5, timesteps=10_000_000,
-                 save_interval=25)
+FAST24 = PPOPreset(num_envs=4096, num_steps_per_env=24, num_mini_batches=4, gamma=0.99, lam=0.95,
+                   learning_rate=1e-3, schedule="adaptive", desired_kl=0.01, entropy_coef=0.005, value_loss_coef=1.0,
+                   clip_param=0.2, num_learning_epochs=5, max_grad_norm=1.0, init_std=0.5, timesteps=10_000_000,
+                   save_interval=25)
 """``init_std`` 0.5, not 1: a normalised action spans a motor's whole range (Eq. 7), so a unit
 standard deviation is noise of half the range (about 1.2 rad on hip pitch), which throws the robot
 over within a few steps. A choice, not yet tuned by measurement."""
+
+FAST = dataclasses.replace(FAST24, num_steps_per_env=6, gamma=0.95, desired_kl=0.02, symmetry=True,
+                           physics_dt=0.0025, save_interval=100)
+"""Measured on one NVIDIA H200, 10 M steps of ``wbc_varying`` from scratch with absmod tracking,
+evaluated deterministically at 1 ms (docs/performance.md and docs/results.md, twelfth session): with
+6 steps per iteration (407 PPO iterations instead of 102) and the paper's gamma 0.95 (Table 3)
+instead of 0.99, three seeds walk; two of them keep every one of the 17 segments of schedules a-d
+within 0.15 m/s, the third 16. Gamma 0.95 alone (24 steps, one seed) tracked schedule b too but with
+84 % clock agreement; 6 steps alone (gamma 0.99) reached 1.37 m/s of 1.67. 2.5 ms physics keeps the
+loops closed (docs/performance.md, "Larger physics timesteps"); desired KL 0.02 and symmetry
+augmentation were part of every run (one seed without symmetry walked too)."""
 
 
 def get_preset(name: str) -> PPOPreset:
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; allowed: {', '.join(PRESETS)}")
-    return copy.deepcopy(PAPER if name == "paper" else FAST)
+    return copy.deepcopy({"paper": PAPER, "fast": FAST, "fast24": FAST24}[name])
 
 
 def override_fields(obj, items: list[str]):
@@ -165,7 +185,7 @@ def scale_action_std(actor, scale: float) -> "torch.Tensor":
                      "(std_param or log_std_param)")
 
 
-__all__ = ["PPOPreset", "PAPER", "FAST", "PRESETS", "get_preset", "override_fields", "train_config", "Runner",
+__all__ = ["PPOPreset", "PAPER", "FAST", "FAST24", "PRESETS", "get_preset", "override_fields", "train_config", "Runner",
            "scale_action_std"]
 
 
