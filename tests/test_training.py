@@ -325,6 +325,9 @@ def test_preset_overrides_parse_types_and_reject_unknown_fields():
     p = override_fields(get_preset("fast"), ["init_std=0.25", "num_mini_batches=8", "hidden_dims=128,128"])
     assert (p.init_std, p.num_mini_batches, p.hidden_dims) == (0.25, 8, (128, 128))
     assert get_preset("fast").init_std == 0.5  # the preset itself is untouched
+    assert override_fields(get_preset("paper"), ["physics_dt=0.002"]).physics_dt == 0.002  # None -> a float
+    with pytest.raises(ValueError, match="not a valid float"):
+        override_fields(get_preset("paper"), ["physics_dt=fast"])
     with pytest.raises(ValueError, match="KEY one of"):
         override_fields(p, ["init_sd=0.3"])
     with pytest.raises(ValueError, match="not a valid int"):

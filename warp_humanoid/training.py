@@ -84,8 +84,8 @@ evaluated deterministically at 1 ms (docs/performance.md and docs/results.md, tw
 instead of 0.99, three seeds walk; two of them keep every one of the 17 segments of schedules a-d
 within 0.15 m/s, the third 16. Gamma 0.95 alone (24 steps, one seed) tracked schedule b too but with
 84 % clock agreement; 6 steps alone (gamma 0.99) reached 1.37 m/s of 1.67. 2.5 ms physics keeps the
-loops closed (docs/performance.md, "Larger physics timesteps"); desired KL 0.02 and symmetry
-augmentation were part of every run (one seed without symmetry walked too)."""
+loops closed (docs/performance.md, "Larger physics timesteps"). Desired KL 0.02 was part of every
+run, symmetry augmentation of all but one (seed 0 without it walked too, less evenly)."""
 
 
 def get_preset(name: str) -> PPOPreset:
@@ -107,6 +107,8 @@ def override_fields(obj, items: list[str]):
         try:
             if isinstance(current, tuple):
                 value = tuple(int(v) for v in text.split(","))
+            elif current is None:  # an optional number (physics_dt): None means "the model's default"
+                value = float(text)
             elif isinstance(current, bool):
                 if text.lower() not in ("true", "false", "1", "0"):
                     raise ValueError(text)
@@ -114,7 +116,8 @@ def override_fields(obj, items: list[str]):
             else:
                 value = type(current)(text)
         except ValueError as e:
-            raise ValueError(f"override {item!r}: {text!r} is not a valid {type(current).__name__}") from e
+            kind = "float" if current is None else type(current).__name__
+            raise ValueError(f"override {item!r}: {text!r} is not a valid {kind}") from e
         changes[key] = value
     return dataclasses.replace(obj, **changes)
 
