@@ -476,7 +476,9 @@ def test_benchmark_script_runs_on_cpu(capsys):
         assert k in out and out[k] > 0
     parts = sum(out[f"iter_{k}_s"] for k in ("env", "act", "store", "update"))
     assert abs(parts - out["iter_total_s"]) < 1e-9
-    assert out["train_steps_per_s"] == pytest.approx(16 * 24 / out["iter_total_s"])
+    from warp_humanoid.training import FAST
+
+    assert out["train_steps_per_s"] == pytest.approx(16 * FAST.num_steps_per_env / out["iter_total_s"])
     # the control step's parts, timed one by one, account for the step (loose: timing noise)
     parts_ms = [out[f"step_{k}_ms"] for k in ("physics", "kernels", "reset")]
     assert all(p > 0 for p in parts_ms)
