@@ -20,6 +20,10 @@ count: what our loop closures cost.
   the solver more than the standing init pose does): the environment's own overhead.
 * step_*_ms: the control step's device work split into physics, our kernels and the reset,
   each part timed on its own (where the overhead goes).
+* policy_* (with ``--policy``): the same-state timing with a trained policy's deterministic
+  actions instead of random ones, i.e. on the states a training visits once the robot walks;
+  policy_ratio divides by the init-pose physics rate (the ratio's definition above), and
+  policy_same_state_ratio by the bare physics on those states. Policy inference is not timed.
 """
 
 from __future__ import annotations
@@ -46,6 +50,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--train-split", type=int, default=0, metavar="ITERS",
                     help="also time ITERS PPO iterations of the fast preset at each world count, split into "
                          "env.step, policy inference, rollout storage and the PPO update")
+    ap.add_argument("--policy", metavar="FILE",
+                    help="checkpoint (.pt) or .onnx of --task: also time env.step driven by its deterministic "
+                         "actions (policy_* keys). Prefer a .pt: with an .onnx the CPU env.step ran 1.5x slower "
+                         "(2-core CPU, 16 worlds), probably onnxruntime's worker threads competing for the cores")
     ap.add_argument("--json", action="store_true", help="print one JSON line per world count instead of a table")
     args = ap.parse_args(argv)
     try:
@@ -153,14 +161,14 @@ def env_rate(env, steps: int) -> float:
     return rate
 
 
-def same_state_rates(env, steps: int) -> tuple[float, float]:
+def same_state_rates(env, steps: int, act=None) -> tuple[float, float]:
     """(env control steps/s, physics steps/s) timed alternately on the SAME worlds: each env.step
-    (random actions, with resets) is followed by one replay of a graph of ``decimation`` bare
-    mujoco_warp steps on the env's own data. Both then see the same state distribution (falling
-    robots, active joint limits), so their ratio is the environment's own overhead, which the
-    init-pose physics rate above does not isolate."""
+    (random actions, or ``act(policy observation)``, with resets) is followed by one replay of a
+    graph of ``decimation`` bare mujoco_warp steps on the env's own data. Both then see the same
+    state distribution (with random actions: falling robots, active joint limits), so their ratio
+    is the environment's own overhead, which the init-pose physics rate above does not isolate.
+    Only env.step and the physics are timed, not ``act``."""
     import torch
-    import warp as wp
 
     from warp_humanoid.envs.sim import ControlStepGraph
 
@@ -168,12 +176,16 @@ def same_state_rates(env, steps: int) -> tuple[float, float]:
     phys = ControlStepGraph(lambda: env.sim.step(env.cfg.decimation), env.wp_device, enabled=True)
     phys.warmup()
     phys.capture()
+    obs = env.get_observations()["policy"]
     t_env = t_phys = 0.0
     for k in range(steps + 2):
-        a = torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2.0 - 1.0
+        if act is None:
+            a = torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2.0 - 1.0
+        else:
+            a = act(obs)
         _sync(env.wp_device)
         t0 = time.perf_counter()
-        env.step(a)
+        obs = env.step(a)[0]["policy"]
         _sync(env.wp_device)
         t1 = time.perf_counter()
         phys()
@@ -270,7 +282,7 @@ def train_split(env, iterations: int) -> dict:
 
 
 def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool, split_iters: int = 0,
-            timestep: float | None = None) -> dict:
+            timestep: float | None = None, policy: str | None = None) -> dict:
     """One row: physics and env rates (and the humanoid's) at ``num_envs`` worlds."""
     import gc
 
@@ -302,6 +314,15 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     out["same_state_physics_steps_per_s"] = phys_ss
     out["same_state_ratio"] = env_ss * env.cfg.decimation / phys_ss
     out.update(step_split(env, steps))
+    if policy:
+        from warp_humanoid.policy_io import load_policy
+
+        act, _ = load_policy(policy, env, task)
+        env.reset()
+        env_p, phys_p = same_state_rates(env, steps, act)
+        out.update({"policy": str(policy), "policy_env_steps_per_s": env_p,
+                    "policy_ratio": env_p * env.cfg.decimation / phys, "policy_physics_steps_per_s": phys_p,
+                    "policy_same_state_ratio": env_p * env.cfg.decimation / phys_p})
     if compare_humanoid:
         hum = humanoid_physics_rate(num_envs, env.wp_device, env.cfg.decimation, steps)
         out["humanoid_physics_steps_per_s"] = hum
@@ -333,7 +354,8 @@ def main(argv=None) -> int:
     if device.startswith("cuda"):
         wp.set_mempool_release_threshold(device, 0)  # freed worlds go back, so per-count memory deltas are real
     for n in args.num_envs:
-        out = measure(args.task, n, device, args.steps, args.compare_humanoid, args.train_split, args.timestep)
+        out = measure(args.task, n, device, args.steps, args.compare_humanoid, args.train_split, args.timestep,
+                      args.policy)
         if args.json:
             print(json.dumps(out), flush=True)
         else:

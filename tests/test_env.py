@@ -467,7 +467,8 @@ def test_benchmark_script_runs_on_cpu(capsys):
     spec = importlib.util.spec_from_file_location("benchmark", ROOT / "scripts" / "benchmark.py")
     bench = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(bench)
-    assert bench.main(["--device", "cpu", "--num-envs", "16", "--steps", "20", "--json", "--train-split", "1"]) == 0
+    assert bench.main(["--device", "cpu", "--num-envs", "16", "--steps", "20", "--json", "--train-split", "1",
+                       "--policy", str(ROOT / "policies" / "sym6" / "policy.onnx")]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == 1  # one JSON line per world count, nothing else on stdout
     out = json.loads(lines[0])
@@ -479,6 +480,11 @@ def test_benchmark_script_runs_on_cpu(capsys):
     from warp_humanoid.training import FAST
 
     assert out["train_steps_per_s"] == pytest.approx(16 * FAST.num_steps_per_env / out["iter_total_s"])
+    # --policy: the same-state timing on a walking policy's states, against the same init-pose physics
+    for k in ("policy_env_steps_per_s", "policy_physics_steps_per_s", "policy_ratio", "policy_same_state_ratio"):
+        assert out[k] > 0
+    assert out["policy_ratio"] == pytest.approx(
+        out["policy_env_steps_per_s"] * out["decimation"] / out["physics_steps_per_s"])
     # the control step's parts, timed one by one, account for the step (loose: timing noise)
     parts_ms = [out[f"step_{k}_ms"] for k in ("physics", "kernels", "reset")]
     assert all(p > 0 for p in parts_ms)
