@@ -17,7 +17,6 @@ import argparse
 import dataclasses
 import datetime as dt
 import json
-import math
 import signal
 import sys
 from pathlib import Path
@@ -110,8 +109,8 @@ def main(argv=None) -> int:
     from warp_humanoid.envs.registry import task_names, task_spec
     from warp_humanoid.distributed import (DistributedRunner, RankInfo, bind_device, cleanup, rank_device,
                                            rank_info, rank_seed)
-    from warp_humanoid.training import (Runner, check_checkpoint_matches, get_preset, override_fields, read_checkpoint,
-                                        scale_action_std, train_config)
+    from warp_humanoid.training import (Runner, check_action_std_scale, check_checkpoint_matches, get_preset,
+                                        override_fields, read_checkpoint, scale_action_std, train_config)
 
     if args.list_tasks:
         for name in task_names():
@@ -138,8 +137,11 @@ def main(argv=None) -> int:
     if args.action_std_scale is not None and not ckpt_path:
         raise SystemExit("error: --action-std-scale needs --resume or --init-from (a fresh run sets its std "
                          "with --ppo init_std=...)")
-    if args.action_std_scale is not None and not (args.action_std_scale > 0 and math.isfinite(args.action_std_scale)):
-        raise SystemExit(f"error: --action-std-scale must be a finite number > 0, got {args.action_std_scale}")
+    if args.action_std_scale is not None:
+        try:
+            check_action_std_scale(args.action_std_scale)  # before the (slow) env build
+        except ValueError as e:
+            raise SystemExit(f"error: --action-std-scale: {e}")
     ckpt = read_checkpoint(ckpt_path) if ckpt_path else None
 
     torch.manual_seed(seed)

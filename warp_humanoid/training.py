@@ -21,15 +21,13 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 import os
 from dataclasses import dataclass
 
 from rsl_rl.runners import OnPolicyRunner
 
 from .symmetry import AUGMENT_FUNC
-
-PRESETS = ("paper", "fast", "fast24")
-
 
 @dataclass
 class PPOPreset:
@@ -88,10 +86,14 @@ loops closed (docs/performance.md, "Larger physics timesteps"). Desired KL 0.02 
 run, symmetry augmentation of all but one (seed 0 without it walked too, less evenly)."""
 
 
+_PRESETS_BY_NAME = {"paper": PAPER, "fast": FAST, "fast24": FAST24}
+PRESETS = tuple(_PRESETS_BY_NAME)
+
+
 def get_preset(name: str) -> PPOPreset:
-    if name not in PRESETS:
+    if name not in _PRESETS_BY_NAME:
         raise ValueError(f"unknown preset {name!r}; allowed: {', '.join(PRESETS)}")
-    return copy.deepcopy({"paper": PAPER, "fast": FAST, "fast24": FAST24}[name])
+    return copy.deepcopy(_PRESETS_BY_NAME[name])
 
 
 def override_fields(obj, items: list[str]):
@@ -162,6 +164,13 @@ class Runner(OnPolicyRunner):
         os.replace(tmp, path)
 
 
+def check_action_std_scale(scale: float) -> None:
+    """Refuse an action-std factor that is not a finite number > 0 (it would zero, flip or blow
+    up the exploration noise)."""
+    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0.0):
+        raise ValueError(f"action std scale must be a finite number > 0, got {scale!r}")
+
+
 def scale_action_std(actor, scale: float) -> "torch.Tensor":
     """Multiply the learned action standard deviation of an RSL-RL actor (``GaussianDistribution``,
     scalar or log parameterisation) by ``scale``, in place; returns the new std per action.
@@ -170,12 +179,9 @@ def scale_action_std(actor, scale: float) -> "torch.Tensor":
     its mean action (deterministic evaluation, deployment) can walk faster than trained (measured in
     docs/results.md, eleventh session: 1.80 m/s deterministic against 1.68 m/s with noise). Lowering
     the std for a last stage of training lets the mean adapt to the smaller noise."""
-    import math
-
     import torch
 
-    if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale > 0.0):
-        raise ValueError(f"action std scale must be a finite number > 0, got {scale!r}")
+    check_action_std_scale(scale)
     dist = getattr(actor, "distribution", None)
     with torch.no_grad():
         if hasattr(dist, "std_param"):
@@ -189,7 +195,7 @@ def scale_action_std(actor, scale: float) -> "torch.Tensor":
 
 
 __all__ = ["PPOPreset", "PAPER", "FAST", "FAST24", "PRESETS", "get_preset", "override_fields", "train_config", "Runner",
-           "scale_action_std"]
+           "check_action_std_scale", "scale_action_std"]
 
 
 def read_checkpoint(path: str) -> dict:
