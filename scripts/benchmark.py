@@ -24,11 +24,14 @@ count: what our loop closures cost.
   actions instead of random ones, i.e. on the states a training visits once the robot walks;
   policy_ratio divides by the init-pose physics rate (the ratio's definition above), and
   policy_same_state_ratio by the bare physics on those states. Policy inference is not timed.
+* iter_*_s (with ``--train-split``): seconds per PPO iteration of the ``fast`` preset by part;
+  sync_free_iter_*_s the same with ``warp_humanoid.ppo.SyncFreePPO`` as the algorithm.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -49,7 +52,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="physics timestep override [s] (decimation = 25 ms / timestep), e.g. 0.0025")
     ap.add_argument("--train-split", type=int, default=0, metavar="ITERS",
                     help="also time ITERS PPO iterations of the fast preset at each world count, split into "
-                         "env.step, policy inference, rollout storage and the PPO update")
+                         "env.step, policy inference, rollout storage and the PPO update; then again with "
+                         "the sync-free PPO update (sync_free_* keys)")
     ap.add_argument("--policy", metavar="FILE",
                     help="checkpoint (.pt) or .onnx of --task: also time env.step driven by its deterministic "
                          "actions (policy_* keys). Prefer a .pt: with an .onnx the CPU env.step ran 1.5x slower "
@@ -231,8 +235,9 @@ def step_split(env, steps: int) -> dict:
     return {f"step_{name}_ms": 1e3 * v / steps for name, v in spent.items()}
 
 
-def train_split(env, iterations: int) -> dict:
-    """Seconds per PPO iteration of the ``fast`` preset on ``env``, by part, timed with a device
+def train_split(env, iterations: int, sync_free: bool = False) -> dict:
+    """Seconds per PPO iteration of the ``fast`` preset on ``env`` (with ``sync_free``: its PPO update
+    run by ``warp_humanoid.ppo.SyncFreePPO``), by part, timed with a device
     sync around each part (so the parts add up; RSL-RL's own loop overlaps them a little):
     ``env`` (env.step: physics + our kernels), ``act`` (policy inference and sampling),
     ``store`` (rollout storage), ``update`` (returns + PPO epochs). RSL-RL's logger is off here
@@ -244,7 +249,7 @@ def train_split(env, iterations: int) -> dict:
 
     from warp_humanoid.training import FAST, Runner, train_config
 
-    cfg = train_config(FAST, env.num_envs)
+    cfg = train_config(dataclasses.replace(FAST, sync_free_update=sync_free), env.num_envs)
     with contextlib.redirect_stdout(io.StringIO()):  # RSL-RL prints the networks; keep --json output parseable
         runner = Runner(env, cfg, log_dir=None, device=env.device)
     alg, T = runner.alg, cfg["num_steps_per_env"]
@@ -329,6 +334,7 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
         out["physics_vs_humanoid"] = phys / hum
     if split_iters:
         out.update(train_split(env, split_iters))
+        out.update({f"sync_free_{k}": v for k, v in train_split(env, split_iters, sync_free=True).items()})
     if env.wp_device.is_cuda:
         import torch
 

@@ -475,8 +475,10 @@ def test_benchmark_script_runs_on_cpu(capsys):
     for k in ("physics_steps_per_s", "env_steps_per_s", "ratio", "nconmax", "njmax", "same_state_ratio",
               "iter_env_s", "iter_act_s", "iter_update_s", "train_steps_per_s"):
         assert k in out and out[k] > 0
-    parts = sum(out[f"iter_{k}_s"] for k in ("env", "act", "store", "update"))
-    assert abs(parts - out["iter_total_s"]) < 1e-9
+    for prefix in ("", "sync_free_"):  # RSL-RL's PPO, then SyncFreePPO
+        parts = sum(out[f"{prefix}iter_{k}_s"] for k in ("env", "act", "store", "update"))
+        assert out[f"{prefix}iter_update_s"] > 0
+        assert abs(parts - out[f"{prefix}iter_total_s"]) < 1e-9
     from warp_humanoid.training import FAST
 
     assert out["train_steps_per_s"] == pytest.approx(16 * FAST.num_steps_per_env / out["iter_total_s"])

@@ -112,13 +112,15 @@ def test_leg_overlap_reward_only_where_the_leg_boxes_overlap():
 
 @pytest.fixture(scope="module")
 def trained_run(tmp_path_factory):
-    """scripts/train.py as a user types it (paper preset on CPU), then --resume one iteration."""
+    """scripts/train.py as a user types it (paper preset on CPU), then --resume one iteration with the
+    sync-free PPO update (a checkpoint of RSL-RL's PPO continued by SyncFreePPO)."""
     d = tmp_path_factory.mktemp("run")
     run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "2",
                "--device", "cpu", "--log-dir", d)
     resumed = d / "resumed"
     r = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "1",
-                   "--device", "cpu", "--log-dir", resumed, "--resume", d / "model_1.pt")
+                   "--device", "cpu", "--log-dir", resumed, "--resume", d / "model_1.pt",
+                   "--ppo", "sync_free_update=true")
     return d, resumed, r.stdout
 
 
@@ -141,6 +143,9 @@ def test_resume_continues_at_the_next_iteration(trained_run):
     steps_before = next(iter(before["optimizer_state_dict"]["state"].values()))["step"]
     steps_after = next(iter(ck["optimizer_state_dict"]["state"].values()))["step"]
     assert steps_after > steps_before
+    cfg = json.loads((resumed / "config.json").read_text())
+    assert cfg["train_cfg"]["algorithm"]["class_name"] == "warp_humanoid.ppo:SyncFreePPO"
+    assert isinstance(ck["optimizer_state_dict"]["param_groups"][0]["lr"], float)  # loads into either class
 
 
 def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path):

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 from rsl_rl.runners import OnPolicyRunner
 
+from .ppo import SYNC_FREE_PPO
 from .symmetry import AUGMENT_FUNC
 
 @dataclass
@@ -52,6 +53,9 @@ class PPOPreset:
     hidden_dims: tuple[int, ...] = (256, 256)
     activation: str = "relu"
     save_interval: int = 50
+    sync_free_update: bool = False
+    """Beyond RSL-RL: run the PPO update as ``warp_humanoid.ppo.SyncFreePPO`` (same update, no host
+    waits inside the mini-batch loop). Off by default until its speed-up is measured on a GPU."""
     physics_dt: float | None = None
     """Physics timestep [s] for training (``scripts/train.py --timestep`` overrides it); None keeps
     the model's 1 ms. Decimation follows, so the control period stays 25 ms."""
@@ -132,7 +136,7 @@ def train_config(preset: PPOPreset, num_envs: int | None = None) -> dict:
         raise ValueError(f"num_envs x num_steps_per_env = {n * preset.num_steps_per_env} is not divisible by "
                          f"num_mini_batches = {preset.num_mini_batches}")
     algorithm = {
-        "class_name": "PPO", "num_learning_epochs": preset.num_learning_epochs,
+        "class_name": SYNC_FREE_PPO if preset.sync_free_update else "PPO", "num_learning_epochs": preset.num_learning_epochs,
         "num_mini_batches": preset.num_mini_batches, "clip_param": preset.clip_param, "gamma": preset.gamma,
         "lam": preset.lam, "value_loss_coef": preset.value_loss_coef, "entropy_coef": preset.entropy_coef,
         "learning_rate": preset.learning_rate, "max_grad_norm": preset.max_grad_norm,

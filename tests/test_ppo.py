@@ -1,0 +1,110 @@
+"""SyncFreePPO computes the update of RSL-RL 5.5's PPO (the reference), without host waits."""
+
+import copy
+
+import pytest
+import torch
+from rsl_rl.algorithms import PPO
+from rsl_rl.models import MLPModel
+from rsl_rl.storage import RolloutStorage
+from tensordict import TensorDict
+
+from warp_humanoid.ppo import SyncFreePPO
+
+N_ENVS, N_STEPS, N_OBS, N_CRITIC, N_ACT = 64, 6, 11, 13, 5
+
+
+def negate_mirror(env, obs=None, actions=None):
+    """A stand-in mirror for the test: the negated sample, appended (same shapes as the real one)."""
+    out_obs = None if obs is None else torch.cat([obs, -obs], dim=0)
+    out_act = None if actions is None else torch.cat([actions, -actions], dim=0)
+    return out_obs, out_act
+
+
+def make_obs(gen: torch.Generator) -> TensorDict:
+    return TensorDict({"policy": torch.randn(N_ENVS, N_OBS, generator=gen),
+                       "critic": torch.randn(N_ENVS, N_CRITIC, generator=gen)}, batch_size=[N_ENVS])
+
+
+def make_algorithm(cls, symmetry: bool, schedule: str, seed: int = 0):
+    torch.manual_seed(seed)
+    obs = make_obs(torch.Generator().manual_seed(1))
+    groups = {"actor": ["policy"], "critic": ["critic"]}
+    actor = MLPModel(obs, groups, "actor", N_ACT, hidden_dims=(32, 32), activation="relu", obs_normalization=True,
+                     distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.5})
+    critic = MLPModel(obs, groups, "critic", 1, hidden_dims=(32, 32), activation="relu", obs_normalization=True)
+    storage = RolloutStorage("rl", N_ENVS, N_STEPS, obs, [N_ACT], "cpu")
+    sym = ({"env": None, "data_augmentation_func": negate_mirror, "use_data_augmentation": True,
+            "use_mirror_loss": False, "mirror_loss_coeff": 0.0} if symmetry else None)
+    # a large learning rate and a small desired KL, so the adaptive rule moves the rate both ways
+    return cls(actor, critic, storage, num_learning_epochs=3, num_mini_batches=4, learning_rate=3e-3,
+               schedule=schedule, desired_kl=0.004, symmetry_cfg=sym, device="cpu")
+
+
+def train(alg, iterations: int) -> list[dict]:
+    """Random rollouts (same random numbers for every algorithm) followed by ``alg.update()``."""
+    gen = torch.Generator().manual_seed(7)
+    history = []
+    for it in range(iterations):
+        torch.manual_seed(100 + it)  # action sampling and mini-batch permutation
+        obs = make_obs(gen)
+        for _ in range(N_STEPS):
+            alg.act(obs)
+            obs = make_obs(gen)
+            rewards = torch.randn(N_ENVS, generator=gen)
+            dones = (torch.rand(N_ENVS, generator=gen) < 0.1).float()
+            alg.process_env_step(obs, rewards, dones, {"time_outs": torch.zeros(N_ENVS)})
+        alg.compute_returns(obs)
+        losses = alg.update()
+        history.append({**losses, "lr": alg.learning_rate})
+    return history
+
+
+def params(alg) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in list(alg.actor.parameters()) + list(alg.critic.parameters())]
+
+
+@pytest.mark.parametrize("symmetry,schedule", [(False, "adaptive"), (True, "adaptive"), (False, "fixed")])
+def test_sync_free_update_matches_rsl_rl(symmetry, schedule):
+    ref, ours = make_algorithm(PPO, symmetry, schedule), make_algorithm(SyncFreePPO, symmetry, schedule)
+    for a, b in zip(params(ref), params(ours)):
+        assert torch.equal(a, b)
+    h_ref, h_ours = train(ref, 4), train(ours, 4)
+    lrs = [h["lr"] for h in h_ref]
+    if schedule == "adaptive":
+        assert len(set(lrs)) > 1, "the test must exercise the adaptive learning rate"
+    for r, o in zip(h_ref, h_ours):
+        assert r.keys() == o.keys()
+        for key in r:
+            assert o[key] == pytest.approx(r[key], rel=1e-4, abs=1e-6), key
+    for a, b in zip(params(ref), params(ours)):
+        torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-5)
+
+
+def test_checkpoints_load_into_either_class():
+    ours = make_algorithm(SyncFreePPO, False, "adaptive")
+    train(ours, 2)
+    saved = copy.deepcopy(ours.save())
+    assert isinstance(saved["optimizer_state_dict"]["param_groups"][0]["lr"], float)
+
+    ref = make_algorithm(PPO, False, "adaptive", seed=3)
+    ref.load(saved, None, strict=True)
+    assert ref.learning_rate == pytest.approx(ours.learning_rate)
+
+    back = make_algorithm(SyncFreePPO, False, "adaptive", seed=5)
+    back.load(ref.save(), None, strict=True)
+    assert back.learning_rate == pytest.approx(ours.learning_rate)
+    assert back.optimizer.param_groups[0]["lr"] is back._lr  # still the tensor the update adapts
+    h1, h2 = train(back, 1), train(ours, 1)
+    assert h1[0]["value"] == pytest.approx(h2[0]["value"], rel=1e-4)
+    for a, b in zip(params(ours), params(back)):
+        torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-5)
+
+
+def test_rejects_optimizers_without_tensor_learning_rate():
+    obs = make_obs(torch.Generator().manual_seed(1))
+    groups = {"actor": ["policy"], "critic": ["critic"]}
+    actor = MLPModel(obs, groups, "actor", N_ACT, distribution_cfg={"class_name": "GaussianDistribution"})
+    critic = MLPModel(obs, groups, "critic", 1)
+    with pytest.raises(ValueError, match="optimizer 'adam'"):
+        SyncFreePPO(actor, critic, RolloutStorage("rl", N_ENVS, N_STEPS, obs, [N_ACT], "cpu"), optimizer="sgd")
