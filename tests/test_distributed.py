@@ -2,7 +2,8 @@
 
 The ranks must end in lockstep (bitwise-identical actor, critic, normalisers and Adam state) while
 stepping different worlds (seed + rank), and only rank 0 may write logs or checkpoints. This file
-is also the per-rank worker: ``python -m torch.distributed.run ... tests/test_distributed.py --worker OUT``.
+is also the per-rank worker: ``python -m torch.distributed.run ... tests/test_distributed.py --worker OUT PPO``
+(or ``SyncFreePPO``).
 """
 
 from __future__ import annotations
@@ -41,9 +42,10 @@ def _torchrun(args: list[str], nproc: int = 2, timeout: float = 150) -> subproce
     return proc
 
 
-def _worker(out: Path) -> None:
-    """One rank: a tiny PPO run driven directly (8 steps per env, 2 iterations), then a dump of
-    everything that must agree across ranks and of the observations that must not."""
+def _worker(out: Path, sync_free: bool) -> None:
+    """One rank: a tiny PPO run driven directly (8 steps per env, 2 iterations; with ``sync_free``
+    the update is SyncFreePPO's), then a dump of everything that must agree across ranks and of
+    the observations that must not."""
     import warp as wp
 
     wp.config.log_level = wp.LOG_WARNING
@@ -59,7 +61,7 @@ def _worker(out: Path) -> None:
     torch.manual_seed(seed)
     env = make_env("sym6", NUM_ENVS, device, seed=seed)
     preset = get_preset("fast")
-    preset.num_steps_per_env, preset.save_interval = 8, 1
+    preset.num_steps_per_env, preset.save_interval, preset.sync_free_update = 8, 1, sync_free
     cfg = train_config(preset, NUM_ENVS)
     runner = DistributedRunner(env, cfg, log_dir=str(out / f"log_rank{info.rank}"), device=device)
     init_actor = {k: v.clone() for k, v in runner.alg.save()["actor_state_dict"].items()}
@@ -68,7 +70,8 @@ def _worker(out: Path) -> None:
     torch.save({"actor": state["actor_state_dict"], "critic": state["critic_state_dict"],
                 "optimizer": state["optimizer_state_dict"], "init_actor": init_actor,
                 "obs": env.get_observations()["policy"].clone(), "multi_gpu": cfg["multi_gpu"],
-                "backend": torch.distributed.get_backend(), "iteration": runner.current_learning_iteration},
+                "backend": torch.distributed.get_backend(), "iteration": runner.current_learning_iteration,
+                "algorithm": type(runner.alg).__name__, "learning_rate": runner.alg.learning_rate},
                out / f"state_rank{info.rank}.pt")
     env.close()
     cleanup()
@@ -89,10 +92,13 @@ def _assert_same(a, b, where: str = "") -> None:
         assert a == b, where
 
 
-def test_two_gloo_ranks_stay_in_sync(tmp_path):
-    _torchrun([str(Path(__file__).resolve()), "--worker", str(tmp_path)])
+@pytest.mark.parametrize("algorithm", ["PPO", "SyncFreePPO"])
+def test_two_gloo_ranks_stay_in_sync(tmp_path, algorithm):
+    _torchrun([str(Path(__file__).resolve()), "--worker", str(tmp_path), algorithm])
     r0, r1 = (torch.load(tmp_path / f"state_rank{r}.pt", weights_only=False) for r in (0, 1))
     assert r0["backend"] == r1["backend"] == "gloo"
+    assert r0["algorithm"] == r1["algorithm"] == algorithm
+    assert r0["learning_rate"] == r1["learning_rate"]  # one adaptive learning rate for all ranks
     assert r0["multi_gpu"] == {"global_rank": 0, "local_rank": 0, "world_size": 2}
     assert r1["multi_gpu"] == {"global_rank": 1, "local_rank": 1, "world_size": 2}
     assert r0["iteration"] == r1["iteration"] == 1
@@ -173,7 +179,7 @@ def test_cuda_branch_keeps_rsl_rl_checks(monkeypatch):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 3 and sys.argv[1] == "--worker":
-        _worker(Path(sys.argv[2]))
+    if len(sys.argv) == 4 and sys.argv[1] == "--worker" and sys.argv[3] in ("PPO", "SyncFreePPO"):
+        _worker(Path(sys.argv[2]), sync_free=sys.argv[3] == "SyncFreePPO")
     else:
-        raise SystemExit("usage: torchrun --nproc_per_node=2 tests/test_distributed.py --worker OUT_DIR")
+        raise SystemExit("usage: torchrun --nproc_per_node=2 tests/test_distributed.py --worker OUT_DIR PPO|SyncFreePPO")
