@@ -61,7 +61,8 @@ def _worker(out: Path, sync_free: bool) -> None:
     torch.manual_seed(seed)
     env = make_env("sym6", NUM_ENVS, device, seed=seed)
     preset = get_preset("fast")
-    preset.num_steps_per_env, preset.save_interval, preset.sync_free_update = 8, 1, sync_free
+    preset.num_steps_per_env, preset.save_interval = 8, 1
+    preset.ppo_update = "sync_free" if sync_free else "rsl_rl"
     cfg = train_config(preset, NUM_ENVS)
     runner = DistributedRunner(env, cfg, log_dir=str(out / f"log_rank{info.rank}"), device=device)
     init_actor = {k: v.clone() for k, v in runner.alg.save()["actor_state_dict"].items()}

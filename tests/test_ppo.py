@@ -1,4 +1,7 @@
-"""SyncFreePPO computes the update of RSL-RL 5.5's PPO (the reference), without host waits."""
+"""SyncFreePPO and GraphedPPO compute the update of RSL-RL 5.5's PPO (the reference).
+
+The GraphedPPO comparison needs CUDA; ``python tests/test_ppo.py`` runs it without pytest (the
+device machine has no pytest)."""
 
 import copy
 
@@ -9,7 +12,7 @@ from rsl_rl.models import MLPModel
 from rsl_rl.storage import RolloutStorage
 from tensordict import TensorDict
 
-from warp_humanoid.ppo import SyncFreePPO
+from warp_humanoid.ppo import GraphedPPO, SyncFreePPO
 
 N_ENVS, N_STEPS, N_OBS, N_CRITIC, N_ACT = 64, 6, 11, 13, 5
 
@@ -21,40 +24,42 @@ def negate_mirror(env, obs=None, actions=None):
     return out_obs, out_act
 
 
-def make_obs(gen: torch.Generator) -> TensorDict:
+def make_obs(gen: torch.Generator, device: str = "cpu") -> TensorDict:
     return TensorDict({"policy": torch.randn(N_ENVS, N_OBS, generator=gen),
-                       "critic": torch.randn(N_ENVS, N_CRITIC, generator=gen)}, batch_size=[N_ENVS])
+                       "critic": torch.randn(N_ENVS, N_CRITIC, generator=gen)}, batch_size=[N_ENVS]).to(device)
 
 
-def make_algorithm(cls, symmetry: bool, schedule: str, seed: int = 0):
+def make_algorithm(cls, symmetry: bool, schedule: str, seed: int = 0, device: str = "cpu"):
     torch.manual_seed(seed)
-    obs = make_obs(torch.Generator().manual_seed(1))
+    obs = make_obs(torch.Generator().manual_seed(1), device)
     groups = {"actor": ["policy"], "critic": ["critic"]}
     actor = MLPModel(obs, groups, "actor", N_ACT, hidden_dims=(32, 32), activation="relu", obs_normalization=True,
                      distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.5})
     critic = MLPModel(obs, groups, "critic", 1, hidden_dims=(32, 32), activation="relu", obs_normalization=True)
-    storage = RolloutStorage("rl", N_ENVS, N_STEPS, obs, [N_ACT], "cpu")
+    storage = RolloutStorage("rl", N_ENVS, N_STEPS, obs, [N_ACT], device)
     sym = ({"env": None, "data_augmentation_func": negate_mirror, "use_data_augmentation": True,
             "use_mirror_loss": False, "mirror_loss_coeff": 0.0} if symmetry else None)
     # a large learning rate and a small desired KL, so the adaptive rule moves the rate both ways
     return cls(actor, critic, storage, num_learning_epochs=3, num_mini_batches=4, learning_rate=3e-3,
-               schedule=schedule, desired_kl=0.004, symmetry_cfg=sym, device="cpu")
+               schedule=schedule, desired_kl=0.004, symmetry_cfg=sym, device=device)
 
 
 def train(alg, iterations: int) -> list[dict]:
     """Random rollouts (same random numbers for every algorithm) followed by ``alg.update()``."""
-    gen = torch.Generator().manual_seed(7)
+    gen, dev = torch.Generator().manual_seed(7), alg.device
     history = []
     for it in range(iterations):
         torch.manual_seed(100 + it)  # action sampling and mini-batch permutation
-        obs = make_obs(gen)
+        obs = make_obs(gen, dev)
         for _ in range(N_STEPS):
-            alg.act(obs)
-            obs = make_obs(gen)
-            rewards = torch.randn(N_ENVS, generator=gen)
-            dones = (torch.rand(N_ENVS, generator=gen) < 0.1).float()
-            alg.process_env_step(obs, rewards, dones, {"time_outs": torch.zeros(N_ENVS)})
-        alg.compute_returns(obs)
+            with torch.inference_mode():  # as RSL-RL's runner collects
+                alg.act(obs)
+                obs = make_obs(gen, dev)
+                rewards = torch.randn(N_ENVS, generator=gen).to(dev)
+                dones = (torch.rand(N_ENVS, generator=gen) < 0.1).float().to(dev)
+                alg.process_env_step(obs, rewards, dones, {"time_outs": torch.zeros(N_ENVS, device=dev)})
+        with torch.inference_mode():
+            alg.compute_returns(obs)
         losses = alg.update()
         history.append({**losses, "lr": alg.learning_rate})
     return history
@@ -64,9 +69,10 @@ def params(alg) -> list[torch.Tensor]:
     return [p.detach().clone() for p in list(alg.actor.parameters()) + list(alg.critic.parameters())]
 
 
-@pytest.mark.parametrize("symmetry,schedule", [(False, "adaptive"), (True, "adaptive"), (False, "fixed")])
-def test_sync_free_update_matches_rsl_rl(symmetry, schedule):
-    ref, ours = make_algorithm(PPO, symmetry, schedule), make_algorithm(SyncFreePPO, symmetry, schedule)
+def assert_same_training(cls, symmetry: bool, schedule: str, device: str = "cpu") -> None:
+    """``cls`` and RSL-RL's PPO, from the same weights on the same rollouts, agree after 4 updates."""
+    ref, ours = make_algorithm(PPO, symmetry, schedule, device=device), make_algorithm(cls, symmetry, schedule,
+                                                                                        device=device)
     for a, b in zip(params(ref), params(ours)):
         assert torch.equal(a, b)
     h_ref, h_ours = train(ref, 4), train(ours, 4)
@@ -79,6 +85,22 @@ def test_sync_free_update_matches_rsl_rl(symmetry, schedule):
             assert o[key] == pytest.approx(r[key], rel=1e-4, abs=1e-6), key
     for a, b in zip(params(ref), params(ours)):
         torch.testing.assert_close(b, a, rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("symmetry,schedule", [(False, "adaptive"), (True, "adaptive"), (False, "fixed")])
+def test_sync_free_update_matches_rsl_rl(symmetry, schedule):
+    assert_same_training(SyncFreePPO, symmetry, schedule)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA GPU")
+@pytest.mark.parametrize("symmetry,schedule", [(False, "adaptive"), (True, "adaptive"), (False, "fixed")])
+def test_cuda_graph_update_matches_rsl_rl(symmetry, schedule):
+    assert_same_training(GraphedPPO, symmetry, schedule, device="cuda")
+
+
+def test_cuda_graph_update_needs_cuda():
+    with pytest.raises(ValueError, match="needs a CUDA device"):
+        make_algorithm(GraphedPPO, False, "adaptive")
 
 
 def test_checkpoints_load_into_either_class():
@@ -108,3 +130,10 @@ def test_rejects_optimizers_without_tensor_learning_rate():
     critic = MLPModel(obs, groups, "critic", 1)
     with pytest.raises(ValueError, match="optimizer 'adam'"):
         SyncFreePPO(actor, critic, RolloutStorage("rl", N_ENVS, N_STEPS, obs, [N_ACT], "cpu"), optimizer="sgd")
+
+
+if __name__ == "__main__":
+    for symmetry, schedule in [(False, "adaptive"), (True, "adaptive"), (False, "fixed")]:
+        assert_same_training(SyncFreePPO, symmetry, schedule, device="cuda")
+        assert_same_training(GraphedPPO, symmetry, schedule, device="cuda")
+        print(f"cuda: SyncFreePPO and GraphedPPO match PPO (symmetry={symmetry}, schedule={schedule})")

@@ -120,7 +120,7 @@ def trained_run(tmp_path_factory):
     resumed = d / "resumed"
     r = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "1",
                    "--device", "cpu", "--log-dir", resumed, "--resume", d / "model_1.pt",
-                   "--ppo", "sync_free_update=true")
+                   "--ppo", "ppo_update=sync_free")
     return d, resumed, r.stdout
 
 

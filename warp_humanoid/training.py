@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 from rsl_rl.runners import OnPolicyRunner
 
-from .ppo import SYNC_FREE_PPO
+from .ppo import PPO_UPDATES
 from .symmetry import AUGMENT_FUNC
 
 @dataclass
@@ -53,9 +53,11 @@ class PPOPreset:
     hidden_dims: tuple[int, ...] = (256, 256)
     activation: str = "relu"
     save_interval: int = 50
-    sync_free_update: bool = False
-    """Beyond RSL-RL: run the PPO update as ``warp_humanoid.ppo.SyncFreePPO`` (same update, no host
-    waits inside the mini-batch loop). Off by default until its speed-up is measured on a GPU."""
+    ppo_update: str = "rsl_rl"
+    """Which class runs the PPO update (``warp_humanoid.ppo``; the same update in all three):
+    ``rsl_rl`` (RSL-RL's ``PPO``), ``sync_free`` (no host waits inside the mini-batch loop) or
+    ``cuda_graph`` (each mini-batch step one CUDA-graph replay; CUDA only). ``rsl_rl`` until the
+    others' speed-up is measured on a GPU."""
     physics_dt: float | None = None
     """Physics timestep [s] for training (``scripts/train.py --timestep`` overrides it); None keeps
     the model's 1 ms. Decimation follows, so the control period stays 25 ms."""
@@ -132,11 +134,13 @@ def train_config(preset: PPOPreset, num_envs: int | None = None) -> dict:
     """The flat RSL-RL 5.5 train config (see NOTES.md: ``obs_groups`` with ``actor``/``critic``,
     ``MLPModel`` actor and critic, ``GaussianDistribution``; observation normalisation by RSL-RL)."""
     n = num_envs or preset.num_envs
+    if preset.ppo_update not in PPO_UPDATES:
+        raise ValueError(f"ppo_update {preset.ppo_update!r} is not one of: {', '.join(PPO_UPDATES)}")
     if (n * preset.num_steps_per_env) % preset.num_mini_batches:
         raise ValueError(f"num_envs x num_steps_per_env = {n * preset.num_steps_per_env} is not divisible by "
                          f"num_mini_batches = {preset.num_mini_batches}")
     algorithm = {
-        "class_name": SYNC_FREE_PPO if preset.sync_free_update else "PPO", "num_learning_epochs": preset.num_learning_epochs,
+        "class_name": PPO_UPDATES[preset.ppo_update], "num_learning_epochs": preset.num_learning_epochs,
         "num_mini_batches": preset.num_mini_batches, "clip_param": preset.clip_param, "gamma": preset.gamma,
         "lam": preset.lam, "value_loss_coef": preset.value_loss_coef, "entropy_coef": preset.entropy_coef,
         "learning_rate": preset.learning_rate, "max_grad_norm": preset.max_grad_norm,
