@@ -65,6 +65,18 @@ class SyncFreePPO(PPO):
         if self.is_multi_gpu:
             torch.distributed.broadcast(lr, src=0)
 
+    def _update_action_distribution(self, batch) -> None:
+        """The actor's action distribution on the batch, without drawing a sample: RSL-RL calls
+        ``actor(..., stochastic_output=True)`` and discards the sample, and a random draw inside a
+        CUDA-graph capture is not permitted."""
+        actor = self.actor
+        obs = batch.observations
+        if batch.masks is not None and not actor.is_recurrent:
+            from rsl_rl.utils import unpad_trajectories
+
+            obs = unpad_trajectories(obs, batch.masks)
+        actor.distribution.update(actor.mlp(actor.get_latent(obs, batch.masks, batch.hidden_states[0])))
+
     def _mini_batch_losses(self, batch) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor,
                                                   torch.Tensor | None]:
         """Total loss and its parts (value, surrogate, mean entropy, symmetry) of one mini-batch;
@@ -77,8 +89,7 @@ class SyncFreePPO(PPO):
             self.symmetry.augment_batch(batch, n)
         with torch.amp.autocast(device_type=torch.device(self.device).type, enabled=self.use_mixed_precision,
                                 dtype=torch.bfloat16):
-            self.actor(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[0],
-                       stochastic_output=True)
+            self._update_action_distribution(batch)
             log_prob = self.actor.get_output_log_prob(batch.actions)
             values = self.critic(batch.observations, masks=batch.masks, hidden_state=batch.hidden_states[1])
             dist_params = tuple(p[:n] for p in self.actor.output_distribution_params)
