@@ -10,8 +10,7 @@ Each stop drains the launch queue, so host-side launch work and GPU work never o
 Measured on one H200 (docs/performance.md, fourteenth session): no faster — 0.195 s per update
 against RSL-RL's 0.194 s, and a 10 M-step run took about as long. So the waits are not what makes
 the update slow; most likely the several hundred small launches per mini-batch step are (not yet
-profiled). This class is the
-tested base for the next step, one CUDA graph per mini-batch step (branch ``cuda-graph-ppo``).
+profiled). This class is the tested base for the next step, one CUDA graph per mini-batch step (branch ``cuda-graph-ppo``).
 
 ``SyncFreePPO`` computes the same update with the host never waiting inside the loop:
 
