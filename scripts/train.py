@@ -94,7 +94,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "(fields of warp_humanoid.training.PPOPreset)")
     ap.add_argument("--reward", nargs="+", default=[], metavar="KEY=VALUE",
                     help="override fields of the task's reward configuration, e.g. --reward tracking=absmod "
-                         "w_termination=-20 (fields of warp_humanoid.rewards.RewardConfig; recorded in config.json)")
+                         "w_termination=-20 (fields of warp_humanoid.rewards.RewardConfig; after the preset's own "
+                         "reward overrides, e.g. the fast preset's w_orientation=-0.5 w_leg_overlap=-0.2; "
+                         "recorded in config.json)")
     ap.add_argument("--distributed", action="store_true",
                     help="data-parallel PPO under torchrun: one process per GPU (cuda:LOCAL_RANK, NCCL) or, with "
                          "--device cpu, per CPU process (gloo); --num-envs is per rank, seeds are seed + rank, "
@@ -154,11 +156,12 @@ def main(argv=None) -> int:
             env_overrides = timestep_overrides(timestep)
         except ValueError as e:
             raise SystemExit(f"error: --timestep {e}")
-    if args.reward:
+    reward_items = [*preset.reward, *args.reward]  # the preset's recipe first, so --reward wins
+    if reward_items:
         from warp_humanoid.envs.registry import make_task_config
 
         try:
-            env_overrides["reward"] = override_fields(make_task_config(args.task).reward, args.reward)
+            env_overrides["reward"] = override_fields(make_task_config(args.task).reward, reward_items)
         except ValueError as e:
             raise SystemExit(f"error: --reward {e}")
     env = make_env(args.task, num_envs=num_envs, device=device, seed=seed, **env_overrides)

@@ -129,6 +129,8 @@ def test_train_script_distributed_and_resume(tmp_path):
     assert '"world_size": 2' in (run / "config.json").read_text()
     cfg = json.loads((run / "config.json").read_text())  # the fast preset trains at 2.5 ms, decimation 10
     assert (cfg["env_cfg"]["timestep"], cfg["env_cfg"]["decimation"], cfg["preset"]["symmetry"]) == (0.0025, 10, True)
+    reward = cfg["env_cfg"]["reward"]  # the fast preset's reward recipe reached the environment
+    assert (reward["w_orientation"], reward["w_leg_overlap"]) == (-0.5, -0.2)
 
     resumed = tmp_path / "resumed"
     _torchrun([*common, "--max-iterations", "1", "--log-dir", str(resumed), "--resume", str(run / "model_1.pt")])

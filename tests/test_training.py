@@ -335,6 +335,9 @@ def test_preset_overrides_parse_types_and_reject_unknown_fields():
         override_fields(get_preset("paper"), ["physics_dt=fast"])
     with pytest.raises(ValueError, match="KEY one of"):
         override_fields(p, ["init_sd=0.3"])
+    with pytest.raises(ValueError, match="--reward"):
+        override_fields(p, ["reward=w_alive=1"])
+    assert get_preset("fast").reward and not get_preset("paper").reward  # only the GPU recipe reshapes Table 2
     with pytest.raises(ValueError, match="not a valid int"):
         override_fields(p, ["num_mini_batches=eight"])
 

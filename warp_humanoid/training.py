@@ -53,6 +53,9 @@ class PPOPreset:
     hidden_dims: tuple[int, ...] = (256, 256)
     activation: str = "relu"
     save_interval: int = 50
+    reward: tuple[str, ...] = ()
+    """Reward overrides of this recipe (``KEY=VALUE``, fields of ``RewardConfig``), applied before
+    ``scripts/train.py --reward`` (which wins on the same key); () = the task's Table 2 reward."""
     ppo_update: str = "rsl_rl"
     """Which class runs the PPO update (``warp_humanoid.ppo``; the same update in both): ``rsl_rl``
     (RSL-RL's ``PPO``) or ``sync_free`` (no host waits inside the mini-batch loop; on an H200 it
@@ -80,7 +83,8 @@ standard deviation is noise of half the range (about 1.2 rad on hip pitch), whic
 over within a few steps. A choice, not yet tuned by measurement."""
 
 FAST = dataclasses.replace(FAST24, num_steps_per_env=6, gamma=0.95, desired_kl=0.02, symmetry=True,
-                           physics_dt=0.0025, save_interval=100)
+                           physics_dt=0.0025, save_interval=100,
+                           reward=("w_orientation=-0.5", "w_leg_overlap=-0.2"))
 """Measured on one NVIDIA H200, 10 M steps of ``wbc_varying`` from scratch with absmod tracking,
 evaluated deterministically at 1 ms (docs/performance.md and docs/results.md, twelfth session): with
 6 steps per iteration (407 PPO iterations instead of 102) and the paper's gamma 0.95 (Table 3)
@@ -88,7 +92,12 @@ instead of 0.99, three seeds walk; two of them keep every one of the 17 segments
 within 0.15 m/s, the third 16. Gamma 0.95 alone (24 steps, one seed) tracked schedule b too but with
 84 % clock agreement; 6 steps alone (gamma 0.99) reached 1.37 m/s of 1.67. 2.5 ms physics keeps the
 loops closed (docs/performance.md, "Larger physics timesteps"). Desired KL 0.02 was part of every
-run, symmetry augmentation of all but one (seed 0 without it walked too, less evenly)."""
+run, symmetry augmentation of all but one (seed 0 without it walked too, less evenly).
+
+Its reward overrides (fourteenth session, one H200): with Table 2's orientation weight -0.07 those
+policies swayed the pelvis 2.8-5.1 deg RMS (roll) and two of three let the leg boxes overlap; with
+orientation -0.5 and an overlap penalty of -0.2 per step, three seeds of the same 10 M steps meet
+every sym6-style target on schedule b (pelvis roll 0.5-0.7 deg RMS, no overlap, clock 97-99 %)."""
 
 
 _PRESETS_BY_NAME = {"paper": PAPER, "fast": FAST, "fast24": FAST24}
@@ -111,6 +120,8 @@ def override_fields(obj, items: list[str]):
         if not sep or key not in names:
             raise ValueError(f"override {item!r} must be KEY=VALUE with KEY one of: {', '.join(sorted(names))}")
         current = getattr(obj, key)
+        if key == "reward":
+            raise ValueError(f"override {item!r}: set reward fields with --reward KEY=VALUE, not through the preset")
         try:
             if isinstance(current, tuple):
                 value = tuple(int(v) for v in text.split(","))
