@@ -1,6 +1,6 @@
 """PPO training configuration (RSL-RL 5.5) and a runner with atomic checkpoints.
 
-Two presets, both with the paper's networks (two hidden layers of 256 ReLU units, actor and
+Three presets, all with the paper's networks (two hidden layers of 256 ReLU units, actor and
 critic, Sect. 4):
 
 * ``paper``: Table 3 mapped onto RSL-RL — 32 envs, 256 steps per env per update, mini-batch 256
@@ -9,8 +9,10 @@ critic, Sect. 4):
   (GAE lambda 0.95, value coefficient 0.5, initial action std 1).
 * ``fast``: thousands of GPU worlds with very short rollouts, the paper's discount and an adaptive
   learning rate: 4096 worlds x 6 steps, gamma 0.95, desired KL 0.02, mirror-symmetry augmentation,
-  physics at 2.5 ms. The recipe that learns ``wbc_varying`` from scratch in 10 M steps
-  (docs/performance.md, twelfth session: three seeds walk, 107-131 s each on one H200).
+  physics at 2.5 ms, and two reward changes beyond Table 2 (orientation weight -0.5, leg-overlap
+  penalty -0.2). The recipe that learns ``wbc_varying`` from scratch in 10 M steps
+  (docs/performance.md: three seeds walk, 107-131 s each on one H200, twelfth session; with the
+  reward changes three seeds meet every sym6-style target, 147-152 s, fourteenth session).
 * ``fast24``: the earlier ``fast`` preset (until the twelfth session), the usual GPU recipe of
   legged_gym, Isaac Lab and mjlab: 4096 worlds x 24 steps, gamma 0.99, desired KL 0.01, 1 ms
   physics. In 10 M steps its policies learn to stand, not to walk (docs/results.md); kept so
