@@ -123,14 +123,14 @@ def test_train_script_distributed_and_resume(tmp_path):
     common = [str(ROOT / "scripts" / "train.py"), "--task", "sym6", "--num-envs", str(NUM_ENVS), "--device", "cpu",
               "--preset", "fast", "--distributed"]
     run = tmp_path / "run"
-    _torchrun([*common, "--max-iterations", "2", "--log-dir", str(run)])
+    _torchrun([*common, "--max-iterations", "2", "--log-dir", str(run), "--reward", "w_leg_overlap=-0.3"])
     assert sorted(p.name for p in run.glob("model_*.pt")) == ["model_0.pt", "model_1.pt"]
     assert len(list(run.glob("events.out.tfevents.*"))) == 1  # one writer: rank 0's
     assert '"world_size": 2' in (run / "config.json").read_text()
     cfg = json.loads((run / "config.json").read_text())  # the fast preset trains at 2.5 ms, decimation 10
     assert (cfg["env_cfg"]["timestep"], cfg["env_cfg"]["decimation"], cfg["preset"]["symmetry"]) == (0.0025, 10, True)
-    reward = cfg["env_cfg"]["reward"]  # the fast preset's reward recipe reached the environment
-    assert (reward["w_orientation"], reward["w_leg_overlap"]) == (-0.5, -0.2)
+    reward = cfg["env_cfg"]["reward"]  # the fast preset's reward recipe reached the environment; --reward wins
+    assert (reward["w_orientation"], reward["w_leg_overlap"]) == (-0.5, -0.3)
 
     resumed = tmp_path / "resumed"
     _torchrun([*common, "--max-iterations", "1", "--log-dir", str(resumed), "--resume", str(run / "model_1.pt")])
