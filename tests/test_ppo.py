@@ -116,4 +116,3 @@ def test_rejects_optimizers_without_tensor_learning_rate():
     critic = MLPModel(obs, groups, "critic", 1)
     with pytest.raises(ValueError, match="optimizer 'adam'"):
         SyncFreePPO(actor, critic, RolloutStorage("rl", N_ENVS, N_STEPS, obs, [N_ACT], "cpu"), optimizer="sgd")
-

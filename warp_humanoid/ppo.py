@@ -10,7 +10,8 @@ Each stop drains the launch queue, so host-side launch work and GPU work never o
 Measured on one H200 (docs/performance.md, fourteenth session): no faster — 0.195 s per update
 against RSL-RL's 0.194 s, and a 10 M-step run took about as long. So the waits are not what makes
 the update slow; most likely the several hundred small launches per mini-batch step are (not yet
-profiled). This class is the tested base for the next step, one CUDA graph per mini-batch step (branch ``cuda-graph-ppo``).
+profiled). This class is the tested base for the next step, one CUDA graph per mini-batch
+step (branch ``cuda-graph-ppo``).
 
 ``SyncFreePPO`` computes the same update with the host never waiting inside the loop:
 
@@ -50,7 +51,7 @@ class SyncFreePPO(PPO):
         if not isinstance(self.optimizer, torch.optim.Adam) or isinstance(self.optimizer, torch.optim.AdamW):
             raise ValueError(f"SyncFreePPO needs optimizer 'adam' (a fused Adam takes a tensor learning rate), "
                              f"got {type(self.optimizer).__name__}")
-        # float32: the fused Adam kernels read the learning rate as the parameters' dtype
+        # float32 like the parameters, on their device: the fused Adam reads it there, no host copy
         self._lr = torch.tensor(float(self.learning_rate), dtype=torch.float32, device=self.device)
         params = [p for group in self.optimizer.param_groups for p in group["params"]]
         self.optimizer = torch.optim.Adam(params, lr=self._lr, fused=True)
@@ -146,8 +147,8 @@ class SyncFreePPO(PPO):
         self.critic.update_normalization(obs)
         self.storage.clear()
 
-        means = (sums / (self.num_learning_epochs * self.num_mini_batches)).tolist()  # the one wait
-        self.learning_rate = float(self._lr)
+        n = self.num_learning_epochs * self.num_mini_batches
+        *means, self.learning_rate = torch.cat([sums / n, self._lr.view(1)]).tolist()  # the one wait
         losses = {"value": means[0], "surrogate": means[1], "entropy": means[2]}
         if self.symmetry:
             losses["symmetry"] = means[3]
