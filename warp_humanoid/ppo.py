@@ -3,8 +3,7 @@
 Why: with the ``fast`` preset (6-step rollouts) the PPO update is about half of every training
 iteration on an H100/H200 (docs/performance.md), although its mini-batches (12 288 samples with the
 mirror images, two 256x256 MLPs) should take the GPU well under a millisecond each (an estimate
-from their size). RSL-RL's
-``PPO.update`` stops the host at least five times per mini-batch step: four ``.item()`` calls to
+from their size). RSL-RL's ``PPO.update`` stops the host at least five times per mini-batch step: four ``.item()`` calls to
 accumulate the losses and the comparison of the adaptive schedule's KL mean with a Python float.
 Each stop drains the launch queue, so host-side launch work and GPU work never overlap.
 
