@@ -1,11 +1,12 @@
 """RSL-RL 5.5's PPO with an update that does not wait on the GPU inside its mini-batch loop.
 
 Why: with the ``fast`` preset (6-step rollouts) the PPO update is about half of every training
-iteration on an H100/H200 (docs/performance.md), although its mini-batches (12 288 samples with the
-mirror images, two 256x256 MLPs) should take the GPU well under a millisecond each (an estimate
-from their size). RSL-RL's ``PPO.update`` stops the host at least five times per mini-batch step: four ``.item()`` calls to
-accumulate the losses and the comparison of the adaptive schedule's KL mean with a Python float.
-Each stop drains the launch queue, so host-side launch work and GPU work never overlap.
+iteration on an H100/H200 (docs/performance.md), although its mini-batches (12 288 samples with
+the mirror images, two 256x256 MLPs) should take the GPU well under a millisecond each (an
+estimate from their size). RSL-RL's ``PPO.update`` stops the host at least five times per
+mini-batch step: four ``.item()`` calls to accumulate the losses and the comparison of the
+adaptive schedule's KL mean with a Python float. Each stop drains the launch queue, so host-side
+launch work and GPU work never overlap.
 
 Measured on one H200 (docs/performance.md, fourteenth session): no faster — 0.195 s per update
 against RSL-RL's 0.194 s, and a 10 M-step run took about as long. So the waits are not what makes
