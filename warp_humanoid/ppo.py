@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import torch
 from rsl_rl.algorithms import PPO
+from rsl_rl.utils import unpad_trajectories
 
 #: ``PPOPreset.ppo_update`` -> the algorithm's ``class_name`` in an RSL-RL train config
 PPO_UPDATES = {"rsl_rl": "PPO", "sync_free": "warp_humanoid.ppo:SyncFreePPO"}
@@ -80,8 +81,6 @@ class SyncFreePPO(PPO):
         actor = self.actor
         obs = batch.observations
         if batch.masks is not None and not actor.is_recurrent:
-            from rsl_rl.utils import unpad_trajectories
-
             obs = unpad_trajectories(obs, batch.masks)
         actor.distribution.update(actor.mlp(actor.get_latent(obs, batch.masks, batch.hidden_states[0])))
 
@@ -140,8 +139,9 @@ class SyncFreePPO(PPO):
             torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
             torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
             self.optimizer.step()
-            parts = [value, surrogate, entropy, sym if sym is not None else torch.zeros((), device=self.device)]
-            sums += torch.stack([p.detach().float() for p in parts])
+            sums[:3] += torch.stack([value.detach(), surrogate.detach(), entropy.detach()]).float()
+            if sym is not None:
+                sums[3] += sym.detach().float()
 
         obs = self.storage.observations.flatten(0, 1)
         self.actor.update_normalization(obs)
