@@ -17,6 +17,7 @@ import torch
 import warp as wp
 
 from warp_humanoid import make_env
+from warp_humanoid.envs import sim as sim_module
 from warp_humanoid.envs import (EnvConfig, Simulation, SimulationOverflowError, critic_layout,
                                 make_task_config, policy_layout, register_task, task_names)
 from warp_humanoid.kinematics import kinematics_table
@@ -61,6 +62,24 @@ def test_env_observation_dims(legs_env, wbc_env):
         env = make_env(task, 1, "cpu", clock=False)
         assert env.get_observations()["policy"].shape == (1, n)
         assert env.get_observations()["critic"].shape == (1, n + 16)
+
+
+def test_step_modules_tuple_matches_what_a_step_launches(legs_env, wbc_env):
+    """``sim.STEP_MODULES`` (what ``preload_step_modules`` compiles in parallel) names exactly the
+    named Warp modules of ours and mujoco_warp's whose kernels a control step launches on the
+    device: none missing (it would compile serially at its first launch), none extra (a needless
+    compile). mujoco_warp's generated ``__locals__`` modules cannot be preloaded and are ignored.
+    Being loaded proves nothing (the preload loads every listed module), so "launched" is a
+    loaded executable (``Module.execs[(device.context, block_dim)]``) whose ``kernel_hooks``
+    (filled lazily by ``wp.launch``, not by loading) is non-empty."""
+    for env in (legs_env, wbc_env):
+        env.reset()
+        env.step(key_actions(env))
+    dev = wp.get_device("cpu")
+    launched = {name for name, m in wp._src.context.user_modules.items()
+                if name.startswith(("mujoco_warp._src.", "warp_humanoid.")) and "__locals__" not in name
+                and any(ctx == dev.context and ex.kernel_hooks for (ctx, _), ex in m.execs.items())}
+    assert launched == set(sim_module.STEP_MODULES)
 
 
 def test_observation_values_at_reset(legs_env):

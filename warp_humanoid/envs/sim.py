@@ -3,7 +3,9 @@ the on-device overflow flag and CUDA-graph capture of a whole control step."""
 
 from __future__ import annotations
 
+import importlib
 import math
+import os
 from typing import Callable, Optional
 
 import mujoco
@@ -22,6 +24,42 @@ FATAL_OVERFLOW = int(mjw.OverflowType.NEFC | mjw.OverflowType.NJMAX_NNZ | mjw.Ov
 # Our own bits (above mujoco_warp's) in the sticky flag.
 OWN_NACON_BIT = 1 << 20
 OWN_NEFC_BIT = 1 << 21
+
+
+# The named Warp modules whose kernels one control step of HumanoidVecEnv launches (one source
+# of truth for preload_step_modules; tests/test_env.py checks it against what a step launches).
+STEP_MODULES = tuple(f"mujoco_warp._src.{n}" for n in ("forward", "smooth", "passive", "solver", "support", "constraint")) \
+    + tuple(f"warp_humanoid.{n}" for n in ("envs.step_kernels", "envs.sim", "envs.observations", "geometry",
+                                           "rewards.kernels", "envs.resets"))
+_preloaded_devices: set[str] = set()
+
+
+def preload_step_modules(device: wp.context.Device | str, max_workers: Optional[int] = None) -> None:
+    """Compile/load the Warp modules of :data:`STEP_MODULES` on ``device`` in parallel, once per
+    device per process (later calls return at once).
+
+    Cold start: with an empty kernel cache Warp compiles each module lazily at its first launch,
+    one after the other. Measured on a 2-core CPU machine (Warp CPU device, ``wbc_varying``, 4
+    worlds): make_env + the first step compile 52 modules serially, 42 s of module loads; these
+    12 named modules take 25.6 s of it, and ``wp.force_load`` of them with 2 workers 16.4 s
+    (nothing is compiled twice). The other 40 are mujoco_warp's per-call generated kernels, which
+    cannot be preloaded. (``wp.force_load`` of every imported module would compile 46 named
+    modules, most never launched: 6x the work.) End to end, make_env + first step went from 39-42 s
+    to 34-35 s there (same 52 compiles). With a warm cache this only loads the cached binaries, as
+    the first launches would have. ``HumanoidVecEnv`` calls it before building its Simulation.
+
+    ``max_workers``: threads compiling at once; default ``min(os.cpu_count(), len(STEP_MODULES))``.
+    """
+    device = wp.get_device(device)
+    if device.alias in _preloaded_devices:
+        return
+    for name in STEP_MODULES:
+        importlib.import_module(name)   # registers its kernels (get_module of an unimported name is empty)
+    modules = [wp.get_module(name) for name in STEP_MODULES]
+    if max_workers is None:
+        max_workers = min(os.cpu_count() or 1, len(modules))
+    wp.force_load(device, modules=modules, max_workers=max_workers)
+    _preloaded_devices.add(device.alias)
 
 
 class SimulationOverflowError(RuntimeError):
@@ -242,4 +280,4 @@ class ControlStepGraph:
 
 
 __all__ = ["Simulation", "SimulationOverflowError", "ControlStepGraph", "worst_case_sizes", "colliding_pairs",
-           "FATAL_OVERFLOW"]
+           "FATAL_OVERFLOW", "STEP_MODULES", "preload_step_modules"]

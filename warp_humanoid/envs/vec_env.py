@@ -42,7 +42,7 @@ from . import observations as ob
 from . import resets as rs
 from . import step_kernels as sk
 from .config import EnvConfig
-from .sim import ControlStepGraph, Simulation
+from .sim import ControlStepGraph, Simulation, preload_step_modules
 
 
 class HumanoidVecEnv(VecEnv):
@@ -60,6 +60,7 @@ class HumanoidVecEnv(VecEnv):
         self.wp_device = wp.get_device(device)
         self.device = str(wp.device_to_torch(self.wp_device))
         self.num_envs = N = cfg.num_envs
+        preload_step_modules(self.wp_device)   # cold start: compile the step's modules in parallel
         self.sim = sim = Simulation(cfg.variant, N, self.wp_device, cfg.nconmax, cfg.njmax, cfg.size_safety_factor,
                                           cfg.timestep)
         mjm = sim.mjm
