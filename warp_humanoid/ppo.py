@@ -170,4 +170,3 @@ class SyncFreePPO(PPO):
             group["lr"] = self._lr
         self.learning_rate = float(self._lr)
         return iteration
-
