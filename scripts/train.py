@@ -19,9 +19,12 @@ import datetime as dt
 import json
 import signal
 import sys
+import time
 from pathlib import Path
 
-import torch
+T_START = time.monotonic()  # before torch's import, so the phases below add up to the process's wall clock
+
+import torch  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from warp_humanoid.training import PRESETS  # noqa: E402
@@ -44,6 +47,31 @@ def install_stop_signals() -> None:
         raise StopSignal(signum)
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
+
+
+class PhaseClock:
+    """Wall-clock seconds of the run's phases (imports, environment, runner, training, final save),
+    counted from ``T_START``; printed at the end and written to ``timing.json`` of the run, so every
+    run reports the time from process start to its last checkpoint (the performance issue's measure)
+    and where the start-up time went (kernel compilation shows up in 'environment')."""
+
+    def __init__(self) -> None:
+        self.phases: dict[str, float] = {}
+        self._mark = T_START
+
+    def lap(self, phase: str) -> None:
+        now = time.monotonic()
+        self.phases[phase] = self.phases.get(phase, 0.0) + now - self._mark
+        self._mark = now
+
+    def summary(self) -> str:
+        total = time.monotonic() - T_START
+        parts = ", ".join(f"{name} {sec:.1f} s" for name, sec in self.phases.items())
+        return f"{total:.1f} s since the script started ({parts})"
+
+    def to_dict(self) -> dict:
+        return {"since_script_start_s": round(time.monotonic() - T_START, 3),
+                "phases_s": {k: round(v, 3) for k, v in self.phases.items()}}
 
 
 def load_warm_start(runner, ckpt: dict, env, log_dir: Path | None) -> None:
@@ -106,6 +134,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
+    clock = PhaseClock()
     import tasks  # noqa: F401  (registers the task table)
     from warp_humanoid import make_env
     from warp_humanoid.envs.registry import task_names, task_spec
@@ -164,8 +193,10 @@ def main(argv=None) -> int:
             env_overrides["reward"] = override_fields(make_task_config(args.task).reward, reward_items)
         except ValueError as e:
             raise SystemExit(f"error: --reward {e}")
+    clock.lap("imports and set-up")
     env = make_env(args.task, num_envs=num_envs, device=device, seed=seed, **env_overrides)
     obs = env.get_observations()
+    clock.lap("environment")
     if ckpt is not None:
         check_checkpoint_matches(ckpt, ckpt_path, obs["policy"].shape[1], env.num_actions, args.task)
     cfg = train_config(preset, num_envs)
@@ -197,17 +228,25 @@ def main(argv=None) -> int:
               f"{iterations} iterations ({iterations * num_envs * rank.world_size * cfg['num_steps_per_env']:,} "
               f"env steps) -> {log_dir}")
     install_stop_signals()
+    clock.lap("runner")
+    status = 0
     try:
         runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=True)
+        clock.lap("training")
     except KeyboardInterrupt as e:
+        clock.lap("training")
         if rank.is_main:
             path = log_dir / f"model_{runner.current_learning_iteration}.pt"
             runner.save(str(path))
+            clock.lap("final save")
             print(f"\n[train] interrupted ({e}): saved {path}")
-        return 128 + getattr(e, "signum", signal.SIGINT)
+        status = 128 + getattr(e, "signum", signal.SIGINT)
     finally:
         cleanup()
-    return 0
+    if rank.is_main:
+        print(f"[train] wall clock: {clock.summary()}")
+        (log_dir / "timing.json").write_text(json.dumps(clock.to_dict(), indent=2) + "\n")
+    return status
 
 
 if __name__ == "__main__":

@@ -131,6 +131,11 @@ def test_train_writes_checkpoints_config_and_tensorboard(trained_run):
     cfg = json.loads((d / "config.json").read_text())
     assert cfg["task"] == "sym6" and cfg["train_cfg"]["algorithm"]["gamma"] == 0.95  # paper preset on CPU
     assert not list(d.glob("*.tmp"))  # atomic saves leave no temporaries
+    timing = json.loads((d / "timing.json").read_text())
+    phases = timing["phases_s"]
+    assert list(phases) == ["imports and set-up", "environment", "runner", "training"]
+    assert all(v > 0 for v in phases.values())
+    assert sum(phases.values()) <= timing["since_script_start_s"] < sum(phases.values()) + 1.0
 
 
 def test_resume_continues_at_the_next_iteration(trained_run):
