@@ -7,8 +7,9 @@
     python scripts/train.py --task wbc_varying --init-from /tmp/wbc_init.pt   # from scripts/transplant.py
     torchrun --nproc_per_node=4 scripts/train.py --task wbc_varying --distributed   # 4 GPUs, docs/multi_gpu.md
 
-TensorBoard: ``tensorboard --logdir logs``. Checkpoints ``model_<it>.pt`` and the resolved
-configuration ``config.json`` are written to ``logs/<task>/<timestamp>/`` (or ``--log-dir``).
+TensorBoard: ``tensorboard --logdir logs``. Checkpoints ``model_<it>.pt``, the resolved
+configuration ``config.json`` and the wall clock by phase ``timing.json`` are written to
+``logs/<task>/<timestamp>/`` (or ``--log-dir``).
 """
 
 from __future__ import annotations
