@@ -7,6 +7,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import types
 from pathlib import Path
 
 import mujoco
@@ -83,6 +84,25 @@ def test_step_modules_tuple_matches_what_a_step_launches(legs_env, wbc_env):
     # an extra name can also come from another test of this process launching a module on the CPU
     assert launched == listed, f"launched but not listed: {sorted(launched - listed)}; " \
                                f"listed but not launched: {sorted(listed - launched)}"
+
+
+def test_preload_skips_cuda_devices(monkeypatch):
+    """The parallel preload breaks the environment's CUDA-graph capture (measured on an H200,
+    ``preload_step_modules``' docstring), so on a CUDA device it must load nothing; on a CPU device
+    not yet preloaded it force-loads exactly ``STEP_MODULES``. ``wp.force_load`` is replaced by a
+    recorder, so no GPU is needed and nothing is compiled."""
+    calls = []
+    monkeypatch.setattr(sim_module.wp, "force_load", lambda device, modules, max_workers: calls.append(
+        (device, [m.name for m in modules], max_workers)))
+    monkeypatch.setattr(sim_module.wp, "get_device", lambda d: d)
+    monkeypatch.setattr(sim_module, "_preloaded_devices", set())
+    cuda = types.SimpleNamespace(is_cuda=True, alias="cuda:0")
+    cpu = types.SimpleNamespace(is_cuda=False, alias="cpu")
+    sim_module.preload_step_modules(cuda)
+    assert calls == []
+    sim_module.preload_step_modules(cpu, max_workers=2)
+    sim_module.preload_step_modules(cpu, max_workers=2)  # once per device
+    assert calls == [(cpu, list(sim_module.STEP_MODULES), 2)]
 
 
 def test_observation_values_at_reset(legs_env):

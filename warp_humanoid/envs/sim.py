@@ -49,9 +49,16 @@ def preload_step_modules(device: wp.context.Device | str, max_workers: Optional[
     the first launches would have. ``HumanoidVecEnv`` calls it before building its Simulation.
 
     ``max_workers``: threads compiling at once; default ``min(os.cpu_count(), len(STEP_MODULES))``.
+
+    CPU devices only; on a CUDA device this returns without loading anything. Measured on one
+    NVIDIA H200 (sixteenth session, docs/performance.md): after ``wp.force_load`` of these modules
+    with 12 threads, the environment's CUDA-graph capture fails (Warp CUDA error 906, a memset on
+    the legacy stream while a stream is captured); with one thread, or without the preload, it
+    succeeds. Their parallel compile took 18.0 s there against 31.2 s one after another, so the
+    GPU gives up about 13 s of a cold start, and nothing with a warm cache.
     """
     device = wp.get_device(device)
-    if device.alias in _preloaded_devices:
+    if device.is_cuda or device.alias in _preloaded_devices:
         return
     for name in STEP_MODULES:
         importlib.import_module(name)   # registers its kernels (get_module of an unimported name is empty)
