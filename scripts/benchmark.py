@@ -25,7 +25,8 @@ count: what our loop closures cost.
   policy_ratio divides by the init-pose physics rate (the ratio's definition above), and
   policy_same_state_ratio by the bare physics on those states. Policy inference is not timed.
 * iter_*_s (with ``--train-split``): seconds per PPO iteration of the ``fast`` preset by part;
-  sync_free_iter_*_s the same with ``warp_humanoid.ppo.SyncFreePPO`` as the algorithm.
+  sync_free_iter_*_s the same with ``warp_humanoid.ppo.SyncFreePPO`` as the algorithm, and on
+  CUDA cuda_graph_iter_*_s with ``GraphedPPO``.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--train-split", type=int, default=0, metavar="ITERS",
                     help="also time ITERS PPO iterations of the fast preset at each world count, split into "
                          "env.step, policy inference, rollout storage and the PPO update; then again with "
-                         "the sync-free PPO update (sync_free_* keys)")
+                         "the sync-free PPO update (sync_free_* keys) and, on CUDA, the CUDA-graph one (cuda_graph_*)")
     ap.add_argument("--policy", metavar="FILE",
                     help="checkpoint (.pt) or .onnx of --task: also time env.step driven by its deterministic "
                          "actions (policy_* keys). Prefer a .pt: with an .onnx the CPU env.step ran 1.5x slower "
@@ -334,7 +335,12 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
         out["physics_vs_humanoid"] = phys / hum
     if split_iters:
         out.update(train_split(env, split_iters))
-        out.update({f"sync_free_{k}": v for k, v in train_split(env, split_iters, "sync_free").items()})
+        for update in ("sync_free", "cuda_graph") if env.wp_device.is_cuda else ("sync_free",):
+            try:
+                out.update({f"{update}_{k}": v for k, v in train_split(env, split_iters, update).items()})
+            except Exception as e:  # keep the other measurements; the row says why this one is missing
+                out[f"{update}_error"] = f"{type(e).__name__}: {e}"
+                print(f"benchmark: ppo_update={update} failed: {e}", file=sys.stderr)
     if env.wp_device.is_cuda:
         import torch
 

@@ -1,4 +1,7 @@
-"""SyncFreePPO computes the update of RSL-RL 5.5's PPO (the reference), without host waits."""
+"""SyncFreePPO and GraphedPPO compute the update of RSL-RL 5.5's PPO (the reference).
+
+The GraphedPPO comparison needs CUDA; ``python tests/test_ppo.py`` runs it without pytest (the
+device machine has no pytest)."""
 
 import copy
 
@@ -9,7 +12,7 @@ from rsl_rl.models import MLPModel
 from rsl_rl.storage import RolloutStorage
 from tensordict import TensorDict
 
-from warp_humanoid.ppo import SyncFreePPO
+from warp_humanoid.ppo import GraphedPPO, SyncFreePPO
 
 N_ENVS, N_STEPS, N_OBS, N_CRITIC, N_ACT = 64, 6, 11, 13, 5
 
@@ -89,6 +92,17 @@ def test_sync_free_update_matches_rsl_rl(symmetry, schedule):
     assert_same_training(SyncFreePPO, symmetry, schedule)
 
 
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA GPU")
+@pytest.mark.parametrize("symmetry,schedule", [(False, "adaptive"), (True, "adaptive"), (False, "fixed")])
+def test_cuda_graph_update_matches_rsl_rl(symmetry, schedule):
+    assert_same_training(GraphedPPO, symmetry, schedule, device="cuda")
+
+
+def test_cuda_graph_update_needs_cuda():
+    with pytest.raises(ValueError, match="needs a CUDA device"):
+        make_algorithm(GraphedPPO, False, "adaptive")
+
+
 def test_checkpoints_load_into_either_class():
     ours = make_algorithm(SyncFreePPO, False, "adaptive")
     train(ours, 2)
@@ -116,3 +130,10 @@ def test_rejects_optimizers_without_tensor_learning_rate():
     critic = MLPModel(obs, groups, "critic", 1)
     with pytest.raises(ValueError, match="optimizer 'adam'"):
         SyncFreePPO(actor, critic, RolloutStorage("rl", N_ENVS, N_STEPS, obs, [N_ACT], "cpu"), optimizer="sgd")
+
+
+if __name__ == "__main__":
+    for symmetry, schedule in [(False, "adaptive"), (True, "adaptive"), (False, "fixed")]:
+        assert_same_training(SyncFreePPO, symmetry, schedule, device="cuda")
+        assert_same_training(GraphedPPO, symmetry, schedule, device="cuda")
+        print(f"cuda: SyncFreePPO and GraphedPPO match PPO (symmetry={symmetry}, schedule={schedule})")

@@ -11,8 +11,9 @@ launch work and GPU work never overlap.
 Measured on one H200 (docs/performance.md, fourteenth session): no faster — 0.195 s per update
 against RSL-RL's 0.194 s, and a 10 M-step run took about as long. So the waits are not what makes
 the update slow; most likely the several hundred small launches per mini-batch step are (not yet
-profiled). This class is the tested base for the next step, one CUDA graph per mini-batch
-step (branch ``cuda-graph-ppo``).
+profiled). ``GraphedPPO`` below replays each mini-batch step as one CUDA graph. Its first capture
+(fourteenth session, H200) failed on the action sample RSL-RL draws during the update; the update
+no longer draws it, and the capture has not been run since: on this branch only until it has.
 
 ``SyncFreePPO`` computes the same update with the host never waiting inside the loop:
 
@@ -38,7 +39,8 @@ from rsl_rl.algorithms import PPO
 from rsl_rl.utils import unpad_trajectories
 
 #: ``PPOPreset.ppo_update`` -> the algorithm's ``class_name`` in an RSL-RL train config
-PPO_UPDATES = {"rsl_rl": "PPO", "sync_free": "warp_humanoid.ppo:SyncFreePPO"}
+PPO_UPDATES = {"rsl_rl": "PPO", "sync_free": "warp_humanoid.ppo:SyncFreePPO",
+               "cuda_graph": "warp_humanoid.ppo:GraphedPPO"}
 
 _LR_MIN, _LR_MAX, _LR_FACTOR = 1e-5, 1e-2, 1.5  # RSL-RL 5.5's adaptive-schedule constants
 
@@ -171,3 +173,111 @@ class SyncFreePPO(PPO):
         self.learning_rate = float(self._lr)
         return iteration
 
+
+class GraphedPPO(SyncFreePPO):
+    """``SyncFreePPO`` whose mini-batch step — gather, forward, losses, learning-rate rule,
+    backward, gradient clipping, Adam — is captured once as a CUDA graph and replayed, so that a
+    mini-batch costs two launches (its indices, the graph) instead of several hundred.
+
+    Same update as ``SyncFreePPO`` (and so as RSL-RL's ``PPO``): the same permutation
+    (``torch.randperm`` once per update, reused by every epoch, as RSL-RL's generator does), the
+    same step function; the first ``WARMUP`` mini-batch steps of the first update run eagerly on a
+    side stream (they create Adam's state and cuBLAS's workspace before the capture), the rest are
+    replays. CUDA only, one GPU, feed-forward networks.
+    """
+
+    WARMUP = 3
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        if torch.device(self.device).type != "cuda":
+            raise ValueError(f"GraphedPPO (ppo_update 'cuda_graph') needs a CUDA device, got {self.device!r}; "
+                             "use ppo_update 'sync_free' or 'rsl_rl'")
+        if self.is_multi_gpu:
+            raise ValueError("GraphedPPO does not capture the multi-GPU gradient all-reduce; use 'sync_free'")
+        if self.actor.is_recurrent or self.critic.is_recurrent:
+            raise ValueError("GraphedPPO needs feed-forward actor and critic (fixed mini-batch shapes)")
+        params = [p for group in self.optimizer.param_groups for p in group["params"]]
+        self.optimizer = torch.optim.Adam(params, lr=self._lr, capturable=True)
+        self._graph: torch.cuda.CUDAGraph | None = None
+        self._sums = torch.zeros(4, device=self.device)
+        self._static: dict | None = None
+
+    def _bind_storage(self, mini_batch: int) -> None:
+        """Fixed-address sources of every mini-batch: the storage's flat views (its buffers are
+        allocated once) and copies of what ``compute_returns`` re-allocates (the advantages)."""
+        st = self.storage
+        self._static = {
+            "obs": st.observations.flatten(0, 1), "actions": st.actions.flatten(0, 1),
+            "values": st.values.flatten(0, 1), "returns": st.returns.flatten(0, 1),
+            "log_prob": st.actions_log_prob.flatten(0, 1),
+            "dist": tuple(p.flatten(0, 1) for p in st.distribution_params),
+            "advantages": torch.zeros_like(st.advantages.flatten(0, 1)),
+            "idx": torch.zeros(mini_batch, dtype=torch.long, device=self.device),
+        }
+
+    def _step(self) -> None:
+        """One mini-batch step on the indices in ``_static['idx']`` (the function the graph holds)."""
+        from rsl_rl.storage import RolloutStorage
+
+        s, i = self._static, self._static["idx"]
+        batch = RolloutStorage.Batch(observations=s["obs"][i], actions=s["actions"][i], values=s["values"][i],
+                                     advantages=s["advantages"][i], returns=s["returns"][i],
+                                     old_actions_log_prob=s["log_prob"][i],
+                                     old_distribution_params=tuple(p[i] for p in s["dist"]))
+        loss, value, surrogate, entropy, sym = self._mini_batch_losses(batch)
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
+        torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
+        self.optimizer.step()
+        parts = [value, surrogate, entropy, sym if sym is not None else torch.zeros((), device=self.device)]
+        self._sums += torch.stack([p.detach().float() for p in parts])
+
+    def update(self) -> dict[str, float]:
+        st = self.storage
+        n = st.num_envs * st.num_transitions_per_env
+        if n % self.num_mini_batches:
+            raise ValueError(f"GraphedPPO needs equal mini-batches: {n} samples do not split into "
+                             f"{self.num_mini_batches}")
+        size = n // self.num_mini_batches
+        if self._static is None:
+            self._bind_storage(size)
+        self._static["advantages"].copy_(st.advantages.flatten(0, 1))
+        self._sums.zero_()
+        order = torch.randperm(n, device=self.device)
+        k = 0
+        for _ in range(self.num_learning_epochs):
+            for b in range(self.num_mini_batches):
+                self._static["idx"].copy_(order[b * size:(b + 1) * size])
+                if self._graph is not None:
+                    self._graph.replay()
+                elif k < self.WARMUP:
+                    side = torch.cuda.Stream(device=self.device)
+                    side.wait_stream(torch.cuda.current_stream(self.device))
+                    with torch.cuda.stream(side):
+                        self.optimizer.zero_grad(set_to_none=True)
+                        self._step()
+                    torch.cuda.current_stream(self.device).wait_stream(side)
+                else:
+                    self.optimizer.zero_grad(set_to_none=True)
+                    self._graph = torch.cuda.CUDAGraph()
+                    with torch.cuda.graph(self._graph):
+                        self._step()
+                    self._graph.replay()  # capturing records the step; replaying performs it
+                k += 1
+
+        obs = st.observations.flatten(0, 1)
+        self.actor.update_normalization(obs)
+        self.critic.update_normalization(obs)
+        st.clear()
+        means = (self._sums / (self.num_learning_epochs * self.num_mini_batches)).tolist()
+        self.learning_rate = float(self._lr)
+        losses = {"value": means[0], "surrogate": means[1], "entropy": means[2]}
+        if self.symmetry:
+            losses["symmetry"] = means[3]
+        return losses
+
+    def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
+        iteration = super().load(loaded_dict, load_cfg, strict)
+        self._graph = None  # the optimizer's state tensors were replaced: capture again
+        return iteration

@@ -59,9 +59,10 @@ class PPOPreset:
     """Reward overrides of this recipe (``KEY=VALUE``, fields of ``RewardConfig``), applied before
     ``scripts/train.py --reward`` (which wins on the same key); () = the task's Table 2 reward."""
     ppo_update: str = "rsl_rl"
-    """Which class runs the PPO update (``warp_humanoid.ppo``; the same update in both): ``rsl_rl``
-    (RSL-RL's ``PPO``) or ``sync_free`` (no host waits inside the mini-batch loop; on an H200 it
-    was no faster, docs/performance.md, fourteenth session)."""
+    """Which class runs the PPO update (``warp_humanoid.ppo``; the same update in all three):
+    ``rsl_rl`` (RSL-RL's ``PPO``), ``sync_free`` (no host waits inside the mini-batch loop) or
+    ``cuda_graph`` (each mini-batch step one CUDA-graph replay; CUDA only). ``rsl_rl`` until the
+    others' speed-up is measured on a GPU."""
     physics_dt: float | None = None
     """Physics timestep [s] for training (``scripts/train.py --timestep`` overrides it); None keeps
     the model's 1 ms. Decimation follows, so the control period stays 25 ms."""
