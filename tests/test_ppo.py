@@ -12,7 +12,7 @@ from rsl_rl.models import MLPModel
 from rsl_rl.storage import RolloutStorage
 from tensordict import TensorDict
 
-from warp_humanoid.ppo import GraphedPPO, SyncFreePPO
+from warp_humanoid.ppo import GraphedPPO, SyncFreePPO, keep_normalizer_buffers
 
 N_ENVS, N_STEPS, N_OBS, N_CRITIC, N_ACT = 64, 6, 11, 13, 5
 
@@ -101,6 +101,22 @@ def test_cuda_graph_update_matches_rsl_rl(symmetry, schedule):
 def test_cuda_graph_update_needs_cuda():
     with pytest.raises(ValueError, match="needs a CUDA device"):
         make_algorithm(GraphedPPO, False, "adaptive")
+
+
+def test_normalizer_update_keeps_buffer_memory():
+    """What a captured graph reads must stay where it was: RSL-RL rebinds the normalizer's std."""
+    alg = make_algorithm(PPO, False, "adaptive")
+    norm = alg.actor.obs_normalizer
+    kept = {name: buf for name, buf in norm.named_buffers()}
+    obs = make_obs(torch.Generator().manual_seed(3))
+    reference = copy.deepcopy(alg.actor)
+    reference.update_normalization(obs)
+    with keep_normalizer_buffers(alg.actor, alg.critic):
+        alg.actor.update_normalization(obs)
+    for name, buf in norm.named_buffers():
+        assert buf is kept[name], name
+        torch.testing.assert_close(buf, dict(reference.obs_normalizer.named_buffers())[name], rtol=0, atol=0)
+    assert not torch.equal(norm.std, torch.ones_like(norm.std)), "the update must have changed the std"
 
 
 def test_checkpoints_load_into_either_class():

@@ -34,6 +34,8 @@ Checkpoints store the learning rate as a float, so they load into either class.
 
 from __future__ import annotations
 
+import contextlib
+
 import torch
 from rsl_rl.algorithms import PPO
 from rsl_rl.utils import unpad_trajectories
@@ -174,6 +176,27 @@ class SyncFreePPO(PPO):
         return iteration
 
 
+@contextlib.contextmanager
+def keep_normalizer_buffers(*modules: torch.nn.Module):
+    """Keep the memory of every tensor buffer of ``modules`` where it was on entry.
+
+    RSL-RL's ``EmpiricalNormalization.update`` rebinds ``_std`` to a new tensor
+    (``self._std = torch.sqrt(self._var)``); a captured CUDA graph keeps reading the old memory,
+    so it would normalise with the statistics of capture time. On exit each rebound buffer's new
+    value is copied into its old tensor, which is bound again."""
+    before = [(m, name, buf) for mod in modules for m in mod.modules() for name, buf in m._buffers.items()
+              if buf is not None]
+    yield
+    for m, name, buf in before:
+        now = m._buffers[name]
+        if now is not buf:
+            if now is None or now.shape != buf.shape or now.dtype != buf.dtype:
+                raise RuntimeError(f"buffer {name!r} of {type(m).__name__} changed shape or type; "
+                                   "a captured graph cannot follow it")
+            buf.copy_(now)
+            m._buffers[name] = buf
+
+
 class GraphedPPO(SyncFreePPO):
     """``SyncFreePPO`` whose mini-batch step — gather, forward, losses, learning-rate rule,
     backward, gradient clipping, Adam — is captured once as a CUDA graph and replayed, so that a
@@ -215,6 +238,9 @@ class GraphedPPO(SyncFreePPO):
             "advantages": torch.zeros_like(st.advantages.flatten(0, 1)),
             "idx": torch.zeros(mini_batch, dtype=torch.long, device=self.device),
         }
+        for key, view in self._static["obs"].items():  # a copy would freeze the graph's inputs
+            if view.data_ptr() != st.observations[key].data_ptr():
+                raise RuntimeError(f"GraphedPPO: the flat view of storage observation {key!r} is a copy")
 
     def _step(self) -> None:
         """One mini-batch step on the indices in ``_static['idx']`` (the function the graph holds)."""
@@ -230,8 +256,9 @@ class GraphedPPO(SyncFreePPO):
         torch.nn.utils.clip_grad_norm_(self.actor.parameters(), self.max_grad_norm)
         torch.nn.utils.clip_grad_norm_(self.critic.parameters(), self.max_grad_norm)
         self.optimizer.step()
-        parts = [value, surrogate, entropy, sym if sym is not None else torch.zeros((), device=self.device)]
-        self._sums += torch.stack([p.detach().float() for p in parts])
+        self._sums[:3] += torch.stack([value.detach(), surrogate.detach(), entropy.detach()]).float()
+        if sym is not None:
+            self._sums[3] += sym.detach().float()
 
     def update(self) -> dict[str, float]:
         st = self.storage
@@ -267,8 +294,9 @@ class GraphedPPO(SyncFreePPO):
                 k += 1
 
         obs = st.observations.flatten(0, 1)
-        self.actor.update_normalization(obs)
-        self.critic.update_normalization(obs)
+        with keep_normalizer_buffers(self.actor, self.critic):
+            self.actor.update_normalization(obs)
+            self.critic.update_normalization(obs)
         st.clear()
         means = (self._sums / (self.num_learning_epochs * self.num_mini_batches)).tolist()
         self.learning_rate = float(self._lr)
