@@ -61,8 +61,11 @@ class PPOPreset:
     ppo_update: str = "rsl_rl"
     """Which class runs the PPO update (``warp_humanoid.ppo``; the same update in all three):
     ``rsl_rl`` (RSL-RL's ``PPO``), ``sync_free`` (no host waits inside the mini-batch loop) or
-    ``cuda_graph`` (each mini-batch step one CUDA-graph replay; CUDA only). ``rsl_rl`` until the
-    others' speed-up is measured on a GPU."""
+    ``cuda_graph`` (each mini-batch step one CUDA-graph replay; CUDA only). Measured on one H200
+    (docs/performance.md, sixteenth session): a fast-preset update took 27 ms with ``cuda_graph``
+    against 192 ms (``rsl_rl``) and 172 ms (``sync_free``). ``rsl_rl`` stays the default until
+    ``cuda_graph``'s policies are shown to meet the gait targets over several seeds (one run so far:
+    6 of 7, clock agreement 83-84 % against 85 %)."""
     physics_dt: float | None = None
     """Physics timestep [s] for training (``scripts/train.py --timestep`` overrides it); None keeps
     the model's 1 ms. Decimation follows, so the control period stays 25 ms."""
