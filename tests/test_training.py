@@ -135,7 +135,8 @@ def test_train_writes_checkpoints_config_and_tensorboard(trained_run):
     phases = timing["phases_s"]
     assert list(phases) == ["imports and set-up", "environment", "runner", "training"]
     assert all(v > 0 for v in phases.values())
-    assert sum(phases.values()) <= timing["since_script_start_s"] < sum(phases.values()) + 1.0
+    # each value is rounded to 1 ms, so their sum may exceed the rounded total by a few ms
+    assert sum(phases.values()) - 0.01 <= timing["since_script_start_s"] < sum(phases.values()) + 1.0
 
 
 def test_resume_continues_at_the_next_iteration(trained_run):

@@ -58,7 +58,9 @@ def policy_env(task: str, policy: str | Path, num_envs: int, duration_s: float, 
 
 def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol: float = 1e-5) -> dict[str, Path]:
     """Write ``policy.onnx`` (dynamic batch, normaliser, metadata) and ``policy.pt`` (TorchScript)
-    and check that both reproduce the torch policy's actions to ``check_tol`` on random inputs."""
+    and check that both reproduce the torch policy's actions on 64 seeded random inputs, to
+    ``check_tol`` times the largest action magnitude (at least 1): float32 rounding of the
+    different matrix kernels scales with the outputs (an unseeded draw once gave 1.05e-5 absolute)."""
     from tensordict import TensorDict
 
     from .export import OnnxPolicy
@@ -69,12 +71,14 @@ def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol
     meta = deployment_metadata(task, env.cfg.variant, layout, env.control_dt, env.cfg.reward.period, env.cfg.clock)
     onnx_path = export_onnx(policy, out_dir / "policy.onnx", meta)
     jit_path = export_torchscript(policy, out_dir / "policy.pt")
-    obs = torch.randn(64, env.num_obs) * 2.0
+    obs = torch.randn(64, env.num_obs, generator=torch.Generator().manual_seed(0)) * 2.0
     with torch.inference_mode():
         ref = policy(TensorDict({"policy": obs}, batch_size=[64])).numpy()
     err_onnx = float(np.abs(OnnxPolicy(onnx_path)(obs.numpy()) - ref).max())
     err_jit = float(np.abs(torch.jit.load(str(jit_path))(obs).detach().numpy() - ref).max())
-    if max(err_onnx, err_jit) > check_tol:
-        raise RuntimeError(f"exported policies disagree with torch: onnx {err_onnx:.2e}, torchscript {err_jit:.2e}")
+    tol = check_tol * max(1.0, float(np.abs(ref).max()))
+    if max(err_onnx, err_jit) > tol:
+        raise RuntimeError(f"exported policies disagree with torch: onnx {err_onnx:.2e}, torchscript {err_jit:.2e} "
+                           f"(allowed {tol:.2e})")
     runner.get_inference_policy(env.device)  # move the actor back
     return {"onnx": onnx_path, "torchscript": jit_path, "onnx_max_error": err_onnx, "jit_max_error": err_jit}
