@@ -72,10 +72,10 @@ def params(alg) -> list[torch.Tensor]:
 def assert_same_training(cls, symmetry: bool, schedule: str, device: str = "cpu") -> None:
     """``cls`` and RSL-RL's PPO, from the same weights on the same rollouts, agree after 4 updates.
 
-    Tolerance: 1e-4 relative on the CPU; 1e-3 on CUDA, where a captured step need not pick the
-    same cuBLAS kernels as the eager one. On one H200 (sixteenth session) the adaptive cases agreed
-    within 1e-4 and the fixed-schedule case's mean surrogate loss differed by 1.07e-4 relative
-    (-0.0205768 vs -0.0205789); the 1e-3 tolerance has not been run on a GPU since."""
+    Tolerance: 1e-4 relative on the CPU; 1e-3 on CUDA (presumably a captured step need not pick
+    the same cuBLAS kernels as the eager one; not checked). On one H200 (sixteenth session) the
+    adaptive cases agreed within 1e-4 and the fixed-schedule case's mean surrogate loss differed
+    by 1.07e-4 relative (-0.0205768 vs -0.0205789); the 1e-3 tolerance has not run on a GPU since."""
     rel, atol = (1e-4, 1e-5) if device == "cpu" else (1e-3, 1e-4)
     ref, ours = make_algorithm(PPO, symmetry, schedule, device=device), make_algorithm(cls, symmetry, schedule,
                                                                                         device=device)
