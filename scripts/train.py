@@ -162,10 +162,12 @@ def main(argv=None) -> int:
         preset = override_fields(get_preset(args.preset or ("fast" if device.startswith("cuda") else "paper")), args.ppo)
     except ValueError as e:
         raise SystemExit(f"error: --ppo {e}")
-    if preset.ppo_update == "cuda_graph" and (not device.startswith("cuda") or args.distributed):
-        raise SystemExit(f"error: --ppo ppo_update=cuda_graph needs one CUDA device without --distributed, got "
-                         f"device {device!r}{' with --distributed' if args.distributed else ''}; use "
-                         "ppo_update=sync_free or rsl_rl")  # before the (slow) env build
+    if preset.ppo_update == "cuda_graph":  # asked before the (slow) env build; GraphedPPO asks again
+        from warp_humanoid.ppo import cuda_graph_unsupported
+
+        problem = cuda_graph_unsupported(device, args.distributed)
+        if problem:
+            raise SystemExit(f"error: --ppo {problem}")
     num_envs = args.num_envs or preset.num_envs
     if num_envs < 1:
         raise SystemExit(f"error: --num-envs must be >= 1, got {num_envs}")

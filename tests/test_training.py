@@ -207,7 +207,7 @@ def test_scale_action_std_for_both_parameterisations_and_bad_input(tmp_path):
     assert r.returncode != 0 and "needs --resume or --init-from" in r.stderr
     r = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--device", "cpu", "--ppo", "ppo_update=cuda_graph",
                    check=False)
-    assert r.returncode != 0 and "ppo_update=cuda_graph needs one CUDA device" in r.stderr and "'cpu'" in r.stderr
+    assert r.returncode != 0 and "ppo_update 'cuda_graph' needs a CUDA device" in r.stderr and "'cpu'" in r.stderr
 
 
 def test_export_onnx_and_torchscript_reproduce_torch_policy(trained_run, tmp_path):

@@ -47,6 +47,16 @@ PPO_UPDATES = {"rsl_rl": "PPO", "sync_free": "warp_humanoid.ppo:SyncFreePPO",
 _LR_MIN, _LR_MAX, _LR_FACTOR = 1e-5, 1e-2, 1.5  # RSL-RL 5.5's adaptive-schedule constants
 
 
+def cuda_graph_unsupported(device: str | torch.device, multi_gpu: bool) -> str | None:
+    """Why ``GraphedPPO`` cannot run on ``device`` (``multi_gpu``: data-parallel ranks), or None.
+    Shared by the class and by ``scripts/train.py``, which asks before its slow env build."""
+    if torch.device(device).type != "cuda":
+        return f"ppo_update 'cuda_graph' needs a CUDA device, got {str(device)!r}; use 'sync_free' or 'rsl_rl'"
+    if multi_gpu:
+        return "ppo_update 'cuda_graph' does not capture the multi-GPU gradient all-reduce; use 'sync_free'"
+    return None
+
+
 class SyncFreePPO(PPO):
     """``rsl_rl.algorithms.PPO`` whose ``update`` keeps losses and learning rate on the device."""
 
@@ -213,11 +223,9 @@ class GraphedPPO(SyncFreePPO):
 
     def __init__(self, *args, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        if torch.device(self.device).type != "cuda":
-            raise ValueError(f"GraphedPPO (ppo_update 'cuda_graph') needs a CUDA device, got {self.device!r}; "
-                             "use ppo_update 'sync_free' or 'rsl_rl'")
-        if self.is_multi_gpu:
-            raise ValueError("GraphedPPO does not capture the multi-GPU gradient all-reduce; use 'sync_free'")
+        problem = cuda_graph_unsupported(self.device, self.is_multi_gpu)
+        if problem:
+            raise ValueError(f"GraphedPPO: {problem}")
         if self.actor.is_recurrent or self.critic.is_recurrent:
             raise ValueError("GraphedPPO needs feed-forward actor and critic (fixed mini-batch shapes)")
         params = [p for group in self.optimizer.param_groups for p in group["params"]]
