@@ -60,7 +60,7 @@ class HumanoidVecEnv(VecEnv):
         self.wp_device = wp.get_device(device)
         self.device = str(wp.device_to_torch(self.wp_device))
         self.num_envs = N = cfg.num_envs
-        preload_step_modules(self.wp_device)   # cold start: compile the step's modules in parallel
+        preload_step_modules(self.wp_device)   # CPU cold start: the step's modules compiled in parallel (no-op on CUDA)
         self.sim = sim = Simulation(cfg.variant, N, self.wp_device, cfg.nconmax, cfg.njmax, cfg.size_safety_factor,
                                           cfg.timestep)
         mjm = sim.mjm
