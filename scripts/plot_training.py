@@ -5,6 +5,7 @@
     python scripts/plot_training.py --run logs/sym6/A --list-tags
 
 ``LABEL=DIR`` groups runs: runs with the same label (seeds) are drawn as mean and min-max band.
+``DIR,DIR2`` is one run in segments, DIR2 resumed from DIR's last checkpoint (``train.py --resume``).
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ DEFAULT_TAGS = ("Train/mean_reward", "Train/mean_episode_length", "Episode_Rewar
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--run", action="append", required=True, metavar="[LABEL=]DIR", help="run directory (repeatable)")
+    ap.add_argument("--run", action="append", required=True, metavar="[LABEL=]DIR[,DIR2...]",
+                    help="run directory (repeatable); DIR,DIR2: one run resumed in a second directory")
     ap.add_argument("--tag", action="append", help=f"scalar tag (repeatable; default: {', '.join(DEFAULT_TAGS)})")
     ap.add_argument("--out", help="output PNG")
     ap.add_argument("--title", default="")
@@ -32,9 +34,10 @@ def main(argv=None) -> int:
     runs = []
     for item in args.run:
         label, sep, path = item.partition("=")
-        runs.append((label, path) if sep else (Path(item).name, item))
+        label, path = (label, path) if sep else (Path(item.split(",")[0]).name, item)
+        runs.append((label, path.split(",")))
     if args.list_tags:
-        print("\n".join(sorted(read_scalars(runs[0][1]))))
+        print("\n".join(sorted(read_scalars(runs[0][1][0]))))
         return 0
     if not args.out:
         ap.error("--out is required (or --list-tags)")

@@ -8,14 +8,14 @@ import pytest
 from warp_humanoid.training_curves import load_curve, plot_curves, read_scalars, smooth
 
 
-def _fake_run(path, num_envs, steps_per_env, values):
+def _fake_run(path, num_envs, steps_per_env, values, first_iteration=0):
     from torch.utils.tensorboard import SummaryWriter
 
     path.mkdir(parents=True)
     (path / "config.json").write_text(json.dumps({"num_envs": num_envs, "world_size": 1,
                                                   "train_cfg": {"num_steps_per_env": steps_per_env}}))
     w = SummaryWriter(log_dir=str(path))
-    for it, v in enumerate(values):
+    for it, v in enumerate(values, start=first_iteration):
         w.add_scalar("Train/mean_reward", v, it)
     w.close()
     return path
@@ -31,6 +31,19 @@ def test_curves_are_read_back_on_an_environment_step_axis(tmp_path):
         load_curve(run, "Train/nope")
     with pytest.raises(FileNotFoundError, match="no TensorBoard event files"):
         read_scalars(tmp_path)
+
+
+def test_a_resumed_run_joins_its_segments(tmp_path):
+    a = _fake_run(tmp_path / "a", 8, 4, [1.0, 2.0])
+    b = _fake_run(tmp_path / "b", 8, 4, [5.0, 6.0, 7.0], first_iteration=2)  # train.py --resume a/model_1.pt
+    c = load_curve([a, b], "Train/mean_reward", "absmod")
+    np.testing.assert_array_equal(c.steps, np.arange(5) * 32)
+    np.testing.assert_allclose(c.values, [1.0, 2.0, 5.0, 6.0, 7.0])
+    with pytest.raises(ValueError, match="in the order they ran"):
+        load_curve([b, a], "Train/mean_reward")
+    other = _fake_run(tmp_path / "c", 16, 4, [1.0], first_iteration=5)
+    with pytest.raises(ValueError, match="steps per iteration"):
+        load_curve([a, other], "Train/mean_reward")
 
 
 def test_smoothing_is_a_trailing_mean():

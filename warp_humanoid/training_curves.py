@@ -51,12 +51,30 @@ def read_scalars(run_dir: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]
             for tag, v in merged.items()}
 
 
-def load_curve(run_dir: str | Path, tag: str, label: str | None = None) -> Curve:
-    scalars = read_scalars(run_dir)
-    if tag not in scalars:
-        raise KeyError(f"run {str(run_dir)!r} has no scalar {tag!r}; it has: {', '.join(sorted(scalars))}")
-    it, vals = scalars[tag]
-    return Curve(label or Path(run_dir).name, tag, it * steps_per_iteration(run_dir), vals)
+def load_curve(run_dir: str | Path | list[str | Path], tag: str, label: str | None = None) -> Curve:
+    """``tag`` of one run. A list of directories is one run in segments, each resumed from the
+    previous one's checkpoint (``train.py --resume`` into a new ``--log-dir``): RSL-RL numbers
+    the iterations of a resumed run on from the checkpoint's, so the segments join on one axis."""
+    dirs = [run_dir] if isinstance(run_dir, (str, Path)) else list(run_dir)
+    if not dirs:
+        raise ValueError("load_curve needs at least one run directory")
+    per_it = {steps_per_iteration(d) for d in dirs}
+    if len(per_it) > 1:
+        raise ValueError(f"segments {[str(d) for d in dirs]} differ in environment steps per iteration "
+                         f"({sorted(per_it)}): they are not one run resumed")
+    merged: dict[int, float] = {}
+    for d in dirs:
+        scalars = read_scalars(d)
+        if tag not in scalars:
+            raise KeyError(f"run {str(d)!r} has no scalar {tag!r}; it has: {', '.join(sorted(scalars))}")
+        it, vals = scalars[tag]
+        if merged and it.size and it[0] <= max(merged):
+            raise ValueError(f"segment {str(d)!r} starts at iteration {it[0]}, not after the previous "
+                             f"segment's last ({max(merged)}): give the segments in the order they ran")
+        merged.update(zip(it.tolist(), vals.tolist()))
+    it = np.array(sorted(merged), dtype=np.int64)
+    vals = np.array([merged[k] for k in it.tolist()], dtype=np.float64)
+    return Curve(label or Path(dirs[0]).name, tag, it * per_it.pop(), vals)
 
 
 def smooth(values: np.ndarray, window: int) -> np.ndarray:
