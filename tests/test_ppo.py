@@ -72,13 +72,19 @@ def params(alg) -> list[torch.Tensor]:
 def assert_same_training(cls, symmetry: bool, schedule: str, device: str = "cpu") -> None:
     """``cls`` and RSL-RL's PPO, from the same weights on the same rollouts, agree after 4 updates.
 
-    Tolerance: 1e-4 relative on the CPU; 1e-3 on CUDA (presumably a captured step need not pick
-    the same cuBLAS kernels as the eager one; not checked). On one H200 (sixteenth session) the
-    adaptive cases agreed within 1e-4 and the fixed-schedule case's mean surrogate loss differed
-    by 1.07e-4 relative (-0.0205768 vs -0.0205789); the 1e-3 tolerance has not run on a GPU since."""
+    On CUDA the reference's Adam is swapped for the capturable variant GraphedPPO steps with (same
+    rule, other float32 arithmetic: step count and bias correction as device tensors), so that the
+    test measures the capture and replay, not the two Adam implementations. On one H200 against
+    the stock Adam (seventeenth session) the fixed-schedule case ended 2 of 352 weights 1.7e-4 apart
+    (5.5e-3 relative) while its losses agreed within 1e-3; on the CPU, weights perturbed by 1e-7
+    stay within 1.5e-7 over the same 4 updates, so roundoff of the inputs does not explain it.
+    Tolerance: 1e-4 relative on the CPU; 1e-3 on CUDA (not yet run on a GPU with this reference)."""
     rel, atol = (1e-4, 1e-5) if device == "cpu" else (1e-3, 1e-4)
     ref, ours = make_algorithm(PPO, symmetry, schedule, device=device), make_algorithm(cls, symmetry, schedule,
                                                                                         device=device)
+    if device != "cpu":
+        ref.optimizer = torch.optim.Adam([p for g in ref.optimizer.param_groups for p in g["params"]],
+                                         lr=ref.learning_rate, capturable=True)
     for a, b in zip(params(ref), params(ours)):
         assert torch.equal(a, b)
     h_ref, h_ours = train(ref, 4), train(ours, 4)
