@@ -142,7 +142,8 @@ def main(argv=None) -> int:
     from warp_humanoid.distributed import (DistributedRunner, RankInfo, bind_device, cleanup, rank_device,
                                            rank_info, rank_seed)
     from warp_humanoid.training import (Runner, check_action_std_scale, check_checkpoint_matches, get_preset,
-                                        override_fields, read_checkpoint, scale_action_std, train_config)
+                                        override_fields, read_checkpoint, resolve_ppo_update, scale_action_std,
+                                        train_config)
 
     if args.list_tasks:
         for name in task_names():
@@ -160,6 +161,11 @@ def main(argv=None) -> int:
         bind_device(device)
     try:
         preset = override_fields(get_preset(args.preset or ("fast" if device.startswith("cuda") else "paper")), args.ppo)
+    except ValueError as e:
+        raise SystemExit(f"error: --ppo {e}")
+    try:  # "auto" (the fast preset's): the CUDA-graph update on one CUDA device, RSL-RL's elsewhere
+        preset = dataclasses.replace(preset, ppo_update=resolve_ppo_update(preset.ppo_update, device,
+                                                                           args.distributed))
     except ValueError as e:
         raise SystemExit(f"error: --ppo {e}")
     if preset.ppo_update == "cuda_graph":  # asked before the (slow) env build; GraphedPPO asks again
@@ -206,7 +212,7 @@ def main(argv=None) -> int:
     clock.lap("environment")
     if ckpt is not None:
         check_checkpoint_matches(ckpt, ckpt_path, obs["policy"].shape[1], env.num_actions, args.task)
-    cfg = train_config(preset, num_envs)
+    cfg = train_config(preset, num_envs, device, args.distributed)
     iterations = args.max_iterations or preset.iterations(num_envs * rank.world_size, args.timesteps)
 
     stamp = dt.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
@@ -233,7 +239,7 @@ def main(argv=None) -> int:
         ranks = f" x {rank.world_size} ranks" if rank.is_distributed else ""
         print(f"[train] task {args.task} on {device}: {num_envs} worlds{ranks} x {cfg['num_steps_per_env']} steps, "
               f"{iterations} iterations ({iterations * num_envs * rank.world_size * cfg['num_steps_per_env']:,} "
-              f"env steps) -> {log_dir}")
+              f"env steps), PPO update '{preset.ppo_update}' -> {log_dir}")
     install_stop_signals()
     clock.lap("runner")
     status = 0

@@ -351,6 +351,20 @@ def test_preset_overrides_parse_types_and_reject_unknown_fields():
         override_fields(p, ["num_mini_batches=eight"])
 
 
+def test_auto_ppo_update_is_the_cuda_graph_one_only_on_one_cuda_device():
+    from warp_humanoid.training import get_preset, resolve_ppo_update, train_config
+
+    assert get_preset("fast").ppo_update == "auto" and get_preset("paper").ppo_update == "rsl_rl"
+    assert resolve_ppo_update("auto", "cuda:0") == "cuda_graph"
+    assert resolve_ppo_update("auto", "cuda:1", multi_gpu=True) == "rsl_rl"  # no captured all-reduce
+    assert resolve_ppo_update("auto", "cpu") == "rsl_rl"
+    assert resolve_ppo_update("sync_free", "cuda:0") == "sync_free"  # an explicit choice stays
+    with pytest.raises(ValueError, match="not one of: rsl_rl, sync_free, cuda_graph, auto"):
+        resolve_ppo_update("graph", "cuda:0")
+    assert train_config(get_preset("fast"), 4096)["algorithm"]["class_name"] == "PPO"  # device defaults to cpu
+    assert train_config(get_preset("fast"), 4096, "cuda")["algorithm"]["class_name"].endswith(":GraphedPPO")
+
+
 def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_path):
     d, _, _ = trained_run
     spec_path = ROOT / "scripts" / "reproduce.py"

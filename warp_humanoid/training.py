@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 from rsl_rl.runners import OnPolicyRunner
 
-from .ppo import PPO_UPDATES
+from .ppo import PPO_UPDATES, cuda_graph_unsupported
 from .symmetry import AUGMENT_FUNC
 
 @dataclass
@@ -60,12 +60,11 @@ class PPOPreset:
     ``scripts/train.py --reward`` (which wins on the same key); () = the task's Table 2 reward."""
     ppo_update: str = "rsl_rl"
     """Which class runs the PPO update (``warp_humanoid.ppo``; the same update in all three):
-    ``rsl_rl`` (RSL-RL's ``PPO``), ``sync_free`` (no host waits inside the mini-batch loop) or
-    ``cuda_graph`` (each mini-batch step one CUDA-graph replay; CUDA only). Measured on one H200
-    (docs/performance.md, sixteenth session): a fast-preset update took 27 ms with ``cuda_graph``
-    against 192 ms (``rsl_rl``) and 172 ms (``sync_free``). ``rsl_rl`` stays the default until
-    ``cuda_graph``'s policies are shown to meet the gait targets over several seeds (one run so far:
-    6 of 7, clock agreement 83-84 % against 85 %)."""
+    ``rsl_rl`` (RSL-RL's ``PPO``), ``sync_free`` (no host waits inside the mini-batch loop),
+    ``cuda_graph`` (each mini-batch step one CUDA-graph replay; one CUDA device only) or ``auto``
+    (``cuda_graph`` where it can run, else ``rsl_rl``; ``resolve_ppo_update``). Measured on one
+    H200 (docs/performance.md, sixteenth session): a fast-preset update took 27 ms with
+    ``cuda_graph`` against 192 ms (``rsl_rl``) and 172 ms (``sync_free``)."""
     physics_dt: float | None = None
     """Physics timestep [s] for training (``scripts/train.py --timestep`` overrides it); None keeps
     the model's 1 ms. Decimation follows, so the control period stays 25 ms."""
@@ -89,7 +88,7 @@ standard deviation is noise of half the range (about 1.2 rad on hip pitch), whic
 over within a few steps. A choice, not yet tuned by measurement."""
 
 FAST = dataclasses.replace(FAST24, num_steps_per_env=6, gamma=0.95, desired_kl=0.02, symmetry=True,
-                           physics_dt=0.0025, save_interval=100,
+                           physics_dt=0.0025, save_interval=100, ppo_update="auto",
                            reward=("w_orientation=-0.5", "w_leg_overlap=-0.2"))
 """Measured on one NVIDIA H200, 10 M steps of ``wbc_varying`` from scratch with absmod tracking,
 evaluated deterministically at 1 ms (docs/performance.md and docs/results.md, twelfth session): with
@@ -103,7 +102,12 @@ run, symmetry augmentation of all but one (seed 0 without it walked too, less ev
 Its reward overrides (fourteenth session, one H200): with Table 2's orientation weight -0.07 those
 policies swayed the pelvis 2.8-5.1 deg RMS (roll) and two of three let the leg boxes overlap; with
 orientation -0.5 and an overlap penalty of -0.2 per step, three seeds of the same 10 M steps meet
-every sym6-style target on schedule b (pelvis roll 0.5-0.7 deg RMS, no overlap, clock 97-99 %)."""
+every sym6-style target on schedule b (pelvis roll 0.5-0.7 deg RMS, no overlap, clock 97-99 %).
+
+``ppo_update="auto"`` (seventeenth session, one H200): on one CUDA device the update is a CUDA-graph
+replay. The same 10 M steps took 85-89 s warm against 137-140 s with RSL-RL's update, and two of
+three seeds met every sym6-style target on schedule b (the third missed clock agreement, 83 / 84 %
+against 85 %); with RSL-RL's update three of three did (fourteenth session)."""
 
 
 _PRESETS_BY_NAME = {"paper": PAPER, "fast": FAST, "fast24": FAST24}
@@ -146,17 +150,27 @@ def override_fields(obj, items: list[str]):
     return dataclasses.replace(obj, **changes)
 
 
-def train_config(preset: PPOPreset, num_envs: int | None = None) -> dict:
+def resolve_ppo_update(name: str, device: str, multi_gpu: bool = False) -> str:
+    """The update class to use: ``auto`` becomes ``cuda_graph`` on one CUDA device (GraphedPPO,
+    about 7x faster there) and ``rsl_rl`` elsewhere (CPU, data-parallel ranks); other names stay."""
+    if name not in PPO_UPDATES and name != "auto":
+        raise ValueError(f"ppo_update {name!r} is not one of: {', '.join((*PPO_UPDATES, 'auto'))}")
+    if name != "auto":
+        return name
+    return "rsl_rl" if cuda_graph_unsupported(device, multi_gpu) else "cuda_graph"
+
+
+def train_config(preset: PPOPreset, num_envs: int | None = None, device: str = "cpu", multi_gpu: bool = False) -> dict:
     """The flat RSL-RL 5.5 train config (see NOTES.md: ``obs_groups`` with ``actor``/``critic``,
-    ``MLPModel`` actor and critic, ``GaussianDistribution``; observation normalisation by RSL-RL)."""
+    ``MLPModel`` actor and critic, ``GaussianDistribution``; observation normalisation by RSL-RL).
+    ``device`` and ``multi_gpu`` resolve ``ppo_update="auto"`` (``resolve_ppo_update``)."""
     n = num_envs or preset.num_envs
-    if preset.ppo_update not in PPO_UPDATES:
-        raise ValueError(f"ppo_update {preset.ppo_update!r} is not one of: {', '.join(PPO_UPDATES)}")
+    update = resolve_ppo_update(preset.ppo_update, device, multi_gpu)
     if (n * preset.num_steps_per_env) % preset.num_mini_batches:
         raise ValueError(f"num_envs x num_steps_per_env = {n * preset.num_steps_per_env} is not divisible by "
                          f"num_mini_batches = {preset.num_mini_batches}")
     algorithm = {
-        "class_name": PPO_UPDATES[preset.ppo_update], "num_learning_epochs": preset.num_learning_epochs,
+        "class_name": PPO_UPDATES[update], "num_learning_epochs": preset.num_learning_epochs,
         "num_mini_batches": preset.num_mini_batches, "clip_param": preset.clip_param, "gamma": preset.gamma,
         "lam": preset.lam, "value_loss_coef": preset.value_loss_coef, "entropy_coef": preset.entropy_coef,
         "learning_rate": preset.learning_rate, "max_grad_norm": preset.max_grad_norm,
