@@ -105,9 +105,9 @@ orientation -0.5 and an overlap penalty of -0.2 per step, three seeds of the sam
 every sym6-style target on schedule b (pelvis roll 0.5-0.7 deg RMS, no overlap, clock 97-99 %).
 
 ``ppo_update="auto"`` (seventeenth session, one H200): on one CUDA device the update is a CUDA-graph
-replay. The same 10 M steps took 85-89 s warm against 137-140 s with RSL-RL's update, and two of
-three seeds met every sym6-style target on schedule b (the third missed clock agreement, 83 / 84 %
-against 85 %); with RSL-RL's update three of three did (fourteenth session)."""
+replay. The same 10 M steps took 85-89 s warm against 137-152 s with RSL-RL's update. Two of three
+seeds met every sym6-style target on schedule b (the third missed clock agreement, 83 / 84 %
+against 85 %). With RSL-RL's update three of four did (the fourth had 13 leg-overlap events)."""
 
 
 _PRESETS_BY_NAME = {"paper": PAPER, "fast": FAST, "fast24": FAST24}
@@ -152,7 +152,7 @@ def override_fields(obj, items: list[str]):
 
 def resolve_ppo_update(name: str, device: str, multi_gpu: bool = False) -> str:
     """The update class to use: ``auto`` becomes ``cuda_graph`` on one CUDA device (GraphedPPO,
-    about 7x faster there) and ``rsl_rl`` elsewhere (CPU, data-parallel ranks); other names stay."""
+    whose update is about 7x faster there) and ``rsl_rl`` elsewhere (CPU, data-parallel ranks); other names stay."""
     if name not in PPO_UPDATES and name != "auto":
         raise ValueError(f"ppo_update {name!r} is not one of: {', '.join((*PPO_UPDATES, 'auto'))}")
     if name != "auto":
