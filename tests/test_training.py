@@ -413,6 +413,7 @@ def test_reward_overrides_are_validated_by_the_reward_config():
 
 COMMITTED = {  # task -> (evaluated schedule or None, duration [s], checked segment, its v_x command [m/s])
     "sym6": (None, 4.0, 0, 6 / 3.6),
+    "sym6_noclock": (None, 4.0, 0, 6 / 3.6),  # Fig. 11's ablation: walks, but not the clocked 2 Hz gait
     "wbc6": (None, 4.0, 0, 6 / 3.6),
     "sym10": (None, 4.0, 0, 10 / 3.6),
     "wbc10": (None, 4.0, 0, 10 / 3.6),
