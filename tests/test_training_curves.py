@@ -41,9 +41,10 @@ def test_a_resumed_run_joins_its_segments(tmp_path):
     np.testing.assert_allclose(c.values, [1.0, 2.0, 5.0, 6.0, 7.0])
     with pytest.raises(ValueError, match="in the order they ran"):
         load_curve([b, a], "Train/mean_reward")
-    other = _fake_run(tmp_path / "c", 16, 4, [1.0], first_iteration=5)
-    with pytest.raises(ValueError, match="steps per iteration"):
-        load_curve([a, other], "Train/mean_reward")
+    gpu = _fake_run(tmp_path / "c", 64, 4, [8.0, 9.0], first_iteration=5)  # a faster stage, resumed from b
+    c = load_curve([a, b, gpu], "Train/mean_reward")
+    np.testing.assert_array_equal(c.steps, [0, 32, 64, 96, 128, 128 + 256, 128 + 512])
+    np.testing.assert_allclose(c.values, [1.0, 2.0, 5.0, 6.0, 7.0, 8.0, 9.0])
 
 
 def test_smoothing_is_a_trailing_mean():

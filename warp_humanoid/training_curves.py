@@ -54,27 +54,35 @@ def read_scalars(run_dir: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]
 def load_curve(run_dir: str | Path | list[str | Path], tag: str, label: str | None = None) -> Curve:
     """``tag`` of one run. A list of directories is one run in segments, each resumed from the
     previous one's checkpoint (``train.py --resume`` into a new ``--log-dir``): RSL-RL numbers
-    the iterations of a resumed run on from the checkpoint's, so the segments join on one axis."""
+    the iterations of a resumed run on from the checkpoint's, so the segments join on one axis.
+    Segments may differ in worlds or steps per iteration (a CPU stage, then a GPU one): each
+    iteration counts the environment steps of its own segment; iterations before the first
+    segment's first logged one are counted at that segment's rate."""
     dirs = [run_dir] if isinstance(run_dir, (str, Path)) else list(run_dir)
     if not dirs:
         raise ValueError("load_curve needs at least one run directory")
-    per_it = {steps_per_iteration(d) for d in dirs}
-    if len(per_it) > 1:
-        raise ValueError(f"segments {[str(d) for d in dirs]} differ in environment steps per iteration "
-                         f"({sorted(per_it)}): they are not one run resumed")
-    merged: dict[int, float] = {}
+    steps, values = [], []
+    last_it, last_step = None, 0
     for d in dirs:
         scalars = read_scalars(d)
         if tag not in scalars:
             raise KeyError(f"run {str(d)!r} has no scalar {tag!r}; it has: {', '.join(sorted(scalars))}")
         it, vals = scalars[tag]
-        if merged and it.size and it[0] <= max(merged):
+        if not it.size:
+            continue
+        per_it = steps_per_iteration(d)
+        if last_it is None:
+            x = it * per_it
+        elif it[0] <= last_it:
             raise ValueError(f"segment {str(d)!r} starts at iteration {it[0]}, not after the previous "
-                             f"segment's last ({max(merged)}): give the segments in the order they ran")
-        merged.update(zip(it.tolist(), vals.tolist()))
-    it = np.array(sorted(merged), dtype=np.int64)
-    vals = np.array([merged[k] for k in it.tolist()], dtype=np.float64)
-    return Curve(label or Path(dirs[0]).name, tag, it * per_it.pop(), vals)
+                             f"segment's last ({last_it}): give the segments in the order they ran")
+        else:
+            x = last_step + (it - last_it) * per_it
+        steps.append(x)
+        values.append(vals)
+        last_it, last_step = int(it[-1]), int(x[-1])
+    return Curve(label or Path(dirs[0]).name, tag, np.concatenate(steps).astype(np.int64),
+                 np.concatenate(values).astype(np.float64))
 
 
 def smooth(values: np.ndarray, window: int) -> np.ndarray:
