@@ -151,6 +151,7 @@ def test_resume_continues_at_the_next_iteration(trained_run):
     assert steps_after > steps_before
     cfg = json.loads((resumed / "config.json").read_text())
     assert cfg["train_cfg"]["algorithm"]["class_name"] == "warp_humanoid.ppo:SyncFreePPO"
+    assert cfg["preset"]["ppo_update"] == "sync_free" and "PPO update 'sync_free'" in out
     assert isinstance(ck["optimizer_state_dict"]["param_groups"][0]["lr"], float)  # loads into either class
 
 
