@@ -250,7 +250,7 @@ def train_split(env, iterations: int, ppo_update: str = "rsl_rl") -> dict:
 
     from warp_humanoid.training import FAST, Runner, train_config
 
-    cfg = train_config(dataclasses.replace(FAST, ppo_update=ppo_update), env.num_envs)
+    cfg = train_config(dataclasses.replace(FAST, ppo_update=ppo_update), env.num_envs, env.device)
     with contextlib.redirect_stdout(io.StringIO()):  # RSL-RL prints the networks; keep --json output parseable
         runner = Runner(env, cfg, log_dir=None, device=env.device)
     alg, T = runner.alg, cfg["num_steps_per_env"]

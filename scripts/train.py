@@ -163,17 +163,11 @@ def main(argv=None) -> int:
         preset = override_fields(get_preset(args.preset or ("fast" if device.startswith("cuda") else "paper")), args.ppo)
     except ValueError as e:
         raise SystemExit(f"error: --ppo {e}")
-    try:  # "auto" (the fast preset's): the CUDA-graph update on one CUDA device, RSL-RL's elsewhere
+    try:  # before the (slow) env build: "auto" picks the update class, "cuda_graph" off one GPU is refused
         preset = dataclasses.replace(preset, ppo_update=resolve_ppo_update(preset.ppo_update, device,
                                                                            args.distributed))
     except ValueError as e:
         raise SystemExit(f"error: --ppo {e}")
-    if preset.ppo_update == "cuda_graph":  # asked before the (slow) env build; GraphedPPO asks again
-        from warp_humanoid.ppo import cuda_graph_unsupported
-
-        problem = cuda_graph_unsupported(device, args.distributed)
-        if problem:
-            raise SystemExit(f"error: --ppo {problem}")
     num_envs = args.num_envs or preset.num_envs
     if num_envs < 1:
         raise SystemExit(f"error: --num-envs must be >= 1, got {num_envs}")

@@ -360,6 +360,11 @@ def test_auto_ppo_update_is_the_cuda_graph_one_only_on_one_cuda_device():
     assert resolve_ppo_update("auto", "cuda:1", multi_gpu=True) == "rsl_rl"  # no captured all-reduce
     assert resolve_ppo_update("auto", "cpu") == "rsl_rl"
     assert resolve_ppo_update("sync_free", "cuda:0") == "sync_free"  # an explicit choice stays
+    assert resolve_ppo_update("cuda_graph", "cuda:0") == "cuda_graph"
+    with pytest.raises(ValueError, match="'cuda_graph' needs a CUDA device, got 'cpu'"):
+        resolve_ppo_update("cuda_graph", "cpu")
+    with pytest.raises(ValueError, match="does not capture the multi-GPU gradient all-reduce"):
+        resolve_ppo_update("cuda_graph", "cuda:0", multi_gpu=True)
     with pytest.raises(ValueError, match="not one of: rsl_rl, sync_free, cuda_graph, auto"):
         resolve_ppo_update("graph", "cuda:0")
     assert train_config(get_preset("fast"), 4096)["algorithm"]["class_name"] == "PPO"  # device defaults to cpu

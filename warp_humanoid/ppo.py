@@ -49,7 +49,8 @@ _LR_MIN, _LR_MAX, _LR_FACTOR = 1e-5, 1e-2, 1.5  # RSL-RL 5.5's adaptive-schedule
 
 def cuda_graph_unsupported(device: str | torch.device, multi_gpu: bool) -> str | None:
     """Why ``GraphedPPO`` cannot run on ``device`` (``multi_gpu``: data-parallel ranks), or None.
-    Shared by the class and by ``scripts/train.py``, which asks before its slow env build."""
+    Shared by the class and by ``training.resolve_ppo_update`` (which ``scripts/train.py`` calls
+    before its slow env build)."""
     if torch.device(device).type != "cuda":
         return f"ppo_update 'cuda_graph' needs a CUDA device, got {str(device)!r}; use 'sync_free' or 'rsl_rl'"
     if multi_gpu:

@@ -151,13 +151,18 @@ def override_fields(obj, items: list[str]):
 
 
 def resolve_ppo_update(name: str, device: str, multi_gpu: bool = False) -> str:
-    """The update class to use: ``auto`` becomes ``cuda_graph`` on one CUDA device (GraphedPPO,
-    whose update is about 7x faster there) and ``rsl_rl`` elsewhere (CPU, data-parallel ranks); other names stay."""
+    """The update class to use on ``device``: ``auto`` becomes ``cuda_graph`` on one CUDA device
+    (GraphedPPO, whose update is about 7x faster there) and ``rsl_rl`` elsewhere (CPU,
+    data-parallel ranks); other names stay, but ``cuda_graph`` where it cannot run is refused
+    (ValueError saying why), so ``scripts/train.py`` can ask before its slow env build."""
     if name not in PPO_UPDATES and name != "auto":
         raise ValueError(f"ppo_update {name!r} is not one of: {', '.join((*PPO_UPDATES, 'auto'))}")
-    if name != "auto":
-        return name
-    return "rsl_rl" if cuda_graph_unsupported(device, multi_gpu) else "cuda_graph"
+    problem = cuda_graph_unsupported(device, multi_gpu) if name in ("auto", "cuda_graph") else None
+    if name == "auto":
+        return "rsl_rl" if problem else "cuda_graph"
+    if problem:
+        raise ValueError(problem)
+    return name
 
 
 def train_config(preset: PPOPreset, num_envs: int | None = None, device: str = "cpu", multi_gpu: bool = False) -> dict:
