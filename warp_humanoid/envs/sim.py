@@ -54,8 +54,9 @@ def preload_step_modules(device: wp.context.Device | str, max_workers: Optional[
     NVIDIA H200 (sixteenth session, docs/performance.md): after ``wp.force_load`` of these modules
     with 12 threads, the environment's CUDA-graph capture fails (Warp CUDA error 906, a memset on
     the legacy stream while a stream is captured); with one thread, or without the preload, it
-    succeeds. Their parallel compile took 18.0 s there against 31.2 s one after another, so the
-    GPU gives up about 13 s of a cold start, and nothing with a warm cache.
+    succeeds. Their parallel compile took 18.0 s there against 31.2 s one after another. On CUDA
+    ``envs/precompile.py`` compiles every module of the step, the generated ones too, in worker
+    processes instead.
     """
     device = wp.get_device(device)
     if device.is_cuda or device.alias in _preloaded_devices:
