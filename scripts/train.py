@@ -126,9 +126,10 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "w_termination=-20 (fields of warp_humanoid.rewards.RewardConfig; after the preset's own "
                          "reward overrides, e.g. the fast preset's w_orientation=-0.5 w_leg_overlap=-0.2; "
                          "recorded in config.json)")
-    ap.add_argument("--serial-compile", action="store_true",
-                    help="CUDA: with an empty Warp kernel cache, compile the modules lazily in this process, one "
-                         "after another, instead of in parallel worker processes first (EnvConfig.parallel_compile)")
+    ap.add_argument("--parallel-compile", action="store_true",
+                    help="CUDA, empty Warp kernel cache: compile the environment's Warp modules in parallel worker "
+                         "processes first, instead of one after another at their first launches "
+                         "(EnvConfig.parallel_compile; not yet measured on a GPU)")
     ap.add_argument("--distributed", action="store_true",
                     help="data-parallel PPO under torchrun: one process per GPU (cuda:LOCAL_RANK, NCCL) or, with "
                          "--device cpu, per CPU process (gloo); --num-envs is per rank, seeds are seed + rank, "
@@ -204,8 +205,8 @@ def main(argv=None) -> int:
         except ValueError as e:
             raise SystemExit(f"error: --reward {e}")
     clock.lap("imports and set-up")
-    if args.serial_compile:
-        env_overrides["parallel_compile"] = False
+    if args.parallel_compile:
+        env_overrides["parallel_compile"] = True
     env = make_env(args.task, num_envs=num_envs, device=device, seed=seed, **env_overrides)
     obs = env.get_observations()
     clock.lap("environment")

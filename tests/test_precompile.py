@@ -80,3 +80,14 @@ def test_workers_compile_every_module_the_environment_launches(tmp_path):
     assert summary["errors"] == []
     assert summary["recorded"] >= 40 and summary["modules"] == summary["recorded"]
     assert result["new"] == [], f"compiled after the workers: {result['new']}"
+
+
+def test_workers_past_the_timeout_are_killed_and_reported():
+    """A worker that does not finish (here: 0.2 s is too short to import Warp) is killed, and
+    the summary reports it instead of the caller waiting on it."""
+    cfg = make_task_config("wbc_varying", num_envs=4)
+    summary = pc.compile_in_workers(cfg, "cpu", 2, timeout_s=0.2)
+    assert summary["modules"] == 0 and len(summary["errors"]) == 2
+    assert all("killed after the timeout" in e for e in summary["errors"])
+    with pytest.raises(ValueError, match="timeout_s must be > 0"):
+        pc.compile_in_workers(cfg, "cpu", 1, timeout_s=0)

@@ -73,10 +73,12 @@ class EnvConfig:
     """Capture the control step once as a graph and replay it: a CUDA graph on GPU, Warp's CPU
     capture on the CPU (which skips the per-launch Python cost: about 5x faster mujoco_warp steps
     measured on this project's 2-core CI machine). False runs every launch eagerly."""
-    parallel_compile: bool = True
+    parallel_compile: bool = False
     """CUDA only: with an empty Warp kernel cache, compile the modules this environment launches
     in parallel worker processes before building it (``envs/precompile.py``), instead of one
-    after another at their first launches. Does nothing once they are cached, or on a CPU."""
+    after another at their first launches. Does nothing once they are cached, or on a CPU.
+    Off by default until it has run on a GPU (checked on the CPU device only; the threaded
+    preload before it broke the CUDA-graph capture the first time it ran on a GPU)."""
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:

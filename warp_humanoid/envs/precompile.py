@@ -20,6 +20,8 @@ processes do it:
    kernel cache;
 3. the training process, which waited, finds every module in the cache.
 
+Opt-in (``EnvConfig.parallel_compile``, ``train.py --parallel-compile``) until measured on a GPU.
+
 A stamp file in Warp's kernel cache directory, named by a hash of what decides the modules
 (package and model sources, the environment config with the seed dropped, the Warp,
 mujoco_warp and MuJoCo versions, the GPU), lets a warm start skip the workers. A stale stamp
@@ -155,13 +157,16 @@ def stamp_path(cfg: EnvConfig, device: str) -> Path:
     return Path(wp.config.kernel_cache_dir) / _STAMP_DIR / hashlib.sha256(key.encode()).hexdigest()[:32]
 
 
-def compile_in_workers(cfg: EnvConfig, device: str, workers: int) -> dict:
+def compile_in_workers(cfg: EnvConfig, device: str, workers: int, timeout_s: float = 300.0) -> dict:
     """Run ``workers`` worker processes that compile ``cfg``'s modules for ``device`` into Warp's
     kernel cache (any device; the workers inherit this process's environment, so
-    ``WARP_CACHE_PATH`` too). Returns ``{"workers", "modules" (compiled or loaded by the workers),
+    ``WARP_CACHE_PATH`` too). Workers still running after ``timeout_s`` (all of them together;
+    the serial cold start takes about 80 s on an H200) are killed and reported. Returns ``{"workers", "modules" (compiled or loaded by the workers),
     "recorded", "seconds", "errors"}``."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an int >= 1, got {workers!r}")
+    if not timeout_s > 0:
+        raise ValueError(f"timeout_s must be > 0 seconds, got {timeout_s!r}")
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="warp_humanoid_claims_") as claim_dir:
         payload = pickle.dumps((cfg, device, claim_dir))
@@ -174,8 +179,13 @@ def compile_in_workers(cfg: EnvConfig, device: str, workers: int) -> dict:
             p.stdin.close()
             procs.append((p, log))
         results, errors = [], []
+        deadline = time.monotonic() + timeout_s
         for p, log in procs:
-            p.wait()
+            try:
+                p.wait(timeout=max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
             log.seek(0)
             text = log.read().decode(errors="replace")
             log.close()
@@ -183,7 +193,8 @@ def compile_in_workers(cfg: EnvConfig, device: str, workers: int) -> dict:
             if p.returncode == 0 and last[0].startswith("{"):
                 results.append(json.loads(last[0]))
             else:
-                errors.append(f"worker exit {p.returncode}: {text[-2000:]}")
+                killed = " (killed after the timeout)" if time.monotonic() >= deadline else ""
+                errors.append(f"worker exit {p.returncode}{killed}: {text[-2000:]}")
     return {"workers": workers, "modules": sum(len(r["loaded"]) for r in results),
             "recorded": max((r["recorded"] for r in results), default=0),
             "seconds": round(time.perf_counter() - t0, 1), "errors": errors}
