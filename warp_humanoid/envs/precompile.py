@@ -161,8 +161,8 @@ def compile_in_workers(cfg: EnvConfig, device: str, workers: int, timeout_s: flo
     """Run ``workers`` worker processes that compile ``cfg``'s modules for ``device`` into Warp's
     kernel cache (any device; the workers inherit this process's environment, so
     ``WARP_CACHE_PATH`` too). Workers still running after ``timeout_s`` (all of them together;
-    the serial cold start takes about 80 s on an H200) are killed and reported. Returns ``{"workers", "modules" (compiled or loaded by the workers),
-    "recorded", "seconds", "errors"}``."""
+    the serial cold start takes about 80 s on an H200) are killed and reported. Returns
+    ``{"workers", "modules" (compiled or loaded by the workers), "recorded", "seconds", "errors"}``."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an int >= 1, got {workers!r}")
     if not timeout_s > 0:
@@ -181,11 +181,13 @@ def compile_in_workers(cfg: EnvConfig, device: str, workers: int, timeout_s: flo
         results, errors = [], []
         deadline = time.monotonic() + timeout_s
         for p, log in procs:
+            killed = ""
             try:
                 p.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+                killed = " (killed after the timeout)"
             log.seek(0)
             text = log.read().decode(errors="replace")
             log.close()
@@ -193,7 +195,6 @@ def compile_in_workers(cfg: EnvConfig, device: str, workers: int, timeout_s: flo
             if p.returncode == 0 and last[0].startswith("{"):
                 results.append(json.loads(last[0]))
             else:
-                killed = " (killed after the timeout)" if time.monotonic() >= deadline else ""
                 errors.append(f"worker exit {p.returncode}{killed}: {text[-2000:]}")
     return {"workers": workers, "modules": sum(len(r["loaded"]) for r in results),
             "recorded": max((r["recorded"] for r in results), default=0),
@@ -203,8 +204,8 @@ def compile_in_workers(cfg: EnvConfig, device: str, workers: int, timeout_s: flo
 def precompile_env_modules(cfg: EnvConfig, device: str, workers: Optional[int] = None) -> Optional[dict]:
     """On a CUDA ``device``, unless the stamp says it was done: :func:`compile_in_workers` with
     ``workers`` processes (default: this host's cores over torchrun's ``LOCAL_WORLD_SIZE``, at most
-    16), then the stamp. Returns its
-    summary, or None when nothing ran (CPU device, or stamp found). A failed worker is reported
+    16), then the stamp. Returns its summary, or None when nothing ran (CPU device, or stamp
+    found). A failed worker is reported
     on stderr, not raised: its modules compile lazily in this process as they would have."""
     dev = wp.get_device(device)
     if not dev.is_cuda:
