@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -36,6 +37,36 @@ def test_recording_records_the_module_and_runs_no_kernel():
         np.testing.assert_array_equal(out.numpy(), 0)
         wp.launch(_write_one, 4, outputs=[out])
         np.testing.assert_array_equal(out.numpy(), 1)
+
+
+def test_suggested_block_size_is_a_recorded_load_on_cuda():
+    """On CUDA Warp's ``get_suggested_block_size`` loads the kernel's module and raises when the
+    recording ``load`` returns None (mujoco_warp calls it in every step), so the recorder notes
+    that load (default block size) and returns positive numbers; on the CPU Warp's own answer
+    stands, (1, 1), and nothing is recorded. Afterwards Warp's function is back."""
+    fake_cuda = SimpleNamespace(is_cuda=True, sm_count=132)
+    records, asked = [], []
+    got = pc.suggested_block_size_unloaded(_write_one, fake_cuda, records, lambda k, d: asked.append(d))
+    assert got == (_write_one.module.options["block_dim"], 132)
+    assert records == [(_write_one.module, fake_cuda, None)] and asked == []
+    warp_own = wp.get_suggested_block_size
+    with wp.ScopedDevice("cpu"), pc.recording_module_loads() as records:
+        assert wp.get_suggested_block_size is not warp_own
+        assert wp.get_suggested_block_size(_write_one, "cpu") == (1, 1)
+        assert records == []
+    assert wp.get_suggested_block_size is warp_own
+
+
+@pytest.mark.skipif(not wp.is_cuda_available(), reason="needs a CUDA GPU")
+def test_recording_the_environment_on_cuda():
+    """The recording that a worker does runs through a CUDA environment's build, reset and step
+    (Warp's CUDA-only paths included) and finds the broadphase module twice: once for its launch,
+    once for the occupancy query."""
+    cfg = make_task_config("wbc_varying", num_envs=64)
+    items = pc.record_env_modules(cfg, "cuda:0")
+    names = [m.name for m, _ in items]
+    assert len(items) >= 50
+    assert sum("_nxn_broadphase" in n for n in names) >= 2, names
 
 
 def test_stamp_names_what_decides_the_modules():

@@ -13,7 +13,8 @@ processes do it:
    work (block size, generic overloads, zero-size launches skipped) up to loading the module,
    and the recorder notes ``(module, block_dim)`` and returns None, which makes ``launch``
    return without running the kernel. ``wp.capture_while`` / ``wp.capture_if`` are replaced by
-   calls of their bodies, whose host loops would otherwise wait on conditions no kernel writes.
+   calls of their bodies, whose host loops would otherwise wait on conditions no kernel writes,
+   and ``wp.get_suggested_block_size`` (which loads the module on CUDA) by a recorded load.
    No kernel runs, so nothing reads the (unwritten) device data;
 2. the workers then take the recorded modules one at a time (an ``O_EXCL`` claim file per
    module, so each is compiled once) and load them for real, which compiles each into Warp's
@@ -61,11 +62,14 @@ def recording_module_loads() -> Iterator[list[tuple[object, object, Optional[int
     Process-global: meant for a worker process, not for a process that runs kernels meanwhile."""
     context = wp._src.context
     records: list[tuple[object, object, Optional[int]]] = []
-    saved = context.Module.load, wp.capture_while, wp.capture_if
+    saved = context.Module.load, wp.capture_while, wp.capture_if, wp.get_suggested_block_size
 
     def record_load(module, device, block_dim=None, *args, **kwargs):
         records.append((module, context.runtime.get_device(device), block_dim))
         return None
+
+    def suggest(kernel, device=None):
+        return suggested_block_size_unloaded(kernel, context.runtime.get_device(device), records, saved[3])
 
     def body_once(condition, while_body, stream=None, **kwargs):
         while_body(**kwargs)
@@ -75,11 +79,26 @@ def recording_module_loads() -> Iterator[list[tuple[object, object, Optional[int
             if callable(branch):
                 branch(**kwargs)
 
-    context.Module.load, wp.capture_while, wp.capture_if = record_load, body_once, both_branches
+    context.Module.load, wp.capture_while, wp.capture_if, wp.get_suggested_block_size = (
+        record_load, body_once, both_branches, suggest)
     try:
         yield records
     finally:
-        context.Module.load, wp.capture_while, wp.capture_if = saved
+        context.Module.load, wp.capture_while, wp.capture_if, wp.get_suggested_block_size = saved
+
+
+def suggested_block_size_unloaded(kernel, device, records: list, warp_suggest) -> tuple[int, int]:
+    """``wp.get_suggested_block_size`` while recording. On CUDA Warp's own version loads the
+    kernel's module (default block size) to ask the driver for its occupancy, and raises when the
+    recording ``load`` returns None; mujoco_warp calls it in every step (its nxn broadphase sizes
+    ``max_blocks`` from it), which is why a CUDA cold start compiles that module twice. So: record
+    that load (block_dim None, as Warp's call makes it) and return the module's block size and one
+    block per SM. The numbers only size launches that the recorder does not run; no module hash
+    depends on them in our model's step. On the CPU Warp loads nothing and returns (1, 1)."""
+    if not device.is_cuda:
+        return warp_suggest(kernel, device)
+    records.append((kernel.module, device, None))
+    return int(kernel.module.options.get("block_dim", 256)), max(1, int(device.sm_count))
 
 
 def record_env_modules(cfg: EnvConfig, device: str) -> list[tuple[object, Optional[int]]]:
