@@ -27,6 +27,7 @@ T_START = time.monotonic()  # before torch's import, so the phases below add up 
 
 import torch  # noqa: E402
 
+T_TORCH = time.monotonic()  # torch's import is its own phase: on a GPU machine it is a large part of the start
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from warp_humanoid.training import PRESETS  # noqa: E402
 
@@ -51,14 +52,16 @@ def install_stop_signals() -> None:
 
 
 class PhaseClock:
-    """Wall-clock seconds of the run's phases (imports, environment, runner, training, final save),
-    counted from ``T_START``; printed at the end and written to ``timing.json`` of the run, so every
-    run reports the time from process start to its last checkpoint (the performance issue's measure)
-    and where the start-up time went (kernel compilation shows up in 'environment')."""
+    """Wall-clock seconds of the run's phases (torch's import, the other imports, set-up,
+    environment, runner, training, final save), counted from ``T_START``; printed at the end and
+    written to ``timing.json`` of the run, so every run reports the time from process start to its
+    last checkpoint (the performance issue's measure) and where the start-up time went (kernel
+    compilation shows up in 'environment'; the GPU machines' 14-17 s before the environment, in
+    the seventeenth session, in the first three)."""
 
     def __init__(self) -> None:
-        self.phases: dict[str, float] = {}
-        self._mark = T_START
+        self.phases: dict[str, float] = {"import torch": T_TORCH - T_START}
+        self._mark = T_TORCH
 
     def lap(self, phase: str) -> None:
         now = time.monotonic()
@@ -148,6 +151,7 @@ def main(argv=None) -> int:
     from warp_humanoid.training import (Runner, check_action_std_scale, check_checkpoint_matches, get_preset,
                                         override_fields, read_checkpoint, resolve_ppo_update, scale_action_std,
                                         train_config)
+    clock.lap("imports")
 
     if args.list_tasks:
         for name in task_names():
@@ -204,7 +208,7 @@ def main(argv=None) -> int:
             env_overrides["reward"] = override_fields(make_task_config(args.task).reward, reward_items)
         except ValueError as e:
             raise SystemExit(f"error: --reward {e}")
-    clock.lap("imports and set-up")
+    clock.lap("set-up")
     if args.parallel_compile:
         env_overrides["parallel_compile"] = True
     env = make_env(args.task, num_envs=num_envs, device=device, seed=seed, **env_overrides)
