@@ -27,7 +27,7 @@ T_START = time.monotonic()  # before torch's import, so the phases below add up 
 
 import torch  # noqa: E402
 
-T_TORCH = time.monotonic()  # torch's import is its own phase: on a GPU machine it is a large part of the start
+T_TORCH = time.monotonic()  # torch's import is its own phase, to see its share of a GPU machine's slow start
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from warp_humanoid.training import PRESETS  # noqa: E402
 
@@ -56,8 +56,8 @@ class PhaseClock:
     environment, runner, training, final save), counted from ``T_START``; printed at the end and
     written to ``timing.json`` of the run, so every run reports the time from process start to its
     last checkpoint (the performance issue's measure) and where the start-up time went (kernel
-    compilation shows up in 'environment'; the GPU machines' 14-17 s before the environment, in
-    the seventeenth session, in the first three)."""
+    compilation shows up in 'environment'; the 14-17 s that the seventeenth session's H200 runs
+    spent before it fall into the first three phases)."""
 
     def __init__(self) -> None:
         self.phases: dict[str, float] = {"import torch": T_TORCH - T_START}

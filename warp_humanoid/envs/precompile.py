@@ -62,14 +62,15 @@ def recording_module_loads() -> Iterator[list[tuple[object, object, Optional[int
     Process-global: meant for a worker process, not for a process that runs kernels meanwhile."""
     context = wp._src.context
     records: list[tuple[object, object, Optional[int]]] = []
-    saved = context.Module.load, wp.capture_while, wp.capture_if, wp.get_suggested_block_size
+    warp_suggest = wp.get_suggested_block_size
+    saved = context.Module.load, wp.capture_while, wp.capture_if, warp_suggest
 
     def record_load(module, device, block_dim=None, *args, **kwargs):
         records.append((module, context.runtime.get_device(device), block_dim))
         return None
 
     def suggest(kernel, device=None):
-        return suggested_block_size_unloaded(kernel, context.runtime.get_device(device), records, saved[3])
+        return suggested_block_size_unloaded(kernel, context.runtime.get_device(device), records, warp_suggest)
 
     def body_once(condition, while_body, stream=None, **kwargs):
         while_body(**kwargs)
@@ -224,8 +225,8 @@ def precompile_env_modules(cfg: EnvConfig, device: str, workers: Optional[int] =
     """On a CUDA ``device``, unless the stamp says it was done: :func:`compile_in_workers` with
     ``workers`` processes (default: this host's cores over torchrun's ``LOCAL_WORLD_SIZE``, at most
     16), then the stamp. Returns its summary, or None when nothing ran (CPU device, or stamp
-    found). A failed worker is reported
-    on stderr, not raised: its modules compile lazily in this process as they would have."""
+    found). A failed worker is reported on stderr, not raised: its modules compile lazily in this
+    process as they would have."""
     dev = wp.get_device(device)
     if not dev.is_cuda:
         return None
