@@ -1,0 +1,24 @@
+# Shared helpers of the device probes (.ci/device/README.md): unpack the offline bundle, run() and left().
+set -u
+export PYTHONUNBUFFERED=1
+T0=$(date +%s)
+LIMIT=${LIMIT:-560}
+if [ ! -d /tmp/site/warp ]; then
+  t=$(date +%s)
+  bash .gpu/part-2/unpack.sh /tmp/site /root/bundle/piece.00 .gpu/part-2/piece.01 >/dev/null 2>&1 || echo "UNPACK FAILED"
+  pip install -q --no-index --no-deps --no-compile --target /tmp/site .gpu/extra/*.whl >/dev/null 2>&1 || echo "EXTRA INSTALL FAILED"
+  echo "unpacked in $(( $(date +%s) - t )) s"
+fi
+export PYTHONPATH=/tmp/site:$PWD
+mkdir -p $OUT/logs
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
+left() { echo $(( LIMIT - ($(date +%s) - T0) )); }
+run() {
+  local name=$1 to=$2; shift 2
+  local t=$(date +%s)
+  timeout -s INT $to "$@" > $OUT/logs/$name.log 2>&1
+  local rc=$?
+  echo "== $name rc=$rc $(( $(date +%s) - t )) s, left $(left) s"
+  grep -E "warp_humanoid:|\[train\] wall|\[train\] task|Error|error:|passed|failed|skipped" $OUT/logs/$name.log | tail -25 | cut -c1-300
+  echo "   (compiled) lines: $(grep -c '(compiled)' $OUT/logs/$name.log)"
+}
