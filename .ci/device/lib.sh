@@ -22,3 +22,9 @@ run() {
   grep -E "warp_humanoid:|\[train\] wall|\[train\] task|Error|error:|passed|failed|skipped" $OUT/logs/$name.log | tail -25 | cut -c1-300
   echo "   (compiled) lines: $(grep -c '(compiled)' $OUT/logs/$name.log)"
 }
+# Bring back what the runs under /tmp/runs wrote: each timing.json (also echoed), and the run
+# directories without checkpoints.
+collect_runs() {
+  for d in /tmp/runs/*; do [ -f $d/timing.json ] && cp $d/timing.json $OUT/logs/$(basename $d)_timing.json && echo "$(basename $d): $(cat $d/timing.json | tr -d '\n' | cut -c1-500)"; done
+  tar czf $OUT/runs.tgz --exclude='*.pt' -C /tmp runs 2>/dev/null
+}

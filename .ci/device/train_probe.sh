@@ -10,8 +10,7 @@ fi
 if [ $(left) -gt 200 ]; then
   WARP_CACHE_PATH=/tmp/wc_serial run serial_cold_s0 $(( $(left) - 15 )) python scripts/train.py --task wbc_varying --device cuda --seed 0 --log-dir /tmp/runs/serial_cold_s0
 fi
-for d in /tmp/runs/*; do [ -f $d/timing.json ] && cp $d/timing.json $OUT/logs/$(basename $d)_timing.json && echo "$(basename $d): $(cat $d/timing.json | tr -d '\n' | cut -c1-500)"; done
+collect_runs
 mkdir -p $OUT/models
 for r in pc_cold_s0 warm_s1 serial_cold_s0; do m=$(ls -v /tmp/runs/$r/model_*.pt 2>/dev/null | tail -1); [ -n "$m" ] && cp $m $OUT/models/${r}_$(basename $m); done
-tar czf $OUT/runs.tgz --exclude='*.pt' -C /tmp runs 2>/dev/null
 echo "done, left $(left) s"
