@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
+import importlib.util
 import json
 import subprocess
 import sys
@@ -29,6 +31,17 @@ def run_script(*args, check=True) -> subprocess.CompletedProcess:
     if check and r.returncode != 0:
         raise AssertionError(f"{args} failed ({r.returncode}):\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
     return r
+
+
+@functools.cache
+def script_module(name: str):
+    """``scripts/<name>.py`` imported as a module, for tests that call its ``main(argv)`` in this
+    process: the same code path as the command line without a new interpreter's 7-8 s of imports
+    (the subprocess tests above keep the command line itself covered)."""
+    spec = importlib.util.spec_from_file_location(f"script_{name}", ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def test_task_table_is_registered_with_descriptions():
@@ -439,16 +452,17 @@ iterations at 10 km/h and settle at 2.46-2.62 m/s (policies/sym10_exp2/README.md
 
 @pytest.mark.parametrize("task", sorted(COMMITTED))
 def test_committed_policy_walks_in_a_short_evaluation(tmp_path, task):
-    """evaluate.py on a committed ONNX policy, 4-8 s on the Warp CPU device: it must stay up and
-    move at about the command of one segment (full 20 s numbers: policies/<task>/README.md)."""
+    """evaluate.py (in this process) on a committed ONNX policy, 4-8 s on the Warp CPU device: it
+    must stay up and move at about the command of one segment (full 20 s numbers:
+    policies/<task>/README.md)."""
     policy = ROOT / "policies" / task / "policy.onnx"
     if not policy.is_file():
         pytest.skip(f"no committed {task} policy")
     schedule, duration, seg, v_cmd = COMMITTED[task]
     out = tmp_path / "m.json"
-    run_script(ROOT / "scripts/evaluate.py", "--task", task, "--policy", policy, "--num-envs", "2",
-               "--duration", str(duration), "--steady-after", "2", "--device", "cpu", "--out", out,
-               *(("--schedule", schedule) if schedule else ()))
+    argv = ["--task", task, "--policy", policy, "--num-envs", "2", "--duration", duration, "--steady-after", 2,
+            "--device", "cpu", "--out", out, *(("--schedule", schedule) if schedule else ())]
+    assert script_module("evaluate").main([str(a) for a in argv]) == 0
     m = json.loads(out.read_text())
     for key in ("velocity", "gait", "symmetry", "pelvis", "torque", "survival", "targets"):
         assert key in m
