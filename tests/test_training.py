@@ -123,17 +123,23 @@ def test_leg_overlap_reward_only_where_the_leg_boxes_overlap():
     assert make_task_config("sym6").reward.w_leg_overlap == 0.0, "the paper's tasks do not pay it"
 
 
+SHORT_ROLLOUT = ("num_steps_per_env=32",)
+"""The paper preset's rollout cut from 256 to 32 steps per world: 8 worlds x 32 steps still split
+into its 32 mini-batches."""
+
+
 @pytest.fixture(scope="module")
 def trained_run(tmp_path_factory):
-    """scripts/train.py as a user types it (paper preset on CPU), then --resume one iteration with the
-    sync-free PPO update (a checkpoint of RSL-RL's PPO continued by SyncFreePPO)."""
+    """scripts/train.py as a user types it (paper preset on CPU, its 256-step rollouts shortened to
+    32 to keep the suite fast), then --resume one iteration with the sync-free PPO update (a
+    checkpoint of RSL-RL's PPO continued by SyncFreePPO)."""
     d = tmp_path_factory.mktemp("run")
     run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "2",
-               "--device", "cpu", "--log-dir", d)
+               "--device", "cpu", "--log-dir", d, "--ppo", *SHORT_ROLLOUT)
     resumed = d / "resumed"
     r = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "1",
                    "--device", "cpu", "--log-dir", resumed, "--resume", d / "model_1.pt",
-                   "--ppo", "ppo_update=sync_free")
+                   "--ppo", "ppo_update=sync_free", *SHORT_ROLLOUT)
     return d, resumed, r.stdout
 
 
@@ -179,7 +185,8 @@ def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path):
     torch.save(src, marked)
     out = tmp_path / "run"
     r = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "1",
-                   "--device", "cpu", "--log-dir", out, "--init-from", marked, "--action-std-scale", "0.5")
+                   "--device", "cpu", "--log-dir", out, "--init-from", marked, "--action-std-scale", "0.5",
+                   "--ppo", *SHORT_ROLLOUT)
     ck, first = torch.load(out / "model_0.pt", weights_only=False), torch.load(d / "model_0.pt", weights_only=False)
     step = lambda c: next(iter(c["optimizer_state_dict"]["state"].values()))["step"]
     assert ck["iter"] == 0 and step(ck) == step(first) < step(src)
