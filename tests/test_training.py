@@ -392,25 +392,22 @@ def test_auto_ppo_update_is_the_cuda_graph_one_only_on_one_cuda_device():
 
 
 def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_path):
+    """reproduce.py's main in this process; it runs play.py and evaluate.py as subprocesses."""
     d, _, _ = trained_run
-    spec_path = ROOT / "scripts" / "reproduce.py"
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("reproduce", spec_path)
-    rep = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(rep)
+    rep = script_module("reproduce")
     assert rep.latest_checkpoint(d).name == "model_1.pt"  # numeric, not lexical, order
     assert rep.latest_checkpoint(tmp_path) is None
     out = tmp_path / "out"
-    run_script(spec_path, "--task", "sym6", "--skip-train", "--run-dir", d, "--out", out, "--device", "cpu",
-               "--eval-envs", "2", "--eval-duration", "1.5")
+    assert rep.main(["--task", "sym6", "--skip-train", "--run-dir", str(d), "--out", str(out), "--device", "cpu",
+                     "--eval-envs", "2", "--eval-duration", "1.5"]) == 0
     assert (out / "policy.onnx").is_file() and (out / "policy.pt").is_file()
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["task"] == "sym6" and metrics["num_worlds"] == 2 and "targets" in metrics
     assert (out / "checkpoint.txt").read_text().strip().endswith("model_1.pt")
     assert list(out.glob("*.png"))
-    r = run_script(spec_path, "--task", "sym6", "--skip-train", "--run-dir", tmp_path / "empty", "--out", out,
-                   "--device", "cpu", check=False)
-    assert r.returncode != 0 and "no model_*.pt" in r.stderr
+    with pytest.raises(SystemExit, match=r"no model_\*\.pt"):
+        rep.main(["--task", "sym6", "--skip-train", "--run-dir", str(tmp_path / "empty"), "--out", str(out),
+                  "--device", "cpu"])
 
 
 def test_compare_script_draws_two_policies(trained_run, tmp_path):
