@@ -44,6 +44,17 @@ def script_module(name: str):
     return module
 
 
+def script_error(capsys, name: str, *argv) -> str:
+    """``scripts/<name>.py``'s main, in this process, on arguments it must refuse: it exits with a
+    non-zero status; returns the error text (the exit message, or what argparse wrote to stderr)."""
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_:
+        script_module(name).main([str(a) for a in argv])
+    assert exit_.value.code not in (0, None)
+    message = exit_.value.code if isinstance(exit_.value.code, str) else ""
+    return message + capsys.readouterr().err
+
+
 def test_task_table_is_registered_with_descriptions():
     assert TASK_TABLE <= set(task_names())
     out = run_script(ROOT / "scripts/train.py", "--list-tasks").stdout
@@ -76,7 +87,7 @@ def test_wbc_varying_draws_a_schedule_per_episode():
     np.testing.assert_allclose(cmd, np.where(choice == 0, 6 / 3.6, 0.0), atol=1e-6)
 
 
-def test_a_multi_schedule_task_is_measured_on_each_of_its_schedules():
+def test_a_multi_schedule_task_is_measured_on_each_of_its_schedules(capsys):
     """wbc_varying's schedules are those of wbc_varying_a..d; evaluate.py asks for one of them
     instead of failing in the per-segment metrics, and a one-schedule task has none."""
     from warp_humanoid.envs.registry import make_task_config, schedule_tasks
@@ -85,8 +96,8 @@ def test_a_multi_schedule_task_is_measured_on_each_of_its_schedules():
     assert names == tuple(f"wbc_varying_{x}" for x in "abcd") and schedule_tasks("sym6") == ()
     assert {make_task_config(n).command_schedule for n in names} == set(make_task_config("wbc_varying")
                                                                         .command_schedules)
-    r = run_script(ROOT / "scripts/evaluate.py", "--task", "wbc_varying", "--policy", "none.onnx", check=False)
-    assert r.returncode != 0 and "pass --schedule, one of wbc_varying_a, wbc_varying_b" in r.stderr
+    err = script_error(capsys, "evaluate", "--task", "wbc_varying", "--policy", "none.onnx")
+    assert "pass --schedule, one of wbc_varying_a, wbc_varying_b" in err
 
 
 def test_termination_reward_only_on_failures():
@@ -174,7 +185,7 @@ def test_resume_continues_at_the_next_iteration(trained_run):
     assert isinstance(ck["optimizer_state_dict"]["param_groups"][0]["lr"], float)  # loads into either class
 
 
-def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path):
+def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path, capsys):
     """--init-from: the weights of the checkpoint (here marked by a shift of the first actor layer),
     but iteration 0 and a fresh optimizer (Adam step counts start again), recorded in config.json;
     combined with --resume it is refused."""
@@ -202,12 +213,11 @@ def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path):
     std_src = src["actor_state_dict"]["distribution.std_param"]
     assert "action std x 0.5" in r.stdout
     assert torch.allclose(ck["actor_state_dict"]["distribution.std_param"], 0.5 * std_src, atol=2e-3)
-    r = subprocess.run([sys.executable, str(ROOT / "scripts/train.py"), "--task", "sym6", "--resume", "a.pt",
-                        "--init-from", "b.pt"], capture_output=True, text=True)
-    assert r.returncode != 0 and "not allowed with argument" in r.stderr
+    assert "not allowed with argument" in script_error(capsys, "train", "--task", "sym6", "--resume", "a.pt",
+                                                        "--init-from", "b.pt")
 
 
-def test_scale_action_std_for_both_parameterisations_and_bad_input(tmp_path):
+def test_scale_action_std_for_both_parameterisations_and_bad_input(tmp_path, capsys):
     from rsl_rl.modules import GaussianDistribution
 
     from warp_humanoid.training import scale_action_std
@@ -223,12 +233,10 @@ def test_scale_action_std_for_both_parameterisations_and_bad_input(tmp_path):
                 scale_action_std(actor, bad)
     with pytest.raises(ValueError, match="no Gaussian action distribution"):
         scale_action_std(torch.nn.Linear(2, 2), 0.5)
-    r = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--device", "cpu", "--action-std-scale", "0.5",
-                   check=False)
-    assert r.returncode != 0 and "needs --resume or --init-from" in r.stderr
-    r = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--device", "cpu", "--ppo", "ppo_update=cuda_graph",
-                   check=False)
-    assert r.returncode != 0 and "ppo_update 'cuda_graph' needs a CUDA device" in r.stderr and "'cpu'" in r.stderr
+    err = script_error(capsys, "train", "--task", "sym6", "--device", "cpu", "--action-std-scale", "0.5")
+    assert "needs --resume or --init-from" in err
+    err = script_error(capsys, "train", "--task", "sym6", "--device", "cpu", "--ppo", "ppo_update=cuda_graph")
+    assert "ppo_update 'cuda_graph' needs a CUDA device" in err and "'cpu'" in err
 
 
 def test_export_onnx_and_torchscript_reproduce_torch_policy(trained_run, tmp_path):
@@ -275,8 +283,8 @@ def test_evaluate_script_writes_metrics(trained_run, tmp_path):
 
 def test_bad_task_and_checkpoints_give_clear_errors(trained_run, tmp_path):
     d, _, _ = trained_run
-    r = run_script(ROOT / "scripts/train.py", "--task", "nope", "--device", "cpu", check=False)
-    assert r.returncode != 0 and "unknown task 'nope'" in r.stderr and "sym6" in r.stderr
+    with pytest.raises(ValueError, match="unknown task 'nope'.*sym6"):
+        script_module("train").main(["--task", "nope", "--device", "cpu"])
     env = make_env("wbc6", 2, "cpu")
     with pytest.raises(FileNotFoundError, match="does not exist"):
         load_policy(tmp_path / "missing.pt", env, "wbc6")
@@ -410,18 +418,17 @@ def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_
                   "--device", "cpu"])
 
 
-def test_compare_script_draws_two_policies(trained_run, tmp_path):
+def test_compare_script_draws_two_policies(trained_run, tmp_path, capsys):
     d, _, _ = trained_run
     out = tmp_path / "cmp.png"
     r = run_script(ROOT / "scripts/compare.py", "--figure", "velocity", "--out", out, "--duration", "1",
                    "--device", "cpu", "--run", f"a=sym6:{d / 'model_0.pt'}", "--run", f"b=sym6:{d / 'model_1.pt'}")
     assert out.read_bytes()[:4] == b"\x89PNG" and "[compare] wrote" in r.stdout
-    r = run_script(ROOT / "scripts/compare.py", "--figure", "velocity", "--out", out, "--device", "cpu",
-                   "--run", f"a=sym6:{tmp_path / 'missing.pt'}", check=False)
-    assert r.returncode != 0 and "does not exist" in r.stderr
+    assert "does not exist" in script_error(capsys, "compare", "--figure", "velocity", "--out", out, "--device",
+                                            "cpu", "--run", f"a=sym6:{tmp_path / 'missing.pt'}")
 
 
-def test_reward_overrides_are_validated_by_the_reward_config():
+def test_reward_overrides_are_validated_by_the_reward_config(capsys):
     from warp_humanoid.rewards import RewardConfig
     from warp_humanoid.training import override_fields
 
@@ -429,9 +436,8 @@ def test_reward_overrides_are_validated_by_the_reward_config():
     assert (r.tracking, r.w_termination, r.symmetry_activation_periods) == ("absmod", -20.0, 2)
     with pytest.raises(ValueError, match="unknown tracking function"):
         override_fields(RewardConfig(), ["tracking=fast"])
-    res = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--device", "cpu", "--reward", "w_nope=1",
-                     check=False)
-    assert res.returncode != 0 and "error: --reward" in res.stderr and "w_termination" in res.stderr
+    err = script_error(capsys, "train", "--task", "sym6", "--device", "cpu", "--reward", "w_nope=1")
+    assert "error: --reward" in err and "w_termination" in err
 
 
 COMMITTED = {  # task -> (evaluated schedule or None, duration [s], checked segment, its v_x command [m/s])
