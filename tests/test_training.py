@@ -55,9 +55,11 @@ def script_error(capsys, name: str, *argv) -> str:
     return message + capsys.readouterr().err
 
 
-def test_task_table_is_registered_with_descriptions():
+def test_task_table_is_registered_with_descriptions(capsys):
     assert TASK_TABLE <= set(task_names())
-    out = run_script(ROOT / "scripts/train.py", "--list-tasks").stdout
+    capsys.readouterr()
+    assert script_module("train").main(["--list-tasks"]) == 0
+    out = capsys.readouterr().out
     for name in TASK_TABLE:
         line = next(l for l in out.splitlines() if l.split()[0] == name)
         assert len(line.split()) > 3  # name + a one-line description
