@@ -37,7 +37,8 @@ def run_script(*args, check=True) -> subprocess.CompletedProcess:
 def script_module(name: str):
     """``scripts/<name>.py`` imported as a module, for tests that call its ``main(argv)`` in this
     process: the same code path as the command line without a new interpreter's 7-8 s of imports
-    (the subprocess tests above keep the command line itself covered)."""
+    (train.py, evaluate.py, compare.py and play.py are still started as commands elsewhere in
+    this file)."""
     spec = importlib.util.spec_from_file_location(f"script_{name}", ROOT / "scripts" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
