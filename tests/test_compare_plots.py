@@ -1,16 +1,11 @@
 """Comparison figures (Figs. 15b, 17, 19, 23) and the joint angles they recover by forward kinematics."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from warp_humanoid.compare_plots import FIGURES, joint_pitch_angles
 from warp_humanoid.kinematics import LegKinematics
 from warp_humanoid.metrics import Rollout
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def rollout_with_left_leg_joints(joints: np.ndarray, vx: float = 1.0) -> Rollout:
@@ -50,10 +45,8 @@ def test_every_comparison_figure_draws_two_runs(name, tmp_path):
     assert out.read_bytes()[:4] == b"\x89PNG" and out.stat().st_size > 5000
 
 
-def test_compare_script_parses_runs():
-    spec = importlib.util.spec_from_file_location("compare", ROOT / "scripts" / "compare.py")
-    cmp = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cmp)
+def test_compare_script_parses_runs(script):
+    cmp = script("compare")
     assert cmp.parse_run("fwd=wbc_varying:p/policy.onnx@wbc_varying_a") == ("fwd", "wbc_varying", "p/policy.onnx",
                                                                             "wbc_varying_a")
     assert cmp.parse_run("6 km/h=sym6:m.pt") == ("6 km/h", "sym6", "m.pt", None)
@@ -62,10 +55,8 @@ def test_compare_script_parses_runs():
             cmp.parse_run(bad)
 
 
-def test_fig15a_script(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location("ptf", ROOT / "scripts" / "plot_tracking_functions.py")
-    ptf = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(ptf)
+def test_fig15a_script(tmp_path, capsys, script):
+    ptf = script("plot_tracking_functions")
     assert ptf.main(["--cmd-kmh", "6", "--out", str(tmp_path / "f.png")]) == 0
     assert (tmp_path / "f.png").stat().st_size > 1000
     with pytest.raises(SystemExit):

@@ -4,7 +4,6 @@ overflow detection and the benchmark script."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 import types
@@ -505,10 +504,8 @@ def test_default_sizes_have_no_overflow(legs_env):
 
 
 # ------------------------------------------------------------------------------ benchmark
-def test_benchmark_script_runs_on_cpu(capsys):
-    spec = importlib.util.spec_from_file_location("benchmark", ROOT / "scripts" / "benchmark.py")
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+def test_benchmark_script_runs_on_cpu(capsys, script):
+    bench = script("benchmark")
     assert bench.main(["--device", "cpu", "--num-envs", "16", "--steps", "20", "--json", "--train-split", "1",
                        "--policy", str(ROOT / "policies" / "sym6" / "policy.onnx")]) == 0
     lines = capsys.readouterr().out.strip().splitlines()

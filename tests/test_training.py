@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
-import importlib.util
 import json
 import subprocess
 import sys
@@ -33,33 +31,10 @@ def run_script(*args, check=True) -> subprocess.CompletedProcess:
     return r
 
 
-@functools.cache
-def script_module(name: str):
-    """``scripts/<name>.py`` imported as a module, for tests that call its ``main(argv)`` in this
-    process: the same code path as the command line without a new interpreter's 7-8 s of imports
-    (train.py, evaluate.py, compare.py and play.py are still started as commands elsewhere in
-    this file)."""
-    spec = importlib.util.spec_from_file_location(f"script_{name}", ROOT / "scripts" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def script_error(capsys, name: str, *argv) -> str:
-    """``scripts/<name>.py``'s main, in this process, on arguments it must refuse: it exits with a
-    non-zero status; returns the error text (the exit message, or what argparse wrote to stderr)."""
-    capsys.readouterr()
-    with pytest.raises(SystemExit) as exit_:
-        script_module(name).main([str(a) for a in argv])
-    assert exit_.value.code not in (0, None)
-    message = exit_.value.code if isinstance(exit_.value.code, str) else ""
-    return message + capsys.readouterr().err
-
-
-def test_task_table_is_registered_with_descriptions(capsys):
+def test_task_table_is_registered_with_descriptions(script, capsys):
     assert TASK_TABLE <= set(task_names())
     capsys.readouterr()
-    assert script_module("train").main(["--list-tasks"]) == 0
+    assert script("train").main(["--list-tasks"]) == 0
     out = capsys.readouterr().out
     for name in TASK_TABLE:
         line = next(l for l in out.splitlines() if l.split()[0] == name)
@@ -90,7 +65,7 @@ def test_wbc_varying_draws_a_schedule_per_episode():
     np.testing.assert_allclose(cmd, np.where(choice == 0, 6 / 3.6, 0.0), atol=1e-6)
 
 
-def test_a_multi_schedule_task_is_measured_on_each_of_its_schedules(capsys):
+def test_a_multi_schedule_task_is_measured_on_each_of_its_schedules(script_error):
     """wbc_varying's schedules are those of wbc_varying_a..d; evaluate.py asks for one of them
     instead of failing in the per-segment metrics, and a one-schedule task has none."""
     from warp_humanoid.envs.registry import make_task_config, schedule_tasks
@@ -99,7 +74,7 @@ def test_a_multi_schedule_task_is_measured_on_each_of_its_schedules(capsys):
     assert names == tuple(f"wbc_varying_{x}" for x in "abcd") and schedule_tasks("sym6") == ()
     assert {make_task_config(n).command_schedule for n in names} == set(make_task_config("wbc_varying")
                                                                         .command_schedules)
-    err = script_error(capsys, "evaluate", "--task", "wbc_varying", "--policy", "none.onnx")
+    err = script_error("evaluate", "--task", "wbc_varying", "--policy", "none.onnx")
     assert "pass --schedule, one of wbc_varying_a, wbc_varying_b" in err
 
 
@@ -188,7 +163,7 @@ def test_resume_continues_at_the_next_iteration(trained_run):
     assert isinstance(ck["optimizer_state_dict"]["param_groups"][0]["lr"], float)  # loads into either class
 
 
-def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path, capsys):
+def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path, script_error):
     """--init-from: the weights of the checkpoint (here marked by a shift of the first actor layer),
     but iteration 0 and a fresh optimizer (Adam step counts start again), recorded in config.json;
     combined with --resume it is refused."""
@@ -216,11 +191,11 @@ def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path, caps
     std_src = src["actor_state_dict"]["distribution.std_param"]
     assert "action std x 0.5" in r.stdout
     assert torch.allclose(ck["actor_state_dict"]["distribution.std_param"], 0.5 * std_src, atol=2e-3)
-    assert "not allowed with argument" in script_error(capsys, "train", "--task", "sym6", "--resume", "a.pt",
+    assert "not allowed with argument" in script_error("train", "--task", "sym6", "--resume", "a.pt",
                                                         "--init-from", "b.pt")
 
 
-def test_scale_action_std_for_both_parameterisations_and_bad_input(tmp_path, capsys):
+def test_scale_action_std_for_both_parameterisations_and_bad_input(tmp_path, script_error):
     from rsl_rl.modules import GaussianDistribution
 
     from warp_humanoid.training import scale_action_std
@@ -236,9 +211,9 @@ def test_scale_action_std_for_both_parameterisations_and_bad_input(tmp_path, cap
                 scale_action_std(actor, bad)
     with pytest.raises(ValueError, match="no Gaussian action distribution"):
         scale_action_std(torch.nn.Linear(2, 2), 0.5)
-    err = script_error(capsys, "train", "--task", "sym6", "--device", "cpu", "--action-std-scale", "0.5")
+    err = script_error("train", "--task", "sym6", "--device", "cpu", "--action-std-scale", "0.5")
     assert "needs --resume or --init-from" in err
-    err = script_error(capsys, "train", "--task", "sym6", "--device", "cpu", "--ppo", "ppo_update=cuda_graph")
+    err = script_error("train", "--task", "sym6", "--device", "cpu", "--ppo", "ppo_update=cuda_graph")
     assert "ppo_update 'cuda_graph' needs a CUDA device" in err and "'cpu'" in err
 
 
@@ -284,10 +259,10 @@ def test_evaluate_script_writes_metrics(trained_run, tmp_path):
     assert 0.0 <= m["survival"] <= 1.0 and m["num_worlds"] == 2
 
 
-def test_bad_task_and_checkpoints_give_clear_errors(trained_run, tmp_path):
+def test_bad_task_and_checkpoints_give_clear_errors(trained_run, tmp_path, script):
     d, _, _ = trained_run
     with pytest.raises(ValueError, match="unknown task 'nope'.*sym6"):
-        script_module("train").main(["--task", "nope", "--device", "cpu"])
+        script("train").main(["--task", "nope", "--device", "cpu"])
     env = make_env("wbc6", 2, "cpu")
     with pytest.raises(FileNotFoundError, match="does not exist"):
         load_policy(tmp_path / "missing.pt", env, "wbc6")
@@ -402,10 +377,10 @@ def test_auto_ppo_update_is_the_cuda_graph_one_only_on_one_cuda_device():
     assert train_config(get_preset("fast"), 4096, "cuda")["algorithm"]["class_name"].endswith(":GraphedPPO")
 
 
-def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_path):
+def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_path, script):
     """reproduce.py's main in this process; it runs play.py and evaluate.py as subprocesses."""
     d, _, _ = trained_run
-    rep = script_module("reproduce")
+    rep = script("reproduce")
     assert rep.latest_checkpoint(d).name == "model_1.pt"  # numeric, not lexical, order
     assert rep.latest_checkpoint(tmp_path) is None
     out = tmp_path / "out"
@@ -421,17 +396,17 @@ def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_
                   "--device", "cpu"])
 
 
-def test_compare_script_draws_two_policies(trained_run, tmp_path, capsys):
+def test_compare_script_draws_two_policies(trained_run, tmp_path, script_error):
     d, _, _ = trained_run
     out = tmp_path / "cmp.png"
     r = run_script(ROOT / "scripts/compare.py", "--figure", "velocity", "--out", out, "--duration", "1",
                    "--device", "cpu", "--run", f"a=sym6:{d / 'model_0.pt'}", "--run", f"b=sym6:{d / 'model_1.pt'}")
     assert out.read_bytes()[:4] == b"\x89PNG" and "[compare] wrote" in r.stdout
-    assert "does not exist" in script_error(capsys, "compare", "--figure", "velocity", "--out", out, "--device",
+    assert "does not exist" in script_error("compare", "--figure", "velocity", "--out", out, "--device",
                                             "cpu", "--run", f"a=sym6:{tmp_path / 'missing.pt'}")
 
 
-def test_reward_overrides_are_validated_by_the_reward_config(capsys):
+def test_reward_overrides_are_validated_by_the_reward_config(script_error):
     from warp_humanoid.rewards import RewardConfig
     from warp_humanoid.training import override_fields
 
@@ -439,7 +414,7 @@ def test_reward_overrides_are_validated_by_the_reward_config(capsys):
     assert (r.tracking, r.w_termination, r.symmetry_activation_periods) == ("absmod", -20.0, 2)
     with pytest.raises(ValueError, match="unknown tracking function"):
         override_fields(RewardConfig(), ["tracking=fast"])
-    err = script_error(capsys, "train", "--task", "sym6", "--device", "cpu", "--reward", "w_nope=1")
+    err = script_error("train", "--task", "sym6", "--device", "cpu", "--reward", "w_nope=1")
     assert "error: --reward" in err and "w_termination" in err
 
 
@@ -464,7 +439,7 @@ iterations at 10 km/h and settle at 2.46-2.62 m/s (policies/sym10_exp2/README.md
 
 
 @pytest.mark.parametrize("task", sorted(COMMITTED))
-def test_committed_policy_walks_in_a_short_evaluation(tmp_path, task):
+def test_committed_policy_walks_in_a_short_evaluation(tmp_path, task, script):
     """evaluate.py (in this process) on a committed ONNX policy, 4-8 s on the Warp CPU device: it
     must stay up and move at about the command of one segment (full 20 s numbers:
     policies/<task>/README.md)."""
@@ -475,7 +450,7 @@ def test_committed_policy_walks_in_a_short_evaluation(tmp_path, task):
     out = tmp_path / "m.json"
     argv = ["--task", task, "--policy", policy, "--num-envs", "2", "--duration", duration, "--steady-after", 2,
             "--device", "cpu", "--out", out, *(("--schedule", schedule) if schedule else ())]
-    assert script_module("evaluate").main([str(a) for a in argv]) == 0
+    assert script("evaluate").main([str(a) for a in argv]) == 0
     m = json.loads(out.read_text())
     for key in ("velocity", "gait", "symmetry", "pelvis", "torque", "survival", "targets"):
         assert key in m
