@@ -2,7 +2,7 @@
 source .ci/device/lib.sh
 run pc_cold_s0 260 python scripts/train.py --task wbc_varying --device cuda --seed 0 --parallel-compile --log-dir /tmp/runs/pc_cold_s0
 if [ $(left) -gt 90 ]; then
-  run pytest_cuda $(( $(left) > 150 ? 120 : $(left) - 20 )) python -m pytest -x -q tests/test_ppo.py tests/test_precompile.py -k cuda -p no:cacheprovider
+  run pytest_cuda $(( $(left) > 150 ? 120 : $(left) - 20 )) python -m pytest -q tests -k cuda -p no:cacheprovider
 fi
 if [ $(left) -gt 130 ]; then
   run warm_s1 $(( $(left) - 15 )) python scripts/train.py --task wbc_varying --device cuda --seed 1 --parallel-compile --log-dir /tmp/runs/warm_s1
