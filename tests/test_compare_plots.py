@@ -55,13 +55,11 @@ def test_compare_script_parses_runs(script):
             cmp.parse_run(bad)
 
 
-def test_fig15a_script(tmp_path, capsys, script):
+def test_fig15a_script(tmp_path, script, script_error):
     ptf = script("plot_tracking_functions")
     assert ptf.main(["--cmd-kmh", "6", "--out", str(tmp_path / "f.png")]) == 0
     assert (tmp_path / "f.png").stat().st_size > 1000
-    with pytest.raises(SystemExit):
-        ptf.main(["--cmd-kmh", "-4", "--out", str(tmp_path / "g.png")])
-    assert "positive forward command" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        ptf.main(["--cmd-kmh", "10", "--vx-max", "-1", "--out", str(tmp_path / "h.png")])
-    assert "vx_max must be positive" in capsys.readouterr().err
+    assert "positive forward command" in script_error("plot_tracking_functions", "--cmd-kmh", "-4",
+                                                      "--out", tmp_path / "g.png")
+    assert "vx_max must be positive" in script_error("plot_tracking_functions", "--cmd-kmh", "10", "--vx-max",
+                                                     "-1", "--out", tmp_path / "h.png")
