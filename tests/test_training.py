@@ -192,7 +192,7 @@ def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path, scri
     assert "action std x 0.5" in r.stdout
     assert torch.allclose(ck["actor_state_dict"]["distribution.std_param"], 0.5 * std_src, atol=2e-3)
     assert "not allowed with argument" in script_error("train", "--task", "sym6", "--resume", "a.pt",
-                                                        "--init-from", "b.pt")
+                                                       "--init-from", "b.pt")
 
 
 def test_scale_action_std_for_both_parameterisations_and_bad_input(tmp_path, script_error):
