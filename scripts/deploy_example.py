@@ -7,7 +7,7 @@ Every control period (T_s from the ONNX metadata, 25 ms):
 1. read the motor encoders (angles, velocities) and the pelvis state (IMU quaternion and gyro,
    world-frame linear velocity, lateral position and height change from a state estimator);
 2. build the observation in the order of the metadata's ``obs_layout``
-   (``warp_humanoid.sim2sim.build_observation``, the same code the sim-to-sim check uses);
+   (``warp_humanoid.deploy.sim2sim.build_observation``, the same code the sim-to-sim check uses);
 3. run the ONNX network with onnxruntime;
 4. clip the actions to [-1, 1] and map them to motor position targets with the metadata's
    ``action_offset`` / ``action_scale`` (Eq. 7); the motor drivers track them with the PD gains
@@ -30,12 +30,11 @@ import mujoco
 import numpy as np
 import onnxruntime as ort
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from warp_humanoid.kinematics import LegKinematics  # noqa: E402
-from warp_humanoid.mjcf import load_model  # noqa: E402
-from warp_humanoid.names import PASSIVE_JOINTS, SIDES  # noqa: E402
-from warp_humanoid.sim2sim import (ModelIndex, actions_to_targets, build_observation, check_model_matches,  # noqa: E402
+from warp_humanoid.robot.kinematics import LegKinematics
+from warp_humanoid.robot.mjcf import load_model
+from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES
+from warp_humanoid.deploy.sim2sim import (ModelIndex, actions_to_targets, build_observation, check_model_matches,
                                    metadata_from_session, reset_to_init)
 
 LINKAGE_MOTORS = ("knee_motor", "ankle_upper_motor", "ankle_lower_motor")

@@ -1,37 +1,8 @@
 """Draw the four velocity tracking functions against v_x for one command (the paper's Fig. 15a).
 
-    python scripts/plot_tracking_functions.py --cmd-kmh 10 --out docs/figures/fig15a_tracking_functions.png
+Thin wrapper of ``warp-humanoid plot-tracking-functions`` (``warp_humanoid/cli/plot_tracking_functions.py``)."""
 
-The curves come from the reward kernel's own function (``warp_humanoid.rewards.funcs.velocity_tracking``)
-on the Warp CPU device, so the figure shows what training optimises.
-"""
-
-from __future__ import annotations
-
-import argparse
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--cmd-kmh", type=float, default=10.0, help="forward command [km/h] (> 0)")
-    ap.add_argument("--vx-max", type=float, help="right end of the v_x axis [m/s] (default 1.25 x command)")
-    ap.add_argument("--out", required=True, help="output PNG")
-    args = ap.parse_args(argv)
-    import warp as wp
-
-    from warp_humanoid.plots import plot_tracking_functions
-
-    try:
-        with wp.ScopedDevice("cpu"):
-            print(plot_tracking_functions(args.cmd_kmh / 3.6, args.out, args.vx_max))
-    except ValueError as e:  # the function checks the command and the axis; report them as CLI errors
-        ap.error(f"--cmd-kmh {args.cmd_kmh} km/h, --vx-max {args.vx_max}: {e}")
-    return 0
-
+from warp_humanoid.cli.plot_tracking_functions import main
 
 if __name__ == "__main__":
     raise SystemExit(main())

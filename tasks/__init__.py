@@ -17,11 +17,4 @@ from __future__ import annotations
 
 from .scenarios import SCENARIOS, TERMINATION_REWARD, Scenario, register_all
 
-register_all()
-
 __all__ = ["SCENARIOS", "TERMINATION_REWARD", "Scenario", "register_all"]
-
-# Gymnasium ids WarpHumanoid/<task>-v0 for the tasks above (cheap: the env classes load on make).
-from warp_humanoid.gym_env import register_gymnasium_envs as _register_gymnasium_envs  # noqa: E402
-
-_register_gymnasium_envs()

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 
 from warp_humanoid.envs.config import EnvConfig
 from warp_humanoid.envs.registry import register_task
-from warp_humanoid.rewards import RewardConfig
+from warp_humanoid.envs.rewards import RewardConfig
 
 KMH = 1.0 / 3.6  # [m/s per km/h]
 

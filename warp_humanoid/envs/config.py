@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
-from ..rewards import RewardConfig
+from warp_humanoid.envs.rewards import RewardConfig
 
 VARIANTS = ("legs", "wbc")
 SIX_KMH = 6.0 / 3.6  # [m/s]

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import warp as wp
 
-from ..geometry import cardan_xyz_from_quat, quat_from_wxyz
+from warp_humanoid.robot.geometry import cardan_xyz_from_quat, quat_from_wxyz
 
 wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
 

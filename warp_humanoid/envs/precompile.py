@@ -47,7 +47,7 @@ from typing import Iterator, Optional
 
 import warp as wp
 
-from .config import EnvConfig
+from warp_humanoid.envs.config import EnvConfig
 
 WORKER_NUM_ENVS = 64
 """Worlds of a worker's recording environment. The recorded modules do not depend on the world
@@ -107,7 +107,7 @@ def record_env_modules(cfg: EnvConfig, device: str) -> list[tuple[object, Option
     reset and one step load, in launch order (kernels recorded, none run)."""
     import torch
 
-    from .vec_env import HumanoidVecEnv
+    from warp_humanoid.envs.vec_env import HumanoidVecEnv
 
     small = dataclasses.replace(cfg, num_envs=min(cfg.num_envs, WORKER_NUM_ENVS), capture_graph=False,
                                 parallel_compile=False)
@@ -154,7 +154,7 @@ def compile_claimed(cfg: EnvConfig, device: str, claim_dir: str) -> dict:
 
 def _source_digest() -> str:
     """Hash of this package's Python sources and the model files (what the kernels come from)."""
-    from ..robot_spec import ASSETS_DIR
+    from warp_humanoid.robot.spec import ASSETS_DIR
 
     h = hashlib.sha256()
     package = Path(__file__).resolve().parents[1]

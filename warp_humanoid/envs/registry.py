@@ -1,6 +1,6 @@
 """Task registry: a task name maps to a factory of :class:`EnvConfig` and a one-line description.
 
-The paper's scenarios live in the top-level ``tasks`` package, imported on the first lookup::
+The paper's scenarios live in the top-level ``tasks`` package; ``import warp_humanoid`` registers them::
 
     register_task("my_task", lambda: EnvConfig(...), "what it trains")
     cfg = make_task_config("sym6", num_envs=64, clock=False)
@@ -12,7 +12,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Callable
 
-from .config import EnvConfig
+from warp_humanoid.envs.config import EnvConfig
 
 
 @dataclass(frozen=True)
@@ -38,25 +38,12 @@ def register_task(name: str, factory: Callable[[], EnvConfig], description: str,
     _TASKS[name] = TaskSpec(name, factory, str(description))
 
 
-def _load_task_table() -> None:
-    """Import the ``tasks`` package once: it registers the task table of Sect. 5."""
-    import tasks
-
-    if not hasattr(tasks, "register_all"):
-        where = getattr(tasks, "__file__", None) or list(getattr(tasks, "__path__", []))
-        raise ImportError(f"the module 'tasks' found at {where} is not warp_humanoid's task table (a folder named "
-                          "'tasks' on sys.path shadows it); run from the repository root or install the project "
-                          "with `pip install -e .`")
-
-
 def task_names() -> tuple[str, ...]:
     """Registered task names, sorted."""
-    _load_task_table()
     return tuple(sorted(_TASKS))
 
 
 def task_spec(name: str) -> TaskSpec:
-    _load_task_table()
     if name not in _TASKS:
         raise ValueError(f"unknown task {name!r}; known tasks: {', '.join(task_names())}")
     return _TASKS[name]

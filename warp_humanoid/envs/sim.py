@@ -13,7 +13,7 @@ import mujoco_warp as mjw
 import numpy as np
 import warp as wp
 
-from ..mjcf import load_model
+from warp_humanoid.robot.mjcf import load_model
 
 wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
 
@@ -29,8 +29,8 @@ OWN_NEFC_BIT = 1 << 21
 # The named Warp modules whose kernels one control step of HumanoidVecEnv launches (one source
 # of truth for preload_step_modules; tests/test_env.py checks it against what a step launches).
 STEP_MODULES = tuple(f"mujoco_warp._src.{n}" for n in ("forward", "smooth", "passive", "solver", "support", "constraint")) \
-    + tuple(f"warp_humanoid.{n}" for n in ("envs.step_kernels", "envs.sim", "envs.observations", "geometry",
-                                           "rewards.kernels", "envs.resets"))
+    + tuple(f"warp_humanoid.{n}" for n in ("envs.step_kernels", "envs.sim", "envs.observations", "robot.geometry",
+                                           "envs.rewards.kernels", "envs.resets"))
 _preloaded_devices: set[str] = set()
 
 

@@ -34,16 +34,16 @@ import warp as wp
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from ..geometry import leg_overlap
-from ..names import PASSIVE_JOINTS, SIDES, bounding_box_names, motor_names, sole_sphere_names
-from ..rewards import TERM_NAMES, RewardComputer, RewardInputs
-from ..robot_spec import default_spec
-from . import observations as ob
-from . import resets as rs
-from . import step_kernels as sk
-from .config import EnvConfig
-from .precompile import precompile_env_modules
-from .sim import ControlStepGraph, Simulation, preload_step_modules
+from warp_humanoid.robot.geometry import leg_overlap
+from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES, bounding_box_names, motor_names, sole_sphere_names
+from warp_humanoid.envs.rewards import TERM_NAMES, RewardComputer, RewardInputs
+from warp_humanoid.robot.spec import default_spec
+from warp_humanoid.envs import observations as ob
+from warp_humanoid.envs import resets as rs
+from warp_humanoid.envs import step_kernels as sk
+from warp_humanoid.envs.config import EnvConfig
+from warp_humanoid.envs.precompile import precompile_env_modules
+from warp_humanoid.envs.sim import ControlStepGraph, Simulation, preload_step_modules
 
 
 class HumanoidVecEnv(VecEnv):

@@ -1,0 +1,464 @@
+"""Tasks, training (RSL-RL PPO), resume, play/export and their errors, on the Warp CPU device."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+import tasks
+from warp_humanoid import make_env
+from warp_humanoid.envs.registry import make_task_config, task_names
+from warp_humanoid.deploy.policy_io import export_policy, load_policy
+from warp_humanoid.analysis.rollout import torch_policy
+from warp_humanoid.rl.training import Runner, get_preset, train_config
+
+ROOT = Path(__file__).resolve().parents[2]
+TASK_TABLE = {"sym6", "sym6_noclock", "sym10_exp2", "sym10_exp05", "sym10_min", "sym10", "wbc6", "wbc10",
+              "wbc_varying_a", "wbc_varying_b", "wbc_varying_c", "wbc_varying_d", "wbc_varying"}
+
+
+def run_script(*args, check=True) -> subprocess.CompletedProcess:
+    r = subprocess.run([sys.executable, *map(str, args)], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    if check and r.returncode != 0:
+        raise AssertionError(f"{args} failed ({r.returncode}):\n{r.stdout[-3000:]}\n{r.stderr[-3000:]}")
+    return r
+
+
+def test_task_table_is_registered_with_descriptions(script, capsys):
+    assert TASK_TABLE <= set(task_names())
+    capsys.readouterr()
+    assert script("train").main(["--list-tasks"]) == 0
+    out = capsys.readouterr().out
+    for name in TASK_TABLE:
+        line = next(l for l in out.splitlines() if l.split()[0] == name)
+        assert len(line.split()) > 3  # name + a one-line description
+
+
+@pytest.mark.parametrize("task", sorted(TASK_TABLE))
+def test_every_task_builds_and_steps(task):
+    env = make_env(task, 2, "cpu")
+    spec = {s.name: s for s in tasks.SCENARIOS}[task]
+    assert env.cfg.variant == spec.variant and env.cfg.reward.tracking == spec.tracking
+    assert env.num_obs == {("legs", True): 50, ("legs", False): 48, ("wbc", True): 56, ("wbc", False): 54}[
+        (spec.variant, spec.clock)]
+    obs, rew, done, extras = env.step(torch.zeros(2, env.num_actions))
+    assert torch.isfinite(obs["policy"]).all() and torch.isfinite(rew).all()
+    firsts = [sched[0][1] for sched in (spec.schedule, *spec.alt_schedules)]
+    cmd = obs["policy"][0, env.policy_layout["vx_cmd"]].item()
+    assert min(abs(cmd - v) for v in firsts) < 1e-6, (cmd, firsts)
+
+
+def test_wbc_varying_draws_a_schedule_per_episode():
+    env = make_env("wbc_varying", 64, "cpu")
+    env.reset()
+    choice = env._ix.cmd_choice.numpy()
+    assert set(choice) == {0, 1, 2, 3}  # 64 draws cover the four schedules
+    # schedule a starts at 6 km/h, the others at 0 km/h: the command observation follows the draw
+    cmd = env.get_observations()["policy"][:, env.policy_layout["vx_cmd"]].numpy()[:, 0]
+    np.testing.assert_allclose(cmd, np.where(choice == 0, 6 / 3.6, 0.0), atol=1e-6)
+
+
+def test_a_multi_schedule_task_is_measured_on_each_of_its_schedules(script_error):
+    """wbc_varying's schedules are those of wbc_varying_a..d; evaluate.py asks for one of them
+    instead of failing in the per-segment metrics, and a one-schedule task has none."""
+    from warp_humanoid.envs.registry import make_task_config, schedule_tasks
+
+    names = schedule_tasks("wbc_varying")
+    assert names == tuple(f"wbc_varying_{x}" for x in "abcd") and schedule_tasks("sym6") == ()
+    assert {make_task_config(n).command_schedule for n in names} == set(make_task_config("wbc_varying")
+                                                                        .command_schedules)
+    err = script_error("evaluate", "--task", "wbc_varying", "--policy", "none.onnx")
+    assert "pass --schedule, one of wbc_varying_a, wbc_varying_b" in err
+
+
+def test_termination_reward_only_on_failures():
+    env = make_env("sym6", 3, "cpu")
+    env.reset()
+    buf = torch.zeros(3, dtype=torch.int64)
+    buf[2] = env.max_episode_length - 1            # world 2 times out
+    env.episode_length_buf = buf
+    qpos = env.sim.d.qpos.numpy()
+    qpos[1, 1] = 1.5                                # world 1 leaves the corridor |y| > 1 m
+    env.sim.d.qpos.assign(qpos)
+    _, rew, done, extras = env.step(torch.zeros(3, 12))
+    term = env.reward_terms["termination"].numpy()
+    assert done.tolist() == [0, 1, 1] and extras["time_outs"].tolist() == [False, False, True]
+    np.testing.assert_allclose(term, [0.0, tasks.TERMINATION_REWARD, 0.0])
+    others = sum(env.reward_terms[k] for k in env.reward_terms if k != "termination")
+    torch.testing.assert_close(rew, others + env.reward_terms["termination"])
+
+
+def test_leg_overlap_reward_only_where_the_leg_boxes_overlap():
+    """w_leg_overlap (0 in Table 2) is paid on the steps where the Sect. 2.4 box test fires."""
+    rc = dataclasses.replace(make_task_config("sym6").reward, w_leg_overlap=-0.3)
+    env = make_env("sym6", 3, "cpu", reward=rc)
+    env.reset()
+    qpos = env.sim.d.qpos.numpy()
+    qpos[1, [8, 23]] = [-0.12, 0.12]                # world 1: both hips rolled inwards, feet cross
+    env.sim.d.qpos.assign(qpos)
+    _, rew, _, extras = env.step(torch.zeros(3, 12))
+    assert env.leg_overlap.tolist() == [0, 1, 0]
+    np.testing.assert_allclose(env.reward_terms["leg_overlap"].numpy(), [0.0, -0.3, 0.0])
+    assert float(extras["log"]["Episode_Reward/leg_overlap"]) == pytest.approx(-0.1)
+    others = sum(env.reward_terms[k] for k in env.reward_terms if k != "leg_overlap")
+    torch.testing.assert_close(rew, others + env.reward_terms["leg_overlap"])
+    assert make_task_config("sym6").reward.w_leg_overlap == 0.0, "the paper's tasks do not pay it"
+
+
+SHORT_ROLLOUT = ("num_steps_per_env=32",)
+"""The paper preset's rollout cut from 256 to 32 steps per world: 8 worlds x 32 steps still split
+into its 32 mini-batches."""
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    """scripts/train.py as a user types it (paper preset on CPU, its 256-step rollouts shortened to
+    32 to keep the suite fast), then --resume one iteration with the sync-free PPO update (a
+    checkpoint of RSL-RL's PPO continued by SyncFreePPO)."""
+    d = tmp_path_factory.mktemp("run")
+    run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "2",
+               "--device", "cpu", "--log-dir", d, "--ppo", *SHORT_ROLLOUT)
+    resumed = d / "resumed"
+    r = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "1",
+                   "--device", "cpu", "--log-dir", resumed, "--resume", d / "model_1.pt",
+                   "--ppo", "ppo_update=sync_free", *SHORT_ROLLOUT)
+    return d, resumed, r.stdout
+
+
+def test_train_writes_checkpoints_config_and_tensorboard(trained_run):
+    d, _, _ = trained_run
+    assert (d / "model_0.pt").is_file() and (d / "model_1.pt").is_file()
+    assert list(d.glob("events.out.tfevents.*"))
+    cfg = json.loads((d / "config.json").read_text())
+    assert cfg["task"] == "sym6" and cfg["train_cfg"]["algorithm"]["gamma"] == 0.95  # paper preset on CPU
+    assert not list(d.glob("*.tmp"))  # atomic saves leave no temporaries
+    timing = json.loads((d / "timing.json").read_text())
+    phases = timing["phases_s"]
+    assert list(phases) == ["import torch", "imports", "set-up", "environment", "runner", "training"]
+    assert all(v > 0 for v in phases.values())
+    # each value is rounded to 1 ms, so their sum may exceed the rounded total by a few ms
+    assert sum(phases.values()) - 0.01 <= timing["since_script_start_s"] < sum(phases.values()) + 1.0
+
+
+def test_resume_continues_at_the_next_iteration(trained_run):
+    d, resumed, out = trained_run
+    assert (resumed / "model_2.pt").is_file() and not (resumed / "model_0.pt").exists()
+    ck = torch.load(resumed / "model_2.pt", weights_only=False)
+    assert ck["iter"] == 2
+    before = torch.load(d / "model_1.pt", weights_only=False)
+    # the optimizer state was carried over (Adam step counts grow), not re-initialised
+    steps_before = next(iter(before["optimizer_state_dict"]["state"].values()))["step"]
+    steps_after = next(iter(ck["optimizer_state_dict"]["state"].values()))["step"]
+    assert steps_after > steps_before
+    cfg = json.loads((resumed / "config.json").read_text())
+    assert cfg["train_cfg"]["algorithm"]["class_name"] == "warp_humanoid.rl.ppo:SyncFreePPO"
+    assert cfg["preset"]["ppo_update"] == "sync_free" and "PPO update 'sync_free'" in out
+    assert isinstance(ck["optimizer_state_dict"]["param_groups"][0]["lr"], float)  # loads into either class
+
+
+def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path, script_error):
+    """--init-from: the weights of the checkpoint (here marked by a shift of the first actor layer),
+    but iteration 0 and a fresh optimizer (Adam step counts start again), recorded in config.json;
+    combined with --resume it is refused."""
+    d, _, _ = trained_run
+    src = torch.load(d / "model_1.pt", weights_only=False)
+    src["actor_state_dict"]["mlp.0.weight"] += 0.5
+    marked = tmp_path / "marked.pt"
+    torch.save(src, marked)
+    out = tmp_path / "run"
+    r = run_script(ROOT / "scripts/train.py", "--task", "sym6", "--num-envs", "8", "--max-iterations", "1",
+                   "--device", "cpu", "--log-dir", out, "--init-from", marked, "--action-std-scale", "0.5",
+                   "--ppo", *SHORT_ROLLOUT)
+    ck, first = torch.load(out / "model_0.pt", weights_only=False), torch.load(d / "model_0.pt", weights_only=False)
+    step = lambda c: next(iter(c["optimizer_state_dict"]["state"].values()))["step"]
+    assert ck["iter"] == 0 and step(ck) == step(first) < step(src)
+    # sym6 commands one speed: v_cmd (the last policy column) was constant, so it starts with zero
+    # weights (warp_humanoid/rl/warm_start.py); every other column keeps the marked weights
+    assert json.loads((out / "init_from.json").read_text())["constant_inputs_neutralised"]["actor"] == ["vx_cmd[0]"]
+    w = ck["actor_state_dict"]["mlp.0.weight"]
+    assert (w[:, :-1] - src["actor_state_dict"]["mlp.0.weight"][:, :-1]).abs().max() < 0.05  # one small PPO step away
+    assert (w[:, :-1] - first["actor_state_dict"]["mlp.0.weight"][:, :-1]).abs().min() > 0.4  # not a fresh init
+    assert w[:, -1].abs().max() < 0.05
+    assert json.loads((out / "config.json").read_text())["init_from"] == str(marked)
+    # --action-std-scale halved the learned std before the (tiny-step) update
+    std_src = src["actor_state_dict"]["distribution.std_param"]
+    assert "action std x 0.5" in r.stdout
+    assert torch.allclose(ck["actor_state_dict"]["distribution.std_param"], 0.5 * std_src, atol=2e-3)
+    assert "not allowed with argument" in script_error("train", "--task", "sym6", "--resume", "a.pt",
+                                                       "--init-from", "b.pt")
+
+
+def test_scale_action_std_for_both_parameterisations_and_bad_input(tmp_path, script_error):
+    from rsl_rl.modules import GaussianDistribution
+
+    from warp_humanoid.rl.training import scale_action_std
+
+    for std_type in ("scalar", "log"):
+        actor = torch.nn.Module()
+        actor.distribution = GaussianDistribution(3, init_std=0.4, std_type=std_type)
+        assert torch.allclose(scale_action_std(actor, 0.25), torch.full((3,), 0.1))
+        actor.distribution.update(torch.zeros(1, 3))
+        assert torch.allclose(actor.distribution.std, torch.full((1, 3), 0.1))
+        for bad in (0.0, -1.0, float("nan"), float("inf")):
+            with pytest.raises(ValueError, match="finite number > 0"):
+                scale_action_std(actor, bad)
+    with pytest.raises(ValueError, match="no Gaussian action distribution"):
+        scale_action_std(torch.nn.Linear(2, 2), 0.5)
+    err = script_error("train", "--task", "sym6", "--device", "cpu", "--action-std-scale", "0.5")
+    assert "needs --resume or --init-from" in err
+    err = script_error("train", "--task", "sym6", "--device", "cpu", "--ppo", "ppo_update=cuda_graph")
+    assert "ppo_update 'cuda_graph' needs a CUDA device" in err and "'cpu'" in err
+
+
+def test_export_onnx_and_torchscript_reproduce_torch_policy(trained_run, tmp_path):
+    import onnxruntime as ort
+    from tensordict import TensorDict
+
+    d, _, _ = trained_run
+    env = make_env("sym6", 4, "cpu")
+    _, runner = load_policy(d / "model_1.pt", env, "sym6")
+    out = export_policy(runner, env, "sym6", tmp_path)
+    policy = runner.get_inference_policy("cpu")
+    obs = torch.randn(17, env.num_obs) * 3.0  # a batch size the export never saw: dynamic batch axis
+    with torch.inference_mode():
+        ref = policy(TensorDict({"policy": obs}, batch_size=[17])).numpy()
+    sess = ort.InferenceSession(str(out["onnx"]), providers=["CPUExecutionProvider"])
+    got = sess.run(None, {sess.get_inputs()[0].name: obs.numpy()})[0]
+    assert np.abs(got - ref).max() < 1e-5
+    jit = torch.jit.load(str(out["torchscript"]))
+    assert np.abs(jit(obs).detach().numpy() - ref).max() < 1e-5
+    from warp_humanoid.deploy.export import read_onnx_metadata
+    meta = read_onnx_metadata(out["onnx"])
+    lo, hi = env.ctrl_lower, env.ctrl_upper
+    np.testing.assert_allclose(meta["action_offset"], (hi + lo) / 2, atol=1e-6)
+    assert meta["num_obs"] == 50 and meta["motor_names"][0] == "l_hip_yaw" and meta["kp"][0] == 100.0
+
+
+def test_play_script_exports_and_summarises(trained_run, tmp_path):
+    d, _, _ = trained_run
+    r = run_script(ROOT / "scripts/play.py", "--task", "sym6", "--checkpoint", d / "model_1.pt", "--num-envs", "2",
+                   "--duration", "1", "--device", "cpu", "--export", tmp_path / "exp")
+    assert (tmp_path / "exp/policy.onnx").is_file() and (tmp_path / "exp/policy.pt").is_file()
+    assert "survival" in r.stdout
+
+
+def test_evaluate_script_writes_metrics(trained_run, tmp_path):
+    d, _, _ = trained_run
+    out = tmp_path / "m.json"
+    run_script(ROOT / "scripts/evaluate.py", "--task", "sym6", "--policy", d / "model_1.pt", "--num-envs", "2",
+               "--duration", "2", "--steady-after", "0.5", "--device", "cpu", "--out", out)
+    m = json.loads(out.read_text())
+    assert {"velocity", "gait", "symmetry", "pelvis", "torque", "survival", "targets"} <= set(m)
+    assert 0.0 <= m["survival"] <= 1.0 and m["num_worlds"] == 2
+
+
+def test_bad_task_and_checkpoints_give_clear_errors(trained_run, tmp_path, script):
+    d, _, _ = trained_run
+    with pytest.raises(ValueError, match="unknown task 'nope'.*sym6"):
+        script("train").main(["--task", "nope", "--device", "cpu"])
+    env = make_env("wbc6", 2, "cpu")
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        load_policy(tmp_path / "missing.pt", env, "wbc6")
+    bad = tmp_path / "corrupt.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="could not be read"):
+        load_policy(bad, env, "wbc6")
+    with pytest.raises(ValueError, match="belongs to another task"):
+        load_policy(d / "model_1.pt", env, "wbc6")  # sym6 (50 obs, 12 actions) into wbc6 (56, 14)
+
+
+def test_ppo_improves_sym6_on_a_tiny_configuration():
+    """5 PPO iterations (32 worlds x 24 steps) raise the deterministic 1.5 s return measurably.
+    CPU runs are deterministic, so this is a fixed check, not a flaky one."""
+    torch.manual_seed(0)
+    env = make_env("sym6", 32, "cpu", seed=0)
+    preset = get_preset("fast24")
+    preset.num_steps_per_env, preset.num_mini_batches, preset.init_std = 24, 4, 0.5
+    runner = Runner(env, train_config(preset, 32), log_dir=None, device="cpu")
+
+    def deterministic_return(steps=60):
+        act = torch_policy(runner.get_inference_policy("cpu"))
+        runner.alg.train_mode()
+        obs, total, alive = env.reset(), torch.zeros(32), torch.ones(32)
+        for _ in range(steps):
+            obs, r, d, _ = env.step(act(obs["policy"]))
+            total += r * alive
+            alive *= 1.0 - d.float()
+        return float(total.mean())
+
+    before = deterministic_return()
+    runner.learn(5)
+    after = deterministic_return()
+    assert after > before + 2.0, (before, after)
+
+
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_stop_signal_saves_a_final_checkpoint(tmp_path, sig):
+    """Ctrl-C, ``kill`` and ``timeout`` save the last iteration's state and exit 128 + signum. The
+    child starts with SIGINT ignored, as a background job of a shell script does (``nohup ... &``,
+    ``timeout -s INT ... &``): train.py must re-arm it."""
+    import signal
+    import time
+
+    proc = subprocess.Popen([sys.executable, str(ROOT / "scripts/train.py"), "--task", "sym6", "--num-envs", "4",
+                             "--max-iterations", "1000", "--device", "cpu", "--log-dir", str(tmp_path)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    try:
+        deadline = time.time() + 300
+        while not (tmp_path / "model_0.pt").exists():  # the first periodic checkpoint: training is under way
+            assert proc.poll() is None and time.time() < deadline, proc.communicate()
+            time.sleep(0.5)
+        proc.send_signal(getattr(signal, sig))
+        out, err = proc.communicate(timeout=300)
+    finally:
+        proc.kill()
+    assert proc.returncode == 128 + getattr(signal, sig), err[-2000:]
+    saved = Path(out.split(f"interrupted ({sig}): saved ")[1].split()[0])  # the last completed iteration's state
+    ck = torch.load(saved, weights_only=False)
+    assert saved.parent == tmp_path and saved.name == f"model_{ck['iter']}.pt" and "actor_state_dict" in ck
+
+
+def test_play_records_a_video(trained_run, tmp_path):
+    pytest.importorskip("imageio_ffmpeg", reason="video export needs the [video] extra")
+    d, _, _ = trained_run
+    video = tmp_path / "run.mp4"
+    env = dict(__import__("os").environ, MUJOCO_GL="egl")
+    r = subprocess.run([sys.executable, str(ROOT / "scripts/play.py"), "--task", "sym6", "--checkpoint",
+                        str(d / "model_1.pt"), "--num-envs", "1", "--duration", "0.5", "--device", "cpu",
+                        "--video", str(video)], cwd=ROOT, capture_output=True, text=True, env=env, timeout=300)
+    if r.returncode != 0 and ("EGL" in r.stderr or "gladLoadGL" in r.stderr or "OpenGL" in r.stderr):
+        pytest.skip(f"no headless OpenGL here: {r.stderr.strip().splitlines()[-1]}")
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert video.stat().st_size > 1000
+
+
+def test_preset_overrides_parse_types_and_reject_unknown_fields():
+    from warp_humanoid.rl.training import get_preset, override_fields
+
+    p = override_fields(get_preset("fast"), ["init_std=0.25", "num_mini_batches=8", "hidden_dims=128,128"])
+    assert (p.init_std, p.num_mini_batches, p.hidden_dims) == (0.25, 8, (128, 128))
+    assert get_preset("fast").init_std == 0.5  # the preset itself is untouched
+    assert override_fields(get_preset("paper"), ["physics_dt=0.002"]).physics_dt == 0.002  # None -> a float
+    with pytest.raises(ValueError, match="not a valid float"):
+        override_fields(get_preset("paper"), ["physics_dt=fast"])
+    with pytest.raises(ValueError, match="KEY one of"):
+        override_fields(p, ["init_sd=0.3"])
+    with pytest.raises(ValueError, match="--reward"):
+        override_fields(p, ["reward=w_alive=1"])
+    assert get_preset("fast").reward and not get_preset("paper").reward  # only the GPU recipe reshapes Table 2
+    with pytest.raises(ValueError, match="not a valid int"):
+        override_fields(p, ["num_mini_batches=eight"])
+
+
+def test_auto_ppo_update_is_the_cuda_graph_one_only_on_one_cuda_device():
+    from warp_humanoid.rl.training import get_preset, resolve_ppo_update, train_config
+
+    assert get_preset("fast").ppo_update == "auto" and get_preset("paper").ppo_update == "rsl_rl"
+    assert resolve_ppo_update("auto", "cuda:0") == "cuda_graph"
+    assert resolve_ppo_update("auto", "cuda:1", multi_gpu=True) == "rsl_rl"  # no captured all-reduce
+    assert resolve_ppo_update("auto", "cpu") == "rsl_rl"
+    assert resolve_ppo_update("sync_free", "cuda:0") == "sync_free"  # an explicit choice stays
+    assert resolve_ppo_update("cuda_graph", "cuda:0") == "cuda_graph"
+    with pytest.raises(ValueError, match="'cuda_graph' needs a CUDA device, got 'cpu'"):
+        resolve_ppo_update("cuda_graph", "cpu")
+    with pytest.raises(ValueError, match="does not capture the multi-GPU gradient all-reduce"):
+        resolve_ppo_update("cuda_graph", "cuda:0", multi_gpu=True)
+    with pytest.raises(ValueError, match="not one of: rsl_rl, sync_free, cuda_graph, auto"):
+        resolve_ppo_update("graph", "cuda:0")
+    assert train_config(get_preset("fast"), 4096)["algorithm"]["class_name"] == "PPO"  # device defaults to cpu
+    assert train_config(get_preset("fast"), 4096, "cuda")["algorithm"]["class_name"].endswith(":GraphedPPO")
+
+
+def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_path, script):
+    """reproduce.py's main in this process; it runs play.py and evaluate.py as subprocesses."""
+    d, _, _ = trained_run
+    rep = script("reproduce")
+    assert rep.latest_checkpoint(d).name == "model_1.pt"  # numeric, not lexical, order
+    assert rep.latest_checkpoint(tmp_path) is None
+    out = tmp_path / "out"
+    assert rep.main(["--task", "sym6", "--skip-train", "--run-dir", str(d), "--out", str(out), "--device", "cpu",
+                     "--eval-envs", "2", "--eval-duration", "1.5"]) == 0
+    assert (out / "policy.onnx").is_file() and (out / "policy.pt").is_file()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["task"] == "sym6" and metrics["num_worlds"] == 2 and "targets" in metrics
+    assert (out / "checkpoint.txt").read_text().strip().endswith("model_1.pt")
+    assert list(out.glob("*.png"))
+    with pytest.raises(SystemExit, match=r"no model_\*\.pt"):
+        rep.main(["--task", "sym6", "--skip-train", "--run-dir", str(tmp_path / "empty"), "--out", str(out),
+                  "--device", "cpu"])
+
+
+def test_compare_script_draws_two_policies(trained_run, tmp_path, script_error):
+    d, _, _ = trained_run
+    out = tmp_path / "cmp.png"
+    r = run_script(ROOT / "scripts/compare.py", "--figure", "velocity", "--out", out, "--duration", "1",
+                   "--device", "cpu", "--run", f"a=sym6:{d / 'model_0.pt'}", "--run", f"b=sym6:{d / 'model_1.pt'}")
+    assert out.read_bytes()[:4] == b"\x89PNG" and "[compare] wrote" in r.stdout
+    assert "does not exist" in script_error("compare", "--figure", "velocity", "--out", out, "--device",
+                                            "cpu", "--run", f"a=sym6:{tmp_path / 'missing.pt'}")
+
+
+def test_reward_overrides_are_validated_by_the_reward_config(script_error):
+    from warp_humanoid.envs.rewards import RewardConfig
+    from warp_humanoid.rl.training import override_fields
+
+    r = override_fields(RewardConfig(), ["tracking=absmod", "w_termination=-20", "symmetry_activation_periods=2"])
+    assert (r.tracking, r.w_termination, r.symmetry_activation_periods) == ("absmod", -20.0, 2)
+    with pytest.raises(ValueError, match="unknown tracking function"):
+        override_fields(RewardConfig(), ["tracking=fast"])
+    err = script_error("train", "--task", "sym6", "--device", "cpu", "--reward", "w_nope=1")
+    assert "error: --reward" in err and "w_termination" in err
+
+
+COMMITTED = {  # task -> (evaluated schedule or None, duration [s], checked segment, its v_x command [m/s])
+    "sym6": (None, 4.0, 0, 6 / 3.6),
+    "sym6_noclock": (None, 4.0, 0, 6 / 3.6),  # Fig. 11's ablation: walks, but not the clocked 2 Hz gait
+    "wbc6": (None, 4.0, 0, 6 / 3.6),
+    "sym10": (None, 4.0, 0, 10 / 3.6),
+    "wbc10": (None, 4.0, 0, 10 / 3.6),
+    "wbc_varying": ("wbc_varying_d", 8.0, 1, -2 / 3.6),  # the single policy, backwards (schedule d)
+    "wbc_varying_a": (None, 4.0, 0, 6 / 3.6),  # 6 km/h from standing
+    "wbc_varying_b": (None, 7.0, 1, 2 / 3.6),  # 0 km/h for 5 s, then 2 km/h
+    "wbc_varying_c": (None, 6.0, 1, 2 / 3.6),  # 0 km/h for 4 s, then 2 km/h
+    "wbc_varying_d": (None, 8.0, 1, -2 / 3.6),  # 0 km/h for 4 s, then backwards at 2 km/h
+    "sym10_exp2": (None, 4.0, 0, 10 / 3.6),  # Fig. 15b's three other tracking functions
+    "sym10_exp05": (None, 4.0, 0, 10 / 3.6),
+    "sym10_min": (None, 4.0, 0, 10 / 3.6),
+}
+SPEED_TOLERANCE = {"sym10_exp2": 0.45, "sym10_exp05": 0.45, "sym10_min": 0.45}
+"""|mean v_x - command| allowed in the short run [m/s], default 0.3: the Fig. 15b policies had 188
+iterations at 10 km/h and settle at 2.46-2.62 m/s (policies/sym10_exp2/README.md)."""
+
+
+@pytest.mark.parametrize("task", sorted(COMMITTED))
+def test_committed_policy_walks_in_a_short_evaluation(tmp_path, task, script):
+    """evaluate.py (in this process) on a committed ONNX policy, 4-8 s on the Warp CPU device: it
+    must stay up and move at about the command of one segment (full 20 s numbers:
+    policies/<task>/README.md)."""
+    policy = ROOT / "policies" / task / "policy.onnx"
+    if not policy.is_file():
+        pytest.skip(f"no committed {task} policy")
+    schedule, duration, seg, v_cmd = COMMITTED[task]
+    out = tmp_path / "m.json"
+    argv = ["--task", task, "--policy", policy, "--num-envs", "2", "--duration", duration, "--steady-after", 2,
+            "--device", "cpu", "--out", out, *(("--schedule", schedule) if schedule else ())]
+    assert script("evaluate").main([str(a) for a in argv]) == 0
+    m = json.loads(out.read_text())
+    for key in ("velocity", "gait", "symmetry", "pelvis", "torque", "survival", "targets"):
+        assert key in m
+    assert m["survival"] == 1.0 and m["mean_time_alive_s"] == pytest.approx(duration, abs=0.03)
+    assert m["velocity"]["segments"][seg]["cmd"] == pytest.approx(v_cmd)
+    assert abs(m["velocity"]["segments"][seg]["mean_vx"] - v_cmd) < SPEED_TOLERANCE.get(task, 0.3)
+    assert m["gait"]["num_touchdowns"]["left"] >= 3 and m["torque"]["within_limits"] is True
+    if task.startswith("wbc") and v_cmd > 0:  # forwards, the arms swing against the legs (Eq. 12)
+        assert m["wbc"]["arm_leg_antiphase"] > 0.5
+    elif task.startswith("wbc"):  # backwards Eq. (12)'s reference flips sign; the arms follow it
+        assert max(m["wbc"]["shoulder_rmse_rad"].values()) < 0.1

@@ -1,0 +1,77 @@
+"""Measure a policy with the paper's gait metrics and write them as JSON (and figures).
+
+    python scripts/evaluate.py --task sym6 --policy policies/sym6.onnx
+    python scripts/evaluate.py --task sym6 --policy logs/sym6/<stamp>/model_99.pt --out m.json --plots figs/
+    python scripts/evaluate.py --task sym6 --policy policies/sym6.onnx --engine mujoco   # sim-to-sim check
+
+Runs the policy deterministically (mean actions) for ``--duration`` simulated seconds (>= 20 s by
+default) in ``--num-envs`` worlds; metrics are computed in steady state (after 3 s), see
+``warp_humanoid/analysis/metrics.py``. Works on the Warp CPU device (``--device cpu``) as on CUDA.
+``--engine mujoco`` runs an ONNX policy in C MuJoCo instead (``warp_humanoid/deploy/sim2sim.py``:
+``--num-envs`` independent instances one after the other, double precision, same metrics).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", required=True)
+    ap.add_argument("--policy", required=True, help="model_*.pt checkpoint or exported .onnx")
+    ap.add_argument("--num-envs", type=int, default=16)
+    ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds")
+    ap.add_argument("--steady-after", type=float, default=3.0, help="start of the steady-state window [s]")
+    ap.add_argument("--schedule", metavar="TASK", help="use TASK's command schedule instead (e.g. evaluate the "
+                    "wbc_varying policy on wbc_varying_d's schedule)")
+    ap.add_argument("--device", default=None)
+    ap.add_argument("--engine", choices=("warp", "mujoco"), default="warp",
+                    help="simulator: the batched Warp env, or C MuJoCo (sim-to-sim, .onnx policies only)")
+    ap.add_argument("--out", help="metrics JSON (default: print it)")
+    ap.add_argument("--plots", metavar="DIR", help="write the figures (PNG)")
+    args = ap.parse_args(argv)
+
+    from warp_humanoid.analysis.metrics import gait_metrics, json_clean, segment_targets, targets_sym6
+    from warp_humanoid.deploy.policy_io import policy_env
+    from warp_humanoid.analysis.rollout import record_rollout
+    from warp_humanoid.analysis.summary import print_summary
+
+    from warp_humanoid.envs.registry import make_task_config, schedule_overrides, schedule_tasks
+
+    if args.schedule is None and (choices := schedule_tasks(args.task)):
+        ap.error(f"task {args.task!r} draws one of several command schedules per episode, so the per-segment "
+                 f"metrics need one fixed schedule: pass --schedule, one of {', '.join(choices)}")
+    if args.engine == "mujoco":
+        from warp_humanoid.deploy.sim2sim import rollout_mujoco
+
+        if not str(args.policy).endswith(".onnx"):
+            ap.error("--engine mujoco runs exported .onnx policies")
+        cfg = make_task_config(args.task, **schedule_overrides(args.schedule))
+        rollout = rollout_mujoco(args.policy, args.duration, args.num_envs, cfg.command_schedule, task=args.task)
+        reward_cfg = cfg.reward
+    else:
+        env, act, _ = policy_env(args.task, args.policy, args.num_envs, args.duration, args.device, args.schedule)
+        rollout = record_rollout(env, act, args.duration)
+        reward_cfg = env.cfg.reward
+    metrics = gait_metrics(rollout, reward_cfg, steady_after=args.steady_after)
+    metrics["task"], metrics["policy"] = args.task, str(args.policy)
+    metrics["targets"] = {"sym6": targets_sym6(metrics), "segments_0.15": segment_targets(metrics, 0.15)}
+    print_summary(args.task, metrics)
+    text = json.dumps(json_clean(metrics), indent=2, allow_nan=False)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+        print(f"[evaluate] wrote {args.out}")
+    if args.plots:
+        from warp_humanoid.analysis.plots import plot_rollout
+        for p in plot_rollout(rollout, reward_cfg, args.plots, title=args.task):
+            print(f"[evaluate] wrote {p}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,71 @@
+"""Run a trained policy deterministically, print a gait summary, export, record a video.
+
+    python scripts/play.py --task wbc_varying --checkpoint policies/wbc_varying.onnx
+    python scripts/play.py --task sym6 --checkpoint logs/sym6/<stamp>/model_99.pt --export policies/sym6
+    python scripts/play.py --task sym6 --checkpoint policies/sym6.onnx --video sym6.mp4
+
+``--export DIR`` writes ``DIR/policy.onnx`` (dynamic batch, observation normaliser, deployment
+metadata) and ``DIR/policy.pt`` (TorchScript) from a ``.pt`` checkpoint, after checking that both
+reproduce the torch policy to 1e-5.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", required=True)
+    ap.add_argument("--checkpoint", required=True, help="model_*.pt from train.py, or an exported .onnx")
+    ap.add_argument("--num-envs", type=int, default=4)
+    ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
+    ap.add_argument("--schedule", metavar="TASK", help="use TASK's command schedule instead (e.g. evaluate the "
+                    "wbc_varying policy on wbc_varying_d's schedule)")
+    ap.add_argument("--device", default=None, help="'cpu' or 'cuda[:N]' (default: CUDA if available)")
+    ap.add_argument("--export", metavar="DIR", help="write DIR/policy.onnx and DIR/policy.pt (needs a .pt checkpoint)")
+    ap.add_argument("--json", metavar="FILE", help="write the full gait metrics as JSON")
+    ap.add_argument("--plots", metavar="DIR", help="write the gait figures (PNG)")
+    ap.add_argument("--video", metavar="FILE.mp4", help="record world 0 with MuJoCo's offscreen renderer")
+    ap.add_argument("--viewer", action="store_true", help="replay world 0 in the interactive MuJoCo viewer")
+    args = ap.parse_args(argv)
+
+    from warp_humanoid.analysis.metrics import gait_metrics, json_clean
+    from warp_humanoid.deploy.policy_io import export_policy, policy_env
+    from warp_humanoid.analysis.rollout import record_rollout
+    from warp_humanoid.analysis.summary import print_summary
+
+    env, act, runner = policy_env(args.task, args.checkpoint, args.num_envs, args.duration, args.device,
+                                  args.schedule, min_episode_s=20.0)
+    if args.export:
+        if runner is None:
+            raise SystemExit("error: --export needs a .pt checkpoint (the .onnx is already an export)")
+        out = export_policy(runner, env, args.task, args.export)
+        print(f"[play] exported {out['onnx']} and {out['torchscript']} (max |Δa| onnx {out['onnx_max_error']:.1e}, "
+              f"torchscript {out['jit_max_error']:.1e})")
+    frames = [] if (args.video or args.viewer) else None
+    rollout = record_rollout(env, act, args.duration, qpos_frames=frames)
+    metrics = gait_metrics(rollout, env.cfg.reward, steady_after=min(3.0, args.duration / 2))
+    print_summary(args.task, metrics)
+    if args.json:
+        Path(args.json).write_text(json.dumps(json_clean(metrics), indent=2, allow_nan=False) + "\n")
+    if args.plots:
+        from warp_humanoid.analysis.plots import plot_rollout
+        for p in plot_rollout(rollout, env.cfg.reward, args.plots, title=args.task):
+            print(f"[play] wrote {p}")
+    if args.video:
+        from warp_humanoid.analysis.video import write_video
+        write_video(env.sim.mjm, frames, env.control_dt, args.video)
+        print(f"[play] wrote {args.video}")
+    if args.viewer:
+        from warp_humanoid.analysis.video import replay_in_viewer
+        replay_in_viewer(env.sim.mjm, frames, env.control_dt)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,109 @@
+"""Export a trained actor to ONNX (dynamic batch, observation normaliser included, deployment
+metadata) and TorchScript, and read the metadata back.
+
+The metadata is what a robot controller needs besides the network (see
+``scripts/deploy_example.py``): observation layout, action scaling of Eq. (7), motor names and
+limits, PD gains of Eq. (8), control period and clock period. It is read from the compiled MJCF
+(the single source of truth), never typed here. torch is imported only by the export functions,
+so the C MuJoCo side (``sim2sim``, the deployment example) can share ``META_KEY`` without it.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from warp_humanoid.robot.mjcf import load_model
+from warp_humanoid.robot.names import motor_names
+
+META_KEY = "warp_humanoid"
+
+
+def deployment_metadata(task: str, variant: str, obs_layout: list[tuple[str, int, int]], control_dt: float,
+                        clock_period: float, clock: bool) -> dict:
+    """Everything besides the weights that a controller needs to run the policy."""
+    m = load_model(variant)
+    names = motor_names(variant)
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names]
+    lo, hi = m.actuator_ctrlrange[ids, 0], m.actuator_ctrlrange[ids, 1]
+    return {
+        "task": task, "variant": variant, "motor_names": list(names),
+        "motor_lower": lo.tolist(), "motor_upper": hi.tolist(),
+        "action_scale": ((hi - lo) / 2).tolist(), "action_offset": ((hi + lo) / 2).tolist(),
+        "action_clip": 1.0,
+        "kp": m.actuator_gainprm[ids, 0].tolist(), "kd": (-m.actuator_biasprm[ids, 2]).tolist(),
+        "torque_limit": m.actuator_forcerange[ids, 1].tolist(),
+        "init_pelvis_z": float(m.key("init").qpos[2]),  # the reference of the Δz observation [m]
+        "control_dt": control_dt, "physics_dt": float(m.opt.timestep), "clock_period": clock_period, "clock": clock,
+        "obs_layout": [[n, int(a), int(b)] for n, a, b in obs_layout],
+        "num_obs": int(obs_layout[-1][2]), "num_actions": len(names),
+        "notes": "target = action_offset + action_scale * clip(a, -1, 1) (Eq. 7); "
+                 "tau = kp (target - q) - kd qdot, limited to +-torque_limit (Eq. 8)",
+    }
+
+
+def _onnx_module(policy: torch.nn.Module) -> torch.nn.Module:
+    """RSL-RL's ONNX wrapper: rsl-rl-lib 5.5.1 requires ``as_onnx(verbose)``, 5.5.2 takes no argument."""
+    import inspect
+
+    if "verbose" in inspect.signature(policy.as_onnx).parameters:
+        return policy.as_onnx(verbose=False)
+    return policy.as_onnx()
+
+
+def export_onnx(policy: torch.nn.Module, path: str | Path, metadata: dict) -> Path:
+    """Write the actor (with RSL-RL's observation normaliser) as ONNX with a dynamic batch axis."""
+    import onnx
+    import torch
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    model = _onnx_module(policy).to("cpu").eval()
+    dummy = model.get_dummy_inputs()
+    torch.onnx.export(model, dummy, str(path), export_params=True, opset_version=18, dynamo=False,
+                      input_names=model.input_names, output_names=model.output_names,
+                      dynamic_axes={n: {0: "batch"} for n in model.input_names + model.output_names})
+    proto = onnx.load(str(path))
+    entry = proto.metadata_props.add()
+    entry.key, entry.value = META_KEY, json.dumps(metadata)
+    onnx.save(proto, str(path))
+    return path
+
+
+def export_torchscript(policy: torch.nn.Module, path: str | Path) -> Path:
+    import torch
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.jit.script(policy.as_jit().to("cpu").eval()).save(str(path))
+    return path
+
+
+def read_onnx_metadata(path: str | Path) -> dict:
+    import onnx
+
+    proto = onnx.load(str(path), load_external_data=False)
+    for p in proto.metadata_props:
+        if p.key == META_KEY:
+            return json.loads(p.value)
+    raise ValueError(f"{path} has no {META_KEY!r} metadata: it was not exported by warp_humanoid")
+
+
+class OnnxPolicy:
+    """onnxruntime wrapper with the same call shape as the torch policy: obs (N, num_obs) -> actions."""
+
+    def __init__(self, path: str | Path):
+        import onnxruntime as ort
+
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"policy {str(path)!r} does not exist")
+        self.metadata = read_onnx_metadata(self.path)
+        self.session = ort.InferenceSession(str(self.path), providers=["CPUExecutionProvider"])
+        self.input_name = self.session.get_inputs()[0].name
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.session.run(None, {self.input_name: np.asarray(obs, dtype=np.float32)})[0]

@@ -1,0 +1,84 @@
+"""Load a policy (RSL-RL checkpoint or exported ONNX) for an environment, and export one.
+
+Both paths check that the policy fits the environment (observation and action sizes) and say so
+clearly when it does not, instead of failing deep inside torch or onnxruntime.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from warp_humanoid.deploy.export import deployment_metadata, export_onnx, export_torchscript
+from warp_humanoid.analysis.rollout import PolicyFn, onnx_policy, torch_policy
+from warp_humanoid.rl.training import Runner, check_checkpoint_matches, get_preset, read_checkpoint, train_config
+
+
+def _runner_for(env, device: str) -> Runner:
+    preset = get_preset("paper")
+    preset.num_mini_batches = 1  # any batch geometry works for inference; this one divides every num_envs
+    return Runner(env, train_config(preset, env.num_envs), log_dir=None, device=device)
+
+
+def load_policy(path: str | Path, env, task: str) -> tuple[PolicyFn, Runner | None]:
+    """Deterministic action function for ``env`` from a ``.pt`` checkpoint or an ``.onnx`` export."""
+    path = str(path)
+    if path.endswith(".onnx"):
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"policy {path!r} does not exist")
+        act, meta = onnx_policy(path)
+        if (meta["num_obs"], meta["num_actions"]) != (env.num_obs, env.num_actions):
+            raise ValueError(f"policy {path!r} expects {meta['num_obs']} observations and {meta['num_actions']} "
+                             f"actions (task {meta['task']!r}), but task {task!r} has {env.num_obs} and "
+                             f"{env.num_actions}: it belongs to another task")
+        return act, None
+    ckpt = read_checkpoint(path)
+    check_checkpoint_matches(ckpt, path, env.num_obs, env.num_actions, task)
+    runner = _runner_for(env, env.device)
+    runner.load(path, map_location=env.device)
+    return torch_policy(runner.get_inference_policy(env.device)), runner
+
+
+def policy_env(task: str, policy: str | Path, num_envs: int, duration_s: float, device: str | None = None,
+               schedule: str | None = None, min_episode_s: float = 0.0):
+    """(env, act, runner) for recording ``duration_s`` of ``policy`` on ``task``: episodes last
+    max(``min_episode_s``, duration_s + 1 s) so the time limit never cuts the rollout;
+    ``schedule`` replaces the task's command schedule(s) by that task's (e.g. wbc_varying_d);
+    ``runner`` is None for an ``.onnx`` policy."""
+    from warp_humanoid.envs.registry import schedule_overrides
+    from warp_humanoid.envs.make import make_env
+
+    env = make_env(task, num_envs=num_envs, device=device, episode_length_s=max(min_episode_s, duration_s + 1.0),
+                   **schedule_overrides(schedule))
+    act, runner = load_policy(policy, env, task)
+    return env, act, runner
+
+
+def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol: float = 1e-5) -> dict[str, Path]:
+    """Write ``policy.onnx`` (dynamic batch, normaliser, metadata) and ``policy.pt`` (TorchScript)
+    and check that both reproduce the torch policy's actions on 64 seeded random inputs, to
+    ``check_tol`` times the largest action magnitude (at least 1): float32 rounding of the
+    different matrix kernels scales with the outputs (an unseeded draw once gave 1.05e-5 absolute)."""
+    from tensordict import TensorDict
+
+    from warp_humanoid.deploy.export import OnnxPolicy
+
+    out_dir = Path(out_dir)
+    policy = runner.get_inference_policy("cpu")
+    layout = [(name, s.start, s.stop) for name, s in env.policy_layout.items()]
+    meta = deployment_metadata(task, env.cfg.variant, layout, env.control_dt, env.cfg.reward.period, env.cfg.clock)
+    onnx_path = export_onnx(policy, out_dir / "policy.onnx", meta)
+    jit_path = export_torchscript(policy, out_dir / "policy.pt")
+    obs = torch.randn(64, env.num_obs, generator=torch.Generator().manual_seed(0)) * 2.0
+    with torch.inference_mode():
+        ref = policy(TensorDict({"policy": obs}, batch_size=[64])).numpy()
+    err_onnx = float(np.abs(OnnxPolicy(onnx_path)(obs.numpy()) - ref).max())
+    err_jit = float(np.abs(torch.jit.load(str(jit_path))(obs).detach().numpy() - ref).max())
+    tol = check_tol * max(1.0, float(np.abs(ref).max()))
+    if max(err_onnx, err_jit) > tol:
+        raise RuntimeError(f"exported policies disagree with torch: onnx {err_onnx:.2e}, torchscript {err_jit:.2e} "
+                           f"(allowed {tol:.2e})")
+    runner.get_inference_policy(env.device)  # move the actor back
+    return {"onnx": onnx_path, "torchscript": jit_path, "onnx_max_error": err_onnx, "jit_max_error": err_jit}

@@ -1,0 +1,434 @@
+"""Sim-to-sim: run an exported ONNX policy in C MuJoCo (double precision) instead of mujoco_warp.
+
+Same MJCF (``assets/humanoid_{variant}.xml``), same init keyframe, same control period
+(``decimation = control_dt / physics_dt`` ``mj_step`` substeps with ctrl held), same PD: the
+model's position actuators, fed the Eq. (7) targets computed from the ONNX metadata. The
+observation is built from the C MuJoCo state exactly as the Warp kernel
+(``envs/observations.py``) builds it, following the ``obs_layout`` stored in the ONNX file:
+
+* ``y`` = pelvis world y [m]; ``dz`` = pelvis z minus the init keyframe's pelvis z [m];
+* ``euler`` = Cardan X1Y2Z3 (roll, pitch, yaw) of the free-joint quaternion (w, x, y, z) [rad];
+* ``lin_vel`` = free-joint qvel[0:3], WORLD frame [m/s]; ``ang_vel`` = qvel[3:6], BODY (pelvis)
+  frame [rad/s], what an IMU gyro measures;
+* ``motor_q`` / ``motor_qd`` = motor joint qpos / qvel [rad, rad/s], in ``motor_names`` order;
+* ``prev_actions`` = the previous policy output clipped to [-1, 1] (zeros after a reset);
+* ``clock`` = cos, sin of 2 pi t / T with t = control steps since reset x T_s;
+* ``vx_cmd`` = forward velocity command [m/s] at time t.
+
+The policy observation uses only qpos/qvel, so it matches the Warp one to float32 precision on
+identical states (``tests/test_sim2sim.py``). Terminations are those of Sect. 3.5.
+
+This module imports neither Warp nor torch at import time (NumPy, mujoco, onnxruntime): the
+deployment example builds its observations with it. Only :func:`rollout_mujoco` (through
+``metrics.Rollout``) and :func:`task_schedule` pull in the rest of the package.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional, Sequence
+
+import mujoco
+import numpy as np
+
+from warp_humanoid.deploy.export import META_KEY
+from warp_humanoid.robot.mjcf import load_model
+from warp_humanoid.robot.names import SIDES, bounding_box_names, sole_sphere_names
+
+MAX_LATERAL = 1.0
+"""Sect. 3.5: terminate if |y| > 1 m (``EnvConfig.max_lateral``)."""
+MIN_HEIGHT_CHANGE = -0.5
+"""Sect. 3.5: terminate if dz <= -0.5 m (``EnvConfig.min_height_change``)."""
+MAX_TILT = math.pi / 4
+"""Sect. 3.5: terminate if a Cardan angle exceeds pi/4 in magnitude (``EnvConfig.max_tilt``)."""
+
+INIT_KEY = "init"
+HIP_JOINTS = ("hip_yaw", "hip_roll", "hip_pitch")
+REQUIRED_META = ("variant", "motor_names", "action_scale", "action_offset", "control_dt", "physics_dt",
+                 "clock_period", "clock", "obs_layout", "num_obs", "num_actions")
+KNOWN_OBS = {"y": 1, "dz": 1, "euler": 3, "lin_vel": 3, "ang_vel": 3, "motor_q": None, "motor_qd": None,
+             "prev_actions": None, "clock": 2, "vx_cmd": 1}
+"""Observation entries this builder knows, with their sizes (None: one per motor)."""
+
+
+# ----------------------------------------------------------------------------- policy + metadata
+
+def check_metadata(meta: dict) -> dict:
+    """Validate the deployment metadata of an ONNX policy (see ``export.deployment_metadata``);
+    returns it. Raises ValueError naming what is missing or inconsistent."""
+    missing = [k for k in REQUIRED_META if k not in meta]
+    if missing:
+        raise ValueError(f"policy metadata lacks {', '.join(missing)}: re-export it with warp_humanoid.deploy.export")
+    M = int(meta["num_actions"])
+    for k in ("motor_names", "action_scale", "action_offset"):
+        if len(meta[k]) != M:
+            raise ValueError(f"metadata {k!r} has {len(meta[k])} entries, num_actions = {M}")
+    end = 0
+    for name, a, b in meta["obs_layout"]:
+        if name not in KNOWN_OBS:
+            raise ValueError(f"metadata obs_layout has entry {name!r}, unknown to this observation builder "
+                             f"(known: {', '.join(KNOWN_OBS)})")
+        size = KNOWN_OBS[name] or M
+        if a != end or b - a != size:
+            raise ValueError(f"metadata obs_layout entry {name!r} = [{a}, {b}) is not contiguous or not of size {size}")
+        end = b
+    if end != int(meta["num_obs"]):
+        raise ValueError(f"metadata obs_layout covers {end} entries, num_obs = {meta['num_obs']}")
+    if ("clock" in [e[0] for e in meta["obs_layout"]]) != bool(meta["clock"]):
+        raise ValueError("metadata 'clock' flag disagrees with the obs_layout")
+    return meta
+
+
+def metadata_from_session(session) -> dict:
+    """The ``warp_humanoid`` metadata of an onnxruntime ``InferenceSession`` (validated)."""
+    props = session.get_modelmeta().custom_metadata_map
+    if META_KEY not in props:
+        raise ValueError(f"the ONNX model has no {META_KEY!r} metadata: it was not exported by warp_humanoid")
+    return check_metadata(json.loads(props[META_KEY]))
+
+
+class OnnxRuntimePolicy:
+    """onnxruntime (CPU) policy: obs (N, num_obs) or (num_obs,) float32 -> raw actions, same
+    leading shape; ``metadata`` is the validated deployment metadata of the file."""
+
+    def __init__(self, path: str | Path):
+        import onnxruntime as ort
+
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"policy {str(path)!r} does not exist")
+        self.session = ort.InferenceSession(str(self.path), providers=["CPUExecutionProvider"])
+        self.metadata = metadata_from_session(self.session)
+        self.input_name = self.session.get_inputs()[0].name
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float32)
+        single = x.ndim == 1
+        out = self.session.run(None, {self.input_name: x[None] if single else x})[0]
+        return out[0] if single else out
+
+
+def actions_to_targets(actions: np.ndarray, meta: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(clipped actions, motor position targets [rad]) from raw policy outputs, Eq. (7):
+    target = offset + scale * clip(a, -1, 1). Non-finite actions become 0, as in the Warp env."""
+    a = np.asarray(actions, dtype=np.float64)
+    a = np.where(np.isfinite(a), a, 0.0)
+    c = float(meta.get("action_clip", 1.0))
+    a = np.clip(a, -c, c)
+    return a, np.asarray(meta["action_offset"]) + np.asarray(meta["action_scale"]) * a
+
+
+# ----------------------------------------------------------------------------- observation
+
+def cardan_xyz_from_quat_wxyz(q) -> np.ndarray:
+    """Cardan angles (alpha, beta, gamma), X1Y2Z3 (R = Rx Ry Rz), of a body-to-world quaternion
+    in MuJoCo order (w, x, y, z); the NumPy twin of ``geometry.cardan_xyz_from_quat``, same
+    gimbal-lock rule (|cos beta|^2 < 1e-10: gamma = 0). Broadcasts over leading dimensions."""
+    q = np.asarray(q, dtype=np.float64)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    n2 = w * w + x * x + y * y + z * z
+    s = 2.0 / np.where(n2 < 1e-30, 1.0, n2)
+    r00 = 1.0 - s * (y * y + z * z)
+    r01 = s * (x * y - w * z)
+    r02 = s * (x * z + w * y)
+    cb2 = r00 * r00 + r01 * r01
+    beta = np.arctan2(np.clip(r02, -1.0, 1.0), np.sqrt(cb2))
+    gamma = np.where(cb2 >= 1e-10, np.arctan2(-r01, r00), 0.0)
+    r10 = s * (x * y + w * z)
+    r11 = 1.0 - s * (x * x + z * z)
+    r20 = s * (x * z - w * y)
+    r21 = s * (y * z + w * x)
+    sg, cg = np.sin(gamma), np.cos(gamma)
+    alpha = np.arctan2(r20 * sg + r21 * cg, r10 * sg + r11 * cg)
+    out = np.stack([alpha, beta, gamma], -1)
+    return np.where((n2 < 1e-30)[..., None], 0.0, out)
+
+
+def command_at(schedule: Sequence[tuple[float, float]], t: float) -> float:
+    """Piecewise-constant command: vx of the last segment (start_s, vx) with start <= t."""
+    v = schedule[0][1]
+    for start, vx in schedule:
+        if start <= t:
+            v = vx
+    return float(v)
+
+
+def build_observation(meta: dict, *, y: float, dz: float, quat_wxyz, lin_vel_world, ang_vel_body, motor_q,
+                      motor_qd, prev_actions, t: float, vx_cmd: float) -> np.ndarray:
+    """The policy observation (float32, (num_obs,)) from sensor-level quantities, in the order of
+    ``meta["obs_layout"]``. Units and frames as in the module docstring; ``t`` = control steps
+    since the episode (or controller) start x control_dt [s]."""
+    M = int(meta["num_actions"])
+    parts = {
+        "y": [y], "dz": [dz], "euler": cardan_xyz_from_quat_wxyz(quat_wxyz),
+        "lin_vel": lin_vel_world, "ang_vel": ang_vel_body, "motor_q": motor_q, "motor_qd": motor_qd,
+        "prev_actions": prev_actions, "vx_cmd": [vx_cmd],
+    }
+    if meta["clock"]:
+        ph = 2.0 * math.pi * t / float(meta["clock_period"])
+        parts["clock"] = [math.cos(ph), math.sin(ph)]
+    obs = np.empty(int(meta["num_obs"]), dtype=np.float64)
+    for name, a, b in meta["obs_layout"]:
+        v = np.asarray(parts[name], dtype=np.float64).reshape(-1)
+        if v.size != b - a:
+            raise ValueError(f"observation entry {name!r} has {v.size} values, the layout wants {b - a} "
+                             f"(num_actions = {M})")
+        obs[a:b] = v
+    return obs.astype(np.float32)
+
+
+@dataclass(frozen=True)
+class ModelIndex:
+    """Addresses in a C MjModel of everything the observation and the rollout read."""
+
+    pelvis_qadr: int
+    pelvis_dadr: int
+    init_z: float
+    motor_qadr: np.ndarray
+    motor_dadr: np.ndarray
+    actuator_ids: np.ndarray
+
+    @classmethod
+    def from_model(cls, m: mujoco.MjModel, meta: dict) -> "ModelIndex":
+        def jid(name):
+            i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+            if i < 0:
+                raise ValueError(f"the model has no joint {name!r} named in the policy metadata")
+            return i
+        pelvis = jid("pelvis")
+        key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, INIT_KEY)
+        if key < 0:
+            raise ValueError(f"the model has no keyframe {INIT_KEY!r}")
+        qadr = int(m.jnt_qposadr[pelvis])
+        acts = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in meta["motor_names"]]
+        if min(acts) < 0:
+            raise ValueError(f"the model lacks actuators of {meta['motor_names']}")
+        return cls(qadr, int(m.jnt_dofadr[pelvis]), float(m.key_qpos[key, qadr + 2]),
+                   np.array([m.jnt_qposadr[jid(n)] for n in meta["motor_names"]]),
+                   np.array([m.jnt_dofadr[jid(n)] for n in meta["motor_names"]]), np.array(acts))
+
+
+def observation_from_mujoco(m: mujoco.MjModel, d: mujoco.MjData, prev_actions, t: float, vx_cmd: float,
+                            metadata: dict, index: Optional[ModelIndex] = None) -> np.ndarray:
+    """The Warp env's policy observation computed from a C MuJoCo state (float32 (num_obs,)).
+
+    ``prev_actions``: the last clipped actions (zeros at episode start); ``t``: control steps
+    since reset x control_dt [s]; ``vx_cmd``: command [m/s]; ``index``: precomputed addresses
+    (computed from ``m`` if None). Reads only ``d.qpos`` / ``d.qvel``."""
+    ix = index or ModelIndex.from_model(m, metadata)
+    a, v = ix.pelvis_qadr, ix.pelvis_dadr
+    return build_observation(metadata, y=d.qpos[a + 1], dz=d.qpos[a + 2] - ix.init_z, quat_wxyz=d.qpos[a + 3:a + 7],
+                             lin_vel_world=d.qvel[v:v + 3], ang_vel_body=d.qvel[v + 3:v + 6],
+                             motor_q=d.qpos[ix.motor_qadr], motor_qd=d.qvel[ix.motor_dadr],
+                             prev_actions=prev_actions, t=t, vx_cmd=vx_cmd)
+
+
+# ----------------------------------------------------------------------------- C MuJoCo episode pieces
+
+def reset_to_init(m: mujoco.MjModel, d: mujoco.MjData, rng: np.random.Generator, noise_hip: float = 0.0,
+                  noise_yaw: float = 0.0) -> None:
+    """The Warp env's reset in C MuJoCo: init keyframe (qpos, zero qvel, ctrl), uniform noise of
+    half-width ``noise_hip`` [rad] on the six hip joints (their PD targets follow) and
+    ``noise_yaw`` [rad] on the pelvis heading, then ``mj_forward``. (NumPy's RNG, not Warp's:
+    the same distribution, not the same draws.)"""
+    mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, INIT_KEY))
+    for s in SIDES:
+        for j in HIP_JOINTS:
+            name = f"{s}_{j}"
+            q = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)]
+            d.qpos[q] += noise_hip * rng.uniform(-1.0, 1.0)
+            d.ctrl[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)] = d.qpos[q]
+    psi = noise_yaw * rng.uniform(-1.0, 1.0)
+    a = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "pelvis")] + 3
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, np.array([math.cos(0.5 * psi), 0.0, 0.0, math.sin(0.5 * psi)]), d.qpos[a:a + 4].copy())
+    d.qpos[a:a + 4] = out
+    mujoco.mj_forward(m, d)
+
+
+def termination_cause(obs_y: float, obs_dz: float, euler: np.ndarray, finite: bool) -> Optional[str]:
+    """Sect. 3.5 (and the env's non-finite guard): the cause name of ``observations.CAUSES``, or None."""
+    if not finite:
+        return "nonfinite"
+    if abs(obs_y) > MAX_LATERAL:
+        return "lateral"
+    if obs_dz <= MIN_HEIGHT_CHANGE:
+        return "fall"
+    if np.any(np.abs(euler) > MAX_TILT):
+        return "orientation"
+    return None
+
+
+class FootSensors:
+    """Per-foot sole contact normal force (sum over the four sole spheres of the contact-frame
+    normal component of ``mj_contactForce``, as the env does) [N], foot body positions [m] and the
+    left/right leg bounding-box overlap flag (Sect. 2.4)."""
+
+    def __init__(self, m: mujoco.MjModel):
+        gid = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)
+        self.geom_foot = np.full(m.ngeom, -1, dtype=np.int64)
+        for k, s in enumerate(SIDES):
+            for n in sole_sphere_names(s):
+                self.geom_foot[gid(n)] = k
+        self.foot_body = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{s}_foot") for s in SIDES])
+        self.boxes = [[gid(n) for n in bounding_box_names(s)] for s in SIDES]
+        self._f = np.zeros(6)
+
+    def normal_forces(self, m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
+        fn = np.zeros(2)
+        for i in range(d.ncon):
+            g1, g2 = d.contact.geom[i]
+            side = self.geom_foot[g1] if self.geom_foot[g1] >= 0 else self.geom_foot[g2]
+            if side >= 0:
+                mujoco.mj_contactForce(m, d, i, self._f)
+                fn[side] += self._f[0]
+        return fn
+
+    def overlap(self, m: mujoco.MjModel, d: mujoco.MjData) -> bool:
+        for gi in self.boxes[0]:
+            for gj in self.boxes[1]:
+                if obb_overlap(d.geom_xpos[gi], d.geom_xmat[gi].reshape(3, 3), m.geom_size[gi],
+                               d.geom_xpos[gj], d.geom_xmat[gj].reshape(3, 3), m.geom_size[gj]):
+                    return True
+        return False
+
+
+def obb_overlap(c1, R1, h1, c2, R2, h2) -> bool:
+    """Separating-axis test of two oriented boxes (columns of R = box axes in world, h =
+    half-extents); touching counts as overlap. NumPy twin of ``geometry.obb_overlap``."""
+    t = np.asarray(c2) - np.asarray(c1)
+    axes = [R1[:, i] for i in range(3)] + [R2[:, j] for j in range(3)]
+    axes += [np.cross(R1[:, i], R2[:, j]) for i in range(3) for j in range(3)]
+    for k, ax in enumerate(axes):
+        if k >= 6 and ax @ ax <= 1e-6:
+            continue
+        r1 = np.sum(h1 * np.abs(R1.T @ ax))
+        r2 = np.sum(h2 * np.abs(R2.T @ ax))
+        if abs(t @ ax) > r1 + r2:
+            return False
+    return True
+
+
+# ----------------------------------------------------------------------------- rollout
+
+def task_schedule(task: str) -> tuple[tuple[float, float], ...]:
+    """The (first) command schedule of a registered task (imports the task table, hence Warp)."""
+    from warp_humanoid.envs.registry import make_task_config
+
+    return make_task_config(task).command_schedule
+
+
+def check_policy_task(meta: dict, task: str) -> None:
+    """Raise ValueError if a policy cannot run the observations of ``task`` (other model variant
+    or clock setting), as ``policy_io.load_policy`` does for the Warp env."""
+    from warp_humanoid.envs.registry import make_task_config
+
+    cfg = make_task_config(task)
+    if (cfg.variant, bool(cfg.clock)) != (meta["variant"], bool(meta["clock"])):
+        raise ValueError(f"policy of task {meta.get('task')!r} (variant {meta['variant']!r}, clock {meta['clock']}) "
+                         f"cannot run task {task!r} (variant {cfg.variant!r}, clock {cfg.clock}): it belongs to "
+                         "another task")
+
+
+def check_model_matches(m: mujoco.MjModel, meta: dict) -> int:
+    """Check the C model against the policy metadata (actuators, motor limits, timestep) and
+    return the decimation (control_dt / physics_dt, an integer)."""
+    ix = ModelIndex.from_model(m, meta)
+    if not math.isclose(float(m.opt.timestep), float(meta["physics_dt"]), rel_tol=1e-9):
+        raise ValueError(f"model timestep {m.opt.timestep} s != policy physics_dt {meta['physics_dt']} s")
+    ratio = float(meta["control_dt"]) / float(meta["physics_dt"])
+    dec = int(round(ratio))
+    if dec < 1 or abs(ratio - dec) > 1e-6:
+        raise ValueError(f"control_dt / physics_dt = {ratio} is not an integer number of substeps")
+    if "motor_lower" in meta:
+        lo, hi = m.actuator_ctrlrange[ix.actuator_ids, 0], m.actuator_ctrlrange[ix.actuator_ids, 1]
+        if not (np.allclose(lo, meta["motor_lower"], atol=1e-6) and np.allclose(hi, meta["motor_upper"], atol=1e-6)):
+            raise ValueError("the model's actuator ctrlrange differs from the policy's motor limits: the ONNX "
+                             "was exported for another version of the robot model")
+    return dec
+
+
+def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instances: int = 1,
+                   schedule: Optional[Sequence[tuple[float, float]]] = None, seed: int = 0,
+                   noise_hip: float = 0.02, noise_yaw: float = 0.02, qpos_frames: Optional[list] = None,
+                   task: Optional[str] = None):
+    """Run ``policy`` (ONNX path, or a callable obs -> actions with a ``metadata`` dict attribute)
+    for ``duration_s`` seconds in ``num_instances`` independent C MuJoCo instances, one after
+    the other, and record a ``metrics.Rollout`` (the same arrays ``rollout.record_rollout`` records,
+    so ``gait_metrics`` apply).
+
+    ``schedule``: command segments (start_s, vx); None = the first schedule of ``task`` (default:
+    the metadata's task), which must fit the policy (:func:`check_policy_task`).
+    Instance i resets with NumPy seed ``seed + i`` and the reset noise half-widths (the Warp env's
+    defaults). An instance that terminates (Sect. 3.5) stops there: ``alive`` is False from that
+    step on and its later samples repeat the terminal ones. ``qpos_frames`` (a list) receives
+    instance 0's qpos every control step."""
+    from warp_humanoid.analysis.metrics import Rollout
+    from warp_humanoid.robot.spec import default_spec
+
+    pol = OnnxRuntimePolicy(policy) if isinstance(policy, (str, Path)) else policy
+    meta = check_metadata(pol.metadata)
+    steps = int(round(duration_s / float(meta["control_dt"])))
+    if steps < 2:
+        raise ValueError(f"duration_s = {duration_s} s is shorter than two control periods ({meta['control_dt']} s)")
+    if isinstance(num_instances, bool) or not isinstance(num_instances, int) or num_instances < 1:
+        raise ValueError(f"num_instances must be an int >= 1, got {num_instances!r}")
+    if task is not None and task != meta.get("task"):
+        check_policy_task(meta, task)
+    if schedule is None:
+        schedule = task_schedule(task or meta["task"])
+    schedule = tuple((float(t0), float(v)) for t0, v in schedule)
+    if not schedule or schedule[0][0] != 0.0:
+        raise ValueError(f"schedule must be (start_s, vx) segments, the first starting at 0 s, got {schedule!r}")
+    m = load_model(meta["variant"])
+    dec = check_model_matches(m, meta)
+    ix = ModelIndex.from_model(m, meta)
+    feet = FootSensors(m)
+    dt, M, W = float(meta["control_dt"]), int(meta["num_actions"]), num_instances
+    rec = {"vx": np.zeros((steps, W)), "vx_cmd": np.zeros((steps, W)), "euler": np.zeros((steps, W, 3)),
+           "motor_q": np.zeros((steps, W, M)), "tau": np.zeros((steps, W, M)), "fn": np.zeros((steps, W, 2)),
+           "foot_pos": np.zeros((steps, W, 2, 3)), "contact": np.zeros((steps, W, 2), bool),
+           "overlap": np.zeros((steps, W), bool), "alive": np.zeros((steps, W), bool)}
+    a0, v0 = ix.pelvis_qadr, ix.pelvis_dadr
+    for w in range(W):
+        d = mujoco.MjData(m)
+        reset_to_init(m, d, np.random.default_rng(seed + w), noise_hip, noise_yaw)
+        prev = np.zeros(M)
+        for k in range(steps):
+            obs = observation_from_mujoco(m, d, prev, k * dt, command_at(schedule, k * dt), meta, ix)
+            prev, targets = actions_to_targets(pol(obs[None])[0], meta)
+            d.ctrl[ix.actuator_ids] = targets
+            for _ in range(dec):
+                mujoco.mj_step(m, d)
+            if w == 0 and qpos_frames is not None:
+                qpos_frames.append(d.qpos.copy())
+            t = (k + 1) * dt
+            euler = cardan_xyz_from_quat_wxyz(d.qpos[a0 + 3:a0 + 7])
+            fn = feet.normal_forces(m, d)
+            rec["vx"][k, w], rec["vx_cmd"][k, w], rec["euler"][k, w] = d.qvel[v0], command_at(schedule, t), euler
+            rec["motor_q"][k, w], rec["tau"][k, w] = d.qpos[ix.motor_qadr], d.actuator_force[ix.actuator_ids]
+            rec["fn"][k, w], rec["contact"][k, w] = fn, fn > 0.0
+            rec["foot_pos"][k, w] = d.xpos[feet.foot_body]
+            rec["overlap"][k, w] = feet.overlap(m, d)
+            finite = bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
+            cause = termination_cause(d.qpos[a0 + 1], d.qpos[a0 + 2] - ix.init_z, euler, finite)
+            rec["alive"][k, w] = cause is None
+            if cause is not None:
+                for key in rec:
+                    if key != "alive":
+                        rec[key][k + 1:, w] = rec[key][k, w]
+                break
+    limits = m.actuator_forcerange[ix.actuator_ids, 1]
+    return Rollout(t=(np.arange(steps) + 1) * dt, vx=rec["vx"], vx_cmd=rec["vx_cmd"], pelvis_euler=rec["euler"],
+                   motor_q=rec["motor_q"], motor_tau=rec["tau"], torque_limit=limits, foot_fn=rec["fn"],
+                   foot_pos=rec["foot_pos"], contact=rec["contact"], overlap=rec["overlap"], alive=rec["alive"],
+                   robot_weight=float(default_spec().weight()), wbc=meta["variant"] == "wbc")
+
+
+__all__ = ["META_KEY", "MAX_LATERAL", "MIN_HEIGHT_CHANGE", "MAX_TILT", "check_metadata", "metadata_from_session",
+           "OnnxRuntimePolicy", "actions_to_targets", "cardan_xyz_from_quat_wxyz", "command_at", "build_observation",
+           "ModelIndex", "observation_from_mujoco", "reset_to_init", "termination_cause", "FootSensors", "obb_overlap",
+           "task_schedule", "check_policy_task", "check_model_matches", "rollout_mujoco"]

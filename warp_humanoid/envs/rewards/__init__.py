@@ -1,0 +1,23 @@
+"""Reward function of Table 2 (Sect. 3.4) as Warp kernels.
+
+Light (no Warp): ``RewardConfig``, ``TERM_NAMES``, ``TRACKING_FUNCTIONS``. On first use (Warp):
+``RewardComputer`` and ``RewardInputs`` (fused per-world kernel + Algorithm 1 state), and the
+evaluation helpers ``foot_cycle_weights`` (Fig. 8), ``shoulder_reference`` (Eq. 12) and
+``velocity_tracking_values`` (Fig. 15a).
+"""
+
+from warp_humanoid.envs.rewards.config import TERM_NAMES, TRACKING_FUNCTIONS, RewardConfig
+
+_LAZY = {"RewardComputer": "computer", "RewardInputs": "computer", "foot_cycle_weights": "helpers",
+         "shoulder_reference": "helpers", "velocity_tracking_values": "helpers"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+__all__ = ["RewardConfig", "TERM_NAMES", "TRACKING_FUNCTIONS", *_LAZY]

@@ -1,0 +1,272 @@
+"""Warp kernels: the fused per-world reward kernel, the masked ring-buffer reset and the
+evaluation helper kernels. One thread per world; the ring buffer row of a world is only ever
+touched by that world's thread, so no atomics are needed."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import warp as wp
+
+from warp_humanoid.robot.names import LEG_MOTORS, MIRROR_SIGN
+from warp_humanoid.envs.rewards.config import RewardConfig
+from warp_humanoid.envs.rewards.funcs import shoulder_reference, shoulder_sign_left, swing_weight, velocity_tracking
+
+wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
+
+NUM_LEG_MOTORS = wp.constant(12)
+NUM_LEG_PAIRS = wp.constant(6)
+L_SHOULDER = wp.constant(12)
+R_SHOULDER = wp.constant(13)
+vec6 = wp.types.vector(length=6, dtype=wp.float32)
+
+
+@wp.struct
+class RewardParams:
+    """Device copy of RewardConfig (weights in TERM_NAMES order) plus the variant flag."""
+
+    w_track: float
+    w_power: float
+    w_alive: float
+    w_lateral: float
+    w_vertical: float
+    w_orient: float
+    w_foot: float
+    w_sym: float
+    w_wbc: float
+    w_rate: float
+    w_smooth: float
+    tracking: wp.int32
+    ratio_min_cmd: float
+    period: float
+    control_dt: float
+    ramp_width: float
+    apex_height: float
+    apex_gain: float
+    apex_speed: float
+    sym_start: wp.int32  # activation count 3n
+    window: wp.int32  # n
+    sym_gain: float
+    wbc_ramp_periods: float
+    clip: float
+    wbc: wp.int32
+    mirror_sign: vec6  # names.MIRROR_SIGN of the six leg motors, Table 1 order
+
+
+def make_params(cfg: RewardConfig, wbc: bool) -> RewardParams:
+    p = RewardParams()
+    (p.w_track, p.w_power, p.w_alive, p.w_lateral, p.w_vertical, p.w_orient, p.w_foot,
+     p.w_sym, p.w_wbc, p.w_rate, p.w_smooth) = cfg.weights()
+    p.tracking = cfg.tracking_code
+    p.ratio_min_cmd = cfg.ratio_min_command
+    p.period = cfg.period
+    p.control_dt = cfg.control_dt
+    p.ramp_width = cfg.ramp_width
+    p.apex_height = cfg.apex_height
+    p.apex_gain = cfg.apex_gain
+    p.apex_speed = cfg.apex_speed_threshold
+    p.window = cfg.window_size
+    p.sym_start = cfg.symmetry_activation_periods * cfg.window_size
+    p.sym_gain = cfg.symmetry_gain
+    p.wbc_ramp_periods = cfg.wbc_ramp_periods
+    p.clip = cfg.input_clip
+    p.wbc = 1 if wbc else 0
+    p.mirror_sign = vec6(*(MIRROR_SIGN[m] for m in LEG_MOTORS))
+    return p
+
+
+@wp.func
+def clip(x: float, lim: float) -> float:
+    return wp.clamp(x, -lim, lim)
+
+
+@wp.func
+def window_stats(ring: wp.array3d(dtype=float), w: int, col: int, n: int) -> wp.vec2:
+    """(mu, sigma) of one motor column over the n-sample window (Algorithm 1, lines 13-14).
+
+    Two passes (mean, then mean squared deviation) instead of sqrt(|Theta|^2/n - mu^2): the
+    one-pass form cancels catastrophically in float32 and can go negative."""
+    s = float(0.0)
+    for k in range(n):
+        s += ring[w, k, col]
+    mu = s / float(n)
+    v = float(0.0)
+    for k in range(n):
+        d = ring[w, k, col] - mu
+        v += d * d
+    return wp.vec2(mu, wp.sqrt(v / float(n)))
+
+
+@wp.kernel
+def reward_kernel(
+    p: RewardParams,
+    robot_weight: float,
+    vx: wp.array(dtype=float),
+    vx_cmd: wp.array(dtype=float),
+    y: wp.array(dtype=float),
+    dz: wp.array(dtype=float),
+    euler: wp.array2d(dtype=float),
+    motor_q: wp.array2d(dtype=float),
+    motor_qd: wp.array2d(dtype=float),
+    motor_tau: wp.array2d(dtype=float),
+    foot_vel: wp.array2d(dtype=float),
+    foot_fn: wp.array2d(dtype=float),
+    foot_z: wp.array2d(dtype=float),
+    t: wp.array(dtype=float),
+    act: wp.array2d(dtype=float),
+    act1: wp.array2d(dtype=float),
+    act2: wp.array2d(dtype=float),
+    ring: wp.array3d(dtype=float),
+    counter: wp.array(dtype=wp.int32),
+    terms: wp.array2d(dtype=float),
+    total: wp.array(dtype=float),
+):
+    """All Table 2 terms of one world; writes w_k r_k to ``terms[w]`` and their sum to ``total[w]``.
+
+    r_k (unweighted): velocity tracking (funcs.velocity_tracking); power sum_i |tau_i thetadot_i|
+    over all M motors; alive T_s; lateral y^2; vertical dz^2; orientation |alpha|+|beta|+|gamma|
+    (the sum of absolute Cardan angles, matching the |angle| < pi/4 termination of Sect. 3.5);
+    foot cycle sum over feet of Eq. (11) with Eq. (10) components; gait symmetry of Table 2 from
+    Algorithm 1 stats; whole-body coordination with Eq. (12) (zero unless p.wbc); action rate
+    ||a_t - a_{t-1}||^2 and smoothness ||a_t - 2 a_{t-1} + a_{t-2}||^2 over all M actions.
+    Every input is first clamped to +-p.clip (see RewardConfig.input_clip).
+    """
+    w = wp.tid()
+    L = p.clip
+    nm = motor_q.shape[1]
+    cmd = clip(vx_cmd[w], L)
+    tw = clip(t[w], L)
+
+    # --- baseline rewards (Sect. 3.4.1) ---
+    r_track = velocity_tracking(p.tracking, clip(vx[w], L), cmd, p.ratio_min_cmd)
+    r_power = float(0.0)  # sum_i |tau_i thetadot_i| over all motors [W]
+    for i in range(nm):
+        r_power += wp.abs(clip(motor_tau[w, i], L) * clip(motor_qd[w, i], L))
+    r_alive = p.control_dt
+    yy = clip(y[w], L)
+    zz = clip(dz[w], L)
+    r_lat = yy * yy
+    r_vert = zz * zz
+    r_orient = wp.abs(clip(euler[w, 0], L)) + wp.abs(clip(euler[w, 1], L)) + wp.abs(clip(euler[w, 2], L))
+
+    # --- foot periodic cycle, Eqs. (10)-(11); right foot phase-shifted by T/2 ---
+    phase = tw / p.period
+    apex_on = wp.abs(cmd) < p.apex_speed
+    r_foot = float(0.0)
+    for f in range(2):
+        ws = swing_weight(phase + 0.5 * float(f), p.ramp_width)
+        vxf = clip(foot_vel[w, 3 * f + 0], L)
+        vyf = clip(foot_vel[w, 3 * f + 1], L)
+        vzf = clip(foot_vel[w, 3 * f + 2], L)
+        phi_stance = wp.sqrt(vxf * vxf + vyf * vyf + vzf * vzf)  # sqrt(0) = 0: no NaN
+        phi_swing = wp.abs(clip(foot_fn[w, f], L) / robot_weight)
+        if apex_on:
+            dh = p.apex_height - clip(foot_z[w, f], L)
+            phi_swing += p.apex_gain * dh * dh
+        r_foot += (1.0 - ws) * phi_stance + ws * phi_swing
+
+    # --- gait symmetry, Algorithm 1: write sample, stats if c >= 3n, then c += 1 ---
+    n = p.window
+    c = counter[w]
+    j = c % n
+    for i in range(NUM_LEG_MOTORS):
+        ring[w, j, i] = clip(motor_q[w, i], L)
+    r_sym = float(0.0)
+    if c >= p.sym_start:
+        for i in range(NUM_LEG_PAIRS):
+            sl = window_stats(ring, w, i, n)
+            sr = window_stats(ring, w, i + NUM_LEG_PAIRS, n)
+            s = p.mirror_sign[i]  # -1 for hip yaw and hip roll (Sect. 3.4.3)
+            dmu = sl[0] - s * sr[0]
+            dsig = sl[1] - sr[1]  # sigma is invariant to the sign flip
+            r_sym += 2.0 - wp.exp(-p.sym_gain * dmu * dmu) - wp.exp(-p.sym_gain * dsig * dsig)
+    c = c + 1
+    if c >= p.sym_start + n:
+        c = c - n  # stay in [3n, 4n) once active: same c mod n and same branch, never overflows
+    counter[w] = c
+
+    # --- whole-body coordination, Eq. (12) ---
+    r_wbc = float(0.0)
+    if p.wbc != 0:
+        ref = shoulder_reference(tw, cmd, p.period, p.wbc_ramp_periods)
+        ref_l = shoulder_sign_left(cmd) * ref
+        el = clip(motor_q[w, L_SHOULDER], L) - ref_l
+        er = clip(motor_q[w, R_SHOULDER], L) + ref_l
+        r_wbc = el * el + er * er
+
+    # --- action rate and smoothness (Sect. 3.4.5) ---
+    r_rate = float(0.0)
+    r_smooth = float(0.0)
+    for i in range(nm):
+        a0 = clip(act[w, i], L)
+        a1 = clip(act1[w, i], L)
+        a2 = clip(act2[w, i], L)
+        d1 = a0 - a1
+        d2 = a0 - 2.0 * a1 + a2
+        r_rate += d1 * d1
+        r_smooth += d2 * d2
+
+    v0 = p.w_track * r_track
+    v1 = p.w_power * r_power
+    v2 = p.w_alive * r_alive
+    v3 = p.w_lateral * r_lat
+    v4 = p.w_vertical * r_vert
+    v5 = p.w_orient * r_orient
+    v6 = p.w_foot * r_foot
+    v7 = p.w_sym * r_sym
+    v8 = p.w_wbc * r_wbc
+    v9 = p.w_rate * r_rate
+    v10 = p.w_smooth * r_smooth
+    terms[w, 0] = v0
+    terms[w, 1] = v1
+    terms[w, 2] = v2
+    terms[w, 3] = v3
+    terms[w, 4] = v4
+    terms[w, 5] = v5
+    terms[w, 6] = v6
+    terms[w, 7] = v7
+    terms[w, 8] = v8
+    terms[w, 9] = v9
+    terms[w, 10] = v10
+    total[w] = v0 + v1 + v2 + v3 + v4 + v5 + v6 + v7 + v8 + v9 + v10
+
+
+@wp.kernel
+def reset_kernel(mask: wp.array(dtype=Any), ring: wp.array3d(dtype=float), counter: wp.array(dtype=wp.int32)):
+    """Zero the ring buffer and sample counter of the worlds whose mask entry is nonzero."""
+    w = wp.tid()
+    if mask[w]:
+        counter[w] = 0
+        for k in range(ring.shape[1]):
+            for i in range(ring.shape[2]):
+                ring[w, k, i] = 0.0
+
+
+for _dt in (wp.bool, wp.int32):
+    wp.overload(reset_kernel, {"mask": wp.array(dtype=_dt)})
+
+
+@wp.kernel
+def foot_weights_kernel(t: wp.array(dtype=float), period: float, ramp_width: float,
+                        w_swing: wp.array2d(dtype=float)):
+    k = wp.tid()
+    phase = t[k] / period
+    w_swing[k, 0] = swing_weight(phase, ramp_width)
+    w_swing[k, 1] = swing_weight(phase + 0.5, ramp_width)
+
+
+@wp.kernel
+def tracking_values_kernel(vx: wp.array(dtype=float), cmd: float, mode: wp.int32, ratio_min_cmd: float,
+                           out: wp.array(dtype=float)):
+    k = wp.tid()
+    out[k] = velocity_tracking(mode, vx[k], cmd, ratio_min_cmd)
+
+
+@wp.kernel
+def shoulder_ref_kernel(t: wp.array(dtype=float), cmd: wp.array(dtype=float), period: float,
+                        ramp_periods: float, ref: wp.array2d(dtype=float)):
+    k = wp.tid()
+    r = shoulder_reference(t[k], cmd[k], period, ramp_periods)
+    s = shoulder_sign_left(cmd[k])
+    ref[k, 0] = s * r
+    ref[k, 1] = -s * r
