@@ -7,38 +7,32 @@ variant. Tests that need a known state call ``env.reset()`` first.
 
 from __future__ import annotations
 
-import functools
-import importlib.util
-from pathlib import Path
+import importlib
 
 import pytest
 import warp as wp
 
 wp.config.log_level = wp.LOG_WARNING
 
-SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
 
 
-@functools.cache
 def _import_script(name: str):
-    spec = importlib.util.spec_from_file_location(f"script_{name}", SCRIPTS / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    """The tool module ``warp_humanoid.cli.<name>`` (what ``scripts/<name>.py`` runs)."""
+    return importlib.import_module(f"warp_humanoid.cli.{name}")
 
 
 @pytest.fixture(scope="session")
 def script():
-    """``script(name)``: ``scripts/<name>.py`` imported as a module (once per session), so a test
-    calls its functions or its ``main(argv)`` in this process: the command line's code path
-    without a new interpreter's 7-8 s of imports. tests/test_training.py still starts train.py,
+    """``script(name)``: the tool module behind ``scripts/<name>.py``, so a test calls its functions
+    or its ``main(argv)`` in this process: the command line's code path without a new
+    interpreter's 7-8 s of imports. tests/cli/test_train_tools.py still starts train.py,
     evaluate.py, compare.py and play.py as commands."""
     return _import_script
 
 
 @pytest.fixture
 def script_error(script, capsys):
-    """``script_error(name, *argv)``: ``scripts/<name>.py``'s main, in this process, on arguments
+    """``script_error(name, *argv)``: the tool's main, in this process, on arguments
     it must refuse: it exits with a non-zero status; returns the error text (the exit message, or
     what argparse wrote to stderr)."""
 
