@@ -7,8 +7,9 @@ from typing import Optional
 
 import warp as wp
 
-from warp_humanoid.envs.rewards.config import TERM_NAMES, RewardConfig
+from warp_humanoid.envs.rewards.config import RewardConfig
 from warp_humanoid.envs.rewards.kernels import NUM_LEG_MOTORS, make_params, reset_kernel, reward_kernel
+from warp_humanoid.envs.rewards.terms import TERM_NAMES
 
 
 @dataclass
@@ -42,8 +43,8 @@ class RewardComputer:
 
     Owns the Algorithm 1 state: a ring buffer ``ring_buffer`` (N, n, 12) of the leg motor angles
     (n = round(T/T_s)) and the per-world sample counter ``counter`` (N,) int32. Outputs are
-    preallocated and written in place (CUDA-graph friendly): ``terms`` (N, 11) holds the
-    WEIGHTED terms w_k r_k in ``term_names`` order, ``total`` (N,) their sum.
+    preallocated and written in place (CUDA-graph friendly): ``terms`` (N, len(TERM_NAMES)) holds
+    the WEIGHTED terms w_k r_k in ``term_names`` order, ``total`` (N,) their sum.
 
     Algorithm 1 per world and call: j = c mod n, Theta[j] = theta (12 leg angles), stats if
     c >= 3n else 0, c += 1. Once active, c is kept in [3n, 4n) by subtracting n (same j, same

@@ -7,47 +7,35 @@ y to the robot's left, z up.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields, make_dataclass
 
-TERM_NAMES: tuple[str, ...] = (
-    "velocity_tracking", "power", "alive", "lateral", "vertical", "orientation",
-    "foot_cycle", "symmetry", "wbc", "action_rate", "action_smoothness",
-)
-"""Column order of ``RewardComputer.terms`` (Table 2 row order)."""
+from warp_humanoid.envs.rewards.terms import REWARD_TERMS, TERM_NAMES, RewardTerm
 
 TRACKING_FUNCTIONS: tuple[str, ...] = ("exp2", "exp05", "min", "absmod")
 """Velocity tracking functions of Sect. 3.4.1 / 5.3, in kernel-code order (index = code)."""
 
 
+def _weight_field(term: RewardTerm):
+    doc = f"{term.description} [unweighted r_k in {term.unit}; {term.paper}]"
+    return term.field_name, float, field(default=term.weight, metadata={"term": term, "doc": doc})
+
+
+RewardWeights = make_dataclass("RewardWeights", [_weight_field(t) for t in REWARD_TERMS],
+                               namespace={"__module__": __name__})
+RewardWeights.__doc__ = """Weights w_k of the reward r = sum_k w_k r_k: one float field ``w_<name>`` per entry of
+``terms.REWARD_TERMS``, defaulting to its weight. Each field's metadata holds its ``RewardTerm``
+(``"term"``) and a one-line description (``"doc"``)."""
+
+
 @dataclass
-class RewardConfig:
+class RewardConfig(RewardWeights):
     """Weights w_k and parameters of the reward r = sum_k w_k r_k (Sect. 3.4, Table 2).
 
-    Weights are applied inside the kernel, so ``RewardComputer.terms`` holds w_k r_k.
-    Decisions the paper leaves open are marked *choice*.
+    The ``w_<name>`` weight fields come from ``terms.REWARD_TERMS`` (see :meth:`term`); the
+    Table 2 weights are applied inside the reward kernel, so ``RewardComputer.terms`` holds
+    w_k r_k; ``w_termination`` and ``w_leg_overlap`` (0: Table 2 as published) are applied by the
+    environment. Decisions the paper leaves open are marked *choice*.
     """
-
-    # --- Table 2 weights ---
-    w_velocity_tracking: float = 0.25
-    w_power: float = -0.00002
-    w_alive: float = 0.2
-    w_lateral: float = -1.0
-    w_vertical: float = -5.0
-    w_orientation: float = -0.07
-    w_foot_cycle: float = -0.07
-    w_symmetry: float = -0.05
-    w_wbc: float = -0.5
-    w_action_rate: float = -0.004
-    w_action_smoothness: float = -0.004
-    # --- beyond Table 2 ---
-    w_termination: float = 0.0
-    """Reward of the step on which an episode fails (any Sect. 3.5 termination; not a time-out,
-    not a non-finite reset). Not in the paper (0 = Table 2 as published). Applied by the
-    environment, which knows the terminations; exposed as ``env.reward_terms["termination"]``."""
-    w_leg_overlap: float = 0.0
-    """Reward of each control step on which a left leg box overlaps a right one (the OBB test of
-    Sect. 2.4; the paper observed no collisions and has no such term, so 0 = Table 2). Applied by
-    the environment, which runs the test; exposed as ``env.reward_terms["leg_overlap"]``."""
 
     tracking: str = "exp2"
     """Velocity tracking function: "exp2" exp(-2e^2) (Table 2), "exp05" exp(-0.5e^2),
@@ -116,6 +104,18 @@ class RewardConfig:
     def tracking_code(self) -> int:
         return TRACKING_FUNCTIONS.index(self.tracking)
 
-    def weights(self) -> tuple[float, ...]:
-        """Weights in TERM_NAMES order."""
-        return tuple(float(getattr(self, f"w_{n}")) for n in TERM_NAMES)
+    @staticmethod
+    def term(name: str) -> RewardTerm:
+        """The declaration of reward term ``name`` (weight default, paper reference, unit, meaning)."""
+        for t in REWARD_TERMS:
+            if t.name == name:
+                return t
+        raise ValueError(f"unknown reward term {name!r}; known: {', '.join(t.name for t in REWARD_TERMS)}")
+
+    def weight(self, name: str) -> float:
+        """w_k of reward term ``name``."""
+        return float(getattr(self, self.term(name).field_name))
+
+    def weights(self, names: tuple[str, ...] = TERM_NAMES) -> tuple[float, ...]:
+        """Weights of the terms ``names``, by default the reward kernel's (TERM_NAMES order)."""
+        return tuple(self.weight(n) for n in names)

@@ -11,6 +11,7 @@ import warp as wp
 from warp_humanoid.robot.names import LEG_MOTORS, MIRROR_SIGN
 from warp_humanoid.envs.rewards.config import RewardConfig
 from warp_humanoid.envs.rewards.funcs import shoulder_reference, shoulder_sign_left, swing_weight, velocity_tracking
+from warp_humanoid.envs.rewards.terms import TERM_NAMES
 
 wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
 
@@ -20,22 +21,27 @@ L_SHOULDER = wp.constant(12)
 R_SHOULDER = wp.constant(13)
 vec6 = wp.types.vector(length=6, dtype=wp.float32)
 
+NUM_TERMS = wp.constant(len(TERM_NAMES))
+"""Number of reward kernel terms (columns of ``RewardComputer.terms``)."""
+term_vec = wp.types.vector(length=len(TERM_NAMES), dtype=wp.float32)
+"""One float32 per reward kernel term, in TERM_NAMES order (weights w_k, unweighted r_k)."""
+
+
+def _slot_constant_name(term: str) -> str:
+    return f"SLOT_{term.upper()}"
+
+
+for _k, _name in enumerate(TERM_NAMES):  # SLOT_VELOCITY_TRACKING = 0, SLOT_POWER = 1, ...: the term's column
+    globals()[_slot_constant_name(_name)] = wp.constant(_k)
+TERM_SLOTS: dict[str, int] = {name: k for k, name in enumerate(TERM_NAMES)}
+"""Column of each reward kernel term, the value of its ``SLOT_<NAME>`` constant."""
+
 
 @wp.struct
 class RewardParams:
     """Device copy of RewardConfig (weights in TERM_NAMES order) plus the variant flag."""
 
-    w_track: float
-    w_power: float
-    w_alive: float
-    w_lateral: float
-    w_vertical: float
-    w_orient: float
-    w_foot: float
-    w_sym: float
-    w_wbc: float
-    w_rate: float
-    w_smooth: float
+    weights: term_vec  # w_k, TERM_NAMES order
     tracking: wp.int32
     ratio_min_cmd: float
     period: float
@@ -55,8 +61,7 @@ class RewardParams:
 
 def make_params(cfg: RewardConfig, wbc: bool) -> RewardParams:
     p = RewardParams()
-    (p.w_track, p.w_power, p.w_alive, p.w_lateral, p.w_vertical, p.w_orient, p.w_foot,
-     p.w_sym, p.w_wbc, p.w_rate, p.w_smooth) = cfg.weights()
+    p.weights = term_vec(*cfg.weights(TERM_NAMES))
     p.tracking = cfg.tracking_code
     p.ratio_min_cmd = cfg.ratio_min_command
     p.period = cfg.period
@@ -138,16 +143,18 @@ def reward_kernel(
     tw = clip(t[w], L)
 
     # --- baseline rewards (Sect. 3.4.1) ---
-    r_track = velocity_tracking(p.tracking, clip(vx[w], L), cmd, p.ratio_min_cmd)
+    r = term_vec()  # unweighted r_k by slot
+    r[SLOT_VELOCITY_TRACKING] = velocity_tracking(p.tracking, clip(vx[w], L), cmd, p.ratio_min_cmd)
     r_power = float(0.0)  # sum_i |tau_i thetadot_i| over all motors [W]
     for i in range(nm):
         r_power += wp.abs(clip(motor_tau[w, i], L) * clip(motor_qd[w, i], L))
-    r_alive = p.control_dt
+    r[SLOT_POWER] = r_power
+    r[SLOT_ALIVE] = p.control_dt
     yy = clip(y[w], L)
     zz = clip(dz[w], L)
-    r_lat = yy * yy
-    r_vert = zz * zz
-    r_orient = wp.abs(clip(euler[w, 0], L)) + wp.abs(clip(euler[w, 1], L)) + wp.abs(clip(euler[w, 2], L))
+    r[SLOT_LATERAL] = yy * yy
+    r[SLOT_VERTICAL] = zz * zz
+    r[SLOT_ORIENTATION] = wp.abs(clip(euler[w, 0], L)) + wp.abs(clip(euler[w, 1], L)) + wp.abs(clip(euler[w, 2], L))
 
     # --- foot periodic cycle, Eqs. (10)-(11); right foot phase-shifted by T/2 ---
     phase = tw / p.period
@@ -164,6 +171,7 @@ def reward_kernel(
             dh = p.apex_height - clip(foot_z[w, f], L)
             phi_swing += p.apex_gain * dh * dh
         r_foot += (1.0 - ws) * phi_stance + ws * phi_swing
+    r[SLOT_FOOT_CYCLE] = r_foot
 
     # --- gait symmetry, Algorithm 1: write sample, stats if c >= 3n, then c += 1 ---
     n = p.window
@@ -184,6 +192,7 @@ def reward_kernel(
     if c >= p.sym_start + n:
         c = c - n  # stay in [3n, 4n) once active: same c mod n and same branch, never overflows
     counter[w] = c
+    r[SLOT_SYMMETRY] = r_sym
 
     # --- whole-body coordination, Eq. (12) ---
     r_wbc = float(0.0)
@@ -193,6 +202,7 @@ def reward_kernel(
         el = clip(motor_q[w, L_SHOULDER], L) - ref_l
         er = clip(motor_q[w, R_SHOULDER], L) + ref_l
         r_wbc = el * el + er * er
+    r[SLOT_WBC] = r_wbc
 
     # --- action rate and smoothness (Sect. 3.4.5) ---
     r_rate = float(0.0)
@@ -205,30 +215,18 @@ def reward_kernel(
         d2 = a0 - 2.0 * a1 + a2
         r_rate += d1 * d1
         r_smooth += d2 * d2
+    r[SLOT_ACTION_RATE] = r_rate
+    r[SLOT_ACTION_SMOOTHNESS] = r_smooth
 
-    v0 = p.w_track * r_track
-    v1 = p.w_power * r_power
-    v2 = p.w_alive * r_alive
-    v3 = p.w_lateral * r_lat
-    v4 = p.w_vertical * r_vert
-    v5 = p.w_orient * r_orient
-    v6 = p.w_foot * r_foot
-    v7 = p.w_sym * r_sym
-    v8 = p.w_wbc * r_wbc
-    v9 = p.w_rate * r_rate
-    v10 = p.w_smooth * r_smooth
-    terms[w, 0] = v0
-    terms[w, 1] = v1
-    terms[w, 2] = v2
-    terms[w, 3] = v3
-    terms[w, 4] = v4
-    terms[w, 5] = v5
-    terms[w, 6] = v6
-    terms[w, 7] = v7
-    terms[w, 8] = v8
-    terms[w, 9] = v9
-    terms[w, 10] = v10
-    total[w] = v0 + v1 + v2 + v3 + v4 + v5 + v6 + v7 + v8 + v9 + v10
+    # --- weighted terms and their sum, in TERM_NAMES order: total = ((v0 + v1) + v2) + ... ---
+    v = p.weights[0] * r[0]
+    terms[w, 0] = v
+    r_total = v
+    for k in range(1, NUM_TERMS):
+        v = p.weights[k] * r[k]
+        terms[w, k] = v
+        r_total += v
+    total[w] = r_total
 
 
 @wp.kernel
