@@ -22,8 +22,8 @@ from warp_humanoid.rl.training import get_preset, read_checkpoint, train_config
 from warp_humanoid.rl.transplant import column_map, legs_to_wbc_checkpoint, wbc_to_legs_checkpoint
 
 ROOT = Path(__file__).resolve().parents[2]
-CKPT = ROOT / "runs/2026-12-13_cpu/sym6_absmod_1ms/model_966.pt"
-WBC_CKPT = ROOT / "runs/2026-12-14_h100_s8/wbc_varying_from_1401/model_1770.pt"
+CKPT = ROOT / "tests/data/sym6_model_966.pt"
+WBC_CKPT = ROOT / "policies/wbc_varying/checkpoint.pt"
 LEGS, WBC = motor_names("legs"), motor_names("wbc")
 N = 256
 

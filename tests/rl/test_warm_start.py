@@ -16,7 +16,7 @@ from warp_humanoid.rl.transplant import observation_columns
 from warp_humanoid.rl.warm_start import constant_columns, neutralise_constant_inputs
 
 ROOT = Path(__file__).resolve().parents[2]
-WBC6 = ROOT / "runs/2026-12-13_cpu3/wbc6_from_sym6/model_275.pt"
+WBC6 = ROOT / "tests/data/wbc6_model_275.pt"
 
 
 def _net(sd: dict, n_out: int, role: str) -> MLPModel:
