@@ -518,7 +518,7 @@ def test_benchmark_script_runs_on_cpu(capsys, script):
         parts = sum(out[f"{prefix}iter_{k}_s"] for k in ("env", "act", "store", "update"))
         assert out[f"{prefix}iter_update_s"] > 0
         assert abs(parts - out[f"{prefix}iter_total_s"]) < 1e-9
-    from warp_humanoid.rl.training import FAST
+    from warp_humanoid.rl.presets import FAST
 
     assert out["train_steps_per_s"] == pytest.approx(16 * FAST.num_steps_per_env / out["iter_total_s"])
     # --policy: the same-state timing on a walking policy's states, against the same init-pose physics

@@ -53,7 +53,8 @@ def _worker(out: Path, sync_free: bool) -> None:
     import tasks  # noqa: F401
     from warp_humanoid import make_env
     from warp_humanoid.rl.distributed import DistributedRunner, cleanup, rank_device, rank_info, rank_seed
-    from warp_humanoid.rl.training import get_preset, train_config
+    from warp_humanoid.rl.presets import get_preset
+    from warp_humanoid.rl.runner import train_config
 
     info = rank_info()
     device = rank_device("cpu", info)

@@ -111,7 +111,8 @@ def test_ppo_with_symmetry_augmentation_trains_on_the_doubled_batch(wbc_env):
     mini-batch doubles, and one update runs and logs the mirror loss."""
     import dataclasses
 
-    from warp_humanoid.rl.training import Runner, get_preset, train_config
+    from warp_humanoid.rl.presets import get_preset
+    from warp_humanoid.rl.runner import Runner, train_config
 
     preset = dataclasses.replace(get_preset("fast"), num_steps_per_env=4, num_mini_batches=2, symmetry=True)
     cfg = train_config(preset, wbc_env.num_envs)

@@ -18,7 +18,9 @@ from tensordict import TensorDict
 from warp_humanoid.envs.observations import critic_layout, policy_layout
 from warp_humanoid.envs.registry import make_task_config
 from warp_humanoid.robot.names import motor_names
-from warp_humanoid.rl.training import get_preset, read_checkpoint, train_config
+from warp_humanoid.rl.checkpoint import read_checkpoint
+from warp_humanoid.rl.presets import get_preset
+from warp_humanoid.rl.runner import train_config
 from warp_humanoid.rl.transplant import column_map, legs_to_wbc_checkpoint, wbc_to_legs_checkpoint
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -11,7 +11,9 @@ from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
 from warp_humanoid.robot.names import motor_names
-from warp_humanoid.rl.training import get_preset, read_checkpoint, train_config
+from warp_humanoid.rl.checkpoint import read_checkpoint
+from warp_humanoid.rl.presets import get_preset
+from warp_humanoid.rl.runner import train_config
 from warp_humanoid.rl.transplant import observation_columns
 from warp_humanoid.rl.warm_start import constant_columns, neutralise_constant_inputs
 

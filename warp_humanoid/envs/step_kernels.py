@@ -1,10 +1,14 @@
 """Warp kernels of the control step around the observation: action scaling (Eq. 7), episode
-counters and non-finite detection, per-foot contact normal forces, reward guard and episode
-statistics. One thread per world (or per contact / per world-and-motor)."""
+counters and non-finite detection, per-foot contact normal forces, reward guard, the reward terms
+that the environment applies (``terms.STEP_TERM_NAMES``) and episode statistics. One thread per
+world (or per contact / per world-and-motor)."""
 
 from __future__ import annotations
 
 import warp as wp
+
+from warp_humanoid.envs.rewards.config import RewardConfig
+from warp_humanoid.envs.rewards.terms import STEP_TERM_NAMES
 
 wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
 
@@ -77,31 +81,48 @@ def accumulate_foot_force_kernel(mask: wp.array(dtype=wp.bool), nacon: wp.array(
         wp.atomic_add(foot_fn, w, side, wp.spatial_top(contact_force[c])[0])
 
 
+NUM_STEP_TERMS = wp.constant(len(STEP_TERM_NAMES))
+"""Number of reward terms applied by the environment step (``terms.STEP_TERM_NAMES``)."""
+step_term_vec = wp.types.vector(length=len(STEP_TERM_NAMES), dtype=wp.float32)
+"""One float32 per environment-step reward term, in STEP_TERM_NAMES order."""
+
+for _k, _name in enumerate(STEP_TERM_NAMES):  # STEP_SLOT_TERMINATION = 0, STEP_SLOT_LEG_OVERLAP = 1: row of step_terms
+    globals()[f"STEP_SLOT_{_name.upper()}"] = wp.constant(_k)
+
+
+def step_term_weights(cfg: RewardConfig) -> step_term_vec:
+    """The weights w_k of the environment-step reward terms, STEP_TERM_NAMES order."""
+    return step_term_vec(*cfg.weights(STEP_TERM_NAMES))
+
+
 @wp.kernel
 def episode_stats_kernel(nonfinite: wp.array(dtype=wp.int32), done: wp.array(dtype=wp.int32),
-                         time_out: wp.array(dtype=wp.int32), w_termination: float,
-                         overlap: wp.array(dtype=wp.int32), w_leg_overlap: float,
-                         ep_steps: wp.array(dtype=wp.int32), terms: wp.array2d(dtype=float),
-                         total: wp.array(dtype=float), ep_sum: wp.array2d(dtype=float),
+                         time_out: wp.array(dtype=wp.int32), overlap: wp.array(dtype=wp.int32),
+                         step_weights: step_term_vec, ep_steps: wp.array(dtype=wp.int32),
+                         terms: wp.array2d(dtype=float), total: wp.array(dtype=float), ep_sum: wp.array2d(dtype=float),
                          last_ep: wp.array2d(dtype=float), has_last: wp.array(dtype=float),
-                         termination: wp.array(dtype=float), overlap_reward: wp.array(dtype=float)):
-    """Zero the reward of non-finite worlds (no NaN reaches the learner), add the termination
-    reward of failed episodes and the leg-overlap reward, accumulate the weighted Table 2 terms
-    of the episode and, for ended worlds, store the per-step mean of each term."""
+                         step_terms: wp.array2d(dtype=float)):
+    """Zero the reward of non-finite worlds (no NaN reaches the learner), add the environment-step
+    reward terms (``step_terms[k, w]`` = w_k r_k, r_k = 1 on the steps the term applies: a failed
+    episode for termination, a leg-box overlap for leg_overlap), accumulate the weighted Table 2
+    terms of the episode and, for ended worlds, store the per-step mean of each term."""
     w = wp.tid()
     K = terms.shape[1]
     ok = nonfinite[w] == 0 and wp.isfinite(total[w])
-    termination[w] = 0.0
-    overlap_reward[w] = 0.0
-    if not ok:
-        total[w] = 0.0
-    else:
+    r = step_term_vec()  # unweighted r_k in {0, 1}
+    if ok:
         if done[w] != 0 and time_out[w] == 0:
-            termination[w] = w_termination
-            total[w] = total[w] + w_termination
+            r[STEP_SLOT_TERMINATION] = 1.0
         if overlap[w] != 0:
-            overlap_reward[w] = w_leg_overlap
-            total[w] = total[w] + w_leg_overlap
+            r[STEP_SLOT_LEG_OVERLAP] = 1.0
+    else:
+        total[w] = 0.0
+    for k in range(NUM_STEP_TERMS):
+        v = float(0.0)
+        if r[k] != 0.0:  # a term that does not apply leaves the total untouched
+            v = step_weights[k] * r[k]
+            total[w] = total[w] + v
+        step_terms[k, w] = v
     for k in range(K):
         if ok:
             ep_sum[w, k] = ep_sum[w, k] + terms[w, k]

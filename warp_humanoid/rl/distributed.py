@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import torch
 
-from warp_humanoid.rl.training import Runner
+from warp_humanoid.rl.runner import Runner
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ def cleanup() -> None:
 
 
 class DistributedRunner(Runner):
-    """The project's :class:`~warp_humanoid.rl.training.Runner` (atomic checkpoints) with a CPU/gloo
+    """The project's :class:`~warp_humanoid.rl.runner.Runner` (atomic checkpoints) with a CPU/gloo
     branch in ``_configure_multi_gpu``. On CUDA it is RSL-RL's own code (NCCL, the
     ``cuda:LOCAL_RANK`` check, ``torch.cuda.set_device``) after :func:`disable_nvls`."""
 

@@ -151,7 +151,7 @@ def _transplanted(src: dict, actor: dict, critic: dict, **tasks: str) -> dict:
 
 
 def _check_dims(ckpt: dict, n_policy: int, n_critic: int, n_motors: int, task: str) -> None:
-    from warp_humanoid.rl.training import checkpoint_dims
+    from warp_humanoid.rl.checkpoint import checkpoint_dims
 
     if "critic_state_dict" not in ckpt or "actor_state_dict" not in ckpt:
         raise ValueError("not an RSL-RL PPO checkpoint (needs 'actor_state_dict' and 'critic_state_dict')")
