@@ -38,8 +38,7 @@ def own_env():
 
 
 def metadata_of(env, task: str) -> dict:
-    layout = [(n, s.start, s.stop) for n, s in env.policy_layout.items()]
-    return deployment_metadata(task, env.cfg.variant, layout, env.control_dt, env.cfg.reward.period, env.cfg.clock)
+    return deployment_metadata(task, env.cfg.variant, env.control_dt, env.cfg.reward.period, env.cfg.clock)
 
 
 @pytest.fixture(scope="module")
@@ -69,10 +68,17 @@ def test_cardan_matches_warp():
     assert d[far].max() < 1e-5
 
 
-def test_termination_constants_match_env_config():
-    cfg = EnvConfig()
-    assert (s2.MAX_LATERAL, s2.MIN_HEIGHT_CHANGE, s2.MAX_TILT) == (cfg.max_lateral, cfg.min_height_change,
-                                                                   cfg.max_tilt)
+def test_termination_limits_are_the_task_config():
+    """Sect. 3.5 numbers, held by EnvConfig's defaults; the C MuJoCo check applies the limits it is given."""
+    lim = EnvConfig().termination
+    assert (lim.max_lateral, lim.min_height_change, lim.max_tilt) == (1.0, -0.5, math.pi / 4)
+    assert s2.termination_cause(0.0, 0.0, np.zeros(3), True, lim) is None
+    assert s2.termination_cause(1.01, 0.0, np.zeros(3), True, lim) == "lateral"
+    assert s2.termination_cause(0.0, -0.5, np.zeros(3), True, lim) == "fall"
+    assert s2.termination_cause(0.0, 0.0, [0.0, -0.8, 0.0], True, lim) == "orientation"
+    assert s2.termination_cause(2.0, 0.0, np.zeros(3), False, lim) == "nonfinite"
+    wide = EnvConfig(max_lateral=3.0).termination
+    assert s2.termination_cause(1.01, 0.0, np.zeros(3), True, wide) is None
 
 
 @pytest.mark.parametrize("env_name,task", [("legs_env", "sym6"), ("wbc_env", "wbc6")])
@@ -171,6 +177,10 @@ def test_metadata_errors(legs_env):
     bad = dict(meta, obs_layout=[["y", 0, 1], ["foo", 1, 50]])
     with pytest.raises(ValueError, match="foo"):
         s2.check_metadata(bad)
+    swapped = [list(e) for e in meta["obs_layout"]]
+    swapped[0][0], swapped[1][0] = swapped[1][0], swapped[0][0]  # dz first: sizes fit, order does not
+    with pytest.raises(ValueError, match="order"):
+        s2.check_metadata(dict(meta, obs_layout=swapped))
     with pytest.raises(ValueError, match="lacks"):
         s2.check_metadata({k: v for k, v in meta.items() if k != "obs_layout"})
     with pytest.raises(ValueError, match="another task"):

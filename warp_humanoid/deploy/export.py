@@ -3,8 +3,9 @@ metadata) and TorchScript, and read the metadata back.
 
 The metadata is what a robot controller needs besides the network (see
 ``scripts/deploy_example.py``): observation layout, action scaling of Eq. (7), motor names and
-limits, PD gains of Eq. (8), control period and clock period. It is read from the compiled MJCF
-(the single source of truth), never typed here. torch is imported only by the export functions,
+limits, PD gains of Eq. (8), control period and clock period. The robot quantities are read from
+the compiled MJCF and the observation layout from ``envs/observation_layout.py`` (each the single
+source of truth), never typed here. torch is imported only by the export functions,
 so the C MuJoCo side (``sim2sim``, the deployment example) can share ``META_KEY`` without it.
 """
 
@@ -16,17 +17,20 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from warp_humanoid.envs.observation_layout import observation_layout
 from warp_humanoid.robot.mjcf import load_model
 from warp_humanoid.robot.names import motor_names
 
 META_KEY = "warp_humanoid"
 
 
-def deployment_metadata(task: str, variant: str, obs_layout: list[tuple[str, int, int]], control_dt: float,
-                        clock_period: float, clock: bool) -> dict:
-    """Everything besides the weights that a controller needs to run the policy."""
+def deployment_metadata(task: str, variant: str, control_dt: float, clock_period: float, clock: bool) -> dict:
+    """Everything besides the weights that a controller needs to run the policy of ``task``
+    (model ``variant``, control period [s], gait clock period T [s], clock observed or not).
+    ``obs_layout`` lists the policy entries of the observation layout as [name, start, stop]."""
     m = load_model(variant)
     names = motor_names(variant)
+    layout = observation_layout(names, clock)
     ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names]
     lo, hi = m.actuator_ctrlrange[ids, 0], m.actuator_ctrlrange[ids, 1]
     return {
@@ -38,8 +42,7 @@ def deployment_metadata(task: str, variant: str, obs_layout: list[tuple[str, int
         "torque_limit": m.actuator_forcerange[ids, 1].tolist(),
         "init_pelvis_z": float(m.key("init").qpos[2]),  # the reference of the Δz observation [m]
         "control_dt": control_dt, "physics_dt": float(m.opt.timestep), "clock_period": clock_period, "clock": clock,
-        "obs_layout": [[n, int(a), int(b)] for n, a, b in obs_layout],
-        "num_obs": int(obs_layout[-1][2]), "num_actions": len(names),
+        "obs_layout": layout.metadata(), "num_obs": layout.num_policy, "num_actions": len(names),
         "notes": "target = action_offset + action_scale * clip(a, -1, 1) (Eq. 7); "
                  "tau = kp (target - q) - kd qdot, limited to +-torque_limit (Eq. 8)",
     }

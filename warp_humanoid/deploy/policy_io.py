@@ -13,9 +13,7 @@ import torch
 
 from warp_humanoid.deploy.export import deployment_metadata, export_onnx, export_torchscript
 from warp_humanoid.analysis.rollout import PolicyFn, onnx_policy, torch_policy
-from warp_humanoid.rl.checkpoint import check_checkpoint_matches, read_checkpoint
-from warp_humanoid.rl.presets import get_preset
-from warp_humanoid.rl.runner import Runner, train_config
+from warp_humanoid.rl.training import Runner, check_checkpoint_matches, get_preset, read_checkpoint, train_config
 
 
 def _runner_for(env, device: str) -> Runner:
@@ -69,8 +67,7 @@ def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol
 
     out_dir = Path(out_dir)
     policy = runner.get_inference_policy("cpu")
-    layout = [(name, s.start, s.stop) for name, s in env.policy_layout.items()]
-    meta = deployment_metadata(task, env.cfg.variant, layout, env.control_dt, env.cfg.reward.period, env.cfg.clock)
+    meta = deployment_metadata(task, env.cfg.variant, env.control_dt, env.cfg.reward.period, env.cfg.clock)
     onnx_path = export_onnx(policy, out_dir / "policy.onnx", meta)
     jit_path = export_torchscript(policy, out_dir / "policy.pt")
     obs = torch.randn(64, env.num_obs, generator=torch.Generator().manual_seed(0)) * 2.0

@@ -3,8 +3,9 @@
 Same MJCF (``assets/humanoid_{variant}.xml``), same init keyframe, same control period
 (``decimation = control_dt / physics_dt`` ``mj_step`` substeps with ctrl held), same PD: the
 model's position actuators, fed the Eq. (7) targets computed from the ONNX metadata. The
-observation is built from the C MuJoCo state exactly as the Warp kernel
-(``envs/observations.py``) builds it, following the ``obs_layout`` stored in the ONNX file:
+observation is built from the C MuJoCo state as the Warp kernel (``envs/observations.py``)
+builds it, in the layout both read (``envs/observation_layout.py``, for the metadata's motor
+names and clock flag), which the ``obs_layout`` stored in the ONNX file must match:
 
 * ``y`` = pelvis world y [m]; ``dz`` = pelvis z minus the init keyframe's pelvis z [m];
 * ``euler`` = Cardan X1Y2Z3 (roll, pitch, yaw) of the free-joint quaternion (w, x, y, z) [rad];
@@ -16,11 +17,12 @@ observation is built from the C MuJoCo state exactly as the Warp kernel
 * ``vx_cmd`` = forward velocity command [m/s] at time t.
 
 The policy observation uses only qpos/qvel, so it matches the Warp one to float32 precision on
-identical states (``tests/test_sim2sim.py``). Terminations are those of Sect. 3.5.
+identical states (``tests/deploy/test_sim2sim.py``). Terminations are those of Sect. 3.5, with
+the limits of the task's ``EnvConfig`` (``envs/terminations.py``).
 
 This module imports neither Warp nor torch at import time (NumPy, mujoco, onnxruntime): the
 deployment example builds its observations with it. Only :func:`rollout_mujoco` (through
-``metrics.Rollout``) and :func:`task_schedule` pull in the rest of the package.
+``metrics.Rollout``) and :func:`task_config` pull in the rest of the package.
 """
 
 from __future__ import annotations
@@ -35,23 +37,15 @@ import mujoco
 import numpy as np
 
 from warp_humanoid.deploy.export import META_KEY
+from warp_humanoid.envs.observation_layout import ENTRY, POLICY_ENTRIES, ObservationLayout, observation_layout
+from warp_humanoid.envs.terminations import TerminationLimits, termination_cause
 from warp_humanoid.robot.mjcf import load_model
 from warp_humanoid.robot.names import SIDES, bounding_box_names, sole_sphere_names
-
-MAX_LATERAL = 1.0
-"""Sect. 3.5: terminate if |y| > 1 m (``EnvConfig.max_lateral``)."""
-MIN_HEIGHT_CHANGE = -0.5
-"""Sect. 3.5: terminate if dz <= -0.5 m (``EnvConfig.min_height_change``)."""
-MAX_TILT = math.pi / 4
-"""Sect. 3.5: terminate if a Cardan angle exceeds pi/4 in magnitude (``EnvConfig.max_tilt``)."""
 
 INIT_KEY = "init"
 HIP_JOINTS = ("hip_yaw", "hip_roll", "hip_pitch")
 REQUIRED_META = ("variant", "motor_names", "action_scale", "action_offset", "control_dt", "physics_dt",
                  "clock_period", "clock", "obs_layout", "num_obs", "num_actions")
-KNOWN_OBS = {"y": 1, "dz": 1, "euler": 3, "lin_vel": 3, "ang_vel": 3, "motor_q": None, "motor_qd": None,
-             "prev_actions": None, "clock": 2, "vx_cmd": 1}
-"""Observation entries this builder knows, with their sizes (None: one per motor)."""
 
 
 # ----------------------------------------------------------------------------- policy + metadata
@@ -68,10 +62,10 @@ def check_metadata(meta: dict) -> dict:
             raise ValueError(f"metadata {k!r} has {len(meta[k])} entries, num_actions = {M}")
     end = 0
     for name, a, b in meta["obs_layout"]:
-        if name not in KNOWN_OBS:
+        if name not in POLICY_ENTRIES:
             raise ValueError(f"metadata obs_layout has entry {name!r}, unknown to this observation builder "
-                             f"(known: {', '.join(KNOWN_OBS)})")
-        size = KNOWN_OBS[name] or M
+                             f"(known: {', '.join(POLICY_ENTRIES)})")
+        size = ENTRY[name].columns_for(M)
         if a != end or b - a != size:
             raise ValueError(f"metadata obs_layout entry {name!r} = [{a}, {b}) is not contiguous or not of size {size}")
         end = b
@@ -79,7 +73,17 @@ def check_metadata(meta: dict) -> dict:
         raise ValueError(f"metadata obs_layout covers {end} entries, num_obs = {meta['num_obs']}")
     if ("clock" in [e[0] for e in meta["obs_layout"]]) != bool(meta["clock"]):
         raise ValueError("metadata 'clock' flag disagrees with the obs_layout")
+    expected = layout_of(meta).metadata()
+    if [list(e) for e in meta["obs_layout"]] != expected:
+        raise ValueError(f"metadata obs_layout {[e[0] for e in meta['obs_layout']]} is not this package's order "
+                         f"{[e[0] for e in expected]}")
     return meta
+
+
+def layout_of(meta: dict) -> ObservationLayout:
+    """The observation layout of a policy: the one the Warp env builds for the metadata's motor
+    names and clock flag (the same object, ``observation_layout`` is cached)."""
+    return observation_layout(meta["motor_names"], bool(meta["clock"]))
 
 
 def metadata_from_session(session) -> dict:
@@ -159,7 +163,8 @@ def command_at(schedule: Sequence[tuple[float, float]], t: float) -> float:
 def build_observation(meta: dict, *, y: float, dz: float, quat_wxyz, lin_vel_world, ang_vel_body, motor_q,
                       motor_qd, prev_actions, t: float, vx_cmd: float) -> np.ndarray:
     """The policy observation (float32, (num_obs,)) from sensor-level quantities, in the order of
-    ``meta["obs_layout"]``. Units and frames as in the module docstring; ``t`` = control steps
+    the policy's observation layout (:func:`layout_of`, which ``check_metadata`` holds the file's
+    ``obs_layout`` to). Units and frames as in the module docstring; ``t`` = control steps
     since the episode (or controller) start x control_dt [s]."""
     M = int(meta["num_actions"])
     parts = {
@@ -167,16 +172,17 @@ def build_observation(meta: dict, *, y: float, dz: float, quat_wxyz, lin_vel_wor
         "lin_vel": lin_vel_world, "ang_vel": ang_vel_body, "motor_q": motor_q, "motor_qd": motor_qd,
         "prev_actions": prev_actions, "vx_cmd": [vx_cmd],
     }
-    if meta["clock"]:
+    layout = layout_of(meta)
+    if layout.clock:
         ph = 2.0 * math.pi * t / float(meta["clock_period"])
         parts["clock"] = [math.cos(ph), math.sin(ph)]
-    obs = np.empty(int(meta["num_obs"]), dtype=np.float64)
-    for name, a, b in meta["obs_layout"]:
-        v = np.asarray(parts[name], dtype=np.float64).reshape(-1)
-        if v.size != b - a:
-            raise ValueError(f"observation entry {name!r} has {v.size} values, the layout wants {b - a} "
+    obs = np.empty(layout.num_policy, dtype=np.float64)
+    for b in layout.policy:
+        v = np.asarray(parts[b.name], dtype=np.float64).reshape(-1)
+        if v.size != b.stop - b.start:
+            raise ValueError(f"observation entry {b.name!r} has {v.size} values, the layout wants {b.stop - b.start} "
                              f"(num_actions = {M})")
-        obs[a:b] = v
+        obs[b.slice] = v
     return obs.astype(np.float32)
 
 
@@ -249,19 +255,6 @@ def reset_to_init(m: mujoco.MjModel, d: mujoco.MjData, rng: np.random.Generator,
     mujoco.mj_forward(m, d)
 
 
-def termination_cause(obs_y: float, obs_dz: float, euler: np.ndarray, finite: bool) -> Optional[str]:
-    """Sect. 3.5 (and the env's non-finite guard): the cause name of ``observations.CAUSES``, or None."""
-    if not finite:
-        return "nonfinite"
-    if abs(obs_y) > MAX_LATERAL:
-        return "lateral"
-    if obs_dz <= MIN_HEIGHT_CHANGE:
-        return "fall"
-    if np.any(np.abs(euler) > MAX_TILT):
-        return "orientation"
-    return None
-
-
 class FootSensors:
     """Per-foot sole contact normal force (sum over the four sole spheres of the contact-frame
     normal component of ``mj_contactForce``, as the env does) [N], foot body positions [m] and the
@@ -314,11 +307,11 @@ def obb_overlap(c1, R1, h1, c2, R2, h2) -> bool:
 
 # ----------------------------------------------------------------------------- rollout
 
-def task_schedule(task: str) -> tuple[tuple[float, float], ...]:
-    """The (first) command schedule of a registered task (imports the task table, hence Warp)."""
+def task_config(task: str):
+    """The ``EnvConfig`` of a registered task: its command schedule and termination limits."""
     from warp_humanoid.envs.registry import make_task_config
 
-    return make_task_config(task).command_schedule
+    return make_task_config(task)
 
 
 def check_policy_task(meta: dict, task: str) -> None:
@@ -354,14 +347,15 @@ def check_model_matches(m: mujoco.MjModel, meta: dict) -> int:
 def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instances: int = 1,
                    schedule: Optional[Sequence[tuple[float, float]]] = None, seed: int = 0,
                    noise_hip: float = 0.02, noise_yaw: float = 0.02, qpos_frames: Optional[list] = None,
-                   task: Optional[str] = None):
+                   task: Optional[str] = None, limits: Optional[TerminationLimits] = None):
     """Run ``policy`` (ONNX path, or a callable obs -> actions with a ``metadata`` dict attribute)
     for ``duration_s`` seconds in ``num_instances`` independent C MuJoCo instances, one after
     the other, and record a ``metrics.Rollout`` (the same arrays ``rollout.record_rollout`` records,
     so ``gait_metrics`` apply).
 
     ``schedule``: command segments (start_s, vx); None = the first schedule of ``task`` (default:
-    the metadata's task), which must fit the policy (:func:`check_policy_task`).
+    the metadata's task), which must fit the policy (:func:`check_policy_task`); ``limits``:
+    the Sect. 3.5 termination limits, None = that task's (``EnvConfig.termination``).
     Instance i resets with NumPy seed ``seed + i`` and the reset noise half-widths (the Warp env's
     defaults). An instance that terminates (Sect. 3.5) stops there: ``alive`` is False from that
     step on and its later samples repeat the terminal ones. ``qpos_frames`` (a list) receives
@@ -378,8 +372,10 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
         raise ValueError(f"num_instances must be an int >= 1, got {num_instances!r}")
     if task is not None and task != meta.get("task"):
         check_policy_task(meta, task)
-    if schedule is None:
-        schedule = task_schedule(task or meta["task"])
+    if schedule is None or limits is None:
+        cfg = task_config(task or meta["task"])
+        schedule = cfg.command_schedule if schedule is None else schedule
+        limits = cfg.termination if limits is None else limits
     schedule = tuple((float(t0), float(v)) for t0, v in schedule)
     if not schedule or schedule[0][0] != 0.0:
         raise ValueError(f"schedule must be (start_s, vx) segments, the first starting at 0 s, got {schedule!r}")
@@ -414,7 +410,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
             rec["foot_pos"][k, w] = d.xpos[feet.foot_body]
             rec["overlap"][k, w] = feet.overlap(m, d)
             finite = bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
-            cause = termination_cause(d.qpos[a0 + 1], d.qpos[a0 + 2] - ix.init_z, euler, finite)
+            cause = termination_cause(d.qpos[a0 + 1], d.qpos[a0 + 2] - ix.init_z, euler, finite, limits)
             rec["alive"][k, w] = cause is None
             if cause is not None:
                 for key in rec:
@@ -428,7 +424,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
                    robot_weight=float(default_spec().weight()), wbc=meta["variant"] == "wbc")
 
 
-__all__ = ["META_KEY", "MAX_LATERAL", "MIN_HEIGHT_CHANGE", "MAX_TILT", "check_metadata", "metadata_from_session",
+__all__ = ["META_KEY", "check_metadata", "layout_of", "metadata_from_session",
            "OnnxRuntimePolicy", "actions_to_targets", "cardan_xyz_from_quat_wxyz", "command_at", "build_observation",
            "ModelIndex", "observation_from_mujoco", "reset_to_init", "termination_cause", "FootSensors", "obb_overlap",
-           "task_schedule", "check_policy_task", "check_model_matches", "rollout_mujoco"]
+           "task_config", "check_policy_task", "check_model_matches", "rollout_mujoco"]

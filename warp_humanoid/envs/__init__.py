@@ -6,7 +6,7 @@ The configuration and the registry import without Warp; the simulation names loa
 from warp_humanoid.envs.config import EnvConfig, timestep_overrides
 from warp_humanoid.envs.registry import TaskSpec, make_task_config, register_task, task_names, task_spec
 
-_LAZY = {"CAUSES": "observations", "critic_layout": "observations", "policy_layout": "observations",
+_LAZY = {"CAUSES": "terminations", "critic_layout": "observation_layout", "policy_layout": "observation_layout",
          "Simulation": "sim", "SimulationOverflowError": "sim", "HumanoidVecEnv": "vec_env", "make_env": "make"}
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from warp_humanoid.envs.rewards import RewardConfig
+from warp_humanoid.envs.terminations import TerminationLimits
 
 VARIANTS = ("legs", "wbc")
 SIX_KMH = 6.0 / 3.6  # [m/s]
@@ -54,12 +55,12 @@ class EnvConfig:
     reset; it changes no height, so the feet stay on the ground."""
     seed: int = 0
     """Seed of the on-device reset noise (Warp's counter-based RNG)."""
-    max_lateral: float = 1.0
-    """Termination if |y| > max_lateral [m] (Sect. 3.5)."""
-    min_height_change: float = -0.5
-    """Termination if dz <= min_height_change [m] (Sect. 3.5)."""
-    max_tilt: float = math.pi / 4
-    """Termination if |alpha|, |beta| or |gamma| > max_tilt [rad] (Sect. 3.5)."""
+    max_lateral: float = TerminationLimits.max_lateral
+    """Termination if |y| > max_lateral [m] (Sect. 3.5; default: ``TerminationLimits``)."""
+    min_height_change: float = TerminationLimits.min_height_change
+    """Termination if dz <= min_height_change [m] (Sect. 3.5; default: ``TerminationLimits``)."""
+    max_tilt: float = TerminationLimits.max_tilt
+    """Termination if |alpha|, |beta| or |gamma| > max_tilt [rad] (Sect. 3.5; default: ``TerminationLimits``)."""
     nconmax: Optional[int] = None
     """Contacts per world to allocate (the pool holds nconmax * num_envs); None: from the model."""
     njmax: Optional[int] = None
@@ -86,12 +87,14 @@ class EnvConfig:
         _check_int(self, "num_envs", 1)
         _check_int(self, "decimation", 1)
         _check_int(self, "overflow_check_interval", 0)
-        for name in ("episode_length_s", "size_safety_factor", "max_lateral", "max_tilt"):
+        for name in ("episode_length_s", "size_safety_factor"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"EnvConfig.{name} must be a finite number > 0, got {v!r}")
-        if not (math.isfinite(self.min_height_change) and self.min_height_change < 0):
-            raise ValueError(f"EnvConfig.min_height_change must be < 0 [m], got {self.min_height_change!r}")
+        try:
+            self.termination
+        except ValueError as e:
+            raise ValueError(f"EnvConfig.{e}") from None
         for name in ("init_noise_hip", "init_noise_yaw"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
@@ -107,6 +110,11 @@ class EnvConfig:
             raise TypeError(f"EnvConfig.reward must be a RewardConfig, got {type(self.reward).__name__}")
         self.command_schedule = _normalise_schedule(self.command_schedule)
         self.alt_command_schedules = tuple(_normalise_schedule(s) for s in self.alt_command_schedules)
+
+    @property
+    def termination(self) -> TerminationLimits:
+        """The Sect. 3.5 limits of this task (validated)."""
+        return TerminationLimits.of(self)
 
     @property
     def command_schedules(self) -> tuple[tuple[tuple[float, float], ...], ...]:
@@ -159,50 +167,4 @@ def timestep_overrides(timestep: float, control_dt: float | None = None) -> dict
     return {"timestep": float(timestep), "decimation": int(round(steps))}
 
 
-@dataclass(frozen=True)
-class EnvOverrides:
-    """Typed changes to a task's EnvConfig, applied in this order: ``timestep`` (with the decimation
-    that keeps T_s, ``timestep_overrides``), then ``fields`` (top-level EnvConfig fields), then
-    ``reward`` (RewardConfig fields). A training recipe carries one (``warp_humanoid.rl.presets``);
-    the command line's ``--timestep``, ``--env`` and ``--reward`` add theirs (``merged``)."""
-
-    timestep: Optional[float] = None
-    """Physics timestep [s]; None keeps the task's (the model's 1 ms)."""
-    fields: dict[str, Any] = field(default_factory=dict)
-    """Top-level EnvConfig fields by name (not ``reward``: that is ``EnvOverrides.reward``)."""
-    reward: dict[str, Any] = field(default_factory=dict)
-    """RewardConfig fields by name, e.g. ``{"w_orientation": -0.5}``."""
-
-    def __post_init__(self) -> None:
-        if self.timestep is not None and (isinstance(self.timestep, bool)
-                                          or not isinstance(self.timestep, (int, float))):
-            raise ValueError(f"EnvOverrides.timestep must be None or a number [s], got {self.timestep!r}")
-        env_fields = {f.name for f in dataclasses.fields(EnvConfig)} - {"reward"}
-        for name in self.fields:
-            if name not in env_fields:
-                raise ValueError(f"unknown env field {name!r}; known: {', '.join(sorted(env_fields))}")
-        reward_fields = {f.name for f in dataclasses.fields(RewardConfig)}
-        for name in self.reward:
-            if name not in reward_fields:
-                raise ValueError(f"unknown reward field {name!r}; known: {', '.join(sorted(reward_fields))}")
-
-    def merged(self, later: "EnvOverrides") -> "EnvOverrides":
-        """These overrides followed by ``later``'s, which win on the same key."""
-        return EnvOverrides(timestep=self.timestep if later.timestep is None else later.timestep,
-                            fields={**self.fields, **later.fields}, reward={**self.reward, **later.reward})
-
-    def apply(self, cfg: EnvConfig) -> EnvConfig:
-        """A new EnvConfig: ``cfg`` with these overrides (validated again by ``__post_init__``)."""
-        changes: dict[str, Any] = {}
-        if self.timestep is not None:
-            changes.update(timestep_overrides(self.timestep))
-        changes.update(self.fields)
-        if self.reward:
-            changes["reward"] = dataclasses.replace(cfg.reward, **self.reward)
-        return dataclasses.replace(cfg, **changes) if changes else cfg
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"timestep": self.timestep, "fields": dict(self.fields), "reward": dict(self.reward)}
-
-
-__all__ = ["EnvConfig", "EnvOverrides", "VARIANTS", "SIX_KMH", "timestep_overrides"]
+__all__ = ["EnvConfig", "VARIANTS", "SIX_KMH", "timestep_overrides"]

@@ -1,5 +1,9 @@
-"""Observation layout (Table 1) and the fused state/observation/termination kernel (Sect. 3.5):
-one thread per world writes both groups (policy, critic), the reward inputs and the reset mask.
+"""The fused state/observation/termination kernel (Sect. 3.5): one thread per world writes both
+observation groups (policy, critic), the reward inputs and the reset mask.
+
+What goes where in the two rows is declared once in ``envs/observation_layout.py``; the kernel
+receives each entry's column offset in :class:`ObsParams` (:func:`obs_params`), so the order and
+sizes live only there. Termination limits and cause names: ``envs/terminations.py``.
 
 Frames and units: world x forward, y left, z up (Sect. 2.1); SI units. Pelvis linear velocity is
 in the world frame (free-joint qvel[0:3]); pelvis angular velocity is in the pelvis (body) frame
@@ -14,43 +18,11 @@ from __future__ import annotations
 
 import warp as wp
 
+from warp_humanoid.envs.observation_layout import ObservationLayout, critic_layout, policy_layout
+from warp_humanoid.envs.terminations import CAUSES, N_CAUSES, TerminationLimits
 from warp_humanoid.robot.geometry import cardan_xyz_from_quat, quat_from_wxyz
 
 wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
-
-N_CAUSES = 5
-CAUSES = ("lateral", "fall", "orientation", "time_out", "nonfinite")
-"""Columns of the per-world cause flags: |y| > 1 m, dz <= -0.5 m, a Cardan angle > pi/4,
-the time limit, and a non-finite state (reset on the spot)."""
-
-
-def policy_layout(num_motors: int, clock: bool) -> dict[str, slice]:
-    """Index ranges of the ``policy`` observation (Table 1 order); 50 / 56 / 48 / 54 entries for
-    legs / wbc with clock and legs / wbc without."""
-    sizes = [("y", 1), ("dz", 1), ("euler", 3), ("lin_vel", 3), ("ang_vel", 3), ("motor_q", num_motors),
-             ("motor_qd", num_motors), ("prev_actions", num_motors)]
-    if clock:
-        sizes.append(("clock", 2))
-    sizes.append(("vx_cmd", 1))
-    return _slices(sizes)
-
-
-def critic_layout(num_motors: int, clock: bool) -> dict[str, slice]:
-    """``critic`` = the policy observation followed by privileged state: foot normal forces / G
-    (left, right), foot sole-centre velocities (world, left xyz then right xyz), foot heights
-    (lowest sole sphere bottom above ground, left, right) and the passive joint angles
-    (knee pitch, ankle pitch, ankle roll; left then right)."""
-    n = sum(s.stop - s.start for s in policy_layout(num_motors, clock).values())
-    sizes = [("policy", n), ("foot_force", 2), ("foot_vel", 6), ("foot_height", 2), ("passive_q", 6)]
-    return _slices(sizes)
-
-
-def _slices(sizes) -> dict[str, slice]:
-    out, k = {}, 0
-    for name, n in sizes:
-        out[name] = slice(k, k + n)
-        k += n
-    return out
 
 
 @wp.struct
@@ -59,13 +31,54 @@ class ObsParams:
     pelvis_dadr: int      # qvel address (vx, vy, vz world; wx, wy, wz body)
     init_z: float         # pelvis height of the init keyframe [m]
     control_dt: float     # T_s [s]
-    clock: int
     clock_period: float   # T [s]
     weight: float         # G [N]
     max_ep_len: int       # control steps
-    max_lateral: float
+    max_lateral: float    # Sect. 3.5 limits (TerminationLimits)
     min_dz: float
     max_tilt: float
+    # column offsets of the layout's entries (observation_layout.py); o_clock = -1 without clock
+    o_y: int
+    o_dz: int
+    o_euler: int
+    o_lin_vel: int
+    o_ang_vel: int
+    o_motor_q: int
+    o_motor_qd: int
+    o_prev_actions: int
+    o_clock: int
+    o_vx_cmd: int
+    n_policy: int         # policy row length = the critic row's leading copy
+    o_foot_force: int     # critic row
+    o_foot_vel: int
+    o_foot_height: int
+    o_passive_q: int
+    n_critic: int
+
+
+OFFSET_ENTRIES = ("y", "dz", "euler", "lin_vel", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd",
+                  "foot_force", "foot_vel", "foot_height", "passive_q")
+"""The entries whose offsets ``ObsParams`` carries (``o_<name>``): what the kernel knows how to compute."""
+
+
+def obs_params(layout: ObservationLayout, limits: TerminationLimits) -> ObsParams:
+    """ObsParams with the column offsets of ``layout`` and the termination ``limits`` filled in;
+    the caller sets the model addresses, timing and clock fields."""
+    offsets = {b.name for b in layout.policy + layout.critic} | ({"clock"} if not layout.clock else set())
+    if offsets != set(OFFSET_ENTRIES):
+        raise ValueError(f"the observation layout's entries {sorted(offsets)} are not the ones the kernel writes "
+                         f"({sorted(OFFSET_ENTRIES)})")
+    p = ObsParams()
+    p.max_lateral = float(limits.max_lateral)
+    p.min_dz = float(limits.min_height_change)
+    p.max_tilt = float(limits.max_tilt)
+    for b in layout.policy + layout.critic:
+        setattr(p, "o_" + b.name, b.start)
+    if not layout.clock:
+        p.o_clock = -1
+    p.n_policy = layout.num_policy
+    p.n_critic = layout.num_critic
+    return p
 
 
 @wp.struct
@@ -108,7 +121,8 @@ def observe_kernel(
     causes: wp.array2d(dtype=wp.int32), done: wp.array(dtype=wp.int32), time_out: wp.array(dtype=wp.int32),
     reset_mask: wp.array(dtype=wp.bool),
 ):
-    """One world: Table 1 observation (policy row), privileged critic row, the reward inputs and,
+    """One world: Table 1 observation (policy row), privileged critic row (columns at the
+    layout's offsets in ``p``), the reward inputs and,
     if ``update_done``, the Sect. 3.5 terminations and the reset mask. Worlds with mask False are
     left untouched (the post-reset pass recomputes only the reset worlds)."""
     w = wp.tid()
@@ -123,42 +137,33 @@ def observe_kernel(
     cmd = command_at(t, ix.cmd_start, ix.cmd_vx, ix.cmd_choice[w])
     nm = ix.motor_qadr.shape[0]
 
-    k = int(0)
-    obs_policy[w, k] = y
-    k += 1
-    obs_policy[w, k] = dz
-    k += 1
+    obs_policy[w, p.o_y] = y
+    obs_policy[w, p.o_dz] = dz
     for i in range(3):
-        obs_policy[w, k] = e[i]
+        obs_policy[w, p.o_euler + i] = e[i]
         euler_out[w, i] = e[i]
-        k += 1
-    for i in range(6):
-        obs_policy[w, k] = qvel[w, d0 + i]
-        k += 1
+    for i in range(3):
+        obs_policy[w, p.o_lin_vel + i] = qvel[w, d0 + i]
+    for i in range(3):
+        obs_policy[w, p.o_ang_vel + i] = qvel[w, d0 + 3 + i]
     for i in range(nm):
         q = qpos[w, ix.motor_qadr[i]]
-        obs_policy[w, k] = q
+        obs_policy[w, p.o_motor_q + i] = q
         motor_q[w, i] = q
-        k += 1
     for i in range(nm):
         qd = qvel[w, ix.motor_dadr[i]]
-        obs_policy[w, k] = qd
+        obs_policy[w, p.o_motor_qd + i] = qd
         motor_qd[w, i] = qd
-        k += 1
     for i in range(nm):
-        obs_policy[w, k] = act[w, i]
-        k += 1
-    if p.clock != 0:
+        obs_policy[w, p.o_prev_actions + i] = act[w, i]
+    if p.o_clock >= 0:
         ph = 2.0 * wp.pi * t / p.clock_period
-        obs_policy[w, k] = wp.cos(ph)
-        k += 1
-        obs_policy[w, k] = wp.sin(ph)
-        k += 1
-    obs_policy[w, k] = cmd
-    k += 1
+        obs_policy[w, p.o_clock] = wp.cos(ph)
+        obs_policy[w, p.o_clock + 1] = wp.sin(ph)
+    obs_policy[w, p.o_vx_cmd] = cmd
 
     finite = int(1)
-    for i in range(k):
+    for i in range(p.n_policy):
         ov = obs_policy[w, i]
         obs_critic[w, i] = ov
         if not wp.isfinite(ov):
@@ -167,7 +172,7 @@ def observe_kernel(
     # privileged: foot forces / G, sole-centre velocities, sole heights, passive joints
     for s in range(2):
         fn = foot_fn[w, s]
-        obs_critic[w, k + s] = fn / p.weight
+        obs_critic[w, p.o_foot_force + s] = fn / p.weight
         foot_contact[w, s] = wp.where(fn > 0.0, 1, 0)
     for s in range(2):
         c = wp.vec3(0.0)
@@ -183,12 +188,12 @@ def observe_kernel(
         fv = wp.spatial_bottom(cv) + wp.cross(wp.spatial_top(cv), c - subtree_com[w, ix.foot_root[s]])
         for i in range(3):
             foot_vel[w, 3 * s + i] = fv[i]
-            obs_critic[w, k + 2 + 3 * s + i] = fv[i]
+            obs_critic[w, p.o_foot_vel + 3 * s + i] = fv[i]
         foot_z[w, s] = zmin
-        obs_critic[w, k + 8 + s] = zmin
+        obs_critic[w, p.o_foot_height + s] = zmin
     for i in range(6):
-        obs_critic[w, k + 10 + i] = qpos[w, ix.passive_qadr[i]]
-    for i in range(k, k + 16):
+        obs_critic[w, p.o_passive_q + i] = qpos[w, ix.passive_qadr[i]]
+    for i in range(p.n_policy, p.n_critic):
         if not wp.isfinite(obs_critic[w, i]):
             finite = 0
 
@@ -225,4 +230,4 @@ def observe_kernel(
         reset_mask[w] = dn != 0
 
 
-__all__ = ["policy_layout", "critic_layout", "CAUSES", "N_CAUSES", "ObsParams", "ObsIndex", "observe_kernel"]
+__all__ = ["policy_layout", "critic_layout", "CAUSES", "N_CAUSES", "ObsParams", "ObsIndex", "obs_params", "observe_kernel"]

@@ -35,10 +35,11 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from warp_humanoid.robot.geometry import leg_overlap
-from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES, bounding_box_names, motor_names, sole_sphere_names
-from warp_humanoid.envs.rewards import STEP_TERM_NAMES, TERM_NAMES, RewardComputer, RewardInputs
+from warp_humanoid.robot.names import SIDES, bounding_box_names, motor_names, sole_sphere_names
+from warp_humanoid.envs.rewards import TERM_NAMES, RewardComputer, RewardInputs
 from warp_humanoid.robot.spec import default_spec
 from warp_humanoid.envs import observations as ob
+from warp_humanoid.envs.observation_layout import observation_layout
 from warp_humanoid.envs import resets as rs
 from warp_humanoid.envs import step_kernels as sk
 from warp_humanoid.envs.config import EnvConfig
@@ -52,9 +53,9 @@ class HumanoidVecEnv(VecEnv):
     Attributes: ``num_envs``, ``num_actions`` (12 legs / 14 wbc), ``max_episode_length``
     (control steps), ``episode_length_buf`` (torch int32 (N,); assigning a tensor copies it
     into the device buffer that drives the time limit), ``device`` (torch device string),
-    ``cfg`` (:class:`EnvConfig`), ``policy_layout`` / ``critic_layout`` (name -> slice),
-    ``reward_terms`` (name of each ``rewards.REWARD_TERMS`` entry -> its weighted (N,) of the last step,
-    views), ``sim`` (:class:`Simulation`).
+    ``cfg`` (:class:`EnvConfig`), ``obs_layout`` (:class:`ObservationLayout`), ``policy_layout`` /
+    ``critic_layout`` (name -> slice, derived from it),
+    ``reward_terms`` (term -> weighted (N,) of the last step, views), ``sim`` (:class:`Simulation`).
     """
 
     def __init__(self, cfg: EnvConfig, device: str = "cpu") -> None:
@@ -81,10 +82,11 @@ class HumanoidVecEnv(VecEnv):
         if self.max_episode_length < 1:
             raise ValueError(f"episode_length_s = {cfg.episode_length_s} s is shorter than one control step")
         self.robot_weight = float(default_spec().weight())
-        self.policy_layout = ob.policy_layout(M, cfg.clock)
-        self.critic_layout = ob.critic_layout(M, cfg.clock)
-        self.num_obs = self.policy_layout["vx_cmd"].stop
-        self.num_critic_obs = self.critic_layout["passive_q"].stop
+        self.obs_layout = observation_layout(self.motor_names, cfg.clock)
+        self.policy_layout = self.obs_layout.policy_slices()
+        self.critic_layout = self.obs_layout.critic_slices()
+        self.num_obs = self.obs_layout.num_policy
+        self.num_critic_obs = self.obs_layout.num_critic
 
         with wp.ScopedDevice(self.wp_device):
             self._build_indices()
@@ -124,7 +126,7 @@ class HumanoidVecEnv(VecEnv):
         ix = ob.ObsIndex()
         ix.motor_qadr = i32([jq(n) for n in self.motor_names])
         ix.motor_dadr = i32([jd(n) for n in self.motor_names])
-        ix.passive_qadr = i32([jq(f"{s}_{j}") for s in SIDES for j in PASSIVE_JOINTS])
+        ix.passive_qadr = i32([jq(n) for n in self.obs_layout.block("passive_q").joints])
         ix.sole_geom = i32(sole)
         ix.sole_radius = f32([mjm.geom_size[g][0] for g in sole])
         ix.foot_body = i32(feet)
@@ -140,18 +142,14 @@ class HumanoidVecEnv(VecEnv):
         ix.cmd_vx = wp.array(vx, dtype=float)
         ix.cmd_choice = wp.zeros(self.num_envs, dtype=wp.int32)
         self._ix = ix
-        p = ob.ObsParams()
+        p = ob.obs_params(self.obs_layout, cfg.termination)
         p.pelvis_qadr = int(mjm.jnt_qposadr[pelvis])
         p.pelvis_dadr = int(mjm.jnt_dofadr[pelvis])
         p.init_z = float(key.qpos[p.pelvis_qadr + 2])
         p.control_dt = float(self.control_dt)
-        p.clock = 1 if cfg.clock else 0
         p.clock_period = float(cfg.reward.period)
         p.weight = self.robot_weight
         p.max_ep_len = int(self.max_episode_length)
-        p.max_lateral = float(cfg.max_lateral)
-        p.min_dz = float(cfg.min_height_change)
-        p.max_tilt = float(cfg.max_tilt)
         self._p = p
         hips = [f"{s}_{j}" for s in SIDES for j in ("hip_yaw", "hip_roll", "hip_pitch")]
         self._hip_qadr = i32([jq(n) for n in hips])
@@ -180,7 +178,8 @@ class HumanoidVecEnv(VecEnv):
         self._causes = z(N, ob.N_CAUSES, dtype=wp.int32)
         self._done = z(N, dtype=wp.int32)
         self._time_out = z(N, dtype=wp.int32)
-        self._step_terms = z(len(STEP_TERM_NAMES), N)  # w_k r_k of the environment-step terms, one row each
+        self._termination = z(N)
+        self._overlap_reward = z(N)
         self._reset_mask = z(N, dtype=wp.bool)
         self._all_mask = wp.array(np.ones(N, dtype=bool), dtype=wp.bool)
         K = len(TERM_NAMES)
@@ -201,8 +200,8 @@ class HumanoidVecEnv(VecEnv):
         self._t_overlap, self._t_foot_contact = t(self._overlap), t(self._foot_contact)
         self._t_nonfinite_actions = t(self._nonfinite_actions)
         self.reward_terms = {name: self._t_terms[:, k] for k, name in enumerate(TERM_NAMES)}
-        t_step_terms = t(self._step_terms)
-        self.reward_terms.update({name: t_step_terms[k] for k, name in enumerate(STEP_TERM_NAMES)})
+        self.reward_terms["termination"] = wp.to_torch(self._termination)
+        self.reward_terms["leg_overlap"] = wp.to_torch(self._overlap_reward)
 
     # ------------------------------------------------------------------ device work
     def _observe(self, mask: wp.array, update_done: bool, contacts: bool = True) -> None:
@@ -262,10 +261,10 @@ class HumanoidVecEnv(VecEnv):
         leg_overlap(d.geom_xpos, d.geom_xmat, self._box_ids, sim.m.geom_size, self._overlap)
         self.rewards.compute(self._reward_inputs)
         wp.launch(sk.episode_stats_kernel, N,
-                  inputs=[self._nonfinite, self._done, self._time_out, self._overlap,
-                          sk.step_term_weights(self.cfg.reward), self._ep_steps],
+                  inputs=[self._nonfinite, self._done, self._time_out, float(self.cfg.reward.w_termination),
+                          self._overlap, float(self.cfg.reward.w_leg_overlap), self._ep_steps],
                   outputs=[self.rewards.terms, self.rewards.total, self._ep_sum, self._last_ep, self._has_last,
-                           self._step_terms])
+                           self._termination, self._overlap_reward])
 
     def control_step_parts(self) -> dict[str, Callable[[], None]]:
         """The device work of one control step as its three parts, in order: ``physics``,
@@ -386,8 +385,9 @@ class HumanoidVecEnv(VecEnv):
         has = self._t_has_last
         means = (self._t_last_ep * has[:, None]).sum(0) / has.sum().clamp(min=1.0)
         log = {f"Episode_Reward/{name}": means[k] for k, name in enumerate(TERM_NAMES)}
-        # an environment-step term (termination: one step per failed episode) logs this step's mean
-        log.update({f"Episode_Reward/{name}": self.reward_terms[name].mean() for name in STEP_TERM_NAMES})
+        # the termination reward falls on one step per failed episode: log this step's mean
+        log["Episode_Reward/termination"] = self.reward_terms["termination"].mean()
+        log["Episode_Reward/leg_overlap"] = self.reward_terms["leg_overlap"].mean()
         counts = self._t_causes.sum(0).float()
         for i, cause in enumerate(ob.CAUSES[:4]):
             log[f"Episode_Termination/{cause}"] = counts[i]

@@ -6,7 +6,9 @@ the reflection M = diag(1, -1, 1) of the world's y axis (Sect. 2.1 frames) combi
 of the gait clock by half a period T/2: the mirrored robot's left foot does what the original
 right foot did half a cycle earlier (Fig. 8), so cos(2 pi t/T) and sin(2 pi t/T) change sign.
 
-Every sign is read from the model, not typed in: a hinge twin (``l_X``, ``r_X``) with world axes
+Which entry of the observation mirrors how is declared in ``envs/observation_layout.py`` (the
+one definition of the layout); the joint signs that its ``twin_joints`` entries need are read
+from the model, not typed in: a hinge twin (``l_X``, ``r_X``) with world axes
 a_l, a_r at ``qpos0`` keeps its angle under the mirror when a_r = -M a_l and flips it when
 a_r = M a_l (pitch axes keep, roll and yaw axes flip; ``names.MIRROR_SIGN`` states the same for
 the motors). Under M a body rotation R becomes M R M: Cardan angles (roll, pitch, yaw) become
@@ -23,9 +25,9 @@ import mujoco
 import numpy as np
 import torch
 
-from warp_humanoid.envs.observations import critic_layout, policy_layout
+from warp_humanoid.envs.observation_layout import observation_layout, twin
 from warp_humanoid.robot.mjcf import load_model
-from warp_humanoid.robot.names import MIRROR_SIGN, PASSIVE_JOINTS, SIDES, motor_names
+from warp_humanoid.robot.names import MIRROR_SIGN, motor_names
 
 MIRROR_Y = np.diag([1.0, -1.0, 1.0])
 
@@ -49,14 +51,6 @@ class MirrorMap:
             perm, sign = self._on_device[key]
             return x[..., perm] * sign
         return np.asarray(x)[..., self.perm] * self.sign
-
-
-def twin(name: str) -> str:
-    """The other side's name of a sided joint or motor (``l_hip_roll`` <-> ``r_hip_roll``)."""
-    side, sep, rest = name.partition("_")
-    if not sep or side not in SIDES:
-        raise ValueError(f"{name!r} has no side prefix; allowed prefixes: {', '.join(s + '_' for s in SIDES)}")
-    return f"{SIDES[1 - SIDES.index(side)]}_{rest}"
 
 
 def hinge_mirror_signs(mjm: mujoco.MjModel) -> dict[str, float]:
@@ -114,39 +108,11 @@ def mirror_maps(variant: str, clock: bool) -> MirrorMaps:
     m_perm, m_sign = _pairs_map(motors, signs)
     _check_reward_signs(motors, m_sign)
     _check_ctrl_ranges(mjm, motors, m_perm, m_sign)
-    M = len(motors)
     action = MirrorMap(np.asarray(m_perm), np.asarray(m_sign))
 
-    lay = policy_layout(M, clock)
-    perm, sign = [], []
-    scalar = {"y": -1.0, "dz": 1.0, "vx_cmd": 1.0}
-    vector = {"euler": (-1.0, 1.0, -1.0), "lin_vel": (1.0, -1.0, 1.0), "ang_vel": (-1.0, 1.0, -1.0),
-              "clock": (-1.0, -1.0)}
-    for name, sl in lay.items():
-        if name in scalar:
-            p, s = [sl.start], [scalar[name]]
-        elif name in vector:
-            p, s = list(range(sl.start, sl.stop)), list(vector[name])
-        else:  # motor_q, motor_qd, prev_actions: per-motor twins
-            p, s = [sl.start + i for i in m_perm], list(m_sign)
-        perm += p
-        sign += s
-    policy = MirrorMap(np.asarray(perm), np.asarray(sign))
-
-    clay = critic_layout(M, clock)
-    perm, sign = list(policy.perm), list(policy.sign)
-    f, v, h, q = (clay[k].start for k in ("foot_force", "foot_vel", "foot_height", "passive_q"))
-    perm += [f + 1, f]
-    sign += [1.0, 1.0]
-    perm += [v + 3, v + 4, v + 5, v, v + 1, v + 2]
-    sign += [1.0, -1.0, 1.0] * 2
-    perm += [h + 1, h]
-    sign += [1.0, 1.0]
-    passive = [f"{s}_{j}" for s in SIDES for j in PASSIVE_JOINTS]
-    p_perm, p_sign = _pairs_map(passive, signs)
-    perm += [q + i for i in p_perm]
-    sign += p_sign
-    critic = MirrorMap(np.asarray(perm), np.asarray(sign))
+    layout = observation_layout(motors, clock)
+    policy = MirrorMap(*map(np.asarray, layout.mirror("policy", signs)))
+    critic = MirrorMap(*map(np.asarray, layout.mirror("critic", signs)))
 
     qpos_perm, qpos_sign, qvel_perm, qvel_sign = [], [], [], []
     for j in range(mjm.njnt):

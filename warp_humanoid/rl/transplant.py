@@ -6,7 +6,8 @@ Beyond the paper, which trains wbc from scratch (Sect. 5.4): the widened network
 what the legs networks computed — the new inputs (arm angles, velocities, previous actions) enter
 with zero weights and the arm action means start at 0 (Eq. 7: the middle of the shoulder range,
 which is the init pose) — so training starts from a walking gait instead of from noise. Columns and
-rows are matched by observation name and motor name from the env's own layouts, never by index.
+rows are matched by column name (``envs/observation_layout.py``: ``entry/motor`` for per-motor and
+joint entries, ``entry[i]`` otherwise) and motor name, never by index.
 
 Train from the result with ``scripts/train.py --task <wbc task> --init-from OUT.pt`` (weights only:
 the preset's fresh optimizer, iteration 0). The file also carries an empty (freshly initialised)
@@ -19,7 +20,7 @@ import copy
 
 import torch
 
-from warp_humanoid.envs.observations import critic_layout, policy_layout
+from warp_humanoid.envs.observation_layout import observation_layout
 from warp_humanoid.robot.names import motor_names
 from warp_humanoid.rl.warm_start import NORM_PREFIX, linear_keys
 
@@ -39,31 +40,10 @@ def _task_info(task: str, variant: str) -> tuple[tuple[str, ...], bool]:
     return motor_names(cfg.variant), bool(cfg.clock)
 
 
-def _column_names(layout: dict[str, slice], motors: tuple[str, ...],
-                  nested: dict[str, list[str]] | None = None) -> list[str]:
-    """One name per observation column: ``block/motor`` for a per-motor block (its length is the
-    motor count), ``block[i]`` otherwise; a block named in ``nested`` expands to those names."""
-    per_motor, out = _per_motor_blocks(), []
-    for block, s in layout.items():
-        if nested and block in nested:
-            out += nested[block]
-        elif block in per_motor:
-            out += [f"{block}/{m}" for m in motors]
-        else:
-            out += [f"{block}[{i}]" for i in range(s.stop - s.start)]
-    return out
-
-
-def _per_motor_blocks() -> frozenset[str]:
-    """Policy blocks whose length is the motor count (found by comparing two motor counts)."""
-    a, b = policy_layout(1, True), policy_layout(2, True)
-    return frozenset(k for k in a if (a[k].stop - a[k].start, b[k].stop - b[k].start) == (1, 2))
-
-
 def observation_columns(motors: tuple[str, ...], clock: bool) -> tuple[list[str], list[str]]:
     """Column names of the (policy, critic) observations for a motor list and clock flag."""
-    pol = _column_names(policy_layout(len(motors), clock), motors)
-    return pol, _column_names(critic_layout(len(motors), clock), motors, {"policy": pol})
+    layout = observation_layout(motors, clock)
+    return layout.policy_columns(), layout.critic_columns()
 
 
 def column_map(old: list[str], new: list[str]) -> list[int | None]:
