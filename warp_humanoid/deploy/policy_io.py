@@ -13,7 +13,9 @@ import torch
 
 from warp_humanoid.deploy.export import deployment_metadata, export_onnx, export_torchscript
 from warp_humanoid.analysis.rollout import PolicyFn, onnx_policy, torch_policy
-from warp_humanoid.rl.training import Runner, check_checkpoint_matches, get_preset, read_checkpoint, train_config
+from warp_humanoid.rl.checkpoint import check_checkpoint_matches, read_checkpoint
+from warp_humanoid.rl.presets import get_preset
+from warp_humanoid.rl.runner import Runner, train_config
 
 
 def _runner_for(env, device: str) -> Runner:

@@ -167,4 +167,50 @@ def timestep_overrides(timestep: float, control_dt: float | None = None) -> dict
     return {"timestep": float(timestep), "decimation": int(round(steps))}
 
 
-__all__ = ["EnvConfig", "VARIANTS", "SIX_KMH", "timestep_overrides"]
+@dataclass(frozen=True)
+class EnvOverrides:
+    """Typed changes to a task's EnvConfig, applied in this order: ``timestep`` (with the decimation
+    that keeps T_s, ``timestep_overrides``), then ``fields`` (top-level EnvConfig fields), then
+    ``reward`` (RewardConfig fields). A training recipe carries one (``warp_humanoid.rl.presets``);
+    the command line's ``--timestep``, ``--env`` and ``--reward`` add theirs (``merged``)."""
+
+    timestep: Optional[float] = None
+    """Physics timestep [s]; None keeps the task's (the model's 1 ms)."""
+    fields: dict[str, Any] = field(default_factory=dict)
+    """Top-level EnvConfig fields by name (not ``reward``: that is ``EnvOverrides.reward``)."""
+    reward: dict[str, Any] = field(default_factory=dict)
+    """RewardConfig fields by name, e.g. ``{"w_orientation": -0.5}``."""
+
+    def __post_init__(self) -> None:
+        if self.timestep is not None and (isinstance(self.timestep, bool)
+                                          or not isinstance(self.timestep, (int, float))):
+            raise ValueError(f"EnvOverrides.timestep must be None or a number [s], got {self.timestep!r}")
+        env_fields = {f.name for f in dataclasses.fields(EnvConfig)} - {"reward"}
+        for name in self.fields:
+            if name not in env_fields:
+                raise ValueError(f"unknown env field {name!r}; known: {', '.join(sorted(env_fields))}")
+        reward_fields = {f.name for f in dataclasses.fields(RewardConfig)}
+        for name in self.reward:
+            if name not in reward_fields:
+                raise ValueError(f"unknown reward field {name!r}; known: {', '.join(sorted(reward_fields))}")
+
+    def merged(self, later: "EnvOverrides") -> "EnvOverrides":
+        """These overrides followed by ``later``'s, which win on the same key."""
+        return EnvOverrides(timestep=self.timestep if later.timestep is None else later.timestep,
+                            fields={**self.fields, **later.fields}, reward={**self.reward, **later.reward})
+
+    def apply(self, cfg: EnvConfig) -> EnvConfig:
+        """A new EnvConfig: ``cfg`` with these overrides (validated again by ``__post_init__``)."""
+        changes: dict[str, Any] = {}
+        if self.timestep is not None:
+            changes.update(timestep_overrides(self.timestep))
+        changes.update(self.fields)
+        if self.reward:
+            changes["reward"] = dataclasses.replace(cfg.reward, **self.reward)
+        return dataclasses.replace(cfg, **changes) if changes else cfg
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"timestep": self.timestep, "fields": dict(self.fields), "reward": dict(self.reward)}
+
+
+__all__ = ["EnvConfig", "EnvOverrides", "VARIANTS", "SIX_KMH", "timestep_overrides"]

@@ -36,7 +36,7 @@ from tensordict import TensorDict
 
 from warp_humanoid.robot.geometry import leg_overlap
 from warp_humanoid.robot.names import SIDES, bounding_box_names, motor_names, sole_sphere_names
-from warp_humanoid.envs.rewards import TERM_NAMES, RewardComputer, RewardInputs
+from warp_humanoid.envs.rewards import STEP_TERM_NAMES, TERM_NAMES, RewardComputer, RewardInputs
 from warp_humanoid.robot.spec import default_spec
 from warp_humanoid.envs import observations as ob
 from warp_humanoid.envs.observation_layout import observation_layout
@@ -55,7 +55,8 @@ class HumanoidVecEnv(VecEnv):
     into the device buffer that drives the time limit), ``device`` (torch device string),
     ``cfg`` (:class:`EnvConfig`), ``obs_layout`` (:class:`ObservationLayout`), ``policy_layout`` /
     ``critic_layout`` (name -> slice, derived from it),
-    ``reward_terms`` (term -> weighted (N,) of the last step, views), ``sim`` (:class:`Simulation`).
+    ``reward_terms`` (name of each ``rewards.REWARD_TERMS`` entry -> its weighted (N,) of the last step,
+    views), ``sim`` (:class:`Simulation`).
     """
 
     def __init__(self, cfg: EnvConfig, device: str = "cpu") -> None:
@@ -178,8 +179,7 @@ class HumanoidVecEnv(VecEnv):
         self._causes = z(N, ob.N_CAUSES, dtype=wp.int32)
         self._done = z(N, dtype=wp.int32)
         self._time_out = z(N, dtype=wp.int32)
-        self._termination = z(N)
-        self._overlap_reward = z(N)
+        self._step_terms = z(len(STEP_TERM_NAMES), N)  # w_k r_k of the environment-step terms, one row each
         self._reset_mask = z(N, dtype=wp.bool)
         self._all_mask = wp.array(np.ones(N, dtype=bool), dtype=wp.bool)
         K = len(TERM_NAMES)
@@ -200,8 +200,8 @@ class HumanoidVecEnv(VecEnv):
         self._t_overlap, self._t_foot_contact = t(self._overlap), t(self._foot_contact)
         self._t_nonfinite_actions = t(self._nonfinite_actions)
         self.reward_terms = {name: self._t_terms[:, k] for k, name in enumerate(TERM_NAMES)}
-        self.reward_terms["termination"] = wp.to_torch(self._termination)
-        self.reward_terms["leg_overlap"] = wp.to_torch(self._overlap_reward)
+        t_step_terms = t(self._step_terms)
+        self.reward_terms.update({name: t_step_terms[k] for k, name in enumerate(STEP_TERM_NAMES)})
 
     # ------------------------------------------------------------------ device work
     def _observe(self, mask: wp.array, update_done: bool, contacts: bool = True) -> None:
@@ -261,10 +261,10 @@ class HumanoidVecEnv(VecEnv):
         leg_overlap(d.geom_xpos, d.geom_xmat, self._box_ids, sim.m.geom_size, self._overlap)
         self.rewards.compute(self._reward_inputs)
         wp.launch(sk.episode_stats_kernel, N,
-                  inputs=[self._nonfinite, self._done, self._time_out, float(self.cfg.reward.w_termination),
-                          self._overlap, float(self.cfg.reward.w_leg_overlap), self._ep_steps],
+                  inputs=[self._nonfinite, self._done, self._time_out, self._overlap,
+                          sk.step_term_weights(self.cfg.reward), self._ep_steps],
                   outputs=[self.rewards.terms, self.rewards.total, self._ep_sum, self._last_ep, self._has_last,
-                           self._termination, self._overlap_reward])
+                           self._step_terms])
 
     def control_step_parts(self) -> dict[str, Callable[[], None]]:
         """The device work of one control step as its three parts, in order: ``physics``,
@@ -385,9 +385,8 @@ class HumanoidVecEnv(VecEnv):
         has = self._t_has_last
         means = (self._t_last_ep * has[:, None]).sum(0) / has.sum().clamp(min=1.0)
         log = {f"Episode_Reward/{name}": means[k] for k, name in enumerate(TERM_NAMES)}
-        # the termination reward falls on one step per failed episode: log this step's mean
-        log["Episode_Reward/termination"] = self.reward_terms["termination"].mean()
-        log["Episode_Reward/leg_overlap"] = self.reward_terms["leg_overlap"].mean()
+        # an environment-step term (termination: one step per failed episode) logs this step's mean
+        log.update({f"Episode_Reward/{name}": self.reward_terms[name].mean() for name in STEP_TERM_NAMES})
         counts = self._t_causes.sum(0).float()
         for i, cause in enumerate(ob.CAUSES[:4]):
             log[f"Episode_Termination/{cause}"] = counts[i]
