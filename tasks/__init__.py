@@ -2,7 +2,8 @@
 
 A task fixes only the model variant, the velocity command schedule, the velocity tracking
 function, the clock observation and reward overrides; everything else is the shared
-:class:`warp_humanoid.envs.config.EnvConfig`. 0 km/h means stepping in place, negative means
+:class:`warp_humanoid.envs.config.EnvConfig`, and its agent is trained with the shared recipes of
+``warp_humanoid.rl.presets`` (``--preset paper|fast|fast24``). 0 km/h means stepping in place, negative means
 walking backwards. Episodes last 20 s; the time-varying schedules of Sect. 5.5 / Fig. 21 use
 segments of a few seconds:
 

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Callable, Optional
 
-from warp_humanoid.envs.config import EnvConfig
-from warp_humanoid.envs.registry import register_task
-from warp_humanoid.envs.rewards import RewardConfig
+if TYPE_CHECKING:  # imported where used: ``import warp_humanoid`` imports this table, so no import back at load
+    from warp_humanoid.envs.config import EnvConfig
 
 KMH = 1.0 / 3.6  # [m/s per km/h]
 
@@ -15,11 +15,8 @@ TERMINATION_REWARD = -50.0
 conditions; not time-outs). With Table 2 alone, a robot that has not learnt to walk collects
 penalties far larger than the 0.005 alive bonus (about -0.35 per step while the actions are still
 noisy: action rate/smoothness and foot cycle), so ending the episode is the best return and PPO
-learns to fall. Measured: sym6, fast preset, H200, no termination reward: mean episode length
-24 -> 6 control steps in 150 iterations. On this project's 2-core CPU (sym6, 64 worlds, fast
-preset): -10 with initial action std 1.0 still collapsed it (34 -> 8 steps in 40 iterations);
--10 with std 0.5 kept it flat near 40 steps (39 iterations); -50 with std 0.5 made it grow
-(40 -> 53 steps in 36 iterations). Short runs, one seed each: a first indication, not a tuning."""
+learns to fall: without this term the mean episode length of sym6 (fast preset, one H200) fell
+from 24 to 6 control steps in 150 iterations."""
 
 
 def kmh_schedule(starts_s: tuple[float, ...], speeds_kmh: tuple[float, ...]) -> tuple[tuple[float, float], ...]:
@@ -35,7 +32,7 @@ SCHEDULE_D = kmh_schedule((0, 4, 8, 12, 16), (0, -2, -4, -2, 0))
 
 @dataclass(frozen=True)
 class Scenario:
-    """One row of the task table."""
+    """One row of the task table: the environment (``env_config``) and the agent (``agent``)."""
 
     name: str
     paper: str
@@ -46,8 +43,15 @@ class Scenario:
     reward_overrides: dict = field(default_factory=dict)
     description: str = ""
     alt_schedules: tuple = ()
+    agent: Optional[Callable[[], dict]] = None
+    """Training recipes by preset name (``warp_humanoid.rl.presets.TrainingRecipe``); None: the
+    shared ``paper``, ``fast`` and ``fast24`` recipes."""
 
     def env_config(self) -> EnvConfig:
+        """A fresh EnvConfig of this row, with ``TERMINATION_REWARD`` under its reward overrides."""
+        from warp_humanoid.envs.config import EnvConfig
+        from warp_humanoid.envs.rewards import RewardConfig
+
         reward = {"w_termination": TERMINATION_REWARD, **self.reward_overrides}
         return EnvConfig(variant=self.variant, clock=self.clock, command_schedule=self.schedule,
                          alt_command_schedules=self.alt_schedules,
@@ -84,5 +88,8 @@ SCENARIOS: tuple[Scenario, ...] = (
 
 
 def register_all() -> None:
+    """Register every scenario of ``SCENARIOS`` (idempotent)."""
+    from warp_humanoid.envs.registry import register_task
+
     for s in SCENARIOS:
-        register_task(s.name, s.env_config, f"{s.description} [{s.paper}]", overwrite=True)
+        register_task(s.name, s.env_config, f"{s.description} [{s.paper}]", agent=s.agent, overwrite=True)

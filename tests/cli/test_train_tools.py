@@ -17,7 +17,8 @@ from warp_humanoid import make_env
 from warp_humanoid.envs.registry import make_task_config, task_names
 from warp_humanoid.deploy.policy_io import export_policy, load_policy
 from warp_humanoid.analysis.rollout import torch_policy
-from warp_humanoid.rl.training import Runner, get_preset, train_config
+from warp_humanoid.rl.presets import get_preset
+from warp_humanoid.rl.runner import Runner, train_config
 
 ROOT = Path(__file__).resolve().parents[2]
 TASK_TABLE = {"sym6", "sym6_noclock", "sym10_exp2", "sym10_exp05", "sym10_min", "sym10", "wbc6", "wbc10",
@@ -198,7 +199,7 @@ def test_init_from_starts_a_new_run_from_the_weights(trained_run, tmp_path, scri
 def test_scale_action_std_for_both_parameterisations_and_bad_input(tmp_path, script_error):
     from rsl_rl.modules import GaussianDistribution
 
-    from warp_humanoid.rl.training import scale_action_std
+    from warp_humanoid.rl.runner import scale_action_std
 
     for std_type in ("scalar", "log"):
         actor = torch.nn.Module()
@@ -341,25 +342,85 @@ def test_play_records_a_video(trained_run, tmp_path):
 
 
 def test_preset_overrides_parse_types_and_reject_unknown_fields():
-    from warp_humanoid.rl.training import get_preset, override_fields
+    from warp_humanoid.cli.overrides import apply_overrides
 
-    p = override_fields(get_preset("fast"), ["init_std=0.25", "num_mini_batches=8", "hidden_dims=128,128"])
-    assert (p.init_std, p.num_mini_batches, p.hidden_dims) == (0.25, 8, (128, 128))
+    p = apply_overrides(get_preset("fast"), ["init_std=0.25", "num_mini_batches=8", "hidden_dims=128,128",
+                                             "symmetry=false"], "--ppo", "ppo")
+    assert (p.init_std, p.num_mini_batches, p.hidden_dims, p.symmetry) == (0.25, 8, (128, 128), False)
     assert get_preset("fast").init_std == 0.5  # the preset itself is untouched
-    assert override_fields(get_preset("paper"), ["physics_dt=0.002"]).physics_dt == 0.002  # None -> a float
-    with pytest.raises(ValueError, match="not a valid float"):
-        override_fields(get_preset("paper"), ["physics_dt=fast"])
-    with pytest.raises(ValueError, match="KEY one of"):
-        override_fields(p, ["init_sd=0.3"])
-    with pytest.raises(ValueError, match="--reward"):
-        override_fields(p, ["reward=w_alive=1"])
-    assert get_preset("fast").reward and not get_preset("paper").reward  # only the GPU recipe reshapes Table 2
-    with pytest.raises(ValueError, match="not a valid int"):
-        override_fields(p, ["num_mini_batches=eight"])
+    with pytest.raises(ValueError, match=r"^--ppo init_std: 'abc' is not a float$"):
+        apply_overrides(p, ["init_std=abc"], "--ppo", "ppo")
+    with pytest.raises(ValueError, match=r"^unknown ppo field 'init_sd'; known: activation, clip_param, "):
+        apply_overrides(p, ["init_sd=0.3"], "--ppo", "ppo")
+    with pytest.raises(ValueError, match=r"^--ppo num_mini_batches: 'eight' is not an int$"):
+        apply_overrides(p, ["num_mini_batches=eight"], "--ppo", "ppo")
+    with pytest.raises(ValueError, match=r"^--ppo hidden_dims: '128,x' is not comma-separated ints$"):
+        apply_overrides(p, ["hidden_dims=128,x"], "--ppo", "ppo")
+    with pytest.raises(ValueError, match=r"^--ppo symmetry: 'yes' is not a bool"):
+        apply_overrides(p, ["symmetry=yes"], "--ppo", "ppo")
+    with pytest.raises(ValueError, match="expected KEY=VALUE"):
+        apply_overrides(p, ["init_std"], "--ppo", "ppo")
+
+
+def test_presets_set_agent_fields_and_the_fast_recipe_its_env_overrides():
+    """The agent preset holds no environment setting; the fast recipe's 2.5 ms physics and two
+    reward weights reach the EnvConfig through its typed EnvOverrides."""
+    from warp_humanoid.envs.config import EnvOverrides
+    from warp_humanoid.envs.registry import task_recipe
+    from warp_humanoid.rl.presets import PPOPreset
+
+    agent_fields = {f.name for f in dataclasses.fields(PPOPreset)}
+    assert not agent_fields & {"reward", "physics_dt", "timestep"}
+    fast, paper = task_recipe("sym6", "fast"), task_recipe("sym6", "paper")
+    assert fast.env == EnvOverrides(timestep=0.0025, reward={"w_orientation": -0.5, "w_leg_overlap": -0.2})
+    assert paper.env == EnvOverrides() and task_recipe("sym6", "fast24").env == EnvOverrides()
+    cfg = fast.env.apply(make_task_config("sym6"))
+    assert (cfg.timestep, cfg.decimation, cfg.reward.w_orientation, cfg.reward.w_leg_overlap) == (0.0025, 10, -0.5, -0.2)
+    assert cfg.reward.w_termination == make_task_config("sym6").reward.w_termination  # the rest is the task's
+    later = fast.env.merged(EnvOverrides(reward={"w_orientation": -0.1}))
+    assert later.reward == {"w_orientation": -0.1, "w_leg_overlap": -0.2} and later.timestep == 0.0025
+    with pytest.raises(ValueError, match=r"^unknown reward field 'w_foo'; known: "):
+        EnvOverrides(reward={"w_foo": 1.0})
+    with pytest.raises(ValueError, match=r"^unknown env field 'reward'"):
+        EnvOverrides(fields={"reward": None})
+    with pytest.raises(ValueError, match="unknown preset 'slow'"):
+        task_recipe("sym6", "slow")
+
+
+def test_command_line_overrides_resolve_onto_typed_fields(script_error):
+    """``--ppo``, ``--env``, ``--reward`` and ``--timestep`` land in the run config in their order
+    (recipe first, command line wins), and each bad one is refused before the env build, in one line."""
+    from warp_humanoid.cli.run_config import resolve_run_config
+    from warp_humanoid.cli.train import parse_args
+
+    def resolve(*argv):
+        return resolve_run_config(parse_args(["--task", "sym6", "--device", "cpu", *argv]), "cpu")
+
+    run = resolve("--preset", "fast", "--reward", "w_orientation=-0.3", "tracking=absmod", "--env",
+                  "init_noise_hip=0.05", "capture_graph=false", "--ppo", "init_std=0.3", "--num-envs", "8")
+    r = run.env_cfg.reward
+    assert (r.w_orientation, r.w_leg_overlap, r.tracking) == (-0.3, -0.2, "absmod")
+    assert (run.env_cfg.init_noise_hip, run.env_cfg.capture_graph, run.env_cfg.timestep) == (0.05, False, 0.0025)
+    assert run.preset.init_std == 0.3 and run.train_cfg["actor"]["distribution_cfg"]["init_std"] == 0.3
+    assert run.num_envs == run.env_cfg.num_envs == 8 and run.preset.ppo_update == "rsl_rl"  # auto on a CPU
+    assert resolve("--preset", "fast", "--timestep", "0.001").env_cfg.decimation == 25
+    assert resolve().preset_name == "paper" and resolve().env_cfg.timestep is None
+    for argv, message in (
+            (("--reward", "w_foo=1"), "error: unknown reward field 'w_foo'; known: "),
+            (("--reward", "tracking=fast"), "error: --reward: unknown tracking function"),
+            (("--ppo", "init_std=abc"), "error: --ppo init_std: 'abc' is not a float"),
+            (("--env", "seed=3"), "error: --env seed: set it with --seed"),
+            (("--env", "command_schedule=0,1"), "error: --env command_schedule: a tuple of tuples cannot be set"),
+            (("--env", "variant=arms"), "error: --env: unknown variant 'arms'"),
+            (("--timestep", "0.003"), "error: --timestep timestep 0.003 s must divide"),
+            (("--num-envs", "0"), "error: --num-envs must be >= 1, got 0"),
+            (("--preset", "fast", "--num-envs", "3"), "is not divisible by num_mini_batches")):
+        err = script_error("train", "--task", "sym6", "--device", "cpu", *argv)
+        assert message in err and len(err.strip().splitlines()) == 1, (argv, err)
 
 
 def test_auto_ppo_update_is_the_cuda_graph_one_only_on_one_cuda_device():
-    from warp_humanoid.rl.training import get_preset, resolve_ppo_update, train_config
+    from warp_humanoid.rl.runner import resolve_ppo_update
 
     assert get_preset("fast").ppo_update == "auto" and get_preset("paper").ppo_update == "rsl_rl"
     assert resolve_ppo_update("auto", "cuda:0") == "cuda_graph"
@@ -404,18 +465,6 @@ def test_compare_script_draws_two_policies(trained_run, tmp_path, script_error):
     assert out.read_bytes()[:4] == b"\x89PNG" and "[compare] wrote" in r.stdout
     assert "does not exist" in script_error("compare", "--figure", "velocity", "--out", out, "--device",
                                             "cpu", "--run", f"a=sym6:{tmp_path / 'missing.pt'}")
-
-
-def test_reward_overrides_are_validated_by_the_reward_config(script_error):
-    from warp_humanoid.envs.rewards import RewardConfig
-    from warp_humanoid.rl.training import override_fields
-
-    r = override_fields(RewardConfig(), ["tracking=absmod", "w_termination=-20", "symmetry_activation_periods=2"])
-    assert (r.tracking, r.w_termination, r.symmetry_activation_periods) == ("absmod", -20.0, 2)
-    with pytest.raises(ValueError, match="unknown tracking function"):
-        override_fields(RewardConfig(), ["tracking=fast"])
-    err = script_error("train", "--task", "sym6", "--device", "cpu", "--reward", "w_nope=1")
-    assert "error: --reward" in err and "w_termination" in err
 
 
 COMMITTED = {  # task -> (evaluated schedule or None, duration [s], checked segment, its v_x command [m/s])

@@ -247,7 +247,8 @@ def train_split(env, iterations: int, ppo_update: str = "rsl_rl") -> dict:
 
     import torch
 
-    from warp_humanoid.rl.training import FAST, Runner, train_config
+    from warp_humanoid.rl.presets import FAST
+    from warp_humanoid.rl.runner import Runner, train_config
 
     cfg = train_config(dataclasses.replace(FAST, ppo_update=ppo_update), env.num_envs, env.device)
     with contextlib.redirect_stdout(io.StringIO()):  # RSL-RL prints the networks; keep --json output parseable

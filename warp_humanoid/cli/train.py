@@ -15,7 +15,6 @@ configuration ``config.json`` and the wall clock by phase ``timing.json`` are wr
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import datetime as dt
 import json
 import signal
@@ -28,7 +27,7 @@ T_START = time.monotonic()  # before torch's import, so the phases below add up 
 import torch
 
 T_TORCH = time.monotonic()  # torch's import is its own phase, to see its share of a GPU machine's slow start
-from warp_humanoid.rl.training import PRESETS
+from warp_humanoid.rl.presets import PRESETS
 
 
 class StopSignal(KeyboardInterrupt):
@@ -54,9 +53,7 @@ class PhaseClock:
     """Wall-clock seconds of the run's phases (torch's import, the other imports, set-up,
     environment, runner, training, final save), counted from ``T_START``; printed at the end and
     written to ``timing.json`` of the run, so every run reports the time from process start to its
-    last checkpoint (the performance issue's measure) and where the start-up time went (kernel
-    compilation shows up in 'environment'; the 14-17 s that the seventeenth session's H200 runs
-    spent before it fall into the first three phases)."""
+    last checkpoint and where the start-up time went (kernel compilation shows up in 'environment')."""
 
     def __init__(self) -> None:
         self.phases: dict[str, float] = {"import torch": T_TORCH - T_START}
@@ -100,7 +97,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--task", help="task name (see --list-tasks)")
     ap.add_argument("--list-tasks", action="store_true", help="list the registered tasks and exit")
     ap.add_argument("--preset", choices=PRESETS,
-                    help="training preset (warp_humanoid/rl/training.py; default: fast on CUDA, paper on CPU)")
+                    help="training recipe: agent preset and the env overrides it trains with (warp_humanoid/rl/presets.py; "
+                         "default: fast on CUDA, paper on CPU)")
     ap.add_argument("--num-envs", type=int, help="parallel worlds (default: the preset's)")
     grp = ap.add_mutually_exclusive_group()
     grp.add_argument("--max-iterations", type=int, help="learning iterations")
@@ -122,7 +120,11 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "docs/performance.md: 2.5 ms keeps the loops closed")
     ap.add_argument("--ppo", nargs="+", default=[], metavar="KEY=VALUE",
                     help="override fields of the preset, e.g. --ppo init_std=0.25 num_mini_batches=8 "
-                         "(fields of warp_humanoid.rl.training.PPOPreset)")
+                         "(fields of warp_humanoid.rl.presets.PPOPreset)")
+    ap.add_argument("--env", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="override top-level fields of the task's EnvConfig, e.g. --env init_noise_hip=0.05 "
+                         "capture_graph=false (fields of warp_humanoid.envs.config.EnvConfig; after the preset's "
+                         "own env overrides and --timestep)")
     ap.add_argument("--reward", nargs="+", default=[], metavar="KEY=VALUE",
                     help="override fields of the task's reward configuration, e.g. --reward tracking=absmod "
                          "w_termination=-20 (fields of warp_humanoid.envs.rewards.RewardConfig; after the preset's own "
@@ -139,118 +141,80 @@ def parse_args(argv=None) -> argparse.Namespace:
     return ap.parse_args(argv)
 
 
-def main(argv=None) -> int:
-    args = parse_args(argv)
-    clock = PhaseClock()
-    from warp_humanoid import make_env
+def list_tasks() -> None:
     from warp_humanoid.envs.registry import task_names, task_spec
-    from warp_humanoid.rl.distributed import (DistributedRunner, RankInfo, bind_device, cleanup, rank_device,
-                                           rank_info, rank_seed)
-    from warp_humanoid.rl.training import (Runner, check_action_std_scale, check_checkpoint_matches, get_preset,
-                                        override_fields, read_checkpoint, resolve_ppo_update, scale_action_std,
-                                        train_config)
-    clock.lap("imports")
 
-    if args.list_tasks:
-        for name in task_names():
-            print(f"{name:16s} {task_spec(name).description}")
-        return 0
-    if not args.task:
-        print("error: --task is required (see --list-tasks)", file=sys.stderr)
-        return 2
-    task_spec(args.task)  # unknown task -> clear error listing the known ones
-    rank = rank_info() if args.distributed else RankInfo(1, 0, 0)
-    device = (rank_device(args.device, rank) if args.distributed
-              else args.device or ("cuda:0" if torch.cuda.is_available() else "cpu"))
-    seed = rank_seed(args.seed, rank)
-    if args.distributed:
-        bind_device(device)
-    try:
-        preset = override_fields(get_preset(args.preset or ("fast" if device.startswith("cuda") else "paper")), args.ppo)
-    except ValueError as e:
-        raise SystemExit(f"error: --ppo {e}")
-    try:  # before the (slow) env build: "auto" picks the update class, "cuda_graph" off one GPU is refused
-        preset = dataclasses.replace(preset, ppo_update=resolve_ppo_update(preset.ppo_update, device,
-                                                                           args.distributed))
-    except ValueError as e:
-        raise SystemExit(f"error: --ppo {e}")
-    num_envs = args.num_envs or preset.num_envs
-    if num_envs < 1:
-        raise SystemExit(f"error: --num-envs must be >= 1, got {num_envs}")
-    ckpt_path = args.resume or args.init_from
-    if args.action_std_scale is not None and not ckpt_path:
-        raise SystemExit("error: --action-std-scale needs --resume or --init-from (a fresh run sets its std "
+    for name in task_names():
+        print(f"{name:16s} {task_spec(name).description}")
+
+
+def check_checkpoint_options(args: argparse.Namespace) -> None:
+    """``--action-std-scale`` needs a checkpoint and a factor > 0 (ValueError otherwise)."""
+    from warp_humanoid.rl.runner import check_action_std_scale
+
+    if args.action_std_scale is None:
+        return
+    if not (args.resume or args.init_from):
+        raise ValueError("--action-std-scale needs --resume or --init-from (a fresh run sets its std "
                          "with --ppo init_std=...)")
-    if args.action_std_scale is not None:
-        try:
-            check_action_std_scale(args.action_std_scale)  # before the (slow) env build
-        except ValueError as e:
-            raise SystemExit(f"error: --action-std-scale: {e}")
-    ckpt = read_checkpoint(ckpt_path) if ckpt_path else None
+    try:
+        check_action_std_scale(args.action_std_scale)
+    except ValueError as e:
+        raise ValueError(f"--action-std-scale: {e}") from None
 
-    torch.manual_seed(seed)
-    env_overrides = {}
-    timestep = args.timestep if args.timestep is not None else preset.physics_dt
-    if timestep is not None:
-        from warp_humanoid.envs import timestep_overrides
 
-        try:
-            env_overrides = timestep_overrides(timestep)
-        except ValueError as e:
-            raise SystemExit(f"error: --timestep {e}")
-    reward_items = [*preset.reward, *args.reward]  # the preset's recipe first, so --reward wins
-    if reward_items:
-        from warp_humanoid.envs.registry import make_task_config
-
-        try:
-            env_overrides["reward"] = override_fields(make_task_config(args.task).reward, reward_items)
-        except ValueError as e:
-            raise SystemExit(f"error: --reward {e}")
-    clock.lap("set-up")
-    if args.parallel_compile:
-        env_overrides["parallel_compile"] = True
-    env = make_env(args.task, num_envs=num_envs, device=device, seed=seed, **env_overrides)
-    obs = env.get_observations()
-    clock.lap("environment")
-    if ckpt is not None:
-        check_checkpoint_matches(ckpt, ckpt_path, obs["policy"].shape[1], env.num_actions, args.task)
-    cfg = train_config(preset, num_envs, device, args.distributed)
-    iterations = args.max_iterations or preset.iterations(num_envs * rank.world_size, args.timesteps)
-
+def log_directory(run, log_dir: str | None) -> Path:
+    """``--log-dir``, else ``logs/<task>/<timestamp>``."""
     stamp = dt.datetime.now().strftime("%Y-%m-%d_%H-%M-%S")
-    log_dir = Path(args.log_dir or Path("logs") / args.task / stamp)
-    if rank.is_main:
-        log_dir.mkdir(parents=True, exist_ok=True)
-        resolved = {"task": args.task, "device": device, "seed": args.seed, "num_envs": num_envs,
-                    "iterations": iterations, "world_size": rank.world_size,
-                    "preset": dataclasses.asdict(preset), "train_cfg": cfg, "env_cfg": env.cfg.to_dict(),
-                    "resume": args.resume, "init_from": args.init_from}
-        (log_dir / "config.json").write_text(json.dumps(resolved, indent=2, default=str) + "\n")
+    return Path(log_dir or Path("logs") / run.task / stamp)
 
-    runner = (DistributedRunner if args.distributed else Runner)(env, cfg, log_dir=str(log_dir), device=device)
+
+def write_config(run, log_dir: Path) -> None:
+    log_dir.mkdir(parents=True, exist_ok=True)
+    (log_dir / "config.json").write_text(json.dumps(run.to_dict(), indent=2, default=str) + "\n")
+
+
+def build_runner(run, env, ckpt: dict | None, args: argparse.Namespace, log_dir: Path, is_main: bool):
+    """The RSL-RL runner of ``run`` on ``env``, continued from ``--resume`` or warm-started from
+    ``--init-from``, with ``--action-std-scale`` applied."""
+    from warp_humanoid.rl.distributed import DistributedRunner
+    from warp_humanoid.rl.runner import Runner, scale_action_std
+
+    runner = (DistributedRunner if args.distributed else Runner)(env, run.train_cfg, log_dir=str(log_dir),
+                                                                  device=run.device)
     if args.resume:
-        runner.load(args.resume, map_location=device)
+        runner.load(args.resume, map_location=run.device)
         runner.current_learning_iteration += 1  # continue at the next iteration
     elif args.init_from:  # weights only: the optimizer and the iteration count start afresh
-        load_warm_start(runner, ckpt, env, log_dir if rank.is_main else None)
+        load_warm_start(runner, ckpt, env, log_dir if is_main else None)
     if args.action_std_scale is not None:
         std = scale_action_std(runner.alg.actor, args.action_std_scale)
-        if rank.is_main:
+        if is_main:
             print(f"[train] action std x {args.action_std_scale}: now {', '.join(f'{v:.3f}' for v in std.tolist())}")
-    if rank.is_main:
-        ranks = f" x {rank.world_size} ranks" if rank.is_distributed else ""
-        print(f"[train] task {args.task} on {device}: {num_envs} worlds{ranks} x {cfg['num_steps_per_env']} steps, "
-              f"{iterations} iterations ({iterations * num_envs * rank.world_size * cfg['num_steps_per_env']:,} "
-              f"env steps), PPO update '{preset.ppo_update}' -> {log_dir}")
+    return runner
+
+
+def describe(run, log_dir: Path) -> str:
+    ranks = f" x {run.world_size} ranks" if run.world_size > 1 else ""
+    steps = run.train_cfg["num_steps_per_env"]
+    return (f"[train] task {run.task} on {run.device}: {run.num_envs} worlds{ranks} x {steps} steps, "
+            f"{run.iterations} iterations ({run.iterations * run.num_envs * run.world_size * steps:,} "
+            f"env steps), PPO update '{run.preset.ppo_update}' -> {log_dir}")
+
+
+def learn(runner, run, log_dir: Path, clock: PhaseClock, is_main: bool) -> int:
+    """Train for ``run.iterations``; SIGINT/SIGTERM save a final checkpoint. Returns the exit status."""
+    from warp_humanoid.rl.distributed import cleanup
+
     install_stop_signals()
     clock.lap("runner")
     status = 0
     try:
-        runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=True)
+        runner.learn(num_learning_iterations=run.iterations, init_at_random_ep_len=True)
         clock.lap("training")
     except KeyboardInterrupt as e:
         clock.lap("training")
-        if rank.is_main:
+        if is_main:
             path = log_dir / f"model_{runner.current_learning_iteration}.pt"
             runner.save(str(path))
             clock.lap("final save")
@@ -258,9 +222,58 @@ def main(argv=None) -> int:
         status = 128 + getattr(e, "signum", signal.SIGINT)
     finally:
         cleanup()
+    return status
+
+
+def write_timing(clock: PhaseClock, log_dir: Path) -> None:
+    print(f"[train] wall clock: {clock.summary()}")
+    (log_dir / "timing.json").write_text(json.dumps(clock.to_dict(), indent=2) + "\n")
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    clock = PhaseClock()
+    from warp_humanoid.cli.run_config import resolve_run_config
+    from warp_humanoid.envs.make import build_env
+    from warp_humanoid.rl.checkpoint import check_checkpoint_matches, read_checkpoint
+    from warp_humanoid.rl.distributed import RankInfo, bind_device, rank_device, rank_info
+    clock.lap("imports")
+
+    if args.list_tasks:
+        list_tasks()
+        return 0
+    if not args.task:
+        print("error: --task is required (see --list-tasks)", file=sys.stderr)
+        return 2
+    rank = rank_info() if args.distributed else RankInfo(1, 0, 0)
+    device = (rank_device(args.device, rank) if args.distributed
+              else args.device or ("cuda:0" if torch.cuda.is_available() else "cpu"))
+    if args.distributed:
+        bind_device(device)
+    try:  # everything before the (slow) env build
+        run = resolve_run_config(args, device, rank.world_size, rank.rank)
+        check_checkpoint_options(args)
+    except ValueError as e:
+        raise SystemExit(f"error: {e}")
+    ckpt_path = args.resume or args.init_from
+    ckpt = read_checkpoint(ckpt_path) if ckpt_path else None
+
+    torch.manual_seed(run.rank_seed)
+    clock.lap("set-up")
+    env = build_env(run.env_cfg, device)
+    obs = env.get_observations()
+    clock.lap("environment")
+    if ckpt is not None:
+        check_checkpoint_matches(ckpt, ckpt_path, obs["policy"].shape[1], env.num_actions, args.task)
+    log_dir = log_directory(run, args.log_dir)
     if rank.is_main:
-        print(f"[train] wall clock: {clock.summary()}")
-        (log_dir / "timing.json").write_text(json.dumps(clock.to_dict(), indent=2) + "\n")
+        write_config(run, log_dir)
+    runner = build_runner(run, env, ckpt, args, log_dir, rank.is_main)
+    if rank.is_main:
+        print(describe(run, log_dir))
+    status = learn(runner, run, log_dir, clock, rank.is_main)
+    if rank.is_main:
+        write_timing(clock, log_dir)
     return status
 
 

@@ -34,7 +34,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    from warp_humanoid.rl.training import checkpoint_dims, read_checkpoint
+    from warp_humanoid.rl.checkpoint import checkpoint_dims, read_checkpoint
     from warp_humanoid.rl.transplant import legs_to_wbc_checkpoint, wbc_to_legs_checkpoint
 
     try:

@@ -43,14 +43,23 @@ def make_env(task: str, num_envs: int, device: Optional[str] = None, **overrides
     (GPU if available); ``overrides``: EnvConfig fields to replace (e.g. ``clock=False``).
     """
     from warp_humanoid.envs.registry import make_task_config
-    from warp_humanoid.envs.vec_env import HumanoidVecEnv
 
     if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
         raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
     if "num_envs" in overrides:
         raise ValueError("pass num_envs as the argument of make_env, not as an override")
-    cfg = make_task_config(task, num_envs=num_envs, **overrides)
+    return build_env(make_task_config(task, num_envs=num_envs, **overrides), device)
+
+
+def build_env(cfg, device: Optional[str] = None):
+    """The RSL-RL VecEnv of a resolved :class:`~warp_humanoid.envs.config.EnvConfig` ``cfg`` on
+    ``device`` (as ``make_env``)."""
+    from warp_humanoid.envs.config import EnvConfig
+    from warp_humanoid.envs.vec_env import HumanoidVecEnv
+
+    if not isinstance(cfg, EnvConfig):
+        raise TypeError(f"build_env needs an EnvConfig, got {type(cfg).__name__}")
     return HumanoidVecEnv(cfg, resolve_device(device))
 
 
-__all__ = ["make_env", "resolve_device"]
+__all__ = ["make_env", "build_env", "resolve_device"]

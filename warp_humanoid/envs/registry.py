@@ -1,41 +1,65 @@
-"""Task registry: a task name maps to a factory of :class:`EnvConfig` and a one-line description.
+"""Task registry: a task name maps to a declarative entry holding its environment config (a factory
+of :class:`EnvConfig`) and its agent config (the training recipes ``--preset`` picks from).
 
 The paper's scenarios live in the top-level ``tasks`` package; ``import warp_humanoid`` registers them::
 
     register_task("my_task", lambda: EnvConfig(...), "what it trains")
     cfg = make_task_config("sym6", num_envs=64, clock=False)
+    recipe = task_recipe("sym6", "fast")   # agent preset + the env overrides it trains with
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Callable, Optional
 
 from warp_humanoid.envs.config import EnvConfig
+
+if TYPE_CHECKING:
+    from warp_humanoid.rl.presets import TrainingRecipe
+
+
+def default_recipes() -> dict[str, "TrainingRecipe"]:
+    """The shared training recipes (``warp_humanoid.rl.presets.RECIPES``: paper, fast, fast24)."""
+    from warp_humanoid.rl.presets import RECIPES
+
+    return RECIPES
 
 
 @dataclass(frozen=True)
 class TaskSpec:
+    """One task: ``env`` builds its EnvConfig, ``agent`` returns its training recipes by preset name."""
+
     name: str
-    factory: Callable[[], EnvConfig]
+    env: Callable[[], EnvConfig]
     description: str
+    agent: Callable[[], dict[str, "TrainingRecipe"]] = default_recipes
+
+    @property
+    def presets(self) -> tuple[str, ...]:
+        """Names of the training recipes of this task (``--preset``)."""
+        return tuple(self.agent())
 
 
 _TASKS: dict[str, TaskSpec] = {}
 
 
 def register_task(name: str, factory: Callable[[], EnvConfig], description: str, *,
+                  agent: Optional[Callable[[], dict[str, "TrainingRecipe"]]] = None,
                   overwrite: bool = False) -> None:
-    """Register ``factory`` (no arguments, returns a fresh EnvConfig) under ``name``.
-    Re-registering a name raises unless ``overwrite=True``."""
+    """Register ``factory`` (no arguments, returns a fresh EnvConfig) under ``name``, with the
+    training recipes ``agent()`` returns (default: ``default_recipes``). Re-registering a name
+    raises unless ``overwrite=True``."""
     if not isinstance(name, str) or not name:
         raise ValueError(f"task name must be a non-empty string, got {name!r}")
     if not callable(factory):
         raise TypeError(f"factory of task {name!r} must be callable, got {type(factory).__name__}")
+    if agent is not None and not callable(agent):
+        raise TypeError(f"agent of task {name!r} must be callable, got {type(agent).__name__}")
     if name in _TASKS and not overwrite:
         raise ValueError(f"task {name!r} is already registered (pass overwrite=True to replace it)")
-    _TASKS[name] = TaskSpec(name, factory, str(description))
+    _TASKS[name] = TaskSpec(name, factory, str(description), agent or default_recipes)
 
 
 def task_names() -> tuple[str, ...]:
@@ -49,10 +73,20 @@ def task_spec(name: str) -> TaskSpec:
     return _TASKS[name]
 
 
+def task_recipe(name: str, preset: str) -> "TrainingRecipe":
+    """A fresh copy of the training recipe ``preset`` of task ``name`` (agent preset + env overrides)."""
+    import copy
+
+    recipes = task_spec(name).agent()
+    if preset not in recipes:
+        raise ValueError(f"unknown preset {preset!r} for task {name!r}; allowed: {', '.join(recipes)}")
+    return copy.deepcopy(recipes[preset])
+
+
 def make_task_config(name: str, **overrides) -> EnvConfig:
     """A fresh EnvConfig of task ``name`` with top-level fields replaced by ``overrides``
     (validated again by ``EnvConfig.__post_init__``)."""
-    cfg = task_spec(name).factory()
+    cfg = task_spec(name).env()
     if not isinstance(cfg, EnvConfig):
         raise TypeError(f"factory of task {name!r} returned {type(cfg).__name__}, not EnvConfig")
     allowed = {f.name for f in dataclasses.fields(EnvConfig)}
@@ -81,4 +115,5 @@ def schedule_tasks(task: str) -> tuple[str, ...]:
                  if len(cfg := make_task_config(n).command_schedules) == 1 and cfg[0] in scheds)
 
 
-__all__ = ["schedule_overrides", "schedule_tasks", "TaskSpec", "register_task", "task_names", "task_spec", "make_task_config"]
+__all__ = ["schedule_overrides", "schedule_tasks", "TaskSpec", "register_task", "task_names", "task_spec",
+           "task_recipe", "make_task_config", "default_recipes"]

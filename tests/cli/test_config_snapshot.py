@@ -1,0 +1,58 @@
+"""The run configuration (``config.json``) of every task x preset equals the committed snapshot
+``data/config_snapshot.json`` (written by the code before the agent presets lost their environment
+settings), up to the two documented changes in ``expected``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import tasks
+
+from warp_humanoid.cli.run_config import resolve_run_config
+from warp_humanoid.cli.train import parse_args
+from warp_humanoid.rl.presets import PRESETS
+from warp_humanoid.rl.symmetry import AUGMENT_FUNC
+
+TASKS = tuple(s.name for s in tasks.SCENARIOS)  # the task table (other tests may register more)
+SNAPSHOT = json.loads((Path(__file__).parent / "data" / "config_snapshot.json").read_text())
+
+
+def expected(task: str, preset: str) -> dict:
+    """The snapshot entry with the documented changes: the agent preset no longer carries ``reward``
+    and ``physics_dt`` (the fast recipe's EnvOverrides put the same values into ``env_cfg``, which is
+    unchanged), and the symmetry function moved to ``warp_humanoid.rl.symmetry:augment``."""
+    entry = json.loads(json.dumps(SNAPSHOT[f"{task}/{preset}"]))
+    entry["preset"].pop("reward")
+    entry["preset"].pop("physics_dt")
+    symmetry = entry["train_cfg"]["algorithm"].get("symmetry_cfg")
+    if symmetry is not None:
+        assert symmetry["data_augmentation_func"] == "warp_humanoid.symmetry:augment"
+        symmetry["data_augmentation_func"] = AUGMENT_FUNC
+    return entry
+
+
+def test_the_snapshot_covers_every_task_and_preset():
+    assert set(SNAPSHOT) == {f"{t}/{p}" for t in TASKS for p in PRESETS}
+
+
+@pytest.mark.parametrize("preset", PRESETS)
+def test_resolved_run_config_equals_the_snapshot(preset):
+    for task in TASKS:
+        run = resolve_run_config(parse_args(["--task", task, "--preset", preset, "--device", "cpu"]), "cpu")
+        written = json.loads(json.dumps(run.to_dict(), default=str))  # as train.py writes config.json
+        got = {key: written[key] for key in ("preset", "train_cfg", "env_cfg")}
+        assert got == expected(task, preset), f"{task}/{preset}"
+
+
+def test_fast_recipe_differs_from_paper_only_where_its_env_overrides_say():
+    def env_cfg(preset):
+        args = parse_args(["--task", "sym6", "--preset", preset, "--device", "cpu", "--num-envs", "32"])
+        return json.loads(json.dumps(resolve_run_config(args, "cpu").env_cfg.to_dict()))
+
+    paper, fast = env_cfg("paper"), env_cfg("fast")
+    diff = {k for k in paper if paper[k] != fast[k]}
+    assert diff == {"timestep", "decimation", "reward"}
+    assert {k for k in paper["reward"] if paper["reward"][k] != fast["reward"][k]} == {"w_orientation", "w_leg_overlap"}
