@@ -68,7 +68,8 @@ def ref_theta_ref(t, cmd, period=T):
 
 
 def ref_terms(cfg: RewardConfig, s: dict, wbc: bool, sym=None) -> np.ndarray:
-    """Weighted terms (N, 11) for a state dict ``s`` (float64 math); ``sym`` = unweighted symmetry."""
+    """Weighted terms (N, K), TERM_NAMES columns, for a state dict ``s`` (float64 math); ``sym`` =
+    unweighted symmetry. Weights are read by field name (``w_<term>``)."""
     n = s["vx"].shape[0]
     out = np.zeros((n, len(TERM_NAMES)))
     out[:, COL["velocity_tracking"]] = ref_tracking(cfg.tracking, s["vx"], s["vx_cmd"], cfg.ratio_min_command)
@@ -90,7 +91,7 @@ def ref_terms(cfg: RewardConfig, s: dict, wbc: bool, sym=None) -> np.ndarray:
     a0, a1, a2 = (s[k].astype(np.float64) for k in ("actions", "prev_actions", "prev_prev_actions"))
     out[:, COL["action_rate"]] = ((a0 - a1) ** 2).sum(1)
     out[:, COL["action_smoothness"]] = ((a0 - 2 * a1 + a2) ** 2).sum(1)
-    return out * np.array(cfg.weights())
+    return out * np.array([getattr(cfg, f"w_{name}") for name in TERM_NAMES])
 
 
 def ref_symmetry(window_l: np.ndarray, window_r: np.ndarray) -> float:
@@ -177,6 +178,16 @@ def test_random_states_all_terms(variant, legs, wbc, cfg):
     else:
         assert np.abs(terms[:, COL["wbc"]]).max() > 1e-3
     assert np.all(terms[:, COL["symmetry"]] == 0.0)
+
+
+def test_total_is_the_left_to_right_float32_sum_of_the_terms(wbc):
+    """total = ((v0 + v1) + v2) + ... in float32, TERM_NAMES order: the summation order is fixed."""
+    wbc.reset()
+    terms, total = compute(wbc, random_state(np.random.default_rng(4), N, wbc.num_motors))
+    acc = terms[:, 0].astype(np.float32)
+    for k in range(1, terms.shape[1]):
+        acc = acc + terms[:, k].astype(np.float32)
+    np.testing.assert_array_equal(total.astype(np.float32), acc)
 
 
 @pytest.mark.parametrize("mode", ["exp2", "exp05", "min", "absmod"])
