@@ -5,7 +5,7 @@ building a :class:`~warp_humanoid.envs.vec_env.HumanoidVecEnv` and running its f
 about 53 modules one after another (80 s on an NVIDIA H200, docs/performance.md; 41 of them are
 kernels that mujoco_warp generates for the model, which exist only once its ``step`` has built
 them, so they cannot be named ahead). Compiling them with threads in the training process broke
-the later CUDA-graph capture (Warp CUDA error 906, sixteenth session), so here separate worker
+the later CUDA-graph capture (Warp CUDA error 906, NVIDIA H200), so here separate worker
 processes do it:
 
 1. each worker builds the same environment (few worlds, no graph) with ``Module.load`` replaced

@@ -51,7 +51,7 @@ def preload_step_modules(device: wp.context.Device | str, max_workers: Optional[
     ``max_workers``: threads compiling at once; default ``min(os.cpu_count(), len(STEP_MODULES))``.
 
     CPU devices only; on a CUDA device this returns without loading anything. Measured on one
-    NVIDIA H200 (sixteenth session, docs/performance.md): after ``wp.force_load`` of these modules
+    NVIDIA H200: after ``wp.force_load`` of these modules
     with 12 threads, the environment's CUDA-graph capture fails (Warp CUDA error 906, a memset on
     the legacy stream while a stream is captured); with one thread, or without the preload, it
     succeeds. Their parallel compile took 18.0 s there against 31.2 s one after another. On CUDA

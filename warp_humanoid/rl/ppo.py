@@ -8,12 +8,10 @@ mini-batch step: four ``.item()`` calls to accumulate the losses and the compari
 adaptive schedule's KL mean with a Python float. Each stop drains the launch queue, so host-side
 launch work and GPU work never overlap.
 
-Measured on one H200 (docs/performance.md, fourteenth session): no faster — 0.195 s per update
-against RSL-RL's 0.194 s, and a 10 M-step run took about as long. So the waits are not what makes
-the update slow; most likely the several hundred small launches per mini-batch step are (not yet
-profiled). ``GraphedPPO`` below replays each mini-batch step as one CUDA graph. Its first capture
-(fourteenth session, H200) failed on the action sample RSL-RL draws during the update; the update
-no longer draws it, and the capture has not been run since: on this branch only until it has.
+Finding (one NVIDIA H200, docs/performance.md): ``SyncFreePPO`` is no faster (0.195 s per update
+against RSL-RL's 0.194 s), so the host waits are not what makes the update slow; the many small
+launches per mini-batch step are. ``GraphedPPO`` below replays each mini-batch step as one CUDA
+graph, which cut the update to 0.029 s per iteration on the same kind of card.
 
 ``SyncFreePPO`` computes the same update with the host never waiting inside the loop:
 
