@@ -1,13 +1,14 @@
 """The minimal control loop of a robot running an exported policy, without Warp or torch.
 
-    python scripts/deploy_example.py --policy policies/sym6.onnx --steps 400 --vx 1.667
+    python scripts/deploy_example.py --policy policies/sym6/policy.onnx --steps 400 --vx 1.667
 
 Every control period (T_s from the ONNX metadata, 25 ms):
 
 1. read the motor encoders (angles, velocities) and the pelvis state (IMU quaternion and gyro,
    world-frame linear velocity, lateral position and height change from a state estimator);
-2. build the observation in the order of the metadata's ``obs_layout``
-   (``warp_humanoid.deploy.sim2sim.build_observation``, the same code the sim-to-sim check uses);
+2. build the observation in the layout the policy was trained on (``envs/observation_layout.py``,
+   which the metadata's ``obs_layout`` must match; ``warp_humanoid.deploy.sim2sim.build_observation``,
+   the same code the sim-to-sim check uses);
 3. run the ONNX network with onnxruntime;
 4. clip the actions to [-1, 1] and map them to motor position targets with the metadata's
    ``action_offset`` / ``action_scale`` (Eq. 7); the motor drivers track them with the PD gains
@@ -30,12 +31,11 @@ import mujoco
 import numpy as np
 import onnxruntime as ort
 
-
+from warp_humanoid.deploy.sim2sim import (ModelIndex, actions_to_targets, build_observation, check_model_matches,
+                                          metadata_from_session, reset_to_init)
 from warp_humanoid.robot.kinematics import LegKinematics
 from warp_humanoid.robot.mjcf import load_model
 from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES
-from warp_humanoid.deploy.sim2sim import (ModelIndex, actions_to_targets, build_observation, check_model_matches,
-                                   metadata_from_session, reset_to_init)
 
 LINKAGE_MOTORS = ("knee_motor", "ankle_upper_motor", "ankle_lower_motor")
 

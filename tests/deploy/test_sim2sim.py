@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.fixture(scope="module")
 def own_env():
-    """A legs env of this module: the session ``legs_env`` may carry gains edited by other tests,
+    """A legs env of this module: the suite-wide ``legs_env`` fixture may carry gains edited by other tests,
     and the dynamics comparison needs the device model to equal the C model."""
     from warp_humanoid import make_env
 
