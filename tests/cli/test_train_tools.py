@@ -387,6 +387,29 @@ def test_presets_set_agent_fields_and_the_fast_recipe_its_env_overrides():
         task_recipe("sym6", "slow")
 
 
+def test_a_task_entry_holds_its_env_and_agent_config(script_error, monkeypatch):
+    """A registered task may bring its own training recipes; ``--preset`` picks among the task's."""
+    from warp_humanoid.cli.run_config import resolve_run_config
+    from warp_humanoid.cli.train import parse_args
+    from warp_humanoid.envs import registry
+    from warp_humanoid.envs.config import EnvConfig, EnvOverrides
+    from warp_humanoid.envs.registry import register_task, task_spec
+    from warp_humanoid.rl.presets import PAPER, TrainingRecipe
+
+    monkeypatch.setattr(registry, "_TASKS", dict(registry._TASKS))  # the test task leaves with the test
+
+    tiny = TrainingRecipe(dataclasses.replace(PAPER, num_envs=4, num_mini_batches=4),
+                          EnvOverrides(fields={"episode_length_s": 5.0}, reward={"w_alive": 1.0}))
+    register_task("test_agent", lambda: EnvConfig(variant="wbc"), "test task", agent=lambda: {"tiny": tiny},
+                  overwrite=True)
+    assert task_spec("test_agent").presets == ("tiny",) and task_spec("sym6").presets == ("paper", "fast", "fast24")
+    run = resolve_run_config(parse_args(["--task", "test_agent", "--preset", "tiny"]), "cpu")
+    assert (run.num_envs, run.env_cfg.variant, run.env_cfg.episode_length_s, run.env_cfg.reward.w_alive) == (
+        4, "wbc", 5.0, 1.0)
+    err = script_error("train", "--task", "test_agent", "--device", "cpu")  # CPU default 'paper' is not its
+    assert "error: unknown preset 'paper' for task 'test_agent'; allowed: tiny" in err
+
+
 def test_command_line_overrides_resolve_onto_typed_fields(script_error):
     """``--ppo``, ``--env``, ``--reward`` and ``--timestep`` land in the run config in their order
     (recipe first, command line wins), and each bad one is refused before the env build, in one line."""

@@ -4,7 +4,7 @@
     python scripts/reproduce.py --task sym6 --minutes 9                  # again: continues from the last checkpoint
     python scripts/reproduce.py --task wbc_varying --minutes 9 --timestep 0.0025
 
-One command per step of the reproduction (docs/results.md), made for GPU sessions with a time limit
+One command per step of the reproduction (docs/results.md), made for GPU machines with a time limit
 per command: ``scripts/train.py`` runs until the budget is spent and is then interrupted (it saves
 the last completed iteration); if the run directory already holds checkpoints, training resumes
 from the newest. The newest checkpoint is then exported (``play.py --export``: ONNX + TorchScript,

@@ -1,9 +1,9 @@
-"""What a larger physics timestep does to the closed loops and the dynamics (performance issue).
+"""What a larger physics timestep does to the closed loops and the dynamics.
 
     python scripts/timestep_study.py                      # 1, 2.5 and 5 ms, T_s = 25 ms each
     python scripts/timestep_study.py --timesteps 0.001,0.002 --json
 
-Per timestep, in C MuJoCo (double precision; mujoco_warp matches it, tests/test_model.py):
+Per timestep, in C MuJoCo (double precision; mujoco_warp matches it, tests/robot/test_model.py):
 
 * ``gap_motion_mm``: worst connect-constraint gap with the pelvis fixed and all motors following
   2 Hz sinusoids over 80 % of their range (the loop-gap test of the model, 2 s);

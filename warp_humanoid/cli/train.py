@@ -6,10 +6,17 @@
     python scripts/train.py --task sym6 --resume logs/sym6/<stamp>/model_100.pt
     python scripts/train.py --task wbc_varying --init-from /tmp/wbc_init.pt   # from scripts/transplant.py
     torchrun --nproc_per_node=4 scripts/train.py --task wbc_varying --distributed   # 4 GPUs, docs/multi_gpu.md
+    python scripts/train.py --task sym6 --ppo init_std=0.3 --reward w_orientation=-0.3 --env init_noise_hip=0.05
 
-TensorBoard: ``tensorboard --logdir logs``. Checkpoints ``model_<it>.pt``, the resolved
-configuration ``config.json`` and the wall clock by phase ``timing.json`` are written to
-``logs/<task>/<timestamp>/`` (or ``--log-dir``).
+``warp-humanoid train ...`` is the same tool. ``--preset`` names a training recipe: an agent preset
+and the environment overrides it trains with (the fast recipe: 2.5 ms physics, two reward weights);
+``--timestep``, ``--env`` and ``--reward`` apply after it; ``--ppo``, ``--env`` and ``--reward`` take
+``KEY=VALUE`` parsed against the dataclass fields' types (``warp_humanoid/cli/overrides.py``).
+
+Checkpoints ``model_<it>.pt``, the resolved configuration ``config.json`` (``cli/run_config.py``:
+agent preset, env overrides, EnvConfig, RSL-RL train config) and the wall clock by phase
+``timing.json`` are written to ``logs/<task>/<timestamp>/`` (or ``--log-dir``); TensorBoard:
+``tensorboard --logdir logs``.
 """
 
 from __future__ import annotations
@@ -96,9 +103,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", help="task name (see --list-tasks)")
     ap.add_argument("--list-tasks", action="store_true", help="list the registered tasks and exit")
-    ap.add_argument("--preset", choices=PRESETS,
-                    help="training recipe: agent preset and the env overrides it trains with (warp_humanoid/rl/presets.py; "
-                         "default: fast on CUDA, paper on CPU)")
+    ap.add_argument("--preset", metavar="{" + ",".join(PRESETS) + "}",
+                    help="training recipe of the task: agent preset and the env overrides it trains with "
+                         "(warp_humanoid/rl/presets.py; a registered task may define others; default: fast on CUDA, "
+                         "paper on CPU)")
     ap.add_argument("--num-envs", type=int, help="parallel worlds (default: the preset's)")
     grp = ap.add_mutually_exclusive_group()
     grp.add_argument("--max-iterations", type=int, help="learning iterations")

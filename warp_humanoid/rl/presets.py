@@ -23,9 +23,13 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 from warp_humanoid.envs.config import EnvOverrides
+
+SCHEDULES = ("fixed", "adaptive")
+"""RSL-RL's learning-rate schedules: constant, or adapted to keep the KL divergence near ``desired_kl``."""
 
 
 @dataclass
@@ -60,6 +64,30 @@ class PPOPreset:
     (``cuda_graph`` where it can run, else ``rsl_rl``; ``warp_humanoid.rl.runner.resolve_ppo_update``).
     A fast-preset update takes 27 ms with ``cuda_graph`` against 192 ms (``rsl_rl``) and 172 ms
     (``sync_free``) on one H200 (docs/performance.md)."""
+
+    def __post_init__(self) -> None:
+        for name in ("num_envs", "num_steps_per_env", "num_mini_batches", "num_learning_epochs", "timesteps",
+                     "save_interval"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"PPOPreset.{name} must be an int >= 1, got {v!r}")
+        for name, lo, hi in (("gamma", 0.0, 1.0), ("lam", 0.0, 1.0)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and lo < v <= hi):
+                raise ValueError(f"PPOPreset.{name} must be in ({lo}, {hi}], got {v!r}")
+        for name in ("learning_rate", "desired_kl", "clip_param", "max_grad_norm", "init_std"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"PPOPreset.{name} must be a finite number > 0, got {v!r}")
+        for name in ("entropy_coef", "value_loss_coef"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"PPOPreset.{name} must be a finite number >= 0, got {v!r}")
+        if self.schedule not in SCHEDULES:
+            raise ValueError(f"PPOPreset.schedule must be one of {', '.join(SCHEDULES)}, got {self.schedule!r}")
+        if not self.hidden_dims or any(isinstance(d, bool) or not isinstance(d, int) or d < 1
+                                       for d in self.hidden_dims):
+            raise ValueError(f"PPOPreset.hidden_dims must be one or more ints >= 1, got {self.hidden_dims!r}")
 
     def iterations(self, num_envs: int, timesteps: int | None = None) -> int:
         """Learning iterations needed for ``timesteps`` environment steps with ``num_envs`` worlds."""
