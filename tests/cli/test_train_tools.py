@@ -534,3 +534,13 @@ def test_committed_policy_walks_in_a_short_evaluation(tmp_path, task, script):
         assert m["wbc"]["arm_leg_antiphase"] > 0.5
     elif task.startswith("wbc"):  # backwards Eq. (12)'s reference flips sign; the arms follow it
         assert max(m["wbc"]["shoulder_rmse_rad"].values()) < 0.1
+
+
+def test_warp_humanoid_dispatcher_runs_train_and_refuses_unknown_tools(capsys):
+    """``warp-humanoid train ...`` ([project.scripts]) is ``scripts/train.py ...``."""
+    from warp_humanoid.cli.main import main
+
+    assert main(["train", "--list-tasks"]) == 0
+    assert "sym6 " in capsys.readouterr().out
+    assert main(["trian"]) == 2
+    assert "error: unknown tool 'trian'; known: train, " in capsys.readouterr().err
