@@ -31,6 +31,8 @@ OWN_NEFC_BIT = 1 << 21
 STEP_MODULES = tuple(f"mujoco_warp._src.{n}" for n in ("forward", "smooth", "passive", "solver", "support", "constraint")) \
     + tuple(f"warp_humanoid.{n}" for n in ("envs.step_kernels", "envs.sim", "envs.observations", "robot.geometry",
                                            "envs.rewards.kernels", "envs.resets"))
+# Launched only while an evaluation records at the physics rate (envs/substep_recorder.py), never in training.
+OPTIONAL_STEP_MODULES = ("warp_humanoid.envs.substep_recorder",)
 _preloaded_devices: set[str] = set()
 
 
@@ -193,10 +195,13 @@ class Simulation:
     def naconmax(self) -> int:
         return int(self.d.naconmax)
 
-    def step(self, nsteps: int) -> None:
-        """``nsteps`` physics steps of every world (ctrl held)."""
-        for _ in range(nsteps):
+    def step(self, nsteps: int, after_substep: Optional[Callable[[int], None]] = None) -> None:
+        """``nsteps`` physics steps of every world (ctrl held); ``after_substep(i)``, if given, runs
+        after step i (device launches only, e.g. ``SubstepRecorder.record``)."""
+        for i in range(nsteps):
             mjw.step(self.m, self.d)
+            if after_substep is not None:
+                after_substep(i)
 
     def record_overflow(self) -> None:
         """OR this step's overflow state of every world into the sticky flag (device only)."""
@@ -288,4 +293,4 @@ class ControlStepGraph:
 
 
 __all__ = ["Simulation", "SimulationOverflowError", "ControlStepGraph", "worst_case_sizes", "colliding_pairs",
-           "FATAL_OVERFLOW", "STEP_MODULES", "preload_step_modules"]
+           "FATAL_OVERFLOW", "STEP_MODULES", "OPTIONAL_STEP_MODULES", "preload_step_modules"]

@@ -99,6 +99,7 @@ class HumanoidVecEnv(VecEnv):
                 foot_fn=self._foot_fn, foot_z=self._foot_z, t=self._t, actions=self._act, prev_actions=self._act1,
                 prev_prev_actions=self._act2, robot_weight=self.robot_weight)
         self._torch_views()
+        self.substep_recorder = None    # physics-rate record, off unless an evaluation turns it on
         self._graph = ControlStepGraph(self._control_step, self.wp_device, cfg.capture_graph)
         if self._graph.enabled:
             self._graph.warmup()        # eager run: loads every module before capture
@@ -247,7 +248,10 @@ class HumanoidVecEnv(VecEnv):
         self._nonfinite_actions.zero_()
         wp.launch(sk.apply_actions_kernel, (N, M), inputs=[self._actions_in, self._ctrl_lo, self._ctrl_hi],
                   outputs=[self._act, self._act1, self._act2, d.ctrl, self._nonfinite_actions])
-        sim.step(self.cfg.decimation)
+        rec = self.substep_recorder
+        if rec is not None:
+            rec.begin()
+        sim.step(self.cfg.decimation, None if rec is None else rec.record)
         sim.record_overflow()
 
     def _evaluate_step(self) -> None:
@@ -372,6 +376,24 @@ class HumanoidVecEnv(VecEnv):
             self.sim.check_overflow()
         extras = {"time_outs": self._t_time_out.bool(), "log": self._episode_log()}
         return self.get_observations(), self._t_total.clone(), self._t_done.long(), extras
+
+    def set_substep_recording(self, on: bool) -> None:
+        """Turn the physics-rate record (``envs/substep_recorder.py``: peak unclamped PD torque /
+        limit, clamp flags, per-substep foot contact, loop-closure residual of each control step,
+        in ``substep_recorder``) on or off; the control-step graph is captured again. It reads the
+        state only: the simulation is the same either way."""
+        if bool(on) == (self.substep_recorder is not None):
+            return
+        if on:
+            from warp_humanoid.envs.substep_recorder import SubstepRecorder
+
+            mjm = self.sim.mjm
+            act_ids = np.array([mjm.actuator(n).id for n in self.motor_names])
+            self.substep_recorder = SubstepRecorder(self.sim, act_ids, self._geom_foot.numpy(), self.cfg.decimation)
+        else:
+            self.substep_recorder = None
+        self._graph = ControlStepGraph(self._control_step, self.wp_device, self.cfg.capture_graph)
+        self._graph.capture()
 
     def check_overflow(self) -> None:
         """Raise SimulationOverflowError if any step so far overflowed the contact/constraint buffers."""

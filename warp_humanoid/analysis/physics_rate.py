@@ -1,0 +1,297 @@
+"""Gait and actuator metrics at the physics rate (every substep), in NumPy.
+
+The control-rate metrics (``analysis/metrics.py``) sample once per control step (T_s = 25 ms,
+25 substeps of 1 ms). Torques and contacts change in between: an actuator can saturate and a
+foot can lift off and touch down again between two samples, and MuJoCo clamps the actuator force
+to ``forcerange``, so a sampled ``actuator_force`` never exceeds its limit. The rollouts
+therefore record, inside every control step (Warp: ``envs/substep_recorder.py``, C MuJoCo:
+:class:`MujocoSubstepRecorder`), a :class:`PhysicsRateRecord`; :func:`physics_rate_metrics`
+turns it into:
+
+* ``torque``: the fraction of control steps in which any motor was at its force limit (the
+  unclamped PD torque of Eq. (8) outside ``forcerange`` at any substep), and per motor the peak
+  |unclamped PD torque| / limit and the fraction of control steps it was clamped;
+* ``contact``: touchdowns per foot after merging contact gaps shorter than
+  :data:`DEBOUNCE_S` (frequency = 1 / mean interval between successive touchdowns, Hz; also
+  without merging, which shows contact chatter), and touchdowns inside a stance: those after a
+  lift-off shorter than :data:`SHORT_LIFTOFF_S`;
+* ``aerial``: the fraction of time with neither foot in (merged) contact and the mean duration of
+  a flight (a no-contact run with contact on both sides);
+* ``loop_residual_m``: the largest loop-closure gap of the ``connect`` equalities [m].
+
+Samples: the steady live control steps of ``metrics`` (``valid``), each with all its substeps;
+``whole_rollout`` repeats the torque and loop figures over every live control step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import mujoco
+import numpy as np
+
+DEBOUNCE_S = 0.020
+"""Contact gaps shorter than this [s] are merged (20 ms, 20 substeps of 1 ms)."""
+SHORT_LIFTOFF_S = 0.100
+"""A touchdown after a lift-off shorter than this [s] lies inside a stance: the swing of the
+2 Hz Fig. 8 clock lasts about T/2 = 250 ms."""
+FEET = ("left", "right")
+
+
+# ----------------------------------------------------------------------------- the PD law of the actuators
+
+@dataclass(frozen=True)
+class PDParameters:
+    """Force-limited position servos of the motors (columns in motor order): force =
+    gain ctrl + b0 + b1 length + b2 velocity before the clamp (Eq. (8): gain = kp, b1 = -kp,
+    b2 = -kd), ctrl clipped to [ctrl_lo, ctrl_hi], force clamped to [force_lo, force_hi] [N m]."""
+
+    gain: np.ndarray      # (M,)
+    bias: np.ndarray      # (M, 3) b0, b1, b2
+    ctrl_lo: np.ndarray   # (M,) [rad]
+    ctrl_hi: np.ndarray   # (M,) [rad]
+    force_lo: np.ndarray  # (M,) < 0 [N m]
+    force_hi: np.ndarray  # (M,) > 0 [N m]
+
+    @classmethod
+    def from_model(cls, mjm: mujoco.MjModel, act_ids: Sequence[int]) -> "PDParameters":
+        """The servos ``act_ids`` of ``mjm``; ValueError unless each has a fixed gain, an affine
+        bias, no activation dynamics, a ctrlrange and a forcerange around 0."""
+        ids = np.asarray(act_ids, dtype=np.int64)
+        bad = [mjm.actuator(int(i)).name for i in ids
+               if mjm.actuator_gaintype[i] != mujoco.mjtGain.mjGAIN_FIXED
+               or mjm.actuator_biastype[i] != mujoco.mjtBias.mjBIAS_AFFINE
+               or mjm.actuator_dyntype[i] != mujoco.mjtDyn.mjDYN_NONE
+               or not mjm.actuator_forcelimited[i] or not mjm.actuator_ctrllimited[i]
+               or not mjm.actuator_forcerange[i, 0] < 0.0 < mjm.actuator_forcerange[i, 1]]
+        if bad:
+            raise ValueError(f"actuators {bad} are not force-limited PD position servos (fixed gain, affine bias, "
+                             "no dynamics, ctrlrange, forcerange around 0): their unclamped PD torque is undefined")
+        return cls(mjm.actuator_gainprm[ids, 0].copy(), mjm.actuator_biasprm[ids, 0:3].copy(),
+                   mjm.actuator_ctrlrange[ids, 0].copy(), mjm.actuator_ctrlrange[ids, 1].copy(),
+                   mjm.actuator_forcerange[ids, 0].copy(), mjm.actuator_forcerange[ids, 1].copy())
+
+
+def unclamped_pd_torque(pd: PDParameters, ctrl: np.ndarray, length: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    """The actuator force before the forcerange clamp [N m], (..., M): Eq. (8)'s
+    kp (target - q) - kd qd with MuJoCo's ctrl clipping."""
+    u = np.clip(ctrl, pd.ctrl_lo, pd.ctrl_hi)
+    return pd.gain * u + pd.bias[:, 0] + pd.bias[:, 1] * length + pd.bias[:, 2] * velocity
+
+
+def limit_ratio(pd: PDParameters, torque: np.ndarray) -> np.ndarray:
+    """|torque| / the forcerange bound of its sign, (..., M); > 1 where the clamp acts."""
+    return np.where(torque >= 0.0, torque / pd.force_hi, torque / pd.force_lo)
+
+
+def substep_torque_extremes(pd: PDParameters, torque: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(peak ratio, clamped) over the substep axis -2 of unclamped torques (..., S, M): the
+    largest :func:`limit_ratio` and whether the torque left forcerange at any substep."""
+    ratio = limit_ratio(pd, torque)
+    clamped = (torque > pd.force_hi) | (torque < pd.force_lo)
+    return ratio.max(axis=-2), clamped.any(axis=-2)
+
+
+def loop_residual(mjm: mujoco.MjModel, d: mujoco.MjData, connect_ids: np.ndarray) -> float:
+    """Largest gap |p1 - p2| [m] of the ``connect`` equalities ``connect_ids`` (anchors
+    ``eq_data[0:3]`` in body1's frame, ``eq_data[3:6]`` in body2's), from ``d``'s body frames."""
+    if connect_ids.size == 0:
+        return 0.0
+    b1, b2 = mjm.eq_obj1id[connect_ids], mjm.eq_obj2id[connect_ids]
+    p1 = d.xpos[b1] + np.einsum("eij,ej->ei", d.xmat[b1].reshape(-1, 3, 3), mjm.eq_data[connect_ids, 0:3])
+    p2 = d.xpos[b2] + np.einsum("eij,ej->ei", d.xmat[b2].reshape(-1, 3, 3), mjm.eq_data[connect_ids, 3:6])
+    return float(np.linalg.norm(p1 - p2, axis=1).max())
+
+
+def connect_equalities(mjm: mujoco.MjModel) -> np.ndarray:
+    """Ids of the ``connect`` equality constraints (the loop closures)."""
+    return np.array([e for e in range(mjm.neq) if mjm.eq_type[e] == mujoco.mjtEq.mjEQ_CONNECT], dtype=np.int64)
+
+
+# ----------------------------------------------------------------------------- the recording
+
+@dataclass
+class PhysicsRateRecord:
+    """Per control step k of world w, over its S substeps of ``physics_dt``: ``peak_ratio``
+    (K, W, M) largest |unclamped PD torque| / limit, ``clamped`` (K, W, M) forcerange clamp active
+    at some substep, ``contact`` (K, W, S, 2) sole contact (left, right) at each substep,
+    ``loop_residual`` (K, W) largest loop-closure gap [m]. Converted and shape-checked on
+    construction (ValueError)."""
+
+    physics_dt: float
+    peak_ratio: np.ndarray
+    clamped: np.ndarray
+    contact: np.ndarray
+    loop_residual: np.ndarray
+
+    def __post_init__(self) -> None:
+        self.physics_dt = float(self.physics_dt)
+        self.peak_ratio = np.asarray(self.peak_ratio, dtype=np.float64)
+        self.clamped = np.asarray(self.clamped, dtype=bool)
+        self.contact = np.asarray(self.contact, dtype=bool)
+        self.loop_residual = np.asarray(self.loop_residual, dtype=np.float64)
+        if not (math.isfinite(self.physics_dt) and self.physics_dt > 0):
+            raise ValueError(f"physics_dt must be a finite step > 0 [s], got {self.physics_dt!r}")
+        if self.peak_ratio.ndim != 3:
+            raise ValueError(f"peak_ratio must have shape (K, W, M), got {self.peak_ratio.shape}")
+        k, w, _ = self.peak_ratio.shape
+        if self.contact.ndim != 4 or self.contact.shape[:2] != (k, w) or self.contact.shape[3] != 2:
+            raise ValueError(f"contact must have shape ({k}, {w}, S, 2), got {self.contact.shape}")
+        for name, shape in (("clamped", self.peak_ratio.shape), ("loop_residual", (k, w))):
+            if getattr(self, name).shape != shape:
+                raise ValueError(f"PhysicsRateRecord.{name} has shape {getattr(self, name).shape}, expected {shape}")
+
+    @property
+    def substeps(self) -> int:
+        return int(self.contact.shape[2])
+
+
+class MujocoSubstepRecorder:
+    """The C MuJoCo twin of ``envs.substep_recorder.SubstepRecorder`` for one instance: call
+    :meth:`record` after every ``mj_step`` of a control step, then :meth:`finish`."""
+
+    def __init__(self, mjm: mujoco.MjModel, act_ids: Sequence[int], substeps: int) -> None:
+        self.mjm, self.act_ids, self.substeps = mjm, np.asarray(act_ids, dtype=np.int64), int(substeps)
+        self.pd = PDParameters.from_model(mjm, self.act_ids)
+        self.connect_ids = connect_equalities(mjm)
+        self._torque = np.zeros((self.substeps, self.act_ids.size))
+        self._contact = np.zeros((self.substeps, 2), dtype=bool)
+        self._residual = 0.0
+
+    def record(self, d: mujoco.MjData, substep: int, foot_contact: np.ndarray) -> None:
+        """Substep ``substep`` that ``mj_step`` just computed (its actuator lengths/velocities and
+        body frames are those of the step's forward pass); ``foot_contact``: (2,) bool."""
+        a = self.act_ids
+        self._torque[substep] = unclamped_pd_torque(self.pd, d.ctrl[a], d.actuator_length[a], d.actuator_velocity[a])
+        self._contact[substep] = foot_contact
+        self._residual = max(self._residual, loop_residual(self.mjm, d, self.connect_ids))
+
+    def finish(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """(peak ratio (M,), clamped (M,), contact (S, 2), loop residual [m]) of the control step;
+        resets the record."""
+        peak, clamped = substep_torque_extremes(self.pd, self._torque)
+        out = peak, clamped, self._contact.copy(), self._residual
+        self._residual = 0.0
+        return out
+
+
+# ----------------------------------------------------------------------------- contact events
+
+def true_runs(x: np.ndarray) -> np.ndarray:
+    """(R, 2) [start, stop) sample indices of the maximal True runs of a 1-D bool signal."""
+    e = np.diff(np.concatenate([[0], x.astype(np.int8), [0]]))
+    return np.stack([np.flatnonzero(e == 1), np.flatnonzero(e == -1)], axis=1)
+
+
+def merge_short_gaps(contact: np.ndarray, min_gap: int) -> np.ndarray:
+    """1-D contact signal with every no-contact gap of fewer than ``min_gap`` samples between two
+    contacts filled (gaps at the ends of the signal are kept)."""
+    out = contact.copy()
+    runs = true_runs(~contact)
+    for a, b in runs:
+        if a > 0 and b < contact.size and b - a < min_gap:
+            out[a:b] = True
+    return out
+
+
+@dataclass
+class FootEvents:
+    """Touchdowns of one foot in one contiguous window: sample indices of the rising edges
+    (a contact at the window start is none) and the length [samples] of the lift-off before each."""
+
+    touchdowns: np.ndarray
+    gaps: np.ndarray
+
+
+def foot_events(contact: np.ndarray) -> FootEvents:
+    """Rising edges of a 1-D contact signal and the no-contact gap before each (-1 for the
+    first contact of the window: its lift-off lies outside)."""
+    runs = true_runs(contact)
+    gaps = np.concatenate([[-1], runs[1:, 0] - runs[:-1, 1]]) if len(runs) else np.zeros(0, np.int64)
+    keep = runs[:, 0] > 0                    # a run starting the window has no touchdown
+    return FootEvents(runs[keep, 0], gaps[keep].astype(np.int64))
+
+
+def contact_metrics(contact: np.ndarray, valid: np.ndarray, dt: float) -> dict:
+    """Touchdowns and aerial phase from per-substep contact (T, W, 2) over the valid substeps
+    (T, W), substep ``dt`` [s]; see the module docstring."""
+    debounce = int(round(DEBOUNCE_S / dt))
+    short = SHORT_LIFTOFF_S / dt
+    raw_iv, iv, n_td, n_stance = ([[], []] for _ in range(4))
+    flights, aerial_samples, valid_samples = [], 0, 0
+    for w in range(contact.shape[1]):
+        for a, b in true_runs(valid[:, w]):
+            merged = [merge_short_gaps(contact[a:b, w, f], debounce) for f in (0, 1)]
+            for f in (0, 1):
+                ev = foot_events(merged[f])
+                iv[f].extend(np.diff(ev.touchdowns) * dt)
+                n_td[f].append(ev.touchdowns.size)
+                n_stance[f].append(int(np.sum((ev.gaps >= 0) & (ev.gaps < short))))
+                raw_iv[f].extend(np.diff(foot_events(contact[a:b, w, f]).touchdowns) * dt)
+            air = ~(merged[0] | merged[1])
+            aerial_samples += int(air.sum())
+            valid_samples += b - a
+            runs = true_runs(air)
+            flights.extend(((r1 - r0) * dt for r0, r1 in runs if r0 > 0 and r1 < b - a))
+    seconds = valid_samples * dt
+    freq = lambda x: 1.0 / float(np.mean(x)) if len(x) else None
+    return {
+        "debounce_s": DEBOUNCE_S, "short_liftoff_s": SHORT_LIFTOFF_S,
+        "touchdown_frequency_hz": dict(zip(FEET, [freq(iv[f]) for f in (0, 1)])),
+        "touchdown_frequency_unmerged_hz": dict(zip(FEET, [freq(raw_iv[f]) for f in (0, 1)])),
+        "num_touchdowns": dict(zip(FEET, [int(sum(n_td[f])) for f in (0, 1)])),
+        "stance_touchdowns": dict(zip(FEET, [int(sum(n_stance[f])) for f in (0, 1)])),
+        "stance_touchdown_rate_hz": dict(zip(FEET, [sum(n_stance[f]) / seconds if seconds else None
+                                                   for f in (0, 1)])),
+        "aerial_fraction": aerial_samples / valid_samples if valid_samples else None,
+        "num_flights": len(flights),
+        "mean_flight_s": float(np.mean(flights)) if flights else None,
+    }
+
+
+# ----------------------------------------------------------------------------- torque and loops
+
+def torque_limit_metrics(rec: PhysicsRateRecord, valid: np.ndarray, motor_names: Sequence[str]) -> dict:
+    """Limit hits over the control steps ``valid`` (K, W): fraction of them with any motor
+    clamped, and per motor the peak ratio and clamped fraction."""
+    ratio, clamped = rec.peak_ratio[valid], rec.clamped[valid]       # (N, M)
+    n = ratio.shape[0]
+    motors = {name: {"peak_ratio": float(ratio[:, i].max()) if n else None,
+                     "clamped_fraction": float(clamped[:, i].mean()) if n else None}
+              for i, name in enumerate(motor_names)}
+    return {"limit_step_fraction": float(clamped.any(axis=1).mean()) if n else None,
+            "max_peak_ratio": float(ratio.max()) if n else None, "motors": motors}
+
+
+def physics_rate_metrics(rec: PhysicsRateRecord, live: np.ndarray, steady: np.ndarray,
+                         motor_names: Sequence[str]) -> dict[str, Any]:
+    """All physics-rate metrics of a rollout: ``live`` (K, W) and ``steady`` (K,) are the control
+    step selections of ``metrics.gait_metrics``; see the module docstring for the keys."""
+    if live.shape != rec.loop_residual.shape or steady.shape != live.shape[:1]:
+        raise ValueError(f"live {live.shape} / steady {steady.shape} do not match the record's "
+                         f"(K, W) = {rec.loop_residual.shape}")
+    if len(motor_names) != rec.peak_ratio.shape[2]:
+        raise ValueError(f"{len(motor_names)} motor names for {rec.peak_ratio.shape[2]} recorded motors")
+    valid = live & steady[:, None]
+    k, w, s, _ = rec.contact.shape
+    contact = rec.contact.transpose(0, 2, 1, 3).reshape(k * s, w, 2)   # time-major substeps
+    valid_sub = np.repeat(valid, s, axis=0)
+    res = rec.loop_residual
+    whole = torque_limit_metrics(rec, live, motor_names)
+    return {
+        "physics_dt": rec.physics_dt, "substeps_per_control_step": s,
+        "torque": torque_limit_metrics(rec, valid, motor_names),
+        "contact": contact_metrics(contact, valid_sub, rec.physics_dt),
+        "loop_residual_m": float(res[valid].max()) if valid.any() else None,
+        "whole_rollout": {"limit_step_fraction": whole["limit_step_fraction"],
+                          "max_peak_ratio": whole["max_peak_ratio"],
+                          "loop_residual_m": float(res[live].max()) if live.any() else None},
+    }
+
+
+__all__ = ["DEBOUNCE_S", "SHORT_LIFTOFF_S", "PDParameters", "unclamped_pd_torque", "limit_ratio",
+           "substep_torque_extremes", "loop_residual", "connect_equalities", "PhysicsRateRecord",
+           "MujocoSubstepRecorder", "true_runs", "merge_short_gaps", "FootEvents", "foot_events", "contact_metrics",
+           "torque_limit_metrics", "physics_rate_metrics"]

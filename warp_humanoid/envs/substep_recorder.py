@@ -1,0 +1,167 @@
+"""Physics-rate recording inside a control step: what happens between two control samples.
+
+A control step holds the Eq. (7) targets for ``decimation`` physics substeps (25 x 1 ms). A
+saturated actuator or a short lift-off inside a stance can start and end between two control
+samples, and MuJoCo clamps the actuator force to ``forcerange``, so ``actuator_force`` never
+exceeds the limit. After every substep :class:`SubstepRecorder` updates, per world:
+
+* ``peak_ratio`` (N, M): the largest |unclamped PD torque| / limit of each motor over the
+  substeps of this control step. The unclamped torque is what the position actuator computes
+  before the ``forcerange`` clamp: the PD law of Eq. (8),
+  ``kp (target - q) - kd qd = gain ctrl + b0 + b1 length + b2 velocity`` (``gainprm[0]``,
+  ``biasprm[0:3]``, ctrl clipped to ``ctrlrange`` as MuJoCo does), from that substep's
+  ``actuator_length`` / ``actuator_velocity``; the limit is the forcerange bound of its sign [N m];
+* ``clamped`` (N, M) int32: 1 if the clamp was active (unclamped torque outside forcerange) at
+  any substep;
+* ``contact`` (N, S, 2) int32: per substep, 1 where a sole sphere of the foot (left, right)
+  carries a positive normal force (``mjw.contact_force``, as the env's ``foot_contact``);
+* ``loop_residual`` (N,): the largest loop-closure gap |p1 - p2| [m] of the ``connect``
+  equality constraints over the substeps (anchors from ``eq_data``, body frames of the substep).
+
+The NumPy twins in ``analysis/physics_rate.py`` (``PDParameters``, ``unclamped_pd_torque``,
+``loop_residual``) define the same quantities for C MuJoCo.
+
+Everything is written in place into preallocated arrays (CUDA-graph safe); :meth:`begin` resets
+them at the start of each control step. The recorder is off unless an evaluation turns it on
+(``HumanoidVecEnv.set_substep_recording``), so training launches none of these kernels. Actuator
+and equality parameters are read from the host model (the env randomises neither).
+"""
+
+from __future__ import annotations
+
+import mujoco_warp as mjw
+import numpy as np
+import warp as wp
+
+from warp_humanoid.analysis.physics_rate import PDParameters, connect_equalities
+from warp_humanoid.envs.sim import Simulation
+
+
+@wp.kernel
+def _begin_kernel(peak: wp.array2d(dtype=float), clamped: wp.array2d(dtype=wp.int32),
+                  contact: wp.array3d(dtype=wp.int32), residual: wp.array(dtype=float)):
+    w = wp.tid()
+    for j in range(peak.shape[1]):
+        peak[w, j] = 0.0
+        clamped[w, j] = 0
+    for s in range(contact.shape[1]):
+        contact[w, s, 0] = 0
+        contact[w, s, 1] = 0
+    residual[w] = 0.0
+
+
+@wp.kernel
+def _actuator_kernel(act_ids: wp.array(dtype=wp.int32), gain: wp.array(dtype=float), bias: wp.array2d(dtype=float),
+                     ctrl_lo: wp.array(dtype=float), ctrl_hi: wp.array(dtype=float),
+                     force_lo: wp.array(dtype=float), force_hi: wp.array(dtype=float),
+                     ctrl: wp.array2d(dtype=float), length: wp.array2d(dtype=float),
+                     velocity: wp.array2d(dtype=float),
+                     peak: wp.array2d(dtype=float), clamped: wp.array2d(dtype=wp.int32)):
+    w, j = wp.tid()
+    i = act_ids[j]
+    u = wp.clamp(ctrl[w, i], ctrl_lo[j], ctrl_hi[j])
+    f = gain[j] * u + bias[j, 0] + bias[j, 1] * length[w, i] + bias[j, 2] * velocity[w, i]
+    ratio = float(0.0)
+    if f >= 0.0:
+        ratio = f / force_hi[j]
+    else:
+        ratio = f / force_lo[j]
+    peak[w, j] = wp.max(peak[w, j], ratio)
+    if f > force_hi[j] or f < force_lo[j]:
+        clamped[w, j] = 1
+
+
+@wp.kernel
+def _loop_kernel(body1: wp.array(dtype=wp.int32), body2: wp.array(dtype=wp.int32),
+                 anchor1: wp.array(dtype=wp.vec3), anchor2: wp.array(dtype=wp.vec3),
+                 xpos: wp.array2d(dtype=wp.vec3), xmat: wp.array2d(dtype=wp.mat33),
+                 residual: wp.array(dtype=float)):
+    w = wp.tid()
+    worst = residual[w]
+    for e in range(body1.shape[0]):
+        b1 = body1[e]
+        b2 = body2[e]
+        p1 = xpos[w, b1] + xmat[w, b1] * anchor1[e]
+        p2 = xpos[w, b2] + xmat[w, b2] * anchor2[e]
+        worst = wp.max(worst, wp.length(p1 - p2))
+    residual[w] = worst
+
+
+@wp.kernel
+def _contact_kernel(substep: int, nacon: wp.array(dtype=int), naconmax: int, contact_worldid: wp.array(dtype=int),
+                    contact_geom: wp.array(dtype=wp.vec2i), contact_force: wp.array(dtype=wp.spatial_vector),
+                    geom_foot: wp.array(dtype=wp.int32), contact: wp.array3d(dtype=wp.int32)):
+    c = wp.tid()
+    if c >= wp.min(nacon[0], naconmax):
+        return
+    w = contact_worldid[c]
+    if w < 0:
+        return
+    g = contact_geom[c]
+    side = geom_foot[g[0]]
+    if side < 0:
+        side = geom_foot[g[1]]
+    if side >= 0 and wp.spatial_top(contact_force[c])[0] > 0.0:
+        contact[w, substep, side] = 1
+
+
+class SubstepRecorder:
+    """Per-substep extremes of one control step of ``sim``'s worlds (see the module docstring).
+
+    ``act_ids``: the motors' actuator ids (column order of ``peak_ratio``); ``geom_foot``:
+    int32 (ngeom,) foot index (0 left, 1 right) of each sole geom, -1 elsewhere; ``substeps``:
+    physics substeps per control step."""
+
+    def __init__(self, sim: Simulation, act_ids: np.ndarray, geom_foot: np.ndarray, substeps: int) -> None:
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ValueError(f"substeps must be an int >= 1, got {substeps!r}")
+        mjm, N, M = sim.mjm, sim.num_envs, len(act_ids)
+        self.sim, self.num_motors, self.substeps = sim, M, substeps
+        pd = PDParameters.from_model(mjm, act_ids)
+        eq = connect_equalities(mjm)
+        b1, b2 = mjm.eq_obj1id[eq].astype(np.int32), mjm.eq_obj2id[eq].astype(np.int32)
+        a1, a2 = mjm.eq_data[eq, 0:3], mjm.eq_data[eq, 3:6]
+        f32 = lambda v: wp.array(np.asarray(v, dtype=np.float32), dtype=float)
+        with wp.ScopedDevice(sim.device):
+            self._act_ids = wp.array(np.asarray(act_ids, dtype=np.int32), dtype=wp.int32)
+            self._gain, self._bias = f32(pd.gain), wp.array(pd.bias.astype(np.float32), dtype=float)
+            self._ctrl_lo, self._ctrl_hi = f32(pd.ctrl_lo), f32(pd.ctrl_hi)
+            self._force_lo, self._force_hi = f32(pd.force_lo), f32(pd.force_hi)
+            self._body1, self._body2 = wp.array(b1, dtype=wp.int32), wp.array(b2, dtype=wp.int32)
+            self._anchor1 = wp.array(a1.astype(np.float32), dtype=wp.vec3)
+            self._anchor2 = wp.array(a2.astype(np.float32), dtype=wp.vec3)
+            self._geom_foot = wp.array(np.asarray(geom_foot, dtype=np.int32), dtype=wp.int32)
+            self._contact_ids = wp.array(np.arange(sim.naconmax, dtype=np.int32), dtype=wp.int32)
+            self._contact_force = wp.zeros(sim.naconmax, dtype=wp.spatial_vector)
+            self.peak_ratio = wp.zeros((N, M), dtype=float)
+            self.clamped = wp.zeros((N, M), dtype=wp.int32)
+            self.contact = wp.zeros((N, substeps, 2), dtype=wp.int32)
+            self.loop_residual = wp.zeros(N, dtype=float)
+        wp.load_module(module=__name__, device=sim.device)   # loaded before any graph capture
+
+    def begin(self) -> None:
+        """Reset the record at the start of a control step (device only)."""
+        wp.launch(_begin_kernel, self.sim.num_envs,
+                  outputs=[self.peak_ratio, self.clamped, self.contact, self.loop_residual], device=self.sim.device)
+
+    def record(self, substep: int) -> None:
+        """Fold the state ``mjw.step`` just computed, substep ``substep`` of the control step, into
+        the record (device only)."""
+        if not 0 <= substep < self.substeps:
+            raise ValueError(f"substep must be in [0, {self.substeps}), got {substep}")
+        sim, d, dev = self.sim, self.sim.d, self.sim.device
+        wp.launch(_actuator_kernel, (sim.num_envs, self.num_motors),
+                  inputs=[self._act_ids, self._gain, self._bias, self._ctrl_lo, self._ctrl_hi, self._force_lo,
+                          self._force_hi, d.ctrl, d.actuator_length, d.actuator_velocity],
+                  outputs=[self.peak_ratio, self.clamped], device=dev)
+        wp.launch(_loop_kernel, sim.num_envs,
+                  inputs=[self._body1, self._body2, self._anchor1, self._anchor2, d.xpos, d.xmat],
+                  outputs=[self.loop_residual], device=dev)
+        mjw.contact_force(sim.m, d, self._contact_ids, False, self._contact_force)
+        wp.launch(_contact_kernel, sim.naconmax,
+                  inputs=[int(substep), d.nacon, sim.naconmax, d.contact.worldid, d.contact.geom,
+                          self._contact_force, self._geom_foot],
+                  outputs=[self.contact], device=dev)
+
+
+__all__ = ["SubstepRecorder"]
