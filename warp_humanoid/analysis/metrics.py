@@ -40,6 +40,7 @@ from typing import Any, Optional
 
 import numpy as np
 
+from warp_humanoid.analysis.physics_rate import PhysicsRateRecord, physics_rate_metrics
 from warp_humanoid.robot.names import LEG_MOTORS, MIRROR_SIGN, SHOULDER_MOTORS, SIDES
 from warp_humanoid.envs.rewards import RewardConfig, foot_cycle_weights, shoulder_reference
 
@@ -73,7 +74,8 @@ class Rollout:
     Motor columns follow ``names.motor_names``: 0-5 left leg (hip_yaw, hip_roll, hip_pitch,
     knee_motor, ankle_upper_motor, ankle_lower_motor), 6-11 right leg, 12/13 left/right shoulder
     pitch (``wbc`` only). Foot axes are (left, right). Arrays are converted to float64 / bool and
-    shape-checked on construction (``ValueError`` on mismatch).
+    shape-checked on construction (``ValueError`` on mismatch). ``physics``: the physics-rate
+    record of the same steps (``analysis/physics_rate.py``), None when the rollout did not record it.
     """
 
     t: np.ndarray             # (K,) episode time [s], uniform steps of T_s
@@ -90,10 +92,13 @@ class Rollout:
     alive: np.ndarray         # (K, W) bool, False from the step a world terminated on
     robot_weight: float       # G = m g [N]
     wbc: bool                 # whole-body-coordination variant (shoulder motors present)
+    physics: Optional[PhysicsRateRecord] = None
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name == "physics":
+                continue
             if f.name in ("contact", "overlap", "alive"):
                 setattr(self, f.name, np.asarray(v, dtype=bool))
             elif f.name == "robot_weight":
@@ -145,6 +150,9 @@ class Rollout:
             raise ValueError(f"robot_weight must be a finite G > 0 [N], got {self.robot_weight!r}")
         if not np.all(np.isfinite(self.torque_limit) & (self.torque_limit > 0)):
             raise ValueError("torque_limit must be finite and > 0")
+        if self.physics is not None and self.physics.peak_ratio.shape != (k, w, m):
+            raise ValueError(f"Rollout.physics records {self.physics.peak_ratio.shape[:2]} steps x worlds of "
+                             f"{self.physics.peak_ratio.shape[2]} motors, expected ({k}, {w}) of {m}")
 
 
 # ----------------------------------------------------------------------------- sample selection
@@ -562,7 +570,8 @@ def gait_metrics(rollout: Rollout, reward_cfg: RewardConfig, steady_after: float
     ``overlap_events``, ``overlap_fraction``; ``wbc`` (wbc rollouts only) {shoulder_rmse_rad
     {left, right}, arm_leg_antiphase, arm_leg_antiphase_right_arm, pelvis_yaw_amplitude_deg};
     ``survival``, ``num_worlds``, ``duration_s``, ``steady_after_s``, ``terminated_worlds``,
-    ``mean_time_alive_s`` (time before the termination, or the whole duration, averaged over worlds).
+    ``mean_time_alive_s`` (time before the termination, or the whole duration, averaged over worlds);
+    ``physics_rate`` (rollouts with a physics-rate record only): ``physics_rate.physics_rate_metrics``.
     """
     r = rollout
     r.validate()
@@ -591,6 +600,8 @@ def gait_metrics(rollout: Rollout, reward_cfg: RewardConfig, steady_after: float
     }
     if r.wbc:
         out["wbc"] = wbc_metrics(r, reward_cfg, cmd, steady, live, pelvis["pelvis_yaw_amplitude_deg"])
+    if r.physics is not None:
+        out["physics_rate"] = physics_rate_metrics(r.physics, live, steady, motor_labels(r.num_motors))
     return json_clean(out)
 
 

@@ -7,6 +7,22 @@ def _f(v, fmt="{:.3f}") -> str:
     return "n/a" if v is None else fmt.format(v)
 
 
+def physics_rate_line(p: dict) -> str:
+    """One line of the physics-rate metrics (``analysis/physics_rate.py``): limit hits, the
+    largest peak |unclamped PD torque| / limit, debounced and raw touchdown rates, touchdowns
+    inside stance, aerial phase and loop residual."""
+    t, c = p["torque"], p["contact"]
+    peaks = [(v["peak_ratio"], k) for k, v in t["motors"].items() if v["peak_ratio"] is not None]
+    worst = max(peaks) if peaks else (None, "-")
+    per_foot = lambda d, fmt: "/".join(_f(d[f], fmt) for f in ("left", "right"))
+    return (f"  physics rate ({p['physics_dt'] * 1e3:g} ms): motor at its limit in "
+            f"{_f(t['limit_step_fraction'], '{:.1%}')} of control steps, peak |PD torque|/limit "
+            f"{_f(worst[0], '{:.2f}')} ({worst[1]}); touchdowns L/R {per_foot(c['touchdown_frequency_hz'], '{:.2f}')} Hz "
+            f"({per_foot(c['touchdown_frequency_unmerged_hz'], '{:.2f}')} Hz unmerged), "
+            f"{per_foot(c['stance_touchdowns'], '{:d}')} inside stance; aerial {_f(c['aerial_fraction'], '{:.1%}')}, "
+            f"mean flight {_f(c['mean_flight_s'], '{:.3f}')} s; loop residual {_f(p['loop_residual_m'], '{:.2e}')} m")
+
+
 def print_summary(task: str, m: dict) -> None:
     g, p = m["gait"], m["pelvis"]
     print(f"[{task}] {m['num_worlds']} worlds, {m['duration_s']:.1f} s, survival {m['survival']:.0%}, "
@@ -27,6 +43,8 @@ def print_summary(task: str, m: dict) -> None:
     print(f"  pelvis RMS roll/pitch/yaw {_f(p['roll_rms_deg'], '{:.2f}')}/{_f(p['pitch_rms_deg'], '{:.2f}')}/"
           f"{_f(p['yaw_rms_deg'], '{:.2f}')} deg; torques within limits: {m['torque']['within_limits']}; "
           f"leg overlap events: {m['overlap_events']}")
+    if "physics_rate" in m:
+        print(physics_rate_line(m["physics_rate"]))
     if "wbc" in m:
         w = m["wbc"]
         print(f"  shoulders: tracking RMSE L/R {_f(w['shoulder_rmse_rad']['left'])}/{_f(w['shoulder_rmse_rad']['right'])} "

@@ -9,6 +9,8 @@ default) in ``--num-envs`` worlds; metrics are computed in steady state (after 3
 ``warp_humanoid/analysis/metrics.py``. Works on the Warp CPU device (``--device cpu``) as on CUDA.
 ``--engine mujoco`` runs an ONNX policy in C MuJoCo instead (``warp_humanoid/deploy/sim2sim.py``:
 ``--num-envs`` independent instances one after the other, double precision, same metrics).
+Both engines also record every physics substep (``physics_rate`` in the JSON: limit hits of the
+unclamped PD torque, debounced touchdowns, aerial phase, loop residual; ``analysis/physics_rate.py``).
 """
 
 from __future__ import annotations
@@ -52,11 +54,12 @@ def main(argv=None) -> int:
         if not str(args.policy).endswith(".onnx"):
             ap.error("--engine mujoco runs exported .onnx policies")
         cfg = make_task_config(args.task, **schedule_overrides(args.schedule))
-        rollout = rollout_mujoco(args.policy, args.duration, args.num_envs, cfg.command_schedule, task=args.task)
+        rollout = rollout_mujoco(args.policy, args.duration, args.num_envs, cfg.command_schedule, task=args.task,
+                                 physics_rate=True)
         reward_cfg = cfg.reward
     else:
         env, act, _ = policy_env(args.task, args.policy, args.num_envs, args.duration, args.device, args.schedule)
-        rollout = record_rollout(env, act, args.duration)
+        rollout = record_rollout(env, act, args.duration, physics_rate=True)
         reward_cfg = env.cfg.reward
     metrics = gait_metrics(rollout, reward_cfg, steady_after=args.steady_after)
     metrics["task"], metrics["policy"] = args.task, str(args.policy)

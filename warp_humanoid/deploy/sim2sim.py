@@ -347,7 +347,8 @@ def check_model_matches(m: mujoco.MjModel, meta: dict) -> int:
 def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instances: int = 1,
                    schedule: Optional[Sequence[tuple[float, float]]] = None, seed: int = 0,
                    noise_hip: float = 0.02, noise_yaw: float = 0.02, qpos_frames: Optional[list] = None,
-                   task: Optional[str] = None, limits: Optional[TerminationLimits] = None):
+                   task: Optional[str] = None, limits: Optional[TerminationLimits] = None,
+                   physics_rate: bool = False):
     """Run ``policy`` (ONNX path, or a callable obs -> actions with a ``metadata`` dict attribute)
     for ``duration_s`` seconds in ``num_instances`` independent C MuJoCo instances, one after
     the other, and record a ``metrics.Rollout`` (the same arrays ``rollout.record_rollout`` records,
@@ -359,8 +360,10 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     Instance i resets with NumPy seed ``seed + i`` and the reset noise half-widths (the Warp env's
     defaults). An instance that terminates (Sect. 3.5) stops there: ``alive`` is False from that
     step on and its later samples repeat the terminal ones. ``qpos_frames`` (a list) receives
-    instance 0's qpos every control step."""
+    instance 0's qpos every control step. ``physics_rate``: also record every ``mj_step``
+    (``physics_rate.MujocoSubstepRecorder``) into ``Rollout.physics``."""
     from warp_humanoid.analysis.metrics import Rollout
+    from warp_humanoid.analysis.physics_rate import MujocoSubstepRecorder, PhysicsRateRecord
     from warp_humanoid.robot.spec import default_spec
 
     pol = OnnxRuntimePolicy(policy) if isinstance(policy, (str, Path)) else policy
@@ -388,6 +391,10 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
            "motor_q": np.zeros((steps, W, M)), "tau": np.zeros((steps, W, M)), "fn": np.zeros((steps, W, 2)),
            "foot_pos": np.zeros((steps, W, 2, 3)), "contact": np.zeros((steps, W, 2), bool),
            "overlap": np.zeros((steps, W), bool), "alive": np.zeros((steps, W), bool)}
+    sub = MujocoSubstepRecorder(m, ix.actuator_ids, dec) if physics_rate else None
+    if sub is not None:
+        rec.update({"peak_ratio": np.zeros((steps, W, M)), "clamped": np.zeros((steps, W, M), bool),
+                    "sub_contact": np.zeros((steps, W, dec, 2), bool), "loop_residual": np.zeros((steps, W))})
     a0, v0 = ix.pelvis_qadr, ix.pelvis_dadr
     for w in range(W):
         d = mujoco.MjData(m)
@@ -397,8 +404,13 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
             obs = observation_from_mujoco(m, d, prev, k * dt, command_at(schedule, k * dt), meta, ix)
             prev, targets = actions_to_targets(pol(obs[None])[0], meta)
             d.ctrl[ix.actuator_ids] = targets
-            for _ in range(dec):
+            for s in range(dec):
                 mujoco.mj_step(m, d)
+                if sub is not None:
+                    sub.record(d, s, feet.normal_forces(m, d) > 0.0)
+            if sub is not None:
+                (rec["peak_ratio"][k, w], rec["clamped"][k, w], rec["sub_contact"][k, w],
+                 rec["loop_residual"][k, w]) = sub.finish()
             if w == 0 and qpos_frames is not None:
                 qpos_frames.append(d.qpos.copy())
             t = (k + 1) * dt
@@ -418,10 +430,13 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
                         rec[key][k + 1:, w] = rec[key][k, w]
                 break
     limits = m.actuator_forcerange[ix.actuator_ids, 1]
+    physics = None if sub is None else PhysicsRateRecord(
+        physics_dt=float(m.opt.timestep), peak_ratio=rec["peak_ratio"], clamped=rec["clamped"],
+        contact=rec["sub_contact"], loop_residual=rec["loop_residual"])
     return Rollout(t=(np.arange(steps) + 1) * dt, vx=rec["vx"], vx_cmd=rec["vx_cmd"], pelvis_euler=rec["euler"],
                    motor_q=rec["motor_q"], motor_tau=rec["tau"], torque_limit=limits, foot_fn=rec["fn"],
                    foot_pos=rec["foot_pos"], contact=rec["contact"], overlap=rec["overlap"], alive=rec["alive"],
-                   robot_weight=float(default_spec().weight()), wbc=meta["variant"] == "wbc")
+                   robot_weight=float(default_spec().weight()), wbc=meta["variant"] == "wbc", physics=physics)
 
 
 __all__ = ["META_KEY", "check_metadata", "layout_of", "metadata_from_session",
