@@ -79,6 +79,7 @@ def test_step_modules_tuple_matches_what_a_step_launches(legs_env, wbc_env):
     launched = {name for name, m in wp._src.context.user_modules.items()
                 if name.startswith(("mujoco_warp._src.", "warp_humanoid.")) and "__locals__" not in name
                 and any(ctx == dev.context and ex.kernel_hooks for (ctx, _), ex in m.execs.items())}
+    launched -= set(sim_module.OPTIONAL_STEP_MODULES)   # an evaluation-only recorder another test may turn on
     listed = set(sim_module.STEP_MODULES)
     # an extra name can also come from another test of this process launching a module on the CPU
     assert launched == listed, f"launched but not listed: {sorted(launched - listed)}; " \
