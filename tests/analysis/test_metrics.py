@@ -395,3 +395,29 @@ def test_wbc_needs_shoulder_motors_and_matching_dt():
         Rollout(**{**kw, "wbc": True})
     with pytest.raises(ValueError, match="control_dt"):
         gait_metrics(Rollout(**{**kw, "t": kw["t"] * 2}), CFG)
+
+
+def test_physics_rate_record_adds_its_key_and_changes_nothing_else(perfect):
+    """A physics-rate record (an upsampled perfect gait, one motor clamped in one steady step)
+    adds ``physics_rate``; every control-rate key keeps its value."""
+    from warp_humanoid.analysis.physics_rate import PhysicsRateRecord
+
+    r = make_rollout()
+    K, W, M = r.motor_tau.shape
+    ratio = np.abs(r.motor_tau) / r.torque_limit
+    clamped = np.zeros((K, W, M), bool)
+    ratio[200, 1, 4], clamped[200, 1, 4] = 1.2, True
+    contact = np.repeat(r.contact[:, :, None, :], 25, axis=2)
+    r.physics = PhysicsRateRecord(DT / 25, ratio, clamped, contact, np.full((K, W), 2e-4))
+    m = gait_metrics(r, CFG)
+    p = m.pop("physics_rate")
+    assert json.dumps(m, sort_keys=True) == json.dumps(perfect, sort_keys=True)
+    steady_steps = W * int(np.sum(r.t >= 3.0 - 1e-9))
+    assert p["torque"]["limit_step_fraction"] == pytest.approx(1 / steady_steps)
+    assert p["torque"]["motors"]["l_ankle_upper_motor"]["peak_ratio"] == pytest.approx(1.2)
+    assert p["contact"]["touchdown_frequency_hz"]["left"] == pytest.approx(2.0)
+    assert p["contact"]["stance_touchdowns"] == {"left": 0, "right": 0}
+    assert p["loop_residual_m"] == pytest.approx(2e-4)
+    r.physics = PhysicsRateRecord(DT / 25, ratio[:, :2], clamped[:, :2], contact[:, :2], np.zeros((K, 2)))
+    with pytest.raises(ValueError, match="Rollout.physics"):
+        r.validate()
