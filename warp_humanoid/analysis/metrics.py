@@ -20,7 +20,10 @@ What the paper claims and where this module measures it:
   shift (Sect. 3.4.3, Algorithm 1, Fig. 14): ``symmetry``;
 * pelvis roll/pitch/yaw below 2 degrees, toe-out of 2-3 degrees (Sect. 5.2): ``pelvis``;
 * torques within limits (Fig. 17), no leg-leg collision (Sect. 5.2): ``torque``,
-  ``overlap_events``;
+  ``overlap_events``; sampled at the control rate, where MuJoCo's forcerange clamp hides
+  saturation: ``physics_rate`` (``analysis/physics_rate.py``, rollouts that record every
+  substep) counts the control steps with the unclamped PD torque of Eq. (8) beyond its limit,
+  and the touchdowns and aerial phase at 1 ms;
 * shoulder tracking of Eq. (12), contralateral arm swing and smaller pelvis yaw with whole-body
   coordination (Sect. 5.4, Figs. 18-19): ``wbc``, ``pelvis.pelvis_yaw_amplitude_deg``;
 * velocity tracking of constant and piecewise commands (Figs. 13a, 15, 21): ``velocity``.

@@ -6,7 +6,8 @@ as a CUDA graph on CUDA, called directly on CPU) and wrap the result buffers as 
 
 1. clip a to [-1, 1] (RSL-RL's Gaussian samples are unbounded), PD targets of Eq. (7) -> ctrl;
 2. ``decimation`` mujoco_warp steps; the position actuators apply Eq. (8) every substep with
-   the model's gains and torque limits (forcerange);
+   the model's gains and torque limits (forcerange); evaluations may turn on
+   ``set_substep_recording``, which records every substep (``envs/substep_recorder.py``);
 3. overflow state -> sticky flag; episode counters; non-finite state detection;
 4. per-foot contact forces, fused observation / termination kernel, leg-box overlap;
 5. rewards (RewardComputer), reward of non-finite worlds set to 0, episode statistics;
