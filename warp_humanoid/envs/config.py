@@ -76,7 +76,8 @@ class EnvConfig:
     measured on this project's 2-core CI machine). False runs every launch eagerly."""
     parallel_compile: bool = False
     """CUDA only: with an empty Warp kernel cache, compile the modules this environment launches
-    in parallel worker processes before building it (``envs/precompile.py``), instead of one
+    in parallel worker processes before building it (``envs/precompile.py``, run by ``make_env`` /
+    ``build_env``), instead of one
     after another at their first launches. Does nothing once they are cached, or on a CPU.
     Off by default until it has run on a GPU (checked on the CPU device only; the threaded
     preload before it broke the CUDA-graph capture the first time it ran on a GPU)."""

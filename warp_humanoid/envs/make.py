@@ -59,7 +59,12 @@ def build_env(cfg, device: Optional[str] = None):
 
     if not isinstance(cfg, EnvConfig):
         raise TypeError(f"build_env needs an EnvConfig, got {type(cfg).__name__}")
-    return HumanoidVecEnv(cfg, resolve_device(device))
+    device = resolve_device(device)
+    if cfg.parallel_compile:  # CUDA cold start: worker processes compile the env's modules first
+        from warp_humanoid.envs.precompile import precompile_env_modules
+
+        precompile_env_modules(cfg, device)
+    return HumanoidVecEnv(cfg, device)
 
 
 __all__ = ["make_env", "build_env", "resolve_device"]

@@ -44,7 +44,6 @@ from warp_humanoid.envs.observation_layout import observation_layout
 from warp_humanoid.envs import resets as rs
 from warp_humanoid.envs import step_kernels as sk
 from warp_humanoid.envs.config import EnvConfig
-from warp_humanoid.envs.precompile import precompile_env_modules
 from warp_humanoid.envs.sim import ControlStepGraph, Simulation, preload_step_modules
 
 
@@ -65,8 +64,6 @@ class HumanoidVecEnv(VecEnv):
         self.wp_device = wp.get_device(device)
         self.device = str(wp.device_to_torch(self.wp_device))
         self.num_envs = N = cfg.num_envs
-        if cfg.parallel_compile:
-            precompile_env_modules(cfg, self.wp_device.alias)   # CUDA cold start: worker processes compile
         preload_step_modules(self.wp_device)   # CPU cold start: the step's modules compiled in parallel (no-op on CUDA)
         self.sim = sim = Simulation(cfg.variant, N, self.wp_device, cfg.nconmax, cfg.njmax, cfg.size_safety_factor,
                                           cfg.timestep)
