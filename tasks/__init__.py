@@ -12,10 +12,12 @@ segments of a few seconds:
 * ``wbc_varying_c``: 0 / 2 / 4 / 2 / 0 km/h, every 4 s
 * ``wbc_varying_d``: 0 / -2 / -4 / -2 / 0 km/h, every 4 s
 * ``wbc_varying`` (beyond the paper): one policy; each episode draws one of the schedules a-d
+* ``wbc_omni``, ``legs_omni`` (beyond the paper, Sect. 6): steerable; each world draws (v_x, v_y,
+  yaw rate) commands on the device and resamples them during the episode (``envs/commands.py``)
 """
 
 from __future__ import annotations
 
-from .scenarios import SCENARIOS, TERMINATION_REWARD, Scenario, register_all
+from .scenarios import SCENARIOS, STEERING_SCENARIOS, TERMINATION_REWARD, Scenario, register_all
 
-__all__ = ["SCENARIOS", "TERMINATION_REWARD", "Scenario", "register_all"]
+__all__ = ["SCENARIOS", "STEERING_SCENARIOS", "TERMINATION_REWARD", "Scenario", "register_all"]

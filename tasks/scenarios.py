@@ -46,6 +46,10 @@ class Scenario:
     agent: Optional[Callable[[], dict]] = None
     """Training recipes by preset name (``warp_humanoid.rl.presets.TrainingRecipe``); None: the
     shared ``paper``, ``fast`` and ``fast24`` recipes."""
+    steering: bool = False
+    """Omnidirectional: the command generator (``envs/commands.py``, default ranges), the "omni"
+    observation and the yaw-free "heading" geometry; ``schedule`` is then only the default of
+    evaluations (empty: the scripted course, ``commands.COURSE``)."""
 
     def env_config(self) -> EnvConfig:
         """A fresh EnvConfig of this row, with ``TERMINATION_REWARD`` under its reward overrides."""
@@ -53,9 +57,15 @@ class Scenario:
         from warp_humanoid.envs.rewards import RewardConfig
 
         reward = {"w_termination": TERMINATION_REWARD, **self.reward_overrides}
-        return EnvConfig(variant=self.variant, clock=self.clock, command_schedule=self.schedule,
+        steer, schedule = {}, self.schedule
+        if self.steering:
+            from warp_humanoid.envs.commands import CommandConfig, course_schedule
+
+            steer = {"commands": CommandConfig(), "observation": "omni", "geometry": "heading"}
+            schedule = schedule or course_schedule()
+        return EnvConfig(variant=self.variant, clock=self.clock, command_schedule=schedule,
                          alt_command_schedules=self.alt_schedules,
-                         reward=RewardConfig(tracking=self.tracking, **reward))
+                         reward=RewardConfig(tracking=self.tracking, **reward), **steer)
 
 
 SCENARIOS: tuple[Scenario, ...] = (
@@ -87,9 +97,26 @@ SCENARIOS: tuple[Scenario, ...] = (
 )
 
 
+STEERING_REWARD = {"w_vy_tracking": 0.25, "w_yaw_rate_tracking": 0.25}
+"""Weights of the v_y and yaw-rate tracking terms in the steering tasks: those of Table 2's v_x
+tracking (0.25), so each commanded axis counts alike."""
+
+STEERING_SCENARIOS: tuple[Scenario, ...] = (
+    Scenario("wbc_omni", "beyond the paper (Sect. 6 future work)", "wbc", (), tracking="absmod", steering=True,
+             reward_overrides=STEERING_REWARD,
+             description="wbc, steerable: v_x -1.1..2.8 m/s, v_y +-0.5 m/s, yaw rate +-1 rad/s, resampled"),
+    Scenario("legs_omni", "beyond the paper (Sect. 6 future work)", "legs", (), tracking="absmod", steering=True,
+             reward_overrides=STEERING_REWARD,
+             description="legs, steerable: v_x -1.1..2.8 m/s, v_y +-0.5 m/s, yaw rate +-1 rad/s, resampled"),
+)
+"""Omnidirectional tasks (Sect. 6): the paper's gait structure (2 Hz clock, foot cycle, symmetry)
+with a drawn (v_x, v_y, yaw rate) command; v_x tracks with absmod as ``wbc_varying`` does (its
+range reaches 10 km/h, Sect. 5.3), v_y and the yaw rate with exp(-2 e^2)."""
+
+
 def register_all() -> None:
-    """Register every scenario of ``SCENARIOS`` (idempotent)."""
+    """Register every scenario of ``SCENARIOS`` and ``STEERING_SCENARIOS`` (idempotent)."""
     from warp_humanoid.envs.registry import register_task
 
-    for s in SCENARIOS:
+    for s in SCENARIOS + STEERING_SCENARIOS:
         register_task(s.name, s.env_config, f"{s.description} [{s.paper}]", agent=s.agent, overwrite=True)

@@ -1,6 +1,6 @@
 """The run configuration (``config.json``) of every task x preset equals the committed snapshot
 ``data/config_snapshot.json`` (written by the code before the agent presets lost their environment
-settings), up to the two documented changes in ``expected``."""
+settings), up to the documented changes in ``expected``."""
 
 from __future__ import annotations
 
@@ -31,6 +31,10 @@ def expected(task: str, preset: str) -> dict:
     if symmetry is not None:
         assert symmetry["data_augmentation_func"] == "warp_humanoid.symmetry:augment"
         symmetry["data_augmentation_func"] = AUGMENT_FUNC
+    # the steering fields, at their defaults (the paper's observation, geometry and schedules)
+    entry["env_cfg"].update({"observation": "paper", "geometry": "paper", "commands": None})
+    entry["env_cfg"]["reward"].update({"w_vy_tracking": 0.0, "w_yaw_rate_tracking": 0.0, "symmetry_max_vy": 0.1,
+                                       "symmetry_max_yaw_rate": 0.1})
     return entry
 
 

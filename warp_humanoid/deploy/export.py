@@ -24,13 +24,14 @@ from warp_humanoid.robot.names import motor_names
 META_KEY = "warp_humanoid"
 
 
-def deployment_metadata(task: str, variant: str, control_dt: float, clock_period: float, clock: bool) -> dict:
+def deployment_metadata(task: str, variant: str, control_dt: float, clock_period: float, clock: bool,
+                        observation: str = "paper") -> dict:
     """Everything besides the weights that a controller needs to run the policy of ``task``
     (model ``variant``, control period [s], gait clock period T [s], clock observed or not).
     ``obs_layout`` lists the policy entries of the observation layout as [name, start, stop]."""
     m = load_model(variant)
     names = motor_names(variant)
-    layout = observation_layout(names, clock)
+    layout = observation_layout(names, clock, observation)
     ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in names]
     lo, hi = m.actuator_ctrlrange[ids, 0], m.actuator_ctrlrange[ids, 1]
     return {

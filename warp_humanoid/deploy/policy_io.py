@@ -69,7 +69,8 @@ def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol
 
     out_dir = Path(out_dir)
     policy = runner.get_inference_policy("cpu")
-    meta = deployment_metadata(task, env.cfg.variant, env.control_dt, env.cfg.reward.period, env.cfg.clock)
+    meta = deployment_metadata(task, env.cfg.variant, env.control_dt, env.cfg.reward.period, env.cfg.clock,
+                               env.cfg.observation)
     onnx_path = export_onnx(policy, out_dir / "policy.onnx", meta)
     jit_path = export_torchscript(policy, out_dir / "policy.pt")
     obs = torch.randn(64, env.num_obs, generator=torch.Generator().manual_seed(0)) * 2.0

@@ -94,8 +94,14 @@ ENTRIES: tuple[ObsEntry, ...] = (
              "policy"),
     ObsEntry("euler", 3, "rad", "pelvis to world, Cardan X1Y2Z3 (roll, pitch, yaw)",
              "Table 1: pelvis orientation alpha, beta, gamma", _sign(-1.0, 1.0, -1.0), "policy"),
+    ObsEntry("gravity", 3, "1 (unit vector)", "pelvis body: R^T (0, 0, -1)",
+             "projected gravity: the pelvis tilt without its heading (Sect. 6 omnidirectional walking)",
+             _sign(1.0, -1.0, 1.0), "policy"),
     ObsEntry("lin_vel", 3, "m/s", "world (free-joint qvel[0:3])", "Table 1: pelvis linear velocities",
              _sign(1.0, -1.0, 1.0), "policy"),
+    ObsEntry("lin_vel_heading", 3, "m/s", "heading frame (world turned by the pelvis heading psi about z)",
+             "pelvis linear velocity in the frame the command is given in (Sect. 6)", _sign(1.0, -1.0, 1.0),
+             "policy"),
     ObsEntry("ang_vel", 3, "rad/s", "pelvis body (free-joint qvel[3:6], an IMU gyro)",
              "Table 1: pelvis angular velocities", _sign(-1.0, 1.0, -1.0), "policy"),
     ObsEntry("motor_q", PER_MOTOR, "rad", "joint", "Table 1: joint angles", Mirror("twin_joints"), "policy"),
@@ -106,6 +112,8 @@ ENTRIES: tuple[ObsEntry, ...] = (
     ObsEntry("clock", 2, "1", "cos, sin of 2 pi t / T", "Table 1: clock phases", Mirror("half_period", (-1.0, -1.0)),
              "policy", clock_only=True),
     ObsEntry("vx_cmd", 1, "m/s", "world x", "Table 1: velocity command v_x^cmd", _sign(1.0), "policy"),
+    ObsEntry("command", 3, "m/s, m/s, rad/s", "heading frame: v_x, v_y; yaw rate about world z",
+             "omnidirectional velocity command (Sect. 6)", _sign(1.0, -1.0, -1.0), "policy"),
     ObsEntry("foot_force", 2, "1 (fraction of the weight G)", "contact normal; left, right",
              "privileged: sole contact normal forces", Mirror("swap_sides", (1.0,)), "critic"),
     ObsEntry("foot_vel", 6, "m/s", "world; left xyz, right xyz", "privileged: sole-centre velocities",
@@ -116,10 +124,18 @@ ENTRIES: tuple[ObsEntry, ...] = (
              "privileged: passive joint angles of the four-bar linkages", Mirror("twin_joints"), "critic",
              joints=tuple(f"{s}_{j}" for s in SIDES for j in PASSIVE_JOINTS)),
 )
-"""Every observation entry, in row order: the policy group (Table 1), then the critic-only ones."""
+"""Every observation entry, in row order: the policy group, then the critic-only ones. A task's
+``observation`` (:data:`OBSERVATIONS`) selects which policy entries its rows hold."""
 
 ENTRY = {e.name: e for e in ENTRIES}
 POLICY_ENTRIES = tuple(e.name for e in ENTRIES if e.group == "policy")
+OBSERVATIONS: dict[str, tuple[str, ...]] = {
+    "paper": ("y", "dz", "euler", "lin_vel", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd"),
+    "omni": ("gravity", "lin_vel_heading", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "command"),
+}
+"""Policy entries of each named observation (``EnvConfig.observation``), placed in ``ENTRIES`` order.
+``paper``: Table 1. ``omni``: heading-free, for steering: the tilt as projected gravity, the
+velocity in the heading frame and the (v_x, v_y, yaw rate) command; no world y, dz or yaw."""
 CRITIC_COPY = "policy"
 """Name of the critic row's leading block, a copy of the policy observation."""
 
@@ -178,6 +194,8 @@ class ObservationLayout:
 
     motor_names: tuple[str, ...]
     clock: bool
+    observation: str
+    """Name of the policy entry selection (:data:`OBSERVATIONS`)."""
     policy: tuple[Block, ...]
     critic: tuple[Block, ...]
     """Critic-only blocks, at their offsets in the critic row (after the policy copy)."""
@@ -239,33 +257,52 @@ def _place(entries: Sequence[ObsEntry], start: int, motors: tuple[str, ...]) -> 
 
 
 @lru_cache(maxsize=None)
-def _layout(motors: tuple[str, ...], clock: bool) -> ObservationLayout:
-    chosen = [e for e in ENTRIES if clock or not e.clock_only]
+def _layout(motors: tuple[str, ...], clock: bool, observation: str) -> ObservationLayout:
+    names = OBSERVATIONS[observation]
+    chosen = [e for e in ENTRIES if (clock or not e.clock_only) and (e.group == "critic" or e.name in names)]
     policy = _place([e for e in chosen if e.group == "policy"], 0, motors)
     critic = _place([e for e in chosen if e.group == "critic"], policy[-1].stop, motors)
-    return ObservationLayout(motors, clock, policy, critic)
+    return ObservationLayout(motors, clock, observation, policy, critic)
 
 
-def observation_layout(motor_names: Sequence[str], clock: bool) -> ObservationLayout:
-    """The layout for ``motor_names`` (in action order) with or without the clock entry; equal
-    arguments give the same object, so every reader shares one."""
+def check_observation(observation: str) -> str:
+    """``observation`` if it names an entry of :data:`OBSERVATIONS`, else a ValueError."""
+    if observation not in OBSERVATIONS:
+        raise ValueError(f"unknown observation {observation!r}; allowed: {', '.join(OBSERVATIONS)}")
+    return observation
+
+
+def observation_layout(motor_names: Sequence[str], clock: bool, observation: str = "paper") -> ObservationLayout:
+    """The layout for ``motor_names`` (in action order) with or without the clock entry, of the
+    policy entries ``OBSERVATIONS[observation]``; equal arguments give the same object, so every
+    reader shares one."""
     motors = tuple(str(m) for m in motor_names)
     if not motors or len(set(motors)) != len(motors):
         raise ValueError(f"motor_names must be non-empty and unique, got {list(motor_names)!r}")
-    return _layout(motors, bool(clock))
+    return _layout(motors, bool(clock), check_observation(observation))
 
 
-def policy_layout(num_motors: int, clock: bool) -> dict[str, slice]:
-    """Entry name -> columns of the ``policy`` row for ``num_motors`` motors (Table 1 order):
-    50 / 56 / 48 / 54 columns for legs / wbc with clock and legs / wbc without."""
-    return observation_layout(_placeholder_motors(num_motors), clock).policy_slices()
+def observation_of_metadata(names: Sequence[str], clock: bool) -> str:
+    """The name of the observation whose policy entries are ``names`` (an ONNX ``obs_layout``'s,
+    in order), for the clock setting ``clock``."""
+    for obs, entries in OBSERVATIONS.items():
+        if tuple(n for n in entries if clock or not ENTRY[n].clock_only) == tuple(names):
+            return obs
+    raise ValueError(f"the observation entries {list(names)} are none of this package's observations "
+                     f"({', '.join(OBSERVATIONS)})")
 
 
-def critic_layout(num_motors: int, clock: bool) -> dict[str, slice]:
+def policy_layout(num_motors: int, clock: bool, observation: str = "paper") -> dict[str, slice]:
+    """Entry name -> columns of the ``policy`` row for ``num_motors`` motors (Table 1 order for
+    ``paper``: 50 / 56 / 48 / 54 columns for legs / wbc with clock and legs / wbc without)."""
+    return observation_layout(_placeholder_motors(num_motors), clock, observation).policy_slices()
+
+
+def critic_layout(num_motors: int, clock: bool, observation: str = "paper") -> dict[str, slice]:
     """``critic`` row: ``"policy"`` (a copy of the policy row), foot normal forces / G (left,
     right), sole-centre velocities (world, left xyz then right xyz), foot heights (left, right)
     and the passive joint angles (knee pitch, ankle pitch, ankle roll; left then right)."""
-    return observation_layout(_placeholder_motors(num_motors), clock).critic_slices()
+    return observation_layout(_placeholder_motors(num_motors), clock, observation).critic_slices()
 
 
 def _placeholder_motors(num_motors: int) -> tuple[str, ...]:
@@ -274,5 +311,5 @@ def _placeholder_motors(num_motors: int) -> tuple[str, ...]:
     return tuple(f"motor{i}" for i in range(num_motors))
 
 
-__all__ = ["PER_MOTOR", "Mirror", "ObsEntry", "ENTRIES", "ENTRY", "POLICY_ENTRIES", "Block", "ObservationLayout",
-           "observation_layout", "policy_layout", "critic_layout", "twin"]
+__all__ = ["PER_MOTOR", "Mirror", "ObsEntry", "ENTRIES", "ENTRY", "POLICY_ENTRIES", "OBSERVATIONS", "Block",
+           "ObservationLayout", "check_observation", "observation_layout", "observation_of_metadata", "policy_layout", "critic_layout", "twin"]

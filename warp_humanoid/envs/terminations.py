@@ -16,6 +16,9 @@ from typing import Optional
 
 import numpy as np
 
+GEOMETRIES = ("paper", "heading")
+"""``EnvConfig.geometry``: "paper" (Sect. 3.5 as published) or "heading" (yaw-free: no lateral
+corridor, the tilt limit on the heading frame's roll and pitch, any heading allowed)."""
 CAUSES = ("lateral", "fall", "orientation", "time_out", "nonfinite")
 """Columns of the per-world cause flags, in the kernel's order."""
 N_CAUSES = len(CAUSES)
@@ -30,7 +33,10 @@ class TerminationLimits:
     min_height_change: float = -0.5
     """Terminate if dz <= min_height_change [m]."""
     max_tilt: float = math.pi / 4
-    """Terminate if |alpha|, |beta| or |gamma| > max_tilt [rad]."""
+    """Terminate if |alpha|, |beta| or |gamma| > max_tilt [rad] (yaw-free: |roll| or |pitch| of the
+    heading frame, ``robot.geometry.heading_tilt``)."""
+    yaw_free: bool = False
+    """The "heading" geometry: no lateral limit, no yaw limit."""
 
     def __post_init__(self) -> None:
         for name in ("max_lateral", "max_tilt"):
@@ -45,17 +51,17 @@ class TerminationLimits:
     def of(cls, cfg) -> "TerminationLimits":
         """The limits of an ``EnvConfig`` (its flat fields ``max_lateral``, ``min_height_change``,
         ``max_tilt``)."""
-        return cls(cfg.max_lateral, cfg.min_height_change, cfg.max_tilt)
+        return cls(cfg.max_lateral, cfg.min_height_change, cfg.max_tilt, getattr(cfg, "geometry", "paper") == "heading")
 
 
 def termination_cause(y: float, dz: float, euler, finite: bool,
                       limits: TerminationLimits = TerminationLimits()) -> Optional[str]:
     """The cause name (of :data:`CAUSES`) that ends the episode now, or None. ``y``, ``dz`` [m],
-    ``euler`` Cardan angles [rad]; the time limit is the caller's. A non-finite state wins, as in
-    the kernel."""
+    ``euler`` Cardan angles [rad] (yaw-free limits: the heading frame's roll and pitch, and ``y``
+    is not read); the time limit is the caller's. A non-finite state wins, as in the kernel."""
     if not finite:
         return "nonfinite"
-    if abs(y) > limits.max_lateral:
+    if not limits.yaw_free and abs(y) > limits.max_lateral:
         return "lateral"
     if dz <= limits.min_height_change:
         return "fall"
@@ -64,4 +70,4 @@ def termination_cause(y: float, dz: float, euler, finite: bool,
     return None
 
 
-__all__ = ["CAUSES", "N_CAUSES", "TerminationLimits", "termination_cause"]
+__all__ = ["GEOMETRIES", "CAUSES", "N_CAUSES", "TerminationLimits", "termination_cause"]

@@ -100,8 +100,10 @@ class MirrorMaps:
 
 
 @lru_cache(maxsize=None)
-def mirror_maps(variant: str, clock: bool) -> MirrorMaps:
-    """Build the maps of ``variant`` ("legs"/"wbc") with or without the clock observation."""
+def mirror_maps(variant: str, clock: bool, observation: str = "paper") -> MirrorMaps:
+    """Build the maps of ``variant`` ("legs"/"wbc") with or without the clock observation, for the
+    policy entries ``observation`` (``observation_layout.OBSERVATIONS``; the omnidirectional
+    command mirrors to (v_x, -v_y, -yaw rate))."""
     mjm = load_model(variant)
     signs = hinge_mirror_signs(mjm)
     motors = list(motor_names(variant))
@@ -110,7 +112,7 @@ def mirror_maps(variant: str, clock: bool) -> MirrorMaps:
     _check_ctrl_ranges(mjm, motors, m_perm, m_sign)
     action = MirrorMap(np.asarray(m_perm), np.asarray(m_sign))
 
-    layout = observation_layout(motors, clock)
+    layout = observation_layout(motors, clock, observation)
     policy = MirrorMap(*map(np.asarray, layout.mirror("policy", signs)))
     critic = MirrorMap(*map(np.asarray, layout.mirror("critic", signs)))
 
@@ -151,7 +153,7 @@ def augment(env, obs=None, actions=None):
 
     ``obs`` is a TensorDict with groups ``policy`` and ``critic`` (batch B), ``actions`` a (B, M)
     tensor; either may be None. Returns (obs of batch 2B or None, actions (2B, M) or None)."""
-    maps = mirror_maps(env.cfg.variant, bool(env.cfg.clock))
+    maps = mirror_maps(env.cfg.variant, bool(env.cfg.clock), getattr(env.cfg, "observation", "paper"))
     out_obs = out_act = None
     if obs is not None:
         mirrored = obs.clone()

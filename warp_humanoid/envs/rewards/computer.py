@@ -36,6 +36,8 @@ class RewardInputs:
     prev_actions: wp.array  # (N, M) a_{t-1}
     prev_prev_actions: wp.array  # (N, M) a_{t-2}
     robot_weight: float  # G = m g [N], > 0
+    vel: Optional[wp.array] = None  # (N, 3) v_x, v_y [m/s], yaw rate about world z [rad/s]; None: zeros
+    cmd: Optional[wp.array] = None  # (N, 3) command v_x, v_y [m/s], yaw rate [rad/s]; None: zeros
 
 
 class RewardComputer:
@@ -70,6 +72,7 @@ class RewardComputer:
         self.counter = wp.zeros(num_envs, dtype=wp.int32, device=self.device)
         self.terms = wp.zeros((num_envs, len(TERM_NAMES)), dtype=wp.float32, device=self.device)
         self.total = wp.zeros(num_envs, dtype=wp.float32, device=self.device)
+        self._zeros3 = wp.zeros((num_envs, 3), dtype=wp.float32, device=self.device)  # absent vel / cmd inputs
 
     @property
     def term_names(self) -> tuple[str, ...]:
@@ -106,9 +109,11 @@ class RewardComputer:
         foot_z = self._arr(inputs.foot_z, (N, 2), "foot_z")
         t = self._arr(inputs.t, (N,), "t")
         acts = [self._arr(getattr(inputs, k), (N, M), k) for k in ("actions", "prev_actions", "prev_prev_actions")]
+        vel_cmd = [self._zeros3 if getattr(inputs, k) is None else self._arr(getattr(inputs, k), (N, 3), k)
+                   for k in ("vel", "cmd")]
         wp.launch(reward_kernel, N,
                   inputs=[self._params, float(inputs.robot_weight), *vec, euler, *mot, foot_vel, foot_fn,
-                          foot_z, t, *acts, self.ring_buffer, self.counter, self.terms, self.total],
+                          foot_z, t, *acts, *vel_cmd, self.ring_buffer, self.counter, self.terms, self.total],
                   device=self.device)
 
     def _check_device(self, a: wp.array, name: str) -> None:

@@ -66,6 +66,11 @@ class RewardConfig(RewardWeights):
     """Gait symmetry statistics are zero while the sample counter c < this * n (Algorithm 1)."""
     symmetry_gain: float = 20.0
     """Coefficient inside 1 - exp(-20 d^2) of the gait symmetry penalty (Table 2)."""
+    symmetry_max_vy: float = 0.1
+    """*choice* [m/s]: the gait symmetry penalty applies only while |v_y^cmd| <= this: a side-step
+    is asymmetric by nature (the paper's commands have v_y^cmd = 0, so it always applies there)."""
+    symmetry_max_yaw_rate: float = 0.1
+    """*choice* [rad/s]: likewise for |yaw rate command| (the inner and outer legs of a turn differ)."""
 
     wbc_ramp_periods: float = 3.0
     """Eq. (12): the shoulder reference amplitude ramps in over min(t / (3T), 1)."""
@@ -79,7 +84,8 @@ class RewardConfig(RewardWeights):
         if self.tracking not in TRACKING_FUNCTIONS:
             raise ValueError(f"unknown tracking function {self.tracking!r}; allowed: "
                              + ", ".join(repr(s) for s in TRACKING_FUNCTIONS))
-        for name in ("period", "control_dt", "ratio_min_command", "input_clip"):
+        for name in ("period", "control_dt", "ratio_min_command", "input_clip", "symmetry_max_vy",
+                     "symmetry_max_yaw_rate"):
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"RewardConfig.{name} must be > 0, got {getattr(self, name)!r}")
         if not 0.0 < self.ramp_width <= 0.5:

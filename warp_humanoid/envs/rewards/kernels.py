@@ -10,7 +10,8 @@ import warp as wp
 
 from warp_humanoid.robot.names import LEG_MOTORS, MIRROR_SIGN
 from warp_humanoid.envs.rewards.config import RewardConfig
-from warp_humanoid.envs.rewards.funcs import shoulder_reference, shoulder_sign_left, swing_weight, velocity_tracking
+from warp_humanoid.envs.rewards.funcs import (TRACK_EXP2, shoulder_reference, shoulder_sign_left, swing_weight,
+                                              velocity_tracking)
 from warp_humanoid.envs.rewards.terms import TERM_NAMES
 
 wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
@@ -53,6 +54,8 @@ class RewardParams:
     sym_start: wp.int32  # activation count 3n
     window: wp.int32  # n
     sym_gain: float
+    sym_max_vy: float
+    sym_max_wz: float
     wbc_ramp_periods: float
     clip: float
     wbc: wp.int32
@@ -73,6 +76,8 @@ def make_params(cfg: RewardConfig, wbc: bool) -> RewardParams:
     p.window = cfg.window_size
     p.sym_start = cfg.symmetry_activation_periods * cfg.window_size
     p.sym_gain = cfg.symmetry_gain
+    p.sym_max_vy = cfg.symmetry_max_vy
+    p.sym_max_wz = cfg.symmetry_max_yaw_rate
     p.wbc_ramp_periods = cfg.wbc_ramp_periods
     p.clip = cfg.input_clip
     p.wbc = 1 if wbc else 0
@@ -121,6 +126,8 @@ def reward_kernel(
     act: wp.array2d(dtype=float),
     act1: wp.array2d(dtype=float),
     act2: wp.array2d(dtype=float),
+    vel: wp.array2d(dtype=float),
+    cmd3: wp.array2d(dtype=float),
     ring: wp.array3d(dtype=float),
     counter: wp.array(dtype=wp.int32),
     terms: wp.array2d(dtype=float),
@@ -128,11 +135,12 @@ def reward_kernel(
 ):
     """All Table 2 terms of one world; writes w_k r_k to ``terms[w]`` and their sum to ``total[w]``.
 
-    r_k (unweighted): velocity tracking (funcs.velocity_tracking); power sum_i |tau_i thetadot_i|
+    r_k (unweighted): velocity tracking (funcs.velocity_tracking; v_y and yaw rate from ``vel``
+    against ``cmd3`` with exp(-2 e^2)); power sum_i |tau_i thetadot_i|
     over all M motors; alive T_s; lateral y^2; vertical dz^2; orientation |alpha|+|beta|+|gamma|
     (the sum of absolute Cardan angles, matching the |angle| < pi/4 termination of Sect. 3.5);
     foot cycle sum over feet of Eq. (11) with Eq. (10) components; gait symmetry of Table 2 from
-    Algorithm 1 stats; whole-body coordination with Eq. (12) (zero unless p.wbc); action rate
+    Algorithm 1 stats (only while the v_y and yaw-rate commands are near zero); whole-body coordination with Eq. (12) (zero unless p.wbc); action rate
     ||a_t - a_{t-1}||^2 and smoothness ||a_t - 2 a_{t-1} + a_{t-2}||^2 over all M actions.
     Every input is first clamped to +-p.clip (see RewardConfig.input_clip).
     """
@@ -145,6 +153,10 @@ def reward_kernel(
     # --- baseline rewards (Sect. 3.4.1) ---
     r = term_vec()  # unweighted r_k by slot
     r[SLOT_VELOCITY_TRACKING] = velocity_tracking(p.tracking, clip(vx[w], L), cmd, p.ratio_min_cmd)
+    cmd_vy = clip(cmd3[w, 1], L)
+    cmd_wz = clip(cmd3[w, 2], L)
+    r[SLOT_VY_TRACKING] = velocity_tracking(TRACK_EXP2, clip(vel[w, 1], L), cmd_vy, p.ratio_min_cmd)
+    r[SLOT_YAW_RATE_TRACKING] = velocity_tracking(TRACK_EXP2, clip(vel[w, 2], L), cmd_wz, p.ratio_min_cmd)
     r_power = float(0.0)  # sum_i |tau_i thetadot_i| over all motors [W]
     for i in range(nm):
         r_power += wp.abs(clip(motor_tau[w, i], L) * clip(motor_qd[w, i], L))
@@ -180,7 +192,8 @@ def reward_kernel(
     for i in range(NUM_LEG_MOTORS):
         ring[w, j, i] = clip(motor_q[w, i], L)
     r_sym = float(0.0)
-    if c >= p.sym_start:
+    straight = wp.abs(cmd_vy) <= p.sym_max_vy and wp.abs(cmd_wz) <= p.sym_max_wz
+    if c >= p.sym_start and straight:
         for i in range(NUM_LEG_PAIRS):
             sl = window_stats(ring, w, i, n)
             sr = window_stats(ring, w, i + NUM_LEG_PAIRS, n)

@@ -38,6 +38,9 @@ class RewardTerm:
     unit: str
     description: str
     applied_in: AppliedIn = REWARD_KERNEL
+    optional: bool = False
+    """Beyond the paper and off (weight 0) by default: computed always, logged
+    (``Episode_Reward/<name>``) only by tasks that weight it, so the paper's tasks log Table 2."""
 
     @property
     def field_name(self) -> str:
@@ -72,6 +75,13 @@ REWARD_TERMS: tuple[RewardTerm, ...] = (
                "action rate ||a_t - a_{t-1}||^2 over all normalized actions"),
     RewardTerm("action_smoothness", -0.004, "Table 2, Sect. 3.4.5", "1",
                "action smoothness ||a_t - 2 a_{t-1} + a_{t-2}||^2 over all normalized actions"),
+    RewardTerm("vy_tracking", 0.0, "not in the paper; Sect. 6 omnidirectional walking", "1",
+               "lateral velocity tracking exp(-2 e^2), e = v_y - v_y^cmd [m/s] in the heading frame "
+               "(Table 2's function on the y axis; zero commands make the ratio functions undefined)",
+               optional=True),
+    RewardTerm("yaw_rate_tracking", 0.0, "not in the paper; Sect. 6 omnidirectional walking", "1",
+               "yaw-rate tracking exp(-2 e^2), e = omega_z - omega_z^cmd [rad/s] about world z",
+               optional=True),
     RewardTerm("termination", 0.0, "not in the paper; Sect. 3.5 terminations", "1",
                "1 on the step on which an episode fails (any Sect. 3.5 termination; not a time-out, "
                "not a non-finite reset); 0 weight = Table 2 as published", ENV_STEP),
@@ -87,6 +97,12 @@ STEP_TERM_NAMES: tuple[str, ...] = tuple(t.name for t in REWARD_TERMS if t.appli
 """Terms applied by the environment step, in ``episode_stats_kernel``'s slot order."""
 
 
+def logged_terms(weight_of) -> tuple[str, ...]:
+    """Names of the terms a task logs: all but the ``optional`` ones of zero weight
+    (``weight_of(name)`` -> w_k)."""
+    return tuple(t.name for t in REWARD_TERMS if not t.optional or weight_of(t.name) != 0.0)
+
+
 def _check_declaration() -> None:
     names = [t.name for t in REWARD_TERMS]
     if len(set(names)) != len(names):
@@ -100,4 +116,4 @@ def _check_declaration() -> None:
 
 _check_declaration()
 
-__all__ = ["ENV_STEP", "REWARD_KERNEL", "REWARD_TERMS", "RewardTerm", "STEP_TERM_NAMES", "TERM_NAMES"]
+__all__ = ["ENV_STEP", "REWARD_KERNEL", "REWARD_TERMS", "RewardTerm", "STEP_TERM_NAMES", "TERM_NAMES", "logged_terms"]
