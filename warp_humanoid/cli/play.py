@@ -3,6 +3,7 @@
     python scripts/play.py --task wbc_varying --checkpoint policies/wbc_varying.onnx
     python scripts/play.py --task sym6 --checkpoint logs/sym6/<stamp>/model_99.pt --export policies/sym6
     python scripts/play.py --task sym6 --checkpoint policies/sym6.onnx --video sym6.mp4
+    python scripts/play.py --task wbc_omni --checkpoint policies/wbc_omni/policy.onnx --drive keyboard
 
 ``--export DIR`` writes ``DIR/policy.onnx`` (dynamic batch, observation normaliser, deployment
 metadata) and ``DIR/policy.pt`` (TorchScript) from a ``.pt`` checkpoint, after checking that both
@@ -32,7 +33,21 @@ def main(argv=None) -> int:
     ap.add_argument("--plots", metavar="DIR", help="write the gait figures (PNG)")
     ap.add_argument("--video", metavar="FILE.mp4", help="record world 0 with MuJoCo's offscreen renderer")
     ap.add_argument("--viewer", action="store_true", help="replay world 0 in the interactive MuJoCo viewer")
+    ap.add_argument("--drive", choices=("keyboard", "course"), help="steering tasks, .onnx in C MuJoCo: drive "
+                    "in real time by arrow keys / WASD (cli/drive.py), or run the scripted 30 s course")
     args = ap.parse_args(argv)
+    if args.drive:
+        from warp_humanoid.cli import drive
+
+        if not str(args.checkpoint).endswith(".onnx"):
+            ap.error("--drive runs an exported .onnx policy in C MuJoCo")
+        if args.drive == "keyboard":
+            drive.drive_keyboard(args.checkpoint, args.duration if args.duration != 10.0 else 600.0, args.video)
+        else:
+            metrics = drive.drive_course(args.checkpoint, args.num_envs)
+            if args.json:
+                Path(args.json).write_text(json.dumps(metrics, indent=2) + "\n")
+        return 0
 
     from warp_humanoid.analysis.metrics import gait_metrics, json_clean
     from warp_humanoid.deploy.policy_io import export_policy, policy_env

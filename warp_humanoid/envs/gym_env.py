@@ -21,6 +21,13 @@ ended worlds; ``infos["final_info"]`` holds that step's termination cause flags)
 = a Sect. 3.5 failure (or a non-finite state), ``truncated`` = the time limit
 (``extras["time_outs"]``).
 
+Commands (tasks with a command generator, ``EnvConfig.commands``: ``wbc_omni``, ``legs_omni``):
+``reset(options={"command": (v_x, v_y, yaw_rate)})`` starts the episodes with that command
+held (shape (3,) or (N, 3); m/s, m/s, rad/s, heading frame), ``set_command(command)`` holds a
+new one from the next step on, until the world's next reset (then the generator draws again),
+and ``info["command"]`` ((N, 3) float32; (3,) in the single env) reports the command of the
+returned observation, from ``reset`` and every ``step``.
+
 Seeding: the reset noise comes from Warp's counter-based RNG keyed by ``EnvConfig.seed``.
 ``reset(seed=s)`` sets that key to ``s`` (0 <= s < 2**31), restarts its counter and re-captures
 the control-step graph (so in-step auto-resets use it too): the state equals that of a new env
@@ -163,7 +170,8 @@ class WarpHumanoidVectorEnv(VectorEnv):
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None) -> tuple[np.ndarray, dict]:
         """New episodes for every world (or for ``options["reset_mask"]``, a bool (N,) array);
-        ``seed`` re-keys the reset noise (module docstring). Returns (obs (N, num_obs), {})."""
+        ``seed`` re-keys the reset noise; ``options["command"]`` holds a command (module
+        docstring). Returns (obs (N, num_obs), info: {} or, with a command generator, {"command"})."""
         if isinstance(seed, (list, tuple, np.ndarray)):
             raise ValueError(f"seed must be one int for all worlds (or None), got {seed!r}: the worlds share "
                              "one counter-based RNG stream")
@@ -171,7 +179,9 @@ class WarpHumanoidVectorEnv(VectorEnv):
             seed = _check_seed(seed)
         super().reset(seed=seed)
         env = self.warp_env
-        mask = (options or {}).get("reset_mask")
+        options = dict(options or {})
+        command = options.pop("command", None)
+        mask = options.get("reset_mask")
         if seed is not None:
             if mask is not None:
                 raise ValueError("pass either seed or options['reset_mask'], not both")
@@ -185,7 +195,23 @@ class WarpHumanoidVectorEnv(VectorEnv):
                 raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got "
                                  f"{mask.dtype} {mask.shape}")
             obs = env.reset_worlds(self._torch.as_tensor(mask, device=env.device))
-        return obs["policy"].cpu().numpy(), {}
+        if command is not None:
+            self.set_command(command, mask)
+            obs = env.observe_state()
+        return obs["policy"].cpu().numpy(), self._command_info()
+
+    def set_command(self, command, worlds: Optional[np.ndarray] = None) -> None:
+        """Hold ``command`` (v_x [m/s], v_y [m/s], yaw rate [rad/s]; (3,) or (N, 3)) in ``worlds``
+        (bool (N,), None: all) from the next step until their next reset; the generator tasks only."""
+        env = self.warp_env
+        sel = None if worlds is None else self._torch.as_tensor(np.asarray(worlds, dtype=bool), device=env.device)
+        env.set_command(np.asarray(command, dtype=np.float32), sel)
+
+    def _command_info(self) -> dict[str, Any]:
+        env = self.warp_env
+        if env.cfg.commands is None:
+            return {}
+        return {"command": env.command.cpu().numpy().astype(np.float32).copy()}
 
     def step(self, actions: np.ndarray):
         """actions (N, num_actions) in [-1, 1] -> (obs, rewards, terminated, truncated, infos)."""
@@ -197,7 +223,7 @@ class WarpHumanoidVectorEnv(VectorEnv):
         done = dones.cpu().numpy().astype(bool)
         truncated = extras["time_outs"].cpu().numpy().astype(bool)
         terminated = done & ~truncated
-        infos: dict[str, Any] = {}
+        infos: dict[str, Any] = self._command_info()
         if done.any():
             final = env.final_policy.numpy()
             final_obs = np.full(self.num_envs, None, dtype=object)
@@ -252,18 +278,25 @@ class WarpHumanoidEnv(gymnasium.Env):
         super().reset(seed=seed)
         if options and "reset_mask" in options:
             raise ValueError("options['reset_mask'] is for the vector env")
-        obs, _ = self._vec.reset(seed=seed, options=options)
-        return obs[0], {}
+        obs, info = self._vec.reset(seed=seed, options=options)
+        return obs[0], {k: v[0] for k, v in info.items()}
+
+    def set_command(self, command) -> None:
+        """Hold ``command`` (v_x [m/s], v_y [m/s], yaw rate [rad/s]) until the next reset."""
+        c = np.asarray(command, dtype=np.float32)
+        if c.shape != (3,):
+            raise ValueError(f"command must be (v_x, v_y, yaw_rate), shape (3,), got {c.shape}")
+        self._vec.set_command(c)
 
     def step(self, action: np.ndarray):
         a = np.asarray(action, dtype=np.float32)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         obs, rew, term, trunc, infos = self._vec.step(a[None])
-        info: dict[str, Any] = {}
+        info: dict[str, Any] = {"command": infos["command"][0]} if "command" in infos else {}
         if term[0] or trunc[0]:
             obs = infos["final_obs"]
-            info = {k: bool(v[0]) for k, v in infos["final_info"].items() if not k.startswith("_")}
+            info.update({k: bool(v[0]) for k, v in infos["final_info"].items() if not k.startswith("_")})
         return obs[0], float(rew[0]), bool(term[0]), bool(trunc[0]), info
 
     def render(self) -> Optional[np.ndarray]:

@@ -1,0 +1,197 @@
+"""Drive a steerable policy by keyboard: key -> command change, and the terminal key reader.
+
+Keys (arrow keys or WASD): up / w +v_x, down / s -v_x, left / a +yaw rate (turn left),
+right / d -yaw rate, q / e side-step left / right (+-v_y), space: stand (all zero). Each press
+changes its axis by one step (0.1 m/s, 0.1 m/s, 0.1 rad/s), clamped to the task's command
+ranges (``envs/commands.CommandConfig``), so the command stays one the policy was trained on.
+
+Without a display the keys come from the terminal (:class:`TerminalKeys`: stdlib ``termios``,
+non-canonical, non-blocking); with one, from ``mujoco.viewer``'s key callback (GLFW key codes,
+:data:`GLFW_KEYS`).
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import sys
+from dataclasses import dataclass, field
+
+import numpy as np
+
+STEP = (0.1, 0.1, 0.1)
+"""Change of (v_x [m/s], v_y [m/s], yaw rate [rad/s]) per key press."""
+
+KEYS: dict[str, tuple[int, float]] = {
+    "up": (0, 1.0), "w": (0, 1.0), "down": (0, -1.0), "s": (0, -1.0),
+    "left": (2, 1.0), "a": (2, 1.0), "right": (2, -1.0), "d": (2, -1.0),
+    "q": (1, 1.0), "e": (1, -1.0),
+}
+"""Key name -> (command axis, direction)."""
+STOP = " "
+
+ESCAPES = {"\x1b[A": "up", "\x1b[B": "down", "\x1b[C": "right", "\x1b[D": "left"}
+"""ANSI escape sequences of the arrow keys."""
+GLFW_KEYS = {265: "up", 264: "down", 263: "left", 262: "right", 87: "w", 83: "s", 65: "a", 68: "d", 81: "q",
+             69: "e", 32: STOP}
+"""GLFW key codes (what ``mujoco.viewer``'s key callback receives) -> key names."""
+
+
+@dataclass
+class KeyboardCommand:
+    """The command a person steers: ``press(key)`` changes it, ``command`` is (v_x, v_y, yaw rate)."""
+
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+    command: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    @classmethod
+    def for_config(cls, commands) -> "KeyboardCommand":
+        """Limits from a ``CommandConfig``."""
+        return cls((commands.vx_range[0], commands.vy_range[0], commands.yaw_rate_range[0]),
+                   (commands.vx_range[1], commands.vy_range[1], commands.yaw_rate_range[1]))
+
+    def press(self, key: str) -> bool:
+        """Apply one key (a name of :data:`KEYS`, or a space); False if it is not a driving key."""
+        key = key.lower() if len(key) == 1 else key
+        if key == STOP:
+            self.command = np.zeros(3)
+            return True
+        if key not in KEYS:
+            return False
+        axis, sign = KEYS[key]
+        c = self.command.copy()
+        c[axis] = float(np.clip(round(c[axis] + sign * STEP[axis], 6), self.lo[axis], self.hi[axis]))
+        self.command = c
+        return True
+
+
+def parse_keys(data: str) -> list[str]:
+    """Key names in a chunk of terminal input (arrow escapes and single characters)."""
+    out, i = [], 0
+    while i < len(data):
+        seq = data[i:i + 3]
+        if seq in ESCAPES:
+            out.append(ESCAPES[seq])
+            i += 3
+        else:
+            out.append(data[i])
+            i += 1
+    return out
+
+
+class TerminalKeys:
+    """Non-blocking key reader of a terminal file descriptor (stdlib ``termios``): non-canonical,
+    no echo while open; ``read()`` returns the keys typed since the last call."""
+
+    def __init__(self, fd: int | None = None):
+        self.fd = sys.stdin.fileno() if fd is None else fd
+        self._saved = None
+
+    def __enter__(self) -> "TerminalKeys":
+        import termios
+        import tty
+
+        self._saved = termios.tcgetattr(self.fd)
+        tty.setcbreak(self.fd)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import termios
+
+        if self._saved is not None:
+            termios.tcsetattr(self.fd, termios.TCSADRAIN, self._saved)
+
+    def read(self) -> list[str]:
+        data = b""
+        while select.select([self.fd], [], [], 0.0)[0]:
+            chunk = os.read(self.fd, 64)
+            if not chunk:
+                break
+            data += chunk
+        return parse_keys(data.decode(errors="ignore"))
+
+
+def has_display() -> bool:
+    """Whether a window can open (an X or Wayland display)."""
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def drive_keyboard(policy: str, duration_s: float = 600.0, video: str | None = None, keys=None) -> list:
+    """The paced real-time loop: the ONNX ``policy`` in C MuJoCo, one control step per control
+    period of wall time, the command from the keyboard (``keys``: a callable returning the key
+    names pressed since the last call; default: the viewer with a display, the terminal without).
+    Returns the qpos of every step (``video`` writes them as an MP4)."""
+    import time
+
+    from warp_humanoid.deploy.sim2sim import MujocoEpisode
+    from warp_humanoid.envs.registry import make_task_config
+
+    ep = MujocoEpisode(policy)
+    cfg = make_task_config(ep.meta["task"])
+    if cfg.commands is None:
+        raise ValueError(f"task {ep.meta['task']!r} has no command generator: --drive keyboard needs a steering "
+                         "task (wbc_omni, legs_omni)")
+    drive, frames, viewer, term = KeyboardCommand.for_config(cfg.commands), [], None, None
+    if keys is None and has_display():
+        import mujoco.viewer
+
+        pending: list[str] = []
+        viewer = mujoco.viewer.launch_passive(ep.m, ep.d, key_callback=lambda k: pending.append(GLFW_KEYS.get(k, "")))
+        keys = lambda: [pending.pop(0) for _ in range(len(pending))]
+    elif keys is None:
+        term = TerminalKeys().__enter__()
+        keys = term.read
+    print("[drive] arrows / WASD: v_x and yaw rate, q / e: side-step, space: stand, Ctrl-C: quit")
+    try:
+        t_next = time.perf_counter()
+        while ep.time < duration_s and (viewer is None or viewer.is_running()):
+            if any(drive.press(k) for k in keys()):
+                print(f"[drive] command v_x {drive.command[0]:+.1f} m/s  v_y {drive.command[1]:+.1f} m/s  "
+                      f"yaw rate {drive.command[2]:+.1f} rad/s")
+            ep.step(drive.command)
+            frames.append(ep.d.qpos.copy())
+            if ep.termination() is not None:
+                print(f"[drive] {ep.termination()} at t = {ep.time:.2f} s: reset")
+                ep.reset()
+            if viewer is not None:
+                viewer.sync()
+            t_next += ep.control_dt
+            time.sleep(max(0.0, t_next - time.perf_counter()))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if term is not None:
+            term.__exit__()
+        if viewer is not None:
+            viewer.close()
+    if video:
+        from warp_humanoid.analysis.video import write_video
+
+        write_video(ep.m, frames, ep.control_dt, video)
+        print(f"[drive] wrote {video}")
+    return frames
+
+
+def drive_course(policy: str, num_worlds: int = 1) -> dict:
+    """The scripted course (``envs/commands.COURSE``) in C MuJoCo; prints and returns its metrics."""
+    from warp_humanoid.analysis.course import course_metrics, course_targets, run_course_mujoco
+
+    metrics = course_metrics(run_course_mujoco(policy, num_worlds))
+    metrics["targets"] = course_targets(metrics)
+    print_course(metrics)
+    return metrics
+
+
+def print_course(metrics: dict) -> None:
+    """One line per course segment: mean |error| of v_x, v_y [m/s] and yaw rate [rad/s]."""
+    print(f"[course] survival {metrics['survival']:.0%}, tilt {metrics['tilt_rms_deg']:.2f} deg RMS, "
+          f"gait {metrics['gait_frequency_hz']} Hz, clock agreement {metrics['clock_agreement']}")
+    for r in metrics["segments"]:
+        errs = "  ".join(f"{a} {r[f'mean_error_{a}']:.3f}" if r[f"mean_error_{a}"] is not None else f"{a} -"
+                         for a in ("vx", "vy", "yaw_rate"))
+        print(f"[course] {r['name']:<16} {errs}")
+
+
+__all__ = ["STEP", "KEYS", "GLFW_KEYS", "KeyboardCommand", "parse_keys", "TerminalKeys", "has_display",
+           "drive_keyboard", "drive_course", "print_course"]
