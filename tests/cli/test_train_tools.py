@@ -260,10 +260,10 @@ def test_evaluate_script_writes_metrics(trained_run, tmp_path):
     assert 0.0 <= m["survival"] <= 1.0 and m["num_worlds"] == 2
 
 
-def test_bad_task_and_checkpoints_give_clear_errors(trained_run, tmp_path, script):
+def test_bad_task_and_checkpoints_give_clear_errors(trained_run, tmp_path, script_error):
     d, _, _ = trained_run
-    with pytest.raises(ValueError, match="unknown task 'nope'.*sym6"):
-        script("train").main(["--task", "nope", "--device", "cpu"])
+    err = script_error("train", "--task", "nope", "--device", "cpu")
+    assert err.startswith("error: unknown task 'nope'; known tasks: ") and "sym6" in err
     env = make_env("wbc6", 2, "cpu")
     with pytest.raises(FileNotFoundError, match="does not exist"):
         load_policy(tmp_path / "missing.pt", env, "wbc6")
