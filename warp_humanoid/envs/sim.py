@@ -142,7 +142,10 @@ class Simulation:
     """
 
     def __init__(self, variant: str, num_envs: int, device: wp.context.Device, nconmax: Optional[int] = None,
-                 njmax: Optional[int] = None, safety: float = 1.5, timestep: Optional[float] = None) -> None:
+                 njmax: Optional[int] = None, safety: float = 1.5, timestep: Optional[float] = None,
+                 batch_fields: tuple[str, ...] = ()) -> None:
+        """``batch_fields``: model fields that get one row per world (``put_model`` batch sizes,
+        the domain randomization's); empty keeps every field shared."""
         self.variant = variant
         self.num_envs = int(num_envs)
         self.device = device
@@ -153,7 +156,7 @@ class Simulation:
         self.nconmax = int(nconmax) if nconmax is not None else max(1, math.ceil(safety * ncon))
         self.njmax = int(njmax) if njmax is not None else max(1, math.ceil(safety * nrows))
         with wp.ScopedDevice(device):
-            self.m = mjw.put_model(self.mjm)
+            self.m = mjw.put_model(self.mjm, {f: self.num_envs for f in batch_fields} or None)
             self.d = mjw.make_data(self.mjm, nworld=self.num_envs, nconmax=self.nconmax, njmax=self.njmax)
             self.overflow_flag = wp.zeros(1, dtype=wp.int32)
         self.timestep = float(self.mjm.opt.timestep)
