@@ -22,6 +22,35 @@ from pathlib import Path
 
 
 
+def _course(ap, args) -> int:
+    """--course: the steering course in the chosen engine, metrics as JSON (analysis/course.py)."""
+    from warp_humanoid.analysis.course import course_metrics, course_targets, run_course_mujoco, run_course_warp
+    from warp_humanoid.analysis.metrics import json_clean
+    from warp_humanoid.cli.drive import print_course
+    from warp_humanoid.envs.commands import COURSE_DURATION, course_schedule
+
+    if args.engine == "mujoco":
+        if not str(args.policy).endswith(".onnx"):
+            ap.error("--engine mujoco runs exported .onnx policies")
+        rec = run_course_mujoco(args.policy, args.num_envs)
+    else:
+        from warp_humanoid.deploy.policy_io import load_policy
+        from warp_humanoid.envs.make import make_env
+
+        env = make_env(args.task, num_envs=args.num_envs, device=args.device, episode_length_s=COURSE_DURATION + 1.0,
+                       commands=None, command_schedule=course_schedule(), alt_command_schedules=())
+        act, _ = load_policy(args.policy, env, args.task)
+        rec = run_course_warp(env, act)
+    metrics = course_metrics(rec)
+    metrics["targets"], metrics["task"], metrics["engine"] = course_targets(metrics), args.task, args.engine
+    print_course(metrics)
+    text = json.dumps(json_clean(metrics), indent=2, allow_nan=False)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+        print(f"[evaluate] wrote {args.out}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", required=True)
@@ -31,6 +60,8 @@ def main(argv=None) -> int:
     ap.add_argument("--steady-after", type=float, default=3.0, help="start of the steady-state window [s]")
     ap.add_argument("--schedule", metavar="TASK", help="use TASK's command schedule instead (e.g. evaluate the "
                     "wbc_varying policy on wbc_varying_d's schedule)")
+    ap.add_argument("--course", action="store_true", help="run the scripted 30 s steering course (envs/commands.py; "
+                    "the default of tasks with a command generator): tracking error per axis and segment")
     ap.add_argument("--device", default=None)
     ap.add_argument("--engine", choices=("warp", "mujoco"), default="warp",
                     help="simulator: the batched Warp env, or C MuJoCo (sim-to-sim, .onnx policies only)")
@@ -50,6 +81,8 @@ def main(argv=None) -> int:
 
     from warp_humanoid.envs.registry import make_task_config, schedule_overrides, schedule_tasks
 
+    if args.course or (args.schedule is None and make_task_config(args.task).commands is not None):
+        return _course(ap, args)
     if args.schedule is None and (choices := schedule_tasks(args.task)):
         ap.error(f"task {args.task!r} draws one of several command schedules per episode, so the per-segment "
                  f"metrics need one fixed schedule: pass --schedule, one of {', '.join(choices)}")

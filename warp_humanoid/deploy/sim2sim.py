@@ -14,7 +14,9 @@ names and clock flag), which the ``obs_layout`` stored in the ONNX file must mat
 * ``motor_q`` / ``motor_qd`` = motor joint qpos / qvel [rad, rad/s], in ``motor_names`` order;
 * ``prev_actions`` = the previous policy output clipped to [-1, 1] (zeros after a reset);
 * ``clock`` = cos, sin of 2 pi t / T with t = control steps since reset x T_s;
-* ``vx_cmd`` = forward velocity command [m/s] at time t.
+* ``vx_cmd`` = forward velocity command [m/s] at time t;
+* the "omni" observation's ``gravity`` = R^T (0, 0, -1), ``lin_vel_heading`` = the world velocity
+  turned by -psi about z, ``command`` = (v_x, v_y, yaw rate) (:func:`heading_tilt` for psi).
 
 The policy observation uses only qpos/qvel, so it matches the Warp one to float32 precision on
 identical states (``tests/deploy/test_sim2sim.py``). Terminations are those of Sect. 3.5, with
@@ -37,7 +39,8 @@ import mujoco
 import numpy as np
 
 from warp_humanoid.deploy.export import META_KEY
-from warp_humanoid.envs.observation_layout import ENTRY, POLICY_ENTRIES, ObservationLayout, observation_layout
+from warp_humanoid.envs.observation_layout import (ENTRY, POLICY_ENTRIES, ObservationLayout, observation_layout,
+                                                   observation_of_metadata)
 from warp_humanoid.envs.terminations import TerminationLimits, termination_cause
 from warp_humanoid.robot.mjcf import load_model
 from warp_humanoid.robot.names import SIDES, bounding_box_names, sole_sphere_names
@@ -82,8 +85,11 @@ def check_metadata(meta: dict) -> dict:
 
 def layout_of(meta: dict) -> ObservationLayout:
     """The observation layout of a policy: the one the Warp env builds for the metadata's motor
-    names and clock flag (the same object, ``observation_layout`` is cached)."""
-    return observation_layout(meta["motor_names"], bool(meta["clock"]))
+    names, clock flag and observation (named by its entries; the same object, ``observation_layout``
+    is cached)."""
+    clock = bool(meta["clock"])
+    return observation_layout(meta["motor_names"], clock,
+                              observation_of_metadata([e[0] for e in meta["obs_layout"]], clock))
 
 
 def metadata_from_session(session) -> dict:
@@ -151,26 +157,64 @@ def cardan_xyz_from_quat_wxyz(q) -> np.ndarray:
     return np.where((n2 < 1e-30)[..., None], 0.0, out)
 
 
-def command_at(schedule: Sequence[tuple[float, float]], t: float) -> float:
-    """Piecewise-constant command: vx of the last segment (start_s, vx) with start <= t."""
+def command_at(schedule: Sequence[tuple[float, ...]], t: float) -> float:
+    """Piecewise-constant command: vx of the last segment (start_s, vx[, vy, yaw_rate]) with start <= t."""
     v = schedule[0][1]
-    for start, vx in schedule:
-        if start <= t:
-            v = vx
+    for seg in schedule:
+        if seg[0] <= t:
+            v = seg[1]
     return float(v)
 
 
+def command3_at(schedule: Sequence[tuple[float, ...]], t: float) -> np.ndarray:
+    """(v_x, v_y, yaw rate) of the last segment with start <= t; a (start, vx) segment commands
+    no v_y and no turn."""
+    seg = schedule[0]
+    for s in schedule:
+        if s[0] <= t:
+            seg = s
+    return np.array([seg[1], 0.0, 0.0] if len(seg) == 2 else seg[1:4], dtype=np.float64)
+
+
+def rotation_from_quat_wxyz(q) -> np.ndarray:
+    """Body-to-world rotation matrix (3, 3) of a MuJoCo-ordered quaternion (normalised first)."""
+    q = np.asarray(q, dtype=np.float64)
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, q / max(np.linalg.norm(q), 1e-300))
+    return R.reshape(3, 3)
+
+
+def heading_tilt(R: np.ndarray) -> np.ndarray:
+    """(roll, pitch, psi) of R = Rz(psi) Rx(roll) Ry(pitch) [rad], the NumPy twin of
+    ``observations.heading_tilt``: the yaw-free tilt (from R's last row only) and the heading."""
+    return np.array([math.asin(min(1.0, max(-1.0, R[2, 1]))), math.atan2(-R[2, 0], R[2, 2]),
+                     math.atan2(-R[0, 1], R[1, 1])])
+
+
+def heading_velocity(R: np.ndarray, lin_vel_world, ang_vel_body) -> np.ndarray:
+    """(v_x, v_y, yaw rate): the world velocity in the heading frame [m/s] and the angular
+    velocity about world z [rad/s] (what the omnidirectional command asks for)."""
+    psi = heading_tilt(R)[2]
+    c, s = math.cos(psi), math.sin(psi)
+    v = np.asarray(lin_vel_world, dtype=np.float64)
+    return np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], float(R[2] @ np.asarray(ang_vel_body))])
+
+
 def build_observation(meta: dict, *, y: float, dz: float, quat_wxyz, lin_vel_world, ang_vel_body, motor_q,
-                      motor_qd, prev_actions, t: float, vx_cmd: float) -> np.ndarray:
+                      motor_qd, prev_actions, t: float, vx_cmd: float, command=None) -> np.ndarray:
     """The policy observation (float32, (num_obs,)) from sensor-level quantities, in the order of
     the policy's observation layout (:func:`layout_of`, which ``check_metadata`` holds the file's
     ``obs_layout`` to). Units and frames as in the module docstring; ``t`` = control steps
-    since the episode (or controller) start x control_dt [s]."""
+    since the episode (or controller) start x control_dt [s]; ``command``: (v_x, v_y, yaw rate)
+    of the "omni" observation (None: (vx_cmd, 0, 0))."""
     M = int(meta["num_actions"])
+    R = rotation_from_quat_wxyz(quat_wxyz)
     parts = {
-        "y": [y], "dz": [dz], "euler": cardan_xyz_from_quat_wxyz(quat_wxyz),
-        "lin_vel": lin_vel_world, "ang_vel": ang_vel_body, "motor_q": motor_q, "motor_qd": motor_qd,
-        "prev_actions": prev_actions, "vx_cmd": [vx_cmd],
+        "y": [y], "dz": [dz], "euler": cardan_xyz_from_quat_wxyz(quat_wxyz), "gravity": -R[2],
+        "lin_vel": lin_vel_world, "lin_vel_heading": np.r_[heading_velocity(R, lin_vel_world, ang_vel_body)[:2],
+                                                           lin_vel_world[2]],
+        "ang_vel": ang_vel_body, "motor_q": motor_q, "motor_qd": motor_qd,
+        "prev_actions": prev_actions, "vx_cmd": [vx_cmd], "command": [vx_cmd, 0.0, 0.0] if command is None else command,
     }
     layout = layout_of(meta)
     if layout.clock:
@@ -218,18 +262,19 @@ class ModelIndex:
 
 
 def observation_from_mujoco(m: mujoco.MjModel, d: mujoco.MjData, prev_actions, t: float, vx_cmd: float,
-                            metadata: dict, index: Optional[ModelIndex] = None) -> np.ndarray:
+                            metadata: dict, index: Optional[ModelIndex] = None, command=None) -> np.ndarray:
     """The Warp env's policy observation computed from a C MuJoCo state (float32 (num_obs,)).
 
     ``prev_actions``: the last clipped actions (zeros at episode start); ``t``: control steps
     since reset x control_dt [s]; ``vx_cmd``: command [m/s]; ``index``: precomputed addresses
-    (computed from ``m`` if None). Reads only ``d.qpos`` / ``d.qvel``."""
+    (computed from ``m`` if None); ``command``: (v_x, v_y, yaw rate) for the "omni" observation.
+    Reads only ``d.qpos`` / ``d.qvel``."""
     ix = index or ModelIndex.from_model(m, metadata)
     a, v = ix.pelvis_qadr, ix.pelvis_dadr
     return build_observation(metadata, y=d.qpos[a + 1], dz=d.qpos[a + 2] - ix.init_z, quat_wxyz=d.qpos[a + 3:a + 7],
                              lin_vel_world=d.qvel[v:v + 3], ang_vel_body=d.qvel[v + 3:v + 6],
                              motor_q=d.qpos[ix.motor_qadr], motor_qd=d.qvel[ix.motor_dadr],
-                             prev_actions=prev_actions, t=t, vx_cmd=vx_cmd)
+                             prev_actions=prev_actions, t=t, vx_cmd=vx_cmd, command=command)
 
 
 # ----------------------------------------------------------------------------- C MuJoCo episode pieces
@@ -303,6 +348,74 @@ def obb_overlap(c1, R1, h1, c2, R2, h2) -> bool:
         if abs(t @ ax) > r1 + r2:
             return False
     return True
+
+
+class MujocoEpisode:
+    """One C MuJoCo instance run by a policy one control step at a time, the command given per
+    step (interactive play, the scripted course). ``policy``: ONNX path or a callable with a
+    ``metadata`` attribute; ``limits``: termination limits (None: the metadata task's)."""
+
+    def __init__(self, policy, seed: int = 0, noise_hip: float = 0.02, noise_yaw: float = 0.02,
+                 limits: Optional[TerminationLimits] = None):
+        self.policy = OnnxRuntimePolicy(policy) if isinstance(policy, (str, Path)) else policy
+        self.meta = check_metadata(self.policy.metadata)
+        self.limits = task_config(self.meta["task"]).termination if limits is None else limits
+        self.m = load_model(self.meta["variant"])
+        self.decimation = check_model_matches(self.m, self.meta)
+        self.index = ModelIndex.from_model(self.m, self.meta)
+        self.feet = FootSensors(self.m)
+        self.control_dt = float(self.meta["control_dt"])
+        self.noise = (noise_hip, noise_yaw)
+        self.d = mujoco.MjData(self.m)
+        self.reset(seed)
+
+    def reset(self, seed: int = 0) -> None:
+        reset_to_init(self.m, self.d, np.random.default_rng(seed), *self.noise)
+        self.prev = np.zeros(int(self.meta["num_actions"]))
+        self.steps = 0
+
+    @property
+    def time(self) -> float:
+        """Control steps since reset x control_dt [s]."""
+        return self.steps * self.control_dt
+
+    def step(self, command) -> None:
+        """One control step under ``command`` (v_x, v_y [m/s], yaw rate [rad/s])."""
+        c = np.asarray(command, dtype=np.float64)
+        obs = observation_from_mujoco(self.m, self.d, self.prev, self.time, float(c[0]), self.meta, self.index,
+                                      command=c)
+        self.prev, targets = actions_to_targets(self.policy(obs[None])[0], self.meta)
+        self.d.ctrl[self.index.actuator_ids] = targets
+        for _ in range(self.decimation):
+            mujoco.mj_step(self.m, self.d)
+        self.steps += 1
+
+    def rotation(self) -> np.ndarray:
+        a = self.index.pelvis_qadr
+        return rotation_from_quat_wxyz(self.d.qpos[a + 3:a + 7])
+
+    def velocity(self) -> np.ndarray:
+        """(v_x, v_y [m/s] in the heading frame, yaw rate [rad/s] about world z)."""
+        v = self.index.pelvis_dadr
+        return heading_velocity(self.rotation(), self.d.qvel[v:v + 3], self.d.qvel[v + 3:v + 6])
+
+    def tilt(self) -> np.ndarray:
+        """(roll, pitch, psi) of the heading frame [rad] (:func:`heading_tilt`)."""
+        return heading_tilt(self.rotation())
+
+    def contact(self) -> np.ndarray:
+        """(2,) bool sole contact (left, right)."""
+        return self.feet.normal_forces(self.m, self.d) > 0.0
+
+    def termination(self) -> Optional[str]:
+        """The Sect. 3.5 cause that ends the episode now (yaw-free limits: heading-frame tilt), or None."""
+        a = self.index.pelvis_qadr
+        q = self.d.qpos
+        finite = bool(np.all(np.isfinite(q)) and np.all(np.isfinite(self.d.qvel)))
+        if not finite:
+            return "nonfinite"
+        angles = self.tilt()[:2] if self.limits.yaw_free else cardan_xyz_from_quat_wxyz(q[a + 3:a + 7])
+        return termination_cause(q[a + 1], q[a + 2] - self.index.init_z, angles, finite, self.limits)
 
 
 # ----------------------------------------------------------------------------- rollout
@@ -451,6 +564,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
 
 
 __all__ = ["META_KEY", "check_metadata", "layout_of", "metadata_from_session",
-           "OnnxRuntimePolicy", "actions_to_targets", "cardan_xyz_from_quat_wxyz", "command_at", "build_observation",
+           "OnnxRuntimePolicy", "actions_to_targets", "cardan_xyz_from_quat_wxyz", "command_at", "command3_at",
+           "rotation_from_quat_wxyz", "heading_tilt", "heading_velocity", "MujocoEpisode", "build_observation",
            "ModelIndex", "observation_from_mujoco", "reset_to_init", "termination_cause", "FootSensors", "obb_overlap",
            "task_config", "check_policy_task", "check_model_matches", "rollout_mujoco"]

@@ -12,9 +12,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Optional
 
+from warp_humanoid.envs.commands import CommandConfig
+from warp_humanoid.envs.observation_layout import check_observation
 from warp_humanoid.envs.randomization import RandomizationConfig
 from warp_humanoid.envs.rewards import RewardConfig
-from warp_humanoid.envs.terminations import TerminationLimits
+from warp_humanoid.envs.terminations import GEOMETRIES, TerminationLimits
 
 VARIANTS = ("legs", "wbc")
 SIX_KMH = 6.0 / 3.6  # [m/s]
@@ -38,9 +40,20 @@ class EnvConfig:
     """Time limit [s]; max_episode_length = round(episode_length_s / T_s) control steps (800)."""
     clock: bool = True
     """Include the clock phases cos(2 pi t/T), sin(2 pi t/T) in the observation (T = reward.period)."""
-    command_schedule: tuple[tuple[float, float], ...] = ((0.0, SIX_KMH),)
-    """Piecewise-constant forward velocity command: segments (start_time_s, vx_cmd [m/s]), the
-    first starting at 0 s, start times strictly increasing; t is the episode time (0 at reset)."""
+    observation: str = "paper"
+    """Policy observation entries (``observation_layout.OBSERVATIONS``): "paper" (Table 1) or
+    "omni" (projected gravity, heading-frame velocity, the (v_x, v_y, yaw rate) command)."""
+    geometry: str = "paper"
+    """"paper": world-frame v_x, Cardan X1Y2Z3 angles and the |y| corridor (Sects. 3.4-3.5).
+    "heading" (yaw-free, for steering): velocities in the heading frame, tilt = roll / pitch of
+    the heading frame in reward, termination and metrics, no lateral or yaw termination
+    (``envs/terminations.py``)."""
+    commands: Optional[CommandConfig] = None
+    """On-device command generator (``envs/commands.py``); None follows ``command_schedule``."""
+    command_schedule: tuple[tuple[float, ...], ...] = ((0.0, SIX_KMH),)
+    """Piecewise-constant velocity command: segments (start_time_s, vx_cmd [m/s]) or (start_time_s,
+    vx, vy [m/s], yaw rate [rad/s]), the first starting at 0 s, start times strictly increasing;
+    t is the episode time (0 at reset). Used when ``commands`` is None."""
     alt_command_schedules: tuple[tuple[tuple[float, float], ...], ...] = ()
     """Further schedules (same format). With any given, every episode draws its schedule
     uniformly from (command_schedule, *alt_command_schedules) at reset (one policy for several
@@ -77,8 +90,7 @@ class EnvConfig:
     measured on this project's 2-core CI machine). False runs every launch eagerly."""
     parallel_compile: bool = False
     """CUDA only: with an empty Warp kernel cache, compile the modules this environment launches
-    in parallel worker processes before building it (``envs/precompile.py``, run by ``make_env`` /
-    ``build_env``), instead of one
+    in parallel worker processes before building it (``envs/precompile.py``), instead of one
     after another at their first launches. Does nothing once they are cached, or on a CPU.
     Off by default until it has run on a GPU (checked on the CPU device only; the threaded
     preload before it broke the CUDA-graph capture the first time it ran on a GPU)."""
@@ -113,6 +125,13 @@ class EnvConfig:
                 raise ValueError(f"EnvConfig.{name} must be None or an int >= 1, got {v!r}")
         if not isinstance(self.reward, RewardConfig):
             raise TypeError(f"EnvConfig.reward must be a RewardConfig, got {type(self.reward).__name__}")
+        check_observation(self.observation)
+        if self.geometry not in GEOMETRIES:
+            raise ValueError(f"unknown geometry {self.geometry!r}; allowed: {', '.join(GEOMETRIES)}")
+        if isinstance(self.commands, dict):
+            self.commands = CommandConfig(**self.commands)
+        if self.commands is not None and not isinstance(self.commands, CommandConfig):
+            raise ValueError(f"EnvConfig.commands must be None or a CommandConfig, got {type(self.commands).__name__}")
         self.randomization = RandomizationConfig.of(self.randomization)
         if self.randomization is not None:
             self.randomization.check_against(self.timestep or 0.001, self.decimation)
@@ -148,23 +167,32 @@ def _check_int(cfg: EnvConfig, name: str, lo: int) -> None:
         raise ValueError(f"EnvConfig.{name} must be an int >= {lo}, got {v!r}")
 
 
-def _normalise_schedule(schedule) -> tuple[tuple[float, float], ...]:
+def _normalise_schedule(schedule) -> tuple[tuple[float, ...], ...]:
     try:
-        segs = tuple((float(t0), float(v)) for t0, v in schedule)
+        segs = tuple(tuple(float(x) for x in seg) for seg in schedule)
     except (TypeError, ValueError) as e:
-        raise ValueError(f"command_schedule must be a sequence of (start_time_s, vx_cmd) pairs, got "
-                         f"{schedule!r}") from e
+        raise ValueError(f"command_schedule must be a sequence of (start_time_s, vx_cmd) or (start_time_s, vx, "
+                         f"vy, yaw_rate) segments, got {schedule!r}") from e
+    for seg in segs:
+        if len(seg) not in (2, 4):
+            raise ValueError(f"a command segment is (start_time_s, vx_cmd) or (start_time_s, vx, vy, yaw_rate), "
+                             f"got {seg!r}")
     if not segs:
         raise ValueError("command_schedule must have at least one (start_time_s, vx_cmd) segment")
     if segs[0][0] != 0.0:
         raise ValueError(f"the first command segment must start at 0 s, got {segs[0][0]}")
-    for (a, _), (b, _) in zip(segs, segs[1:]):
-        if not b > a:
-            raise ValueError(f"command segment start times must be strictly increasing, got {a} then {b}")
-    for t0, v in segs:
-        if not (math.isfinite(t0) and math.isfinite(v)):
-            raise ValueError(f"command segments must be finite, got ({t0}, {v})")
+    for a, b in zip(segs, segs[1:]):
+        if not b[0] > a[0]:
+            raise ValueError(f"command segment start times must be strictly increasing, got {a[0]} then {b[0]}")
+    for seg in segs:
+        if not all(math.isfinite(x) for x in seg):
+            raise ValueError(f"command segments must be finite, got {seg}")
     return segs
+
+
+def segment_command(seg: tuple[float, ...]) -> tuple[float, float, float]:
+    """(v_x, v_y, yaw rate) of a normalised schedule segment (a (start, vx) pair commands no v_y, no turn)."""
+    return (seg[1], 0.0, 0.0) if len(seg) == 2 else (seg[1], seg[2], seg[3])
 
 
 def timestep_overrides(timestep: float, control_dt: float | None = None) -> dict[str, Any]:
@@ -225,4 +253,4 @@ class EnvOverrides:
         return {"timestep": self.timestep, "fields": dict(self.fields), "reward": dict(self.reward)}
 
 
-__all__ = ["EnvConfig", "EnvOverrides", "VARIANTS", "SIX_KMH", "timestep_overrides"]
+__all__ = ["EnvConfig", "EnvOverrides", "VARIANTS", "SIX_KMH", "segment_command", "timestep_overrides"]

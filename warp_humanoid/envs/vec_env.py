@@ -38,12 +38,15 @@ from tensordict import TensorDict
 from warp_humanoid.robot.geometry import leg_overlap
 from warp_humanoid.robot.names import SIDES, bounding_box_names, motor_names, sole_sphere_names
 from warp_humanoid.envs.rewards import STEP_TERM_NAMES, TERM_NAMES, RewardComputer, RewardInputs
+from warp_humanoid.envs.rewards.terms import logged_terms
 from warp_humanoid.robot.spec import default_spec
 from warp_humanoid.envs import observations as ob
 from warp_humanoid.envs.observation_layout import observation_layout
 from warp_humanoid.envs import resets as rs
 from warp_humanoid.envs import step_kernels as sk
-from warp_humanoid.envs.config import EnvConfig
+from warp_humanoid.envs.commands import command_seed
+from warp_humanoid.envs.config import EnvConfig, segment_command
+from warp_humanoid.envs.precompile import precompile_env_modules
 from warp_humanoid.envs.sim import ControlStepGraph, Simulation, preload_step_modules
 
 
@@ -64,6 +67,8 @@ class HumanoidVecEnv(VecEnv):
         self.wp_device = wp.get_device(device)
         self.device = str(wp.device_to_torch(self.wp_device))
         self.num_envs = N = cfg.num_envs
+        if cfg.parallel_compile:
+            precompile_env_modules(cfg, self.wp_device.alias)   # CUDA cold start: worker processes compile
         preload_step_modules(self.wp_device)   # CPU cold start: the step's modules compiled in parallel (no-op on CUDA)
         rz_cfg = cfg.randomization
         if rz_cfg is not None:
@@ -85,7 +90,7 @@ class HumanoidVecEnv(VecEnv):
         if self.max_episode_length < 1:
             raise ValueError(f"episode_length_s = {cfg.episode_length_s} s is shorter than one control step")
         self.robot_weight = float(default_spec().weight())
-        self.obs_layout = observation_layout(self.motor_names, cfg.clock)
+        self.obs_layout = observation_layout(self.motor_names, cfg.clock, cfg.observation)
         self.policy_layout = self.obs_layout.policy_slices()
         self.critic_layout = self.obs_layout.critic_slices()
         self.num_obs = self.obs_layout.num_policy
@@ -102,7 +107,7 @@ class HumanoidVecEnv(VecEnv):
                 vx=self._vx, vx_cmd=self._vx_cmd, y=self._y, dz=self._dz, euler=self._euler, motor_q=self._motor_q,
                 motor_qd=self._motor_qd, motor_tau=sim.d.actuator_force, foot_vel=self._foot_vel,
                 foot_fn=self._foot_fn, foot_z=self._foot_z, t=self._t, actions=self._act, prev_actions=self._act1,
-                prev_prev_actions=self._act2, robot_weight=self.robot_weight)
+                prev_prev_actions=self._act2, robot_weight=self.robot_weight, vel=self._vel, cmd=self._cmd)
         self._torch_views()
         self.substep_recorder = None    # physics-rate record, off unless an evaluation turns it on
         self._graph = ControlStepGraph(self._control_step, self.wp_device, cfg.capture_graph)
@@ -141,13 +146,14 @@ class HumanoidVecEnv(VecEnv):
         scheds = cfg.command_schedules
         width = max(len(s) for s in scheds)
         start = np.full((len(scheds), width), 1e9, dtype=np.float32)   # padding never starts
-        vx = np.zeros((len(scheds), width), dtype=np.float32)
+        vel = np.zeros((3, len(scheds), width), dtype=np.float32)
         for r, s in enumerate(scheds):
             start[r, :len(s)] = [seg[0] for seg in s]
-            vx[r, :len(s)] = [seg[1] for seg in s]
+            vel[:, r, :len(s)] = np.array([segment_command(seg) for seg in s], dtype=np.float32).T
         ix.cmd_start = wp.array(start, dtype=float)
-        ix.cmd_vx = wp.array(vx, dtype=float)
+        ix.cmd_vx, ix.cmd_vy, ix.cmd_wz = (wp.array(v, dtype=float) for v in vel)
         ix.cmd_choice = wp.zeros(self.num_envs, dtype=wp.int32)
+        ix.cmd_gen = wp.zeros((self.num_envs, 3), dtype=float)
         self._ix = ix
         p = ob.obs_params(self.obs_layout, cfg.termination)
         p.pelvis_qadr = int(mjm.jnt_qposadr[pelvis])
@@ -157,7 +163,9 @@ class HumanoidVecEnv(VecEnv):
         p.clock_period = float(cfg.reward.period)
         p.weight = self.robot_weight
         p.max_ep_len = int(self.max_episode_length)
+        p.cmd_source = 0 if cfg.commands is None else 1
         self._p = p
+        self._cmd_params = None if cfg.commands is None else self._command_params(p.pelvis_qadr)
         hips = [f"{s}_{j}" for s in SIDES for j in ("hip_yaw", "hip_roll", "hip_pitch")]
         self._hip_qadr = i32([jq(n) for n in hips])
         self._hip_act = i32([self.motor_names.index(n) for n in hips])
@@ -167,6 +175,19 @@ class HumanoidVecEnv(VecEnv):
         self.ctrl_lower, self.ctrl_upper = lo.astype(np.float64).copy(), hi.astype(np.float64).copy()
         self._ctrl_lo, self._ctrl_hi = f32(lo), f32(hi)
 
+    def _command_params(self, pelvis_qadr: int) -> ob.CommandParams:
+        c = self.cfg.commands
+        cp = ob.CommandParams()
+        cp.lo = wp.vec3(c.vx_range[0], c.vy_range[0], c.yaw_rate_range[0])
+        cp.hi = wp.vec3(c.vx_range[1], c.vy_range[1], c.yaw_rate_range[1])
+        cp.resample_lo, cp.resample_hi = float(c.resample_s[0]), float(c.resample_s[1])
+        cp.standing, cp.heading = float(c.standing_fraction), float(c.heading_fraction)
+        cp.gain, cp.max_yaw_rate = float(c.heading_gain), float(c.max_yaw_rate)
+        cp.seed = command_seed(self.cfg.seed)
+        cp.control_dt = float(self.control_dt)
+        cp.pelvis_qadr = int(pelvis_qadr)
+        return cp
+
     def _allocate(self, N: int, M: int) -> None:
         z = lambda *shape, dtype=float: wp.zeros(shape, dtype=dtype)
         self._actions_in = z(N, M)
@@ -175,6 +196,10 @@ class HumanoidVecEnv(VecEnv):
         self._obs_critic = z(N, self.num_critic_obs)
         self._vx, self._vx_cmd, self._y, self._dz, self._t = z(N), z(N), z(N), z(N), z(N)
         self._euler = z(N, 3)
+        self._vel, self._cmd = z(N, 3), z(N, 3)   # reward inputs: (v_x, v_y, yaw rate) and the command
+        # command generator state (envs/commands.py): draws so far, next draw time [s], heading mode and target
+        self._cmd_draws, self._cmd_next_t = z(N, dtype=wp.int32), z(N)
+        self._cmd_heading_on, self._cmd_heading_target = z(N, dtype=wp.int32), z(N)
         self._motor_q, self._motor_qd = z(N, M), z(N, M)
         self._foot_vel, self._foot_fn, self._foot_z = z(N, 6), z(N, 2), z(N, 2)
         self._foot_contact = z(N, 2, dtype=wp.int32)
@@ -205,6 +230,9 @@ class HumanoidVecEnv(VecEnv):
         self._t_last_ep, self._t_has_last = t(self._last_ep), t(self._has_last)
         self._t_overlap, self._t_foot_contact = t(self._overlap), t(self._foot_contact)
         self._t_nonfinite_actions = t(self._nonfinite_actions)
+        self._t_cmd, self._t_vel = t(self._cmd), t(self._vel)
+        self._t_cmd_gen, self._t_cmd_next_t = t(self._ix.cmd_gen), t(self._cmd_next_t)
+        self._t_cmd_heading_on = t(self._cmd_heading_on)
         self.reward_terms = {name: self._t_terms[:, k] for k, name in enumerate(TERM_NAMES)}
         t_step_terms = t(self._step_terms)
         self.reward_terms.update({name: t_step_terms[k] for k, name in enumerate(STEP_TERM_NAMES)})
@@ -223,11 +251,21 @@ class HumanoidVecEnv(VecEnv):
         wp.launch(ob.observe_kernel, self.num_envs,
                   inputs=[self._p, self._ix, mask, 1 if update_done else 0, d.qpos, d.qvel, d.geom_xpos, d.cvel,
                           d.subtree_com, self._ep_steps, self._ep_len_buf, self._foot_fn, self._act, self._nonfinite],
-                  outputs=[self._obs_policy, self._obs_critic, self._vx, self._vx_cmd, self._y, self._dz, self._euler,
+                  outputs=[self._obs_policy, self._obs_critic, self._vx, self._vx_cmd, self._vel, self._cmd, self._y,
+                           self._dz, self._euler,
                            self._motor_q, self._motor_qd, self._foot_vel, self._foot_z, self._foot_contact, self._t,
                            self._causes, self._done, self._time_out, self._reset_mask])
         if self.randomizer is not None:
             self.randomizer.observe(mask, self._obs_policy, self._obs_critic)
+
+    def _draw_commands(self, mask: wp.array, redraw: bool) -> None:
+        """The command generator's step (new draws where due, heading mode); no-op without one."""
+        if self._cmd_params is None:
+            return
+        wp.launch(ob.command_kernel, self.num_envs,
+                  inputs=[self._cmd_params, mask, 1 if redraw else 0, self._ep_steps, self.sim.d.qpos, self._cmd_draws,
+                          self._cmd_next_t, self._cmd_heading_on, self._cmd_heading_target],
+                  outputs=[self._ix.cmd_gen])
 
     def _reset_masked(self) -> None:
         """Reset the worlds in ``_reset_mask`` (device only, graph-capturable)."""
@@ -249,6 +287,7 @@ class HumanoidVecEnv(VecEnv):
         mjw.kinematics(sim.m, sim.d)
         mjw.com_pos(sim.m, sim.d)
         mjw.com_vel(sim.m, sim.d)
+        self._draw_commands(self._reset_mask, redraw=True)
         self._observe(self._reset_mask, update_done=False, contacts=False)
 
     def _actuate_and_simulate(self) -> None:
@@ -288,6 +327,7 @@ class HumanoidVecEnv(VecEnv):
         d = sim.d
         wp.launch(sk.advance_kernel, N, inputs=[d.qpos, d.qvel], outputs=[self._ep_steps, self._ep_len_buf,
                                                                            self._nonfinite])
+        self._draw_commands(self._all_mask, redraw=False)
         self._observe(self._all_mask, update_done=True)
         leg_overlap(d.geom_xpos, d.geom_xmat, self._box_ids, sim.m.geom_size, self._overlap)
         self.rewards.compute(self._reward_inputs)
@@ -352,6 +392,7 @@ class HumanoidVecEnv(VecEnv):
             self._rng_counter.zero_()
             if self.randomizer is not None:
                 self.randomizer.restart()
+            self._cmd_draws.zero_()
             self.rewards.total.zero_()
             self.rewards.terms.zero_()
             self._reset_masked()
@@ -406,6 +447,37 @@ class HumanoidVecEnv(VecEnv):
         extras = {"time_outs": self._t_time_out.bool(), "log": self._episode_log()}
         return self.get_observations(), self._t_total.clone(), self._t_done.long(), extras
 
+    @property
+    def command(self) -> torch.Tensor:
+        """(N, 3) command of the last evaluation: v_x, v_y [m/s] (heading frame in the "heading"
+        geometry), yaw rate [rad/s]; a view."""
+        return self._t_cmd
+
+    @property
+    def command_resample_time(self) -> torch.Tensor:
+        """(N,) episode time [s] of each world's next command draw (generator tasks); a view."""
+        return self._t_cmd_next_t
+
+    def set_command(self, command, worlds: torch.Tensor | None = None) -> None:
+        """Hold the command (v_x [m/s], v_y [m/s], yaw rate [rad/s]) in ``worlds`` (bool (N,), None:
+        all) until their next reset: the generator draws no new one there and heading mode is off.
+        ``command``: (3,) or (N, 3). The observations show it from the next step (or call
+        ``observe_state``). Only for tasks with a command generator (``EnvConfig.commands``)."""
+        if self._cmd_params is None:
+            raise ValueError(f"set_command needs a task with a command generator (EnvConfig.commands); this "
+                             "task follows its command_schedule")
+        c = torch.as_tensor(command, dtype=torch.float32, device=self.device)
+        if c.shape not in ((3,), (self.num_envs, 3)) or not bool(torch.isfinite(c).all()):
+            raise ValueError(f"command must be finite (v_x, v_y, yaw rate), shape (3,) or ({self.num_envs}, 3), "
+                             f"got {tuple(c.shape)}")
+        sel = torch.ones(self.num_envs, dtype=torch.bool, device=self.device) if worlds is None else \
+            torch.as_tensor(worlds, device=self.device)
+        if sel.dtype != torch.bool or tuple(sel.shape) != (self.num_envs,):
+            raise ValueError(f"worlds must be None or a bool tensor of shape ({self.num_envs},)")
+        self._t_cmd_gen[sel] = c.expand(self.num_envs, 3)[sel]
+        self._t_cmd_next_t[sel] = 1.0e30
+        self._t_cmd_heading_on[sel] = 0
+
     def set_substep_recording(self, on: bool) -> None:
         """Turn the physics-rate record (``envs/substep_recorder.py``: peak unclamped PD torque /
         limit, clamp flags, per-substep foot contact, loop-closure residual of each control step,
@@ -435,7 +507,8 @@ class HumanoidVecEnv(VecEnv):
         this step's termination counts by cause, non-finite resets and the leg-overlap rate."""
         has = self._t_has_last
         means = (self._t_last_ep * has[:, None]).sum(0) / has.sum().clamp(min=1.0)
-        log = {f"Episode_Reward/{name}": means[k] for k, name in enumerate(TERM_NAMES)}
+        logged = logged_terms(self.cfg.reward.weight)
+        log = {f"Episode_Reward/{name}": means[k] for k, name in enumerate(TERM_NAMES) if name in logged}
         # an environment-step term (termination: one step per failed episode) logs this step's mean
         log.update({f"Episode_Reward/{name}": self.reward_terms[name].mean() for name in STEP_TERM_NAMES})
         counts = self._t_causes.sum(0).float()
