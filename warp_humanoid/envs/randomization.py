@@ -165,7 +165,7 @@ class RandomizationConfig:
 NO_RANDOMIZATION = dict(friction=(1.0, 1.0), mass_scale=(1.0, 1.0), com_offset=0.0, payload=(0.0, 0.0),
                         armature_scale=(1.0, 1.0), damping_scale=(1.0, 1.0), kp_scale=(1.0, 1.0),
                         kd_scale=(1.0, 1.0), torque_scale=(1.0, 1.0), encoder_offset=0.0, latency_s=(0.0, 0.0),
-                        push_interval_s=0.0, obs_noise={})
+                        push_interval_s=0.0, push_speed=(0.0, 0.0), obs_noise={})
 """Fields of a RandomizationConfig that draws nothing (the base of one fixed test perturbation)."""
 
 

@@ -358,6 +358,11 @@ class Randomizer:
         self._body_inv = wp.zeros((N, nb), dtype=wp.vec2)
 
     # ------------------------------------------------------------------ reset
+    def restart(self) -> None:
+        """Rewind every stream (a full env reset): the same seed then gives the same draws again."""
+        for a in (self._draw_counter, self._noise_counter, self._push_count, self.last_push):
+            a.zero_()
+
     def draw(self, mask: wp.array) -> None:
         """New draws for the worlds in ``mask`` (just reset by ``reset_data``, so at qpos0), then
         their derived mass fields."""
