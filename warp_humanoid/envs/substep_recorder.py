@@ -23,8 +23,10 @@ The NumPy twins in ``analysis/physics_rate.py`` (``PDParameters``, ``unclamped_p
 
 Everything is written in place into preallocated arrays (CUDA-graph safe); :meth:`begin` resets
 them at the start of each control step. The recorder is off unless an evaluation turns it on
-(``HumanoidVecEnv.set_substep_recording``), so training launches none of these kernels. Actuator
-and equality parameters are read from the host model (the env randomises neither).
+(``HumanoidVecEnv.set_substep_recording``), so training launches none of these kernels. The
+actuator gains, ctrlrange and forcerange are read from the device model at every launch (one
+row, or one per world where domain randomisation draws them); the loop anchors from the host
+model (not randomised).
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from __future__ import annotations
 import mujoco_warp as mjw
 import numpy as np
 import warp as wp
+from mujoco_warp._src.types import vec10
 
 from warp_humanoid.analysis.physics_rate import PDParameters, connect_equalities
 from warp_humanoid.envs.sim import Simulation
@@ -51,23 +54,26 @@ def _begin_kernel(peak: wp.array2d(dtype=float), clamped: wp.array2d(dtype=wp.in
 
 
 @wp.kernel
-def _actuator_kernel(act_ids: wp.array(dtype=wp.int32), gain: wp.array(dtype=float), bias: wp.array2d(dtype=float),
-                     ctrl_lo: wp.array(dtype=float), ctrl_hi: wp.array(dtype=float),
-                     force_lo: wp.array(dtype=float), force_hi: wp.array(dtype=float),
-                     ctrl: wp.array2d(dtype=float), length: wp.array2d(dtype=float),
-                     velocity: wp.array2d(dtype=float),
+def _actuator_kernel(act_ids: wp.array(dtype=wp.int32), gainprm: wp.array2d(dtype=vec10),
+                     biasprm: wp.array2d(dtype=vec10), ctrlrange: wp.array2d(dtype=wp.vec2),
+                     forcerange: wp.array2d(dtype=wp.vec2), ctrl: wp.array2d(dtype=float),
+                     length: wp.array2d(dtype=float), velocity: wp.array2d(dtype=float),
                      peak: wp.array2d(dtype=float), clamped: wp.array2d(dtype=wp.int32)):
     w, j = wp.tid()
     i = act_ids[j]
-    u = wp.clamp(ctrl[w, i], ctrl_lo[j], ctrl_hi[j])
-    f = gain[j] * u + bias[j, 0] + bias[j, 1] * length[w, i] + bias[j, 2] * velocity[w, i]
+    g = gainprm[w % gainprm.shape[0], i]       # a model field holds one row, or one per world
+    b = biasprm[w % biasprm.shape[0], i]
+    cr = ctrlrange[w % ctrlrange.shape[0], i]
+    fr = forcerange[w % forcerange.shape[0], i]
+    u = wp.clamp(ctrl[w, i], cr[0], cr[1])
+    f = g[0] * u + b[0] + b[1] * length[w, i] + b[2] * velocity[w, i]
     ratio = float(0.0)
     if f >= 0.0:
-        ratio = f / force_hi[j]
+        ratio = f / fr[1]
     else:
-        ratio = f / force_lo[j]
+        ratio = f / fr[0]
     peak[w, j] = wp.max(peak[w, j], ratio)
-    if f > force_hi[j] or f < force_lo[j]:
+    if f > fr[1] or f < fr[0]:
         clamped[w, j] = 1
 
 
@@ -117,16 +123,12 @@ class SubstepRecorder:
             raise ValueError(f"substeps must be an int >= 1, got {substeps!r}")
         mjm, N, M = sim.mjm, sim.num_envs, len(act_ids)
         self.sim, self.num_motors, self.substeps = sim, M, substeps
-        pd = PDParameters.from_model(mjm, act_ids)
+        PDParameters.from_model(mjm, act_ids)     # checks that the motors are PD position servos
         eq = connect_equalities(mjm)
         b1, b2 = mjm.eq_obj1id[eq].astype(np.int32), mjm.eq_obj2id[eq].astype(np.int32)
         a1, a2 = mjm.eq_data[eq, 0:3], mjm.eq_data[eq, 3:6]
-        f32 = lambda v: wp.array(np.asarray(v, dtype=np.float32), dtype=float)
         with wp.ScopedDevice(sim.device):
             self._act_ids = wp.array(np.asarray(act_ids, dtype=np.int32), dtype=wp.int32)
-            self._gain, self._bias = f32(pd.gain), wp.array(pd.bias.astype(np.float32), dtype=float)
-            self._ctrl_lo, self._ctrl_hi = f32(pd.ctrl_lo), f32(pd.ctrl_hi)
-            self._force_lo, self._force_hi = f32(pd.force_lo), f32(pd.force_hi)
             self._body1, self._body2 = wp.array(b1, dtype=wp.int32), wp.array(b2, dtype=wp.int32)
             self._anchor1 = wp.array(a1.astype(np.float32), dtype=wp.vec3)
             self._anchor2 = wp.array(a2.astype(np.float32), dtype=wp.vec3)
@@ -151,8 +153,8 @@ class SubstepRecorder:
             raise ValueError(f"substep must be in [0, {self.substeps}), got {substep}")
         sim, d, dev = self.sim, self.sim.d, self.sim.device
         wp.launch(_actuator_kernel, (sim.num_envs, self.num_motors),
-                  inputs=[self._act_ids, self._gain, self._bias, self._ctrl_lo, self._ctrl_hi, self._force_lo,
-                          self._force_hi, d.ctrl, d.actuator_length, d.actuator_velocity],
+                  inputs=[self._act_ids, sim.m.actuator_gainprm, sim.m.actuator_biasprm, sim.m.actuator_ctrlrange,
+                          sim.m.actuator_forcerange, d.ctrl, d.actuator_length, d.actuator_velocity],
                   outputs=[self.peak_ratio, self.clamped], device=dev)
         wp.launch(_loop_kernel, sim.num_envs,
                   inputs=[self._body1, self._body2, self._anchor1, self._anchor2, d.xpos, d.xmat],
