@@ -75,7 +75,7 @@ def assert_same_training(cls, symmetry: bool, schedule: str, device: str = "cpu"
     On CUDA the reference's Adam is swapped for the capturable variant GraphedPPO steps with (same
     rule, other float32 arithmetic: step count and bias correction as device tensors), so that the
     test measures the capture and replay, not the two Adam implementations. On one H200 against
-    the stock Adam (seventeenth session) the fixed-schedule case ended 2 of 352 weights 1.7e-4 apart
+    the stock Adam (2026-12-20) the fixed-schedule case ended 2 of 352 weights 1.7e-4 apart
     (5.5e-3 relative) while its losses agreed within 1e-3; on the CPU, weights perturbed by 1e-7
     stay within 1.5e-7 over the same 4 updates, so roundoff of the inputs does not explain it.
     Tolerance: 1e-4 relative on the CPU; 1e-3 on CUDA (not yet run on a GPU with this reference)."""
