@@ -1,0 +1,226 @@
+"""Checks of a tool's command line that run before any environment is built or rollout runs.
+
+Each check raises :class:`~warp_humanoid.cli.errors.UserError` with a one-line message naming
+the argument and the file. Output rule (every tool): an output path must be creatable (its first
+existing ancestor a writable directory) and must not be an existing path of the other kind (a
+directory given as a file, or the reverse); an existing output file, or an output directory that
+already holds the files the tool writes there, is refused unless ``--overwrite`` is given.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Optional
+
+from warp_humanoid.cli.errors import UserError
+
+POLICY_SUFFIXES = (".pt", ".onnx")
+
+
+def check_task(task: str, flag: str = "--task") -> str:
+    """``task`` if it is registered, else a UserError listing the registered tasks."""
+    from warp_humanoid.envs.registry import task_names
+
+    names = list(task_names())
+    if task not in names:
+        raise UserError(f"{flag} {task!r} is not a registered task; known: {', '.join(names)} (see train --list-tasks)")
+    return task
+
+
+def check_schedule(schedule: Optional[str], flag: str = "--schedule") -> None:
+    """A ``--schedule TASK`` names a registered task too."""
+    if schedule is not None:
+        check_task(schedule, flag)
+
+
+def check_at_least(value: Optional[float], flag: str, minimum: float = 1) -> None:
+    """``value >= minimum`` (None: not given, nothing to check)."""
+    if value is not None and value < minimum:
+        raise UserError(f"{flag} {value} is too small; it must be >= {minimum}")
+
+
+def check_positive(value: Optional[float], flag: str) -> None:
+    """``value > 0`` (None: not given)."""
+    if value is not None and not value > 0:
+        raise UserError(f"{flag} {value} must be > 0")
+
+
+def check_device(device: Optional[str], flag: str = "--device") -> str:
+    """The Warp device string of ``device`` (None: CUDA if available); an unknown name or CUDA
+    without a GPU is a UserError."""
+    from warp_humanoid.envs.make import resolve_device
+
+    if device is not None and str(device).startswith("cuda"):
+        try:
+            import torch
+        except ImportError:
+            torch = None
+        if torch is not None and not torch.cuda.is_available():  # before Warp's own CUDA warning
+            raise UserError(f"{flag} {device!r}: no CUDA GPU is available on this machine; use --device cpu")
+    try:
+        return resolve_device(device)
+    except ValueError as e:
+        raise UserError(f"{flag}: {e}") from None
+
+
+def config_dims(cfg) -> tuple[int, int]:
+    """(policy observations, actions) of an EnvConfig, from the configuration alone (no env build)."""
+    from warp_humanoid.envs.observation_layout import observation_layout
+    from warp_humanoid.robot.names import motor_names
+
+    names = motor_names(cfg.variant)
+    return observation_layout(names, cfg.clock, cfg.observation).num_policy, len(names)
+
+
+def task_dims(task: str) -> tuple[int, int]:
+    """(policy observations, actions) of a registered task."""
+    from warp_humanoid.envs.registry import make_task_config
+
+    return config_dims(make_task_config(task))
+
+
+def check_readable_file(path: str | os.PathLike, flag: str, what: str = "file") -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise UserError(f"{flag} {str(p)!r}: no such {what}; check the path")
+    if p.is_dir():
+        raise UserError(f"{flag} {str(p)!r} is a directory; give a {what}")
+    if not os.access(p, os.R_OK):
+        raise UserError(f"{flag} {str(p)!r} is not readable; check its permissions")
+    return p
+
+
+def onnx_metadata(path: str | os.PathLike, flag: str = "--policy") -> dict:
+    """The validated ``warp_humanoid`` metadata of an ONNX file; a corrupt file, a foreign ONNX
+    or incomplete metadata is a UserError naming the file."""
+    from warp_humanoid.deploy.sim2sim import read_policy_metadata
+
+    try:
+        return read_policy_metadata(path)
+    except (ValueError, OSError) as e:
+        raise UserError(f"{flag}: {e}") from None
+
+
+@dataclass(frozen=True)
+class PolicyFile:
+    """A checked policy: its path, kind ('pt' or 'onnx') and, for an ONNX, its metadata."""
+
+    path: Path
+    kind: str
+    metadata: Optional[dict] = None
+
+
+def check_policy(path: str | os.PathLike, task: str, flag: str = "--policy", onnx_only: bool = False) -> PolicyFile:
+    """``path`` is a readable ``model_*.pt`` checkpoint or ``.onnx`` export whose observation and
+    action sizes (and, for an ONNX, model variant and clock) fit ``task``."""
+    p = check_readable_file(path, flag, "policy file")
+    suffixes = (".onnx",) if onnx_only else POLICY_SUFFIXES
+    if p.suffix not in suffixes:
+        raise UserError(f"{flag} {str(p)!r} is neither " + " nor ".join(
+            {".pt": "a .pt checkpoint", ".onnx": "an .onnx export"}[s] for s in suffixes)
+            + "; give " + (" or ".join({".pt": "a model_*.pt", ".onnx": "a policy.onnx"}[s] for s in suffixes)))
+    num_obs, num_actions = task_dims(task)
+    if p.suffix == ".onnx":
+        meta = onnx_metadata(p, flag)
+        from warp_humanoid.deploy.sim2sim import check_policy_task
+
+        try:
+            check_policy_task(meta, task)
+        except ValueError as e:
+            raise UserError(f"{flag} {str(p)!r}: {e}; give a policy of task {task!r}") from None
+        if (int(meta["num_obs"]), int(meta["num_actions"])) != (num_obs, num_actions):
+            raise UserError(f"{flag} {str(p)!r} expects {meta['num_obs']} observations and {meta['num_actions']} "
+                            f"actions (task {meta.get('task')!r}), task {task!r} has {num_obs} and {num_actions}; "
+                            f"give a policy of task {task!r}")
+        return PolicyFile(p, "onnx", meta)
+    from warp_humanoid.rl.checkpoint import check_checkpoint_matches, read_checkpoint
+
+    try:
+        ckpt = read_checkpoint(str(p))
+        check_checkpoint_matches(ckpt, str(p), num_obs, num_actions, task)
+    except ValueError as e:
+        raise UserError(f"{flag}: {e}" + ("; give a checkpoint of task " + repr(task) if "another task" in str(e)
+                                          else "")) from None
+    return PolicyFile(p, "pt")
+
+
+def newest_checkpoint(run_dir: Path) -> Optional[Path]:
+    """The ``model_<it>.pt`` with the highest iteration in ``run_dir`` (None if there is none)."""
+    found = [(int(m.group(1)), p) for p in Path(run_dir).glob("model_*.pt")
+             if (m := re.fullmatch(r"model_(\d+)\.pt", p.name))]
+    return max(found)[1] if found else None
+
+
+def resolve_checkpoint(path: str | os.PathLike, flag: str) -> Path:
+    """A checkpoint path, or for a run directory its newest ``model_<it>.pt``."""
+    p = Path(path)
+    if p.is_dir():
+        ckpt = newest_checkpoint(p)
+        if ckpt is None:
+            raise UserError(f"{flag} {str(p)!r} is a directory without model_*.pt checkpoints; give a run "
+                            "directory of train or a checkpoint file")
+        return ckpt
+    return check_readable_file(p, flag, "checkpoint")
+
+
+def _check_creatable(p: Path, flag: str) -> None:
+    """The first existing ancestor of ``p`` is a writable directory."""
+    parent = p.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"{flag} {str(p)!r} cannot be created: {str(parent)!r} is a file; choose another path")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {str(p)!r} cannot be created: {str(parent)!r} is not writable; "
+                        "choose a writable location")
+
+
+def check_output_file(path: Optional[str | os.PathLike], flag: str, overwrite: bool = False) -> None:
+    """An output file: creatable, not a directory, not an existing file unless ``overwrite``."""
+    if path is None:
+        return
+    p = Path(path)
+    if p.is_dir():
+        raise UserError(f"{flag} {str(p)!r} is a directory; give a file path")
+    if p.exists():
+        if not overwrite:
+            raise UserError(f"{flag} {str(p)!r} already exists; pass --overwrite to replace it, or choose "
+                            "another path")
+        if not os.access(p, os.W_OK):
+            raise UserError(f"{flag} {str(p)!r} is not writable; check its permissions")
+        return
+    _check_creatable(p, flag)
+
+
+def check_output_dir(path: Optional[str | os.PathLike], flag: str, overwrite: bool = False,
+                     writes: Iterable[str] = ()) -> None:
+    """An output directory: creatable, not an existing file; if it exists, none of the names
+    (glob patterns) in ``writes`` may exist in it unless ``overwrite``."""
+    if path is None:
+        return
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise UserError(f"{flag} {str(p)!r} is an existing file; give a directory")
+    if not p.exists():
+        _check_creatable(p, flag)
+        return
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {str(p)!r} is not writable; choose a writable directory")
+    present = sorted({q.name for pattern in writes for q in p.glob(pattern)})
+    if present and not overwrite:
+        raise UserError(f"{flag} {str(p)!r} already holds {', '.join(present[:4])}"
+                        f"{' ...' if len(present) > 4 else ''}; pass --overwrite to replace them, or choose "
+                        "another directory")
+
+
+def add_overwrite_option(ap) -> None:
+    """``--overwrite``: replace existing outputs (refused otherwise, see the module docstring)."""
+    ap.add_argument("--overwrite", action="store_true", help="replace existing output files (refused otherwise)")
+
+
+__all__ = ["check_task", "check_schedule", "check_at_least", "check_positive", "check_device", "config_dims", "task_dims",
+           "check_readable_file", "onnx_metadata", "PolicyFile", "check_policy", "newest_checkpoint",
+           "resolve_checkpoint", "check_output_file", "check_output_dir", "add_overwrite_option"]
