@@ -28,8 +28,9 @@ def load_policy(path: str | Path, env, task: str) -> tuple[PolicyFn, Runner | No
     """Deterministic action function for ``env`` from a ``.pt`` checkpoint or an ``.onnx`` export."""
     path = str(path)
     if path.endswith(".onnx"):
-        if not Path(path).is_file():
-            raise FileNotFoundError(f"policy {path!r} does not exist")
+        from warp_humanoid.deploy.sim2sim import read_policy_metadata
+
+        read_policy_metadata(path)  # a missing, corrupt or foreign file: an error naming it, not protobuf's
         act, meta = onnx_policy(path)
         if (meta["num_obs"], meta["num_actions"]) != (env.num_obs, env.num_actions):
             raise ValueError(f"policy {path!r} expects {meta['num_obs']} observations and {meta['num_actions']} "

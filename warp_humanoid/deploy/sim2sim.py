@@ -92,6 +92,31 @@ def layout_of(meta: dict) -> ObservationLayout:
                               observation_of_metadata([e[0] for e in meta["obs_layout"]], clock))
 
 
+def open_onnx_session(path: str | Path):
+    """An onnxruntime CPU session of the ONNX file ``path``; a missing or corrupt file is an error
+    that names it (FileNotFoundError, ValueError) instead of onnxruntime's ``InvalidProtobuf``."""
+    import onnxruntime as ort
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"policy {str(path)!r} does not exist")
+    try:
+        return ort.InferenceSession(str(p), providers=["CPUExecutionProvider"])
+    except Exception as e:  # onnxruntime raises InvalidProtobuf, Fail, InvalidGraph, ... for a file that is no model
+        raise ValueError(f"policy {str(path)!r} is not a readable ONNX model ({type(e).__name__}); re-export it "
+                         "with play --export") from None
+
+
+def read_policy_metadata(path: str | Path) -> dict:
+    """The validated ``warp_humanoid`` metadata of the ONNX file ``path`` (errors name the file)."""
+    try:
+        return metadata_from_session(open_onnx_session(path))
+    except ValueError as e:
+        if str(path) in str(e):
+            raise
+        raise ValueError(f"policy {str(path)!r}: {e}") from None
+
+
 def metadata_from_session(session) -> dict:
     """The ``warp_humanoid`` metadata of an onnxruntime ``InferenceSession`` (validated)."""
     props = session.get_modelmeta().custom_metadata_map
@@ -105,12 +130,8 @@ class OnnxRuntimePolicy:
     leading shape; ``metadata`` is the validated deployment metadata of the file."""
 
     def __init__(self, path: str | Path):
-        import onnxruntime as ort
-
         self.path = Path(path)
-        if not self.path.is_file():
-            raise FileNotFoundError(f"policy {str(path)!r} does not exist")
-        self.session = ort.InferenceSession(str(self.path), providers=["CPUExecutionProvider"])
+        self.session = open_onnx_session(self.path)
         self.metadata = metadata_from_session(self.session)
         self.input_name = self.session.get_inputs()[0].name
 
@@ -563,7 +584,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
                    robot_weight=float(default_spec().weight()), wbc=meta["variant"] == "wbc", physics=physics)
 
 
-__all__ = ["META_KEY", "check_metadata", "layout_of", "metadata_from_session",
+__all__ = ["META_KEY", "check_metadata", "layout_of", "open_onnx_session", "read_policy_metadata", "metadata_from_session",
            "OnnxRuntimePolicy", "actions_to_targets", "cardan_xyz_from_quat_wxyz", "command_at", "command3_at",
            "rotation_from_quat_wxyz", "heading_tilt", "heading_velocity", "MujocoEpisode", "build_observation",
            "ModelIndex", "observation_from_mujoco", "reset_to_init", "termination_cause", "FootSensors", "obb_overlap",
