@@ -350,7 +350,7 @@ def test_preset_overrides_parse_types_and_reject_unknown_fields():
     assert get_preset("fast").init_std == 0.5  # the preset itself is untouched
     with pytest.raises(ValueError, match=r"^--ppo init_std: 'abc' is not a float$"):
         apply_overrides(p, ["init_std=abc"], "--ppo", "ppo")
-    with pytest.raises(ValueError, match=r"^unknown ppo field 'init_sd'; known: activation, clip_param, "):
+    with pytest.raises(ValueError, match=r"^--ppo init_sd=0.3: 'init_sd' is not a ppo field; known: activation, clip_param, "):
         apply_overrides(p, ["init_sd=0.3"], "--ppo", "ppo")
     with pytest.raises(ValueError, match=r"^--ppo num_mini_batches: 'eight' is not an int$"):
         apply_overrides(p, ["num_mini_batches=eight"], "--ppo", "ppo")
@@ -429,14 +429,14 @@ def test_command_line_overrides_resolve_onto_typed_fields(script_error):
     assert resolve("--preset", "fast", "--timestep", "0.001").env_cfg.decimation == 25
     assert resolve().preset_name == "paper" and resolve().env_cfg.timestep is None
     for argv, message in (
-            (("--reward", "w_foo=1"), "error: unknown reward field 'w_foo'; known: "),
+            (("--reward", "w_foo=1"), "error: --reward w_foo=1: 'w_foo' is not a reward field; known: "),
             (("--reward", "tracking=fast"), "error: --reward: unknown tracking function"),
             (("--ppo", "init_std=abc"), "error: --ppo init_std: 'abc' is not a float"),
             (("--env", "seed=3"), "error: --env seed: set it with --seed"),
             (("--env", "command_schedule=0,1"), "error: --env command_schedule: a tuple of tuples cannot be set"),
             (("--env", "variant=arms"), "error: --env: unknown variant 'arms'"),
             (("--timestep", "0.003"), "error: --timestep timestep 0.003 s must divide"),
-            (("--num-envs", "0"), "error: --num-envs must be >= 1, got 0"),
+            (("--num-envs", "0"), "error: --num-envs 0 is too small; it must be >= 1"),
             (("--preset", "fast", "--num-envs", "3"), "is not divisible by num_mini_batches")):
         err = script_error("train", "--task", "sym6", "--device", "cpu", *argv)
         assert message in err and len(err.strip().splitlines()) == 1, (argv, err)

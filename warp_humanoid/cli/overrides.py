@@ -4,7 +4,7 @@ The fields and their types come from ``dataclasses.fields`` and the class's anno
 field is settable from the command line without touching this module. Supported types: ``bool``
 (true/false/1/0), ``int``, ``float``, ``str``, ``tuple[T, ...]`` and ``tuple[T1, T2]`` of those
 (comma-separated), ``Optional[T]`` (``none`` for None). Every error is one line naming the flag,
-the field and what is allowed, e.g. ``unknown reward field 'w_foo'; known: ...`` or
+the field and what is allowed, e.g. ``--reward w_foo=1: 'w_foo' is not a reward field; known: ...`` or
 ``--ppo init_std: 'abc' is not a float``.
 """
 
@@ -98,7 +98,7 @@ def parse_overrides(cls: type, items: list[str], flag: str, what: str,
         if key in refused:
             raise ValueError(f"{flag} {key}: {refused[key]}")
         if key not in types_by_name:
-            raise ValueError(f"unknown {what} field {key!r}; known: {', '.join(known)}")
+            raise ValueError(f"{flag} {key}={text}: {key!r} is not a {what} field; known: {', '.join(known)}")
         try:
             values[key] = parse_value(text, types_by_name[key])
         except ValueError as e:

@@ -3,7 +3,7 @@
     python scripts/train.py --task wbc_varying                 # GPU: 'fast' preset
     python scripts/train.py --list-tasks
     python scripts/train.py --task sym6 --num-envs 8 --max-iterations 2 --device cpu --log-dir /tmp/run
-    python scripts/train.py --task sym6 --resume logs/sym6/<stamp>/model_100.pt
+    python scripts/train.py --task sym6 --resume logs/sym6/<stamp>        # its newest model_<it>.pt
     python scripts/train.py --task wbc_varying --init-from /tmp/wbc_init.pt   # from scripts/transplant.py
     torchrun --nproc_per_node=4 scripts/train.py --task wbc_varying --distributed   # 4 GPUs, docs/multi_gpu.md
     python scripts/train.py --task sym6 --ppo init_std=0.3 --reward w_orientation=-0.3 --env init_noise_hip=0.05
@@ -16,7 +16,17 @@ and the environment overrides it trains with (the fast recipe: 2.5 ms physics, t
 Checkpoints ``model_<it>.pt``, the resolved configuration ``config.json`` (``cli/run_config.py``:
 agent preset, env overrides, EnvConfig, RSL-RL train config) and the wall clock by phase
 ``timing.json`` are written to ``logs/<task>/<timestamp>/`` (or ``--log-dir``); TensorBoard:
-``tensorboard --logdir logs``.
+``tensorboard --logdir logs``. An existing ``--log-dir`` holding checkpoints or a ``config.json``
+is refused unless ``--overwrite`` (or it is the directory of the ``--resume`` checkpoint).
+
+``--resume CKPT|RUN_DIR`` continues a run (of a run directory: its newest ``model_<it>.pt``): it
+keeps the actor and critic weights, their observation normalisers, the optimizer state and the
+iteration count (the next iteration is the checkpoint's + 1), and writes the continued run to a new
+directory ``logs/<task>/<timestamp>/`` unless ``--log-dir`` names one (e.g. the original run
+directory). ``--init-from`` keeps only the weights.
+
+A refused input is one line ``error: ...`` and exit status 2 (``--debug`` shows its traceback);
+Warp's per-module load lines are hidden unless ``--verbose``.
 """
 
 from __future__ import annotations
@@ -34,6 +44,8 @@ T_START = time.monotonic()  # before torch's import, so the phases below add up 
 import torch
 
 T_TORCH = time.monotonic()  # torch's import is its own phase, to see its share of a GPU machine's slow start
+from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
+from warp_humanoid.cli.output import Progress, StepCounter, add_verbose_option, configure_warp_output
 from warp_humanoid.rl.presets import PRESETS
 
 
@@ -114,8 +126,13 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--device", help="'cpu', 'cuda' or 'cuda:N' (default: CUDA if available)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--log-dir", help="run directory (default: logs/<task>/<timestamp>)")
+    ap.add_argument("--overwrite", action="store_true",
+                    help="write into an existing --log-dir that holds checkpoints or a config.json")
     start = ap.add_mutually_exclusive_group()
-    start.add_argument("--resume", help="checkpoint to continue from (iteration count and optimizer state)")
+    start.add_argument("--resume", metavar="CKPT|RUN_DIR",
+                       help="continue a run from a checkpoint, or from the newest model_<it>.pt of a run directory: "
+                            "weights, normalisers, optimizer state and iteration count are kept; the continued run "
+                            "writes to a new logs/<task>/<timestamp>/ unless --log-dir")
     start.add_argument("--init-from", metavar="CKPT",
                        help="checkpoint whose actor and critic weights (normalisers included) start a new run: "
                             "fresh optimizer, iteration 0 (e.g. a legs policy widened by scripts/transplant.py)")
@@ -146,6 +163,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="data-parallel PPO under torchrun: one process per GPU (cuda:LOCAL_RANK, NCCL) or, with "
                          "--device cpu, per CPU process (gloo); --num-envs is per rank, seeds are seed + rank, "
                          "--timesteps counts all ranks; rank 0 writes the run directory (docs/multi_gpu.md)")
+    add_verbose_option(ap)
+    add_debug_option(ap)
     return ap.parse_args(argv)
 
 
@@ -190,6 +209,9 @@ def build_runner(run, env, ckpt: dict | None, args: argparse.Namespace, log_dir:
 
     runner = (DistributedRunner if args.distributed else Runner)(env, run.train_cfg, log_dir=str(log_dir),
                                                                   device=run.device)
+    logger = getattr(runner, "logger", None)
+    if logger is not None:  # rsl_rl stores the git diff of these; an installed package has none to store
+        logger.git_status_repos = [p for p in logger.git_status_repos if in_git_work_tree(p)]
     if args.resume:
         runner.load(args.resume, map_location=run.device)
         runner.current_learning_iteration += 1  # continue at the next iteration
@@ -200,6 +222,72 @@ def build_runner(run, env, ckpt: dict | None, args: argparse.Namespace, log_dir:
         if is_main:
             print(f"[train] action std x {args.action_std_scale}: now {', '.join(f'{v:.3f}' for v in std.tolist())}")
     return runner
+
+
+def in_git_work_tree(path: str) -> bool:
+    """True if ``path`` lies inside a git work tree (a parent holds ``.git``)."""
+    return any((p / ".git").exists() for p in Path(path).absolute().parents)
+
+
+def check_log_dir(args: argparse.Namespace, log_dir: Path) -> None:
+    """The run directory is creatable and does not hold another run's files, unless ``--overwrite``
+    or it is the directory of the ``--resume`` checkpoint (continuing in place)."""
+    from warp_humanoid.cli.validate import check_output_dir
+
+    resumes_here = args.resume is not None and Path(args.resume).absolute().parent == log_dir.absolute()
+    check_output_dir(log_dir, "--log-dir", args.overwrite or resumes_here, writes=("model_*.pt", "config.json"))
+
+
+def validate(args: argparse.Namespace, device: str, rank) -> tuple:
+    """Everything checked before the (slow) environment build: the task, the device, the numbers,
+    the run configuration, the checkpoint and the run directory. Returns (run, ckpt, log_dir)."""
+    from warp_humanoid.cli.run_config import resolve_run_config
+    from warp_humanoid.cli.validate import (check_at_least, check_device, check_task, config_dims,
+                                            resolve_checkpoint)
+    from warp_humanoid.rl.checkpoint import check_checkpoint_matches, read_checkpoint
+
+    check_task(args.task)
+    if args.device is not None and not args.distributed:
+        check_device(args.device)
+    for flag, value in (("--num-envs", args.num_envs), ("--max-iterations", args.max_iterations),
+                        ("--timesteps", args.timesteps)):
+        check_at_least(value, flag)
+    for flag in ("resume", "init_from"):
+        if getattr(args, flag) is not None:
+            setattr(args, flag, str(resolve_checkpoint(getattr(args, flag), "--" + flag.replace("_", "-"))))
+    with user_input():
+        run = resolve_run_config(args, device, rank.world_size, rank.rank)
+        check_checkpoint_options(args)
+    ckpt_path = args.resume or args.init_from
+    ckpt = None
+    if ckpt_path:
+        flag = "--resume" if args.resume else "--init-from"
+        with user_input(f"{flag}: "):
+            ckpt = read_checkpoint(ckpt_path)
+        with user_input(f"{flag}: ", f"; give a checkpoint of task {args.task!r}"):
+            check_checkpoint_matches(ckpt, ckpt_path, *config_dims(run.env_cfg), args.task)
+    log_dir = log_directory(run, args.log_dir)
+    if rank.is_main:
+        check_log_dir(args, log_dir)
+    return run, ckpt, log_dir
+
+
+class FirstCollection:
+    """Progress of the first collection of a training (compilation and first steps), which on the
+    CPU takes from seconds to minutes before rsl_rl prints its first iteration block."""
+
+    def __init__(self, env, steps: int) -> None:
+        self.progress = Progress("[train]", f"first collection ({steps} steps)")
+        self.counter = StepCounter(env, steps, "steps", on_total=self.done)
+        self.progress.detail = self.counter.detail
+        self.progress.__enter__()
+        self._open = True
+
+    def done(self) -> None:
+        if self._open:
+            self._open = False
+            self.counter.remove()
+            self.progress.__exit__(None, None, None)
 
 
 def describe(run, log_dir: Path) -> str:
@@ -238,48 +326,44 @@ def write_timing(clock: PhaseClock, log_dir: Path) -> None:
     (log_dir / "timing.json").write_text(json.dumps(clock.to_dict(), indent=2) + "\n")
 
 
+@tool_main
 def main(argv=None) -> int:
     args = parse_args(argv)
     clock = PhaseClock()
-    from warp_humanoid.cli.run_config import resolve_run_config
     from warp_humanoid.envs.make import build_env
-    from warp_humanoid.rl.checkpoint import check_checkpoint_matches, read_checkpoint
     from warp_humanoid.rl.distributed import RankInfo, bind_device, rank_device, rank_info
     clock.lap("imports")
 
+    configure_warp_output(args.verbose)
     if args.list_tasks:
         list_tasks()
         return 0
     if not args.task:
-        print("error: --task is required (see --list-tasks)", file=sys.stderr)
-        return 2
+        raise UserError("--task is required; name a registered task (see --list-tasks)")
     rank = rank_info() if args.distributed else RankInfo(1, 0, 0)
     device = (rank_device(args.device, rank) if args.distributed
               else args.device or ("cuda:0" if torch.cuda.is_available() else "cpu"))
     if args.distributed:
         bind_device(device)
-    try:  # everything before the (slow) env build
-        run = resolve_run_config(args, device, rank.world_size, rank.rank)
-        check_checkpoint_options(args)
-    except ValueError as e:
-        raise SystemExit(f"error: {e}")
-    ckpt_path = args.resume or args.init_from
-    ckpt = read_checkpoint(ckpt_path) if ckpt_path else None
+    run, ckpt, log_dir = validate(args, device, rank)
 
     torch.manual_seed(run.rank_seed)
     clock.lap("set-up")
-    env = build_env(run.env_cfg, device)
-    obs = env.get_observations()
+    with Progress("[train]", f"building the environment ({run.num_envs} worlds on {device})"):
+        env = build_env(run.env_cfg, device)
+        env.get_observations()
     clock.lap("environment")
-    if ckpt is not None:
-        check_checkpoint_matches(ckpt, ckpt_path, obs["policy"].shape[1], env.num_actions, args.task)
-    log_dir = log_directory(run, args.log_dir)
     if rank.is_main:
         write_config(run, log_dir)
     runner = build_runner(run, env, ckpt, args, log_dir, rank.is_main)
     if rank.is_main:
         print(describe(run, log_dir))
-    status = learn(runner, run, log_dir, clock, rank.is_main)
+    first = FirstCollection(env, run.train_cfg["num_steps_per_env"]) if rank.is_main else None
+    try:
+        status = learn(runner, run, log_dir, clock, rank.is_main)
+    finally:
+        if first is not None:
+            first.done()
     if rank.is_main:
         write_timing(clock, log_dir)
     return status
