@@ -1,8 +1,8 @@
 """Measure a policy with the paper's gait metrics and write them as JSON (and figures).
 
-    python scripts/evaluate.py --task sym6 --policy policies/sym6.onnx
+    python scripts/evaluate.py --task sym6 --policy policies/sym6/policy.onnx
     python scripts/evaluate.py --task sym6 --policy logs/sym6/<stamp>/model_99.pt --out m.json --plots figs/
-    python scripts/evaluate.py --task sym6 --policy policies/sym6.onnx --engine mujoco   # sim-to-sim check
+    python scripts/evaluate.py --task sym6 --policy policies/sym6/policy.onnx --engine mujoco   # sim-to-sim check
 
 Runs the policy deterministically (mean actions) for ``--duration`` simulated seconds (>= 20 s by
 default) in ``--num-envs`` worlds; metrics are computed in steady state (after 3 s), see
@@ -11,6 +11,8 @@ default) in ``--num-envs`` worlds; metrics are computed in steady state (after 3
 ``--num-envs`` independent instances one after the other, double precision, same metrics).
 Both engines also record every physics substep (``physics_rate`` in the JSON: limit hits of the
 unclamped PD torque, debounced touchdowns, aerial phase, loop residual; ``analysis/physics_rate.py``).
+Every input is checked before the environment is built; an existing ``--out`` file or PNGs in
+``--plots`` are replaced only with ``--overwrite``; a refusal is one line and exit status 2.
 """
 
 from __future__ import annotations
@@ -19,6 +21,10 @@ import argparse
 import json
 import sys
 from pathlib import Path
+
+from warp_humanoid.cli.errors import add_debug_option, tool_main
+from warp_humanoid.cli.output import Progress, add_verbose_option, configure_warp_output, rollout_progress
+from warp_humanoid.cli.validate import add_overwrite_option
 
 
 
@@ -37,9 +43,10 @@ def _course(ap, args) -> int:
         from warp_humanoid.deploy.policy_io import load_policy
         from warp_humanoid.envs.make import make_env
 
-        env = make_env(args.task, num_envs=args.num_envs, device=args.device, episode_length_s=COURSE_DURATION + 1.0,
-                       commands=None, command_schedule=course_schedule(), alt_command_schedules=())
-        act, _ = load_policy(args.policy, env, args.task)
+        with Progress("[evaluate]", "building the environment"):
+            env = make_env(args.task, num_envs=args.num_envs, device=args.device, episode_length_s=COURSE_DURATION + 1.0,
+                           commands=None, command_schedule=course_schedule(), alt_command_schedules=())
+            act, _ = load_policy(args.policy, env, args.task)
         rec = run_course_warp(env, act)
     metrics = course_metrics(rec)
     metrics["targets"], metrics["task"], metrics["engine"] = course_targets(metrics), args.task, args.engine
@@ -51,6 +58,24 @@ def _course(ap, args) -> int:
     return 0
 
 
+def validate(args) -> None:
+    """Every input, before any environment is built or rollout runs (UserError otherwise)."""
+    from warp_humanoid.cli.validate import (check_at_least, check_device, check_output_dir, check_output_file,
+                                            check_policy, check_positive, check_schedule, check_task)
+
+    check_task(args.task)
+    check_schedule(args.schedule)
+    check_at_least(args.num_envs, "--num-envs")
+    check_positive(args.duration, "--duration")
+    check_at_least(args.steady_after, "--steady-after", 0)
+    if args.engine == "warp" and args.device is not None:
+        check_device(args.device)
+    check_policy(args.policy, args.task, "--policy", onnx_only=args.engine == "mujoco")
+    check_output_file(args.out, "--out", args.overwrite)
+    check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
+
+
+@tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", required=True)
@@ -72,7 +97,12 @@ def main(argv=None) -> int:
                     "its robustness row")
     ap.add_argument("--robustness", action="store_true", help="run every test perturbation (a table)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the perturbations' draws (pushes, noise)")
+    add_overwrite_option(ap)
+    add_verbose_option(ap)
+    add_debug_option(ap)
     args = ap.parse_args(argv)
+    configure_warp_output(args.verbose)
+    validate(args)
 
     from warp_humanoid.analysis.metrics import gait_metrics, json_clean, segment_targets, targets_sym6
     from warp_humanoid.deploy.policy_io import policy_env
@@ -94,12 +124,15 @@ def main(argv=None) -> int:
         if not str(args.policy).endswith(".onnx"):
             ap.error("--engine mujoco runs exported .onnx policies")
         cfg = make_task_config(args.task, **schedule_overrides(args.schedule))
-        rollout = rollout_mujoco(args.policy, args.duration, args.num_envs, cfg.command_schedule, task=args.task,
-                                 physics_rate=True)
+        with Progress("[evaluate]", f"C MuJoCo rollout of {args.duration:g} s x {args.num_envs} instances"):
+            rollout = rollout_mujoco(args.policy, args.duration, args.num_envs, cfg.command_schedule, task=args.task,
+                                     physics_rate=True)
         reward_cfg = cfg.reward
     else:
-        env, act, _ = policy_env(args.task, args.policy, args.num_envs, args.duration, args.device, args.schedule)
-        rollout = record_rollout(env, act, args.duration, physics_rate=True)
+        with Progress("[evaluate]", "building the environment"):
+            env, act, _ = policy_env(args.task, args.policy, args.num_envs, args.duration, args.device, args.schedule)
+        with rollout_progress("[evaluate]", env, args.duration):
+            rollout = record_rollout(env, act, args.duration, physics_rate=True)
         reward_cfg = env.cfg.reward
     metrics = gait_metrics(rollout, reward_cfg, steady_after=args.steady_after)
     metrics["task"], metrics["policy"] = args.task, str(args.policy)

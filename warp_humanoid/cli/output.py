@@ -108,9 +108,11 @@ class StepCounter:
         env.step = counted
 
     def detail(self) -> str:
-        fmt = (lambda n: f"{n:.1f}") if self.scale != 1.0 else str
-        total = f"/{fmt(self.total * self.scale)}" if self.total else ""
-        return f"{fmt(self.count * self.scale)}{total} {self.unit}"
+        def fmt(n: int) -> str:
+            return f"{n * self.scale:.1f}" if self.scale != 1.0 else str(n)
+
+        total = f"/{fmt(self.total)}" if self.total else ""
+        return f"{fmt(self.count)}{total} {self.unit}"
 
     def remove(self) -> None:
         if "step" in vars(self.env):

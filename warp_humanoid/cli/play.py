@@ -1,13 +1,15 @@
 """Run a trained policy deterministically, print a gait summary, export, record a video.
 
-    python scripts/play.py --task wbc_varying --checkpoint policies/wbc_varying.onnx
-    python scripts/play.py --task sym6 --checkpoint logs/sym6/<stamp>/model_99.pt --export policies/sym6
-    python scripts/play.py --task sym6 --checkpoint policies/sym6.onnx --video sym6.mp4
+    python scripts/play.py --task wbc_varying --checkpoint policies/wbc_varying/policy.onnx
+    python scripts/play.py --task sym6 --checkpoint logs/sym6/<stamp>/model_99.pt --export /tmp/sym6_export
+    python scripts/play.py --task sym6 --checkpoint policies/sym6/policy.onnx --video sym6.mp4
     python scripts/play.py --task wbc_omni --checkpoint policies/wbc_omni/policy.onnx --drive keyboard
 
 ``--export DIR`` writes ``DIR/policy.onnx`` (dynamic batch, observation normaliser, deployment
 metadata) and ``DIR/policy.pt`` (TorchScript) from a ``.pt`` checkpoint, after checking that both
-reproduce the torch policy to 1e-5.
+reproduce the torch policy to 1e-5. Every input is checked before the environment is built;
+existing outputs (``--json``, ``--video``, the export's files, PNGs in ``--plots``) are replaced
+only with ``--overwrite``; a refusal is one line and exit status 2.
 """
 
 from __future__ import annotations
@@ -17,8 +19,34 @@ import json
 import sys
 from pathlib import Path
 
+from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main
+from warp_humanoid.cli.output import Progress, add_verbose_option, configure_warp_output, rollout_progress
+from warp_humanoid.cli.validate import add_overwrite_option
 
 
+
+def validate(args) -> None:
+    """Every input, before any environment is built or rollout runs (UserError otherwise)."""
+    from warp_humanoid.cli.validate import (check_at_least, check_device, check_output_dir, check_output_file,
+                                            check_policy, check_positive, check_schedule, check_task)
+
+    check_task(args.task)
+    check_schedule(args.schedule)
+    check_at_least(args.num_envs, "--num-envs")
+    check_positive(args.duration, "--duration")
+    if args.device is not None and not args.drive:
+        check_device(args.device)
+    policy = check_policy(args.checkpoint, args.task, "--checkpoint", onnx_only=bool(args.drive))
+    if args.export and policy.kind != "pt":
+        raise UserError(f"--export needs a .pt checkpoint, --checkpoint {args.checkpoint!r} is already an export; "
+                        "give a model_*.pt")
+    check_output_dir(args.export, "--export", args.overwrite, writes=("policy.onnx", "policy.pt"))
+    check_output_file(args.json, "--json", args.overwrite)
+    check_output_file(args.video, "--video", args.overwrite)
+    check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
+
+
+@tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", required=True)
@@ -35,7 +63,12 @@ def main(argv=None) -> int:
     ap.add_argument("--viewer", action="store_true", help="replay world 0 in the interactive MuJoCo viewer")
     ap.add_argument("--drive", choices=("keyboard", "course"), help="steering tasks, .onnx in C MuJoCo: drive "
                     "in real time by arrow keys / WASD (cli/drive.py), or run the scripted 30 s course")
+    add_overwrite_option(ap)
+    add_verbose_option(ap)
+    add_debug_option(ap)
     args = ap.parse_args(argv)
+    configure_warp_output(args.verbose)
+    validate(args)
     if args.drive:
         from warp_humanoid.cli import drive
 
@@ -54,16 +87,16 @@ def main(argv=None) -> int:
     from warp_humanoid.analysis.rollout import record_rollout
     from warp_humanoid.analysis.summary import print_summary
 
-    env, act, runner = policy_env(args.task, args.checkpoint, args.num_envs, args.duration, args.device,
-                                  args.schedule, min_episode_s=20.0)
+    with Progress("[play]", "building the environment"):
+        env, act, runner = policy_env(args.task, args.checkpoint, args.num_envs, args.duration, args.device,
+                                      args.schedule, min_episode_s=20.0)
     if args.export:
-        if runner is None:
-            raise SystemExit("error: --export needs a .pt checkpoint (the .onnx is already an export)")
         out = export_policy(runner, env, args.task, args.export)
         print(f"[play] exported {out['onnx']} and {out['torchscript']} (max |Δa| onnx {out['onnx_max_error']:.1e}, "
               f"torchscript {out['jit_max_error']:.1e})")
     frames = [] if (args.video or args.viewer) else None
-    rollout = record_rollout(env, act, args.duration, qpos_frames=frames)
+    with rollout_progress("[play]", env, args.duration):
+        rollout = record_rollout(env, act, args.duration, qpos_frames=frames)
     metrics = gait_metrics(rollout, env.cfg.reward, steady_after=min(3.0, args.duration / 2))
     print_summary(args.task, metrics)
     if args.json:

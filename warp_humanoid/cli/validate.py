@@ -117,11 +117,12 @@ def check_policy(path: str | os.PathLike, task: str, flag: str = "--policy", onn
     """``path`` is a readable ``model_*.pt`` checkpoint or ``.onnx`` export whose observation and
     action sizes (and, for an ONNX, model variant and clock) fit ``task``."""
     p = check_readable_file(path, flag, "policy file")
-    suffixes = (".onnx",) if onnx_only else POLICY_SUFFIXES
-    if p.suffix not in suffixes:
-        raise UserError(f"{flag} {str(p)!r} is neither " + " nor ".join(
-            {".pt": "a .pt checkpoint", ".onnx": "an .onnx export"}[s] for s in suffixes)
-            + "; give " + (" or ".join({".pt": "a model_*.pt", ".onnx": "a policy.onnx"}[s] for s in suffixes)))
+    if onnx_only and p.suffix != ".onnx":
+        raise UserError(f"{flag} {str(p)!r} is not an .onnx export, and C MuJoCo runs only exported policies; give "
+                        "a policy.onnx (play --export writes one)")
+    if p.suffix not in POLICY_SUFFIXES:
+        raise UserError(f"{flag} {str(p)!r} is neither a .pt checkpoint nor an .onnx export; give a model_*.pt "
+                        "or a policy.onnx")
     num_obs, num_actions = task_dims(task)
     if p.suffix == ".onnx":
         meta = onnx_metadata(p, flag)
