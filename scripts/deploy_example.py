@@ -29,10 +29,10 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-import onnxruntime as ort
 
+from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
 from warp_humanoid.deploy.sim2sim import (ModelIndex, actions_to_targets, build_observation, check_model_matches,
-                                          metadata_from_session, reset_to_init)
+                                          metadata_from_session, open_onnx_session, reset_to_init)
 from warp_humanoid.robot.kinematics import LegKinematics
 from warp_humanoid.robot.mjcf import load_model
 from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES
@@ -72,6 +72,7 @@ class SimulatedRobot:
         return self.d.qpos[self.passive_qadr[side]].copy()
 
 
+@tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", required=True, help="ONNX file exported by warp_humanoid")
@@ -80,12 +81,19 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the simulated robot's initial pose noise")
     ap.add_argument("--print-every", type=int, default=40)
     ap.add_argument("--check-imports", action="store_true", help="fail if warp or torch got imported")
+    add_debug_option(ap)
     args = ap.parse_args(argv)
     if args.steps < 1:
         ap.error("--steps must be >= 1")
+    if args.print_every < 1:
+        ap.error("--print-every must be >= 1")
+    if not args.policy.endswith(".onnx"):
+        raise UserError(f"--policy {args.policy!r} is not an .onnx file; give an exported policy.onnx")
 
-    session = ort.InferenceSession(args.policy, providers=["CPUExecutionProvider"])
-    meta = metadata_from_session(session)
+    with user_input("--policy: "):
+        session = open_onnx_session(args.policy)
+    with user_input(f"--policy {args.policy!r}: "):
+        meta = metadata_from_session(session)
     input_name = session.get_inputs()[0].name
     robot = SimulatedRobot(meta, args.seed)
     names = meta["motor_names"]

@@ -8,11 +8,14 @@ import argparse
 import sys
 
 from warp_humanoid.analysis.results_page import OUTPUT, ROOT, render_results
+from warp_humanoid.cli.errors import add_debug_option, tool_main
 
 
+@tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--check", action="store_true", help="exit 1 if the committed page differs")
+    add_debug_option(ap)
     args = ap.parse_args(argv)
     text = render_results(ROOT)
     path = ROOT / OUTPUT

@@ -38,6 +38,9 @@ import sys
 import time
 from pathlib import Path
 
+from warp_humanoid.cli.errors import add_debug_option, tool_main
+from warp_humanoid.cli.output import add_verbose_option
+
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -59,6 +62,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "actions (policy_* keys). Prefer a .pt: with an .onnx the CPU env.step ran 1.5x slower "
                          "(2-core CPU, 16 worlds), probably onnxruntime's worker threads competing for the cores")
     ap.add_argument("--json", action="store_true", help="print one JSON line per world count instead of a table")
+    add_verbose_option(ap)
+    add_debug_option(ap)
     args = ap.parse_args(argv)
     try:
         args.num_envs = [int(n) for n in str(args.num_envs).split(",")]
@@ -354,14 +359,17 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     return out
 
 
+@tool_main
 def main(argv=None) -> int:
     args = parse_args(argv)
-    import warp as wp
+    from warp_humanoid.cli.output import configure_warp_output
+    from warp_humanoid.cli.validate import check_device, check_policy, check_task
 
-    wp.config.log_level = wp.LOG_WARNING
-    from warp_humanoid.envs.make import resolve_device
-
-    device = resolve_device(args.device)
+    configure_warp_output(args.verbose)
+    check_task(args.task)
+    device = check_device(args.device)
+    if args.policy is not None:
+        check_policy(args.policy, args.task)
     if device.startswith("cuda"):
         wp.set_mempool_release_threshold(device, 0)  # freed worlds go back, so per-count memory deltas are real
     for n in args.num_envs:

@@ -22,6 +22,10 @@ import argparse
 import sys
 from pathlib import Path
 
+from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
+from warp_humanoid.cli.output import Progress, add_verbose_option, configure_warp_output
+from warp_humanoid.cli.validate import add_overwrite_option
+
 
 
 def parse_run(text: str) -> tuple[str, str, str, str | None]:
@@ -36,6 +40,7 @@ def parse_run(text: str) -> tuple[str, str, str, str | None]:
     return label, task, policy, schedule
 
 
+@tool_main
 def main(argv=None) -> int:
     from warp_humanoid.analysis.compare_plots import FIGURES
 
@@ -47,25 +52,38 @@ def main(argv=None) -> int:
     ap.add_argument("--num-envs", type=int, default=2, help="worlds per run (the longest-lived is drawn)")
     ap.add_argument("--device", default=None)
     ap.add_argument("--title", default="")
+    add_overwrite_option(ap)
+    add_verbose_option(ap)
+    add_debug_option(ap)
     args = ap.parse_args(argv)
+    configure_warp_output(args.verbose)
     try:
         runs = [parse_run(r) for r in args.run]
     except ValueError as e:
         ap.error(str(e))
     if len({r[0] for r in runs}) != len(runs):
         ap.error("every --run needs its own LABEL")
+    from warp_humanoid.cli.validate import (check_at_least, check_device, check_output_file, check_policy,
+                                            check_positive, check_schedule, check_task)
 
-    from warp_humanoid.envs.registry import task_spec
+    check_at_least(args.num_envs, "--num-envs")
+    check_positive(args.duration, "--duration")
+    if args.device is not None:
+        check_device(args.device)
+    for label, task, policy, schedule in runs:
+        check_task(task, f"--run {label}: task")
+        check_schedule(schedule, f"--run {label}: schedule")
+        check_policy(policy, task, f"--run {label}: policy")
+    check_output_file(args.out, "--out", args.overwrite)
+
     from warp_humanoid.deploy.policy_io import policy_env
     from warp_humanoid.analysis.rollout import record_rollout
 
     rollouts = {}
     for label, task, policy, schedule in runs:
-        task_spec(task)  # unknown task -> clear error
-        if not Path(policy).is_file():
-            ap.error(f"policy file {policy!r} of run {label!r} does not exist")
-        env, act, _ = policy_env(task, policy, args.num_envs, args.duration, args.device, schedule)
-        rollouts[label] = record_rollout(env, act, args.duration)
+        with Progress("[compare]", f"{label}: {args.duration:g} s of {task}"):
+            env, act, _ = policy_env(task, policy, args.num_envs, args.duration, args.device, schedule)
+            rollouts[label] = record_rollout(env, act, args.duration)
         print(f"[compare] {label}: {task} {policy}" + (f" on {schedule}" if schedule else ""))
     print(f"[compare] wrote {FIGURES[args.figure](rollouts, args.out, title=args.title)}")
     return 0

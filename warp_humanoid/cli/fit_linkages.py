@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from warp_humanoid.cli.errors import add_debug_option, tool_main
+
 from warp_humanoid.robot.kinematics_warp import wp_ankle_cos_npq, wp_ankle_motor_angle, wp_knee_motor_angle
 from warp_humanoid.robot.spec import LINKAGE_FIT_FILE, table4
 
@@ -163,11 +165,23 @@ def to_geometry(x: np.ndarray) -> dict:
             "ankle_upper": rod(x[6:14]), "ankle_lower": rod(x[14:22])}
 
 
-def main() -> int:
+@tool_main
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--check", action="store_true", help="report the committed fit; fail if refitting changes it")
-    ap.add_argument("--out", type=Path, default=LINKAGE_FIT_FILE)
-    args = ap.parse_args()
+    ap.add_argument("--out", type=Path, help="fit file to write (default: the committed one, rewritten); an "
+                    "existing other file is replaced only with --overwrite")
+    ap.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
+    add_debug_option(ap)
+    args = ap.parse_args(argv)
+    from warp_humanoid.cli.validate import check_output_file, check_readable_file
+
+    if args.check:
+        args.out = check_readable_file(args.out or LINKAGE_FIT_FILE, "--out", "fit file")
+    elif args.out is None:
+        args.out = LINKAGE_FIT_FILE  # the committed fit is this tool's to regenerate
+    else:
+        check_output_file(args.out, "--out", args.overwrite)
     wp.config.quiet = True
     wp.init()
     with wp.ScopedDevice("cpu"):

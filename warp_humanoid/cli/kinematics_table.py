@@ -13,6 +13,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from warp_humanoid.cli.errors import add_debug_option, tool_main
+
 from warp_humanoid.robot.kinematics import kinematics_table
 from warp_humanoid.robot.spec import table4
 
@@ -20,12 +22,14 @@ LABELS = {"knee_pitch": "Δβ knee pitch", "knee_motor": "Δα knee crank", "ank
           "ankle_roll": "Δφ ankle roll", "ankle_upper_motor": "Δα upper crank", "ankle_lower_motor": "Δα' lower crank"}
 
 
-def main() -> int:
+@tool_main
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--json", action="store_true", help="print JSON: {name: {initial, lower, upper}}")
     ap.add_argument("--side", choices=("r", "l"), default="r", help="leg (the paper tabulates the right one)")
     ap.add_argument("--compare", action="store_true", help="also print the paper's Table 4 and the differences")
-    args = ap.parse_args()
+    add_debug_option(ap)
+    args = ap.parse_args(argv)
     table = kinematics_table(side=args.side)
     if args.json:
         print(json.dumps(table, indent=2))

@@ -14,10 +14,14 @@ import argparse
 import sys
 from pathlib import Path
 
+from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
+from warp_humanoid.cli.validate import add_overwrite_option
+
 
 DEFAULT_TAGS = ("Train/mean_reward", "Train/mean_episode_length", "Episode_Reward/velocity_tracking")
 
 
+@tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--run", action="append", required=True, metavar="[LABEL=]DIR[,DIR2...]",
@@ -27,6 +31,8 @@ def main(argv=None) -> int:
     ap.add_argument("--title", default="")
     ap.add_argument("--smooth", type=int, default=1, help="moving-average window in iterations")
     ap.add_argument("--list-tags", action="store_true", help="print the scalar tags of the first run and exit")
+    add_overwrite_option(ap)
+    add_debug_option(ap)
     args = ap.parse_args(argv)
     from warp_humanoid.analysis.training_curves import load_curve, plot_curves, read_scalars
 
@@ -35,11 +41,18 @@ def main(argv=None) -> int:
         label, sep, path = item.partition("=")
         label, path = (label, path) if sep else (Path(item.split(",")[0]).name, item)
         runs.append((label, path.split(",")))
+        for d in path.split(","):
+            if not Path(d).is_dir():
+                raise UserError(f"--run {item!r}: {d!r} is not a directory; give a run directory of train "
+                                "(logs/<task>/<stamp>)")
     if args.list_tags:
         print("\n".join(sorted(read_scalars(runs[0][1][0]))))
         return 0
     if not args.out:
         ap.error("--out is required (or --list-tags)")
+    from warp_humanoid.cli.validate import check_output_file
+
+    check_output_file(args.out, "--out", args.overwrite)
     curves = [load_curve(path, tag, label) for label, path in runs for tag in (args.tag or DEFAULT_TAGS)]
     print(plot_curves(curves, args.out, args.title, args.smooth))
     return 0

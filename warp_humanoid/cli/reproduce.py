@@ -16,19 +16,18 @@ of them (``wbc_varying_a``..``d``).
 from __future__ import annotations
 
 import argparse
-import re
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main
+from warp_humanoid.cli.validate import newest_checkpoint
 
 
-def latest_checkpoint(run_dir: Path) -> Path | None:
-    """The ``model_<it>.pt`` with the highest iteration in ``run_dir`` (None if there is none)."""
-    found = [(int(m.group(1)), p) for p in run_dir.glob("model_*.pt") if (m := re.fullmatch(r"model_(\d+)\.pt", p.name))]
-    return max(found)[1] if found else None
+
+latest_checkpoint = newest_checkpoint
 
 
 def train_for(cmd: list[str], seconds: float | None) -> int:
@@ -45,6 +44,7 @@ def train_for(cmd: list[str], seconds: float | None) -> int:
         raise
 
 
+@tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", required=True)
@@ -63,13 +63,23 @@ def main(argv=None) -> int:
     ap.add_argument("--eval-envs", type=int, default=16)
     ap.add_argument("--eval-duration", type=float, default=20.0, help="simulated seconds of each evaluation")
     ap.add_argument("--skip-train", action="store_true", help="only export and evaluate the newest checkpoint")
+    add_debug_option(ap)
     args = ap.parse_args(argv)
     if args.minutes is not None and args.minutes <= 0:
         ap.error("--minutes must be > 0")
 
-    from warp_humanoid.envs.registry import schedule_tasks, task_spec
+    from warp_humanoid.cli.validate import check_at_least, check_device, check_output_dir, check_positive, check_task
+    from warp_humanoid.envs.registry import schedule_tasks
 
-    task_spec(args.task)  # unknown task -> clear error listing the known ones
+    check_task(args.task)
+    for flag, value in (("--num-envs", args.num_envs), ("--eval-envs", args.eval_envs),
+                        ("--max-iterations", args.max_iterations)):
+        check_at_least(value, flag)
+    check_positive(args.eval_duration, "--eval-duration")
+    if args.device is not None:
+        check_device(args.device)
+    check_output_dir(args.run_dir, "--run-dir", overwrite=True)
+    check_output_dir(args.out, "--out", overwrite=True)  # reproduce replaces its own export and evaluation
     run_dir = Path(args.run_dir or Path("logs") / args.task / "reproduce")
     out = Path(args.out or Path("policies") / args.task)
     py = sys.executable
@@ -101,9 +111,10 @@ def main(argv=None) -> int:
 
     ckpt = latest_checkpoint(run_dir)
     if ckpt is None:
-        raise SystemExit(f"error: no model_*.pt in {run_dir}; train first (without --skip-train)")
+        raise UserError(f"--run-dir {str(run_dir)!r} holds no model_*.pt; train first (without --skip-train)")
     out.mkdir(parents=True, exist_ok=True)
-    run = lambda tool, *a: subprocess.run([py, "-m", f"warp_humanoid.cli.{tool}", *a, *dev], check=True)  # noqa: E731
+    run = lambda tool, *a: subprocess.run([py, "-m", f"warp_humanoid.cli.{tool}", *a, *dev, "--overwrite"],  # noqa: E731
+                                          check=True)
     run("play", "--task", args.task, "--checkpoint", str(ckpt), "--num-envs", "2", "--duration", "2",
         "--export", str(out))
     onnx = str(out / "policy.onnx")

@@ -28,6 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
+from warp_humanoid.cli.errors import add_debug_option, tool_main
+from warp_humanoid.cli.output import add_verbose_option, configure_warp_output
+
 
 def _pitch(quat: np.ndarray) -> float:
     w, x, y, z = quat
@@ -104,11 +107,14 @@ def env_checks(dt: float, device: str, num_envs: int = 64, steps: int = 40) -> d
     return {"decimation": overrides["decimation"], "env_gap_mm": 1e3 * worst, "env_nonfinite": nonfinite}
 
 
+@tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--timesteps", default="0.001,0.0025,0.005", help="comma-separated physics steps [s]")
     ap.add_argument("--device", default="cpu", help="device of the Warp environment check")
     ap.add_argument("--json", action="store_true")
+    add_verbose_option(ap)
+    add_debug_option(ap)
     args = ap.parse_args(argv)
     try:
         dts = [float(x) for x in args.timesteps.split(",")]
@@ -123,7 +129,11 @@ def main(argv=None) -> int:
             ap.error(str(e))
     import warp as wp
 
+    from warp_humanoid.cli.validate import check_device
+
+    check_device(args.device)
     wp.config.quiet = True
+    configure_warp_output(args.verbose)
     rows, ref = [], None
     for dt in sorted(dts):
         row = {"timestep_s": dt, **c_mujoco_checks(dt), **env_checks(dt, args.device)}

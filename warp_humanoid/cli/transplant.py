@@ -20,6 +20,9 @@ from pathlib import Path
 
 import torch
 
+from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
+from warp_humanoid.cli.validate import add_overwrite_option
+
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -29,21 +32,28 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--legs-task", default="sym6", help="task the checkpoint was trained on (default: sym6)")
     ap.add_argument("--wbc-task", default="wbc_varying", help="wbc task to warm-start (default: wbc_varying)")
     ap.add_argument("--out", required=True, help="output checkpoint path")
+    add_overwrite_option(ap)
+    add_debug_option(ap)
     return ap.parse_args(argv)
 
 
+@tool_main
 def main(argv=None) -> int:
     args = parse_args(argv)
+    from warp_humanoid.cli.validate import check_output_file, check_readable_file, check_task
+
+    check_task(args.legs_task, "--legs-task")
+    check_task(args.wbc_task, "--wbc-task")
+    check_readable_file(args.src, "--from", "checkpoint")
+    check_output_file(args.out, "--out", args.overwrite)
     from warp_humanoid.rl.checkpoint import checkpoint_dims, read_checkpoint
     from warp_humanoid.rl.transplant import legs_to_wbc_checkpoint, wbc_to_legs_checkpoint
 
-    try:
+    with user_input("--from: "):
         if args.to_legs:
             out = wbc_to_legs_checkpoint(read_checkpoint(args.src), args.wbc_task, args.legs_task)
         else:
             out = legs_to_wbc_checkpoint(read_checkpoint(args.src), args.legs_task, args.wbc_task)
-    except (ValueError, FileNotFoundError) as e:
-        raise SystemExit(f"error: {e}")
     path = Path(args.out)
     path.parent.mkdir(parents=True, exist_ok=True)
     torch.save(out, path)
