@@ -33,16 +33,15 @@ def script():
 @pytest.fixture
 def script_error(script, capsys):
     """``script_error(name, *argv)``: the tool's main, in this process, on arguments
-    it must refuse: it exits with a non-zero status; returns the error text (the exit message, or
-    what argparse wrote to stderr)."""
+    it must refuse: it exits with status 2 (warp_humanoid.cli.errors: a user error, or argparse's
+    usage error); returns what it wrote to stderr."""
 
     def refuse(name: str, *argv) -> str:
         capsys.readouterr()
         with pytest.raises(SystemExit) as exit_:
             script(name).main([str(a) for a in argv])
-        assert exit_.value.code not in (0, None)
-        message = exit_.value.code if isinstance(exit_.value.code, str) else ""
-        return message + capsys.readouterr().err
+        assert exit_.value.code == 2, exit_.value.code
+        return capsys.readouterr().err
 
     return refuse
 
