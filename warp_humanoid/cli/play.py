@@ -3,7 +3,8 @@
     python scripts/play.py --task wbc_varying --checkpoint policies/wbc_varying/policy.onnx
     python scripts/play.py --task sym6 --checkpoint logs/sym6/<stamp>/model_99.pt --export /tmp/sym6_export
     python scripts/play.py --task sym6 --checkpoint policies/sym6/policy.onnx --video sym6.mp4
-    python scripts/play.py --task wbc_omni --checkpoint policies/wbc_omni/policy.onnx --drive keyboard
+    python scripts/play.py --task wbc_omni --checkpoint logs/wbc_omni/<stamp>/model_<it>.pt --export /tmp/wbc_omni
+    python scripts/play.py --task wbc_omni --checkpoint /tmp/wbc_omni/policy.onnx --drive keyboard
 
 ``--export DIR`` writes ``DIR/policy.onnx`` (dynamic batch, observation normaliser, deployment
 metadata) and ``DIR/policy.pt`` (TorchScript) from a ``.pt`` checkpoint, after checking that both

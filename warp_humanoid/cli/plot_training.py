@@ -1,8 +1,8 @@
 """Plot training curves of one or more runs from their TensorBoard logs (Figs. 11, 24, 25).
 
-    python scripts/plot_training.py --run clock=logs/sym6/A --run clock=logs/sym6/B \\
-        --run no-clock=logs/sym6_noclock/C --out docs/figures/fig11.png
-    python scripts/plot_training.py --run logs/sym6/A --list-tags
+    python scripts/plot_training.py --run clock=logs/sym6/<stamp_a> --run clock=logs/sym6/<stamp_b> \\
+        --run no-clock=logs/sym6_noclock/<stamp_c> --out /tmp/fig11.png
+    python scripts/plot_training.py --run logs/sym6/<stamp_a> --list-tags
 
 ``LABEL=DIR`` groups runs: runs with the same label (seeds) are drawn as mean and min-max band.
 ``DIR,DIR2`` is one run in segments, DIR2 resumed from DIR's last checkpoint (``train.py --resume``).

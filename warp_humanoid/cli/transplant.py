@@ -1,7 +1,7 @@
 """Widen a ``legs`` checkpoint (12 motors) into a warm start for a ``wbc`` task (14 motors), or
 (``--to-legs``) narrow a ``wbc`` checkpoint into a warm start for a ``legs`` task.
 
-    python scripts/transplant.py --from runs/2026-12-13_cpu/sym6_absmod_1ms/model_966.pt \\
+    python scripts/transplant.py --from logs/sym6/<stamp>/model_<it>.pt \\
         --legs-task sym6 --wbc-task wbc_varying --out /tmp/wbc_init.pt
     python scripts/train.py --task wbc_varying --init-from /tmp/wbc_init.pt
     python scripts/transplant.py --to-legs --from WBC6_CKPT --wbc-task wbc6 --legs-task sym6 --out /tmp/sym6_init.pt
