@@ -75,7 +75,7 @@ def test_a_multi_schedule_task_is_measured_on_each_of_its_schedules(script_error
     assert names == tuple(f"wbc_varying_{x}" for x in "abcd") and schedule_tasks("sym6") == ()
     assert {make_task_config(n).command_schedule for n in names} == set(make_task_config("wbc_varying")
                                                                         .command_schedules)
-    err = script_error("evaluate", "--task", "wbc_varying", "--policy", "none.onnx")
+    err = script_error("evaluate", "--task", "wbc_varying", "--policy", ROOT / "policies/wbc_varying/policy.onnx")
     assert "pass --schedule, one of wbc_varying_a, wbc_varying_b" in err
 
 
