@@ -14,10 +14,12 @@ segments of a few seconds:
 * ``wbc_varying`` (beyond the paper): one policy; each episode draws one of the schedules a-d
 * ``wbc_omni``, ``legs_omni`` (beyond the paper, Sect. 6): steerable; each world draws (v_x, v_y,
   yaw rate) commands on the device and resamples them during the episode (``envs/commands.py``)
+* ``wbc_varying_robust``, ``sym6_robust`` (beyond the paper, Sect. 6): the nominal task plus domain
+  randomization, noise, latency and pushes, with a policy observing only IMU and encoders
 """
 
 from __future__ import annotations
 
-from .scenarios import SCENARIOS, STEERING_SCENARIOS, TERMINATION_REWARD, Scenario, register_all
+from .scenarios import ROBUST_SCENARIOS, SCENARIOS, STEERING_SCENARIOS, TERMINATION_REWARD, Scenario, register_all
 
-__all__ = ["SCENARIOS", "STEERING_SCENARIOS", "TERMINATION_REWARD", "Scenario", "register_all"]
+__all__ = ["SCENARIOS", "STEERING_SCENARIOS", "ROBUST_SCENARIOS", "TERMINATION_REWARD", "Scenario", "register_all"]

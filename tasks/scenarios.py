@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Callable, Optional
 
 if TYPE_CHECKING:  # imported where used: ``import warp_humanoid`` imports this table, so no import back at load
@@ -50,6 +50,9 @@ class Scenario:
     """Omnidirectional: the command generator (``envs/commands.py``, default ranges), the "omni"
     observation and the yaw-free "heading" geometry; ``schedule`` is then only the default of
     evaluations (empty: the scripted course, ``commands.COURSE``)."""
+    robust: bool = False
+    """Domain randomization, sensor noise, latency and pushes at the training ranges
+    (``envs/randomization.RandomizationConfig()``) and the "sensor" observation."""
 
     def env_config(self) -> EnvConfig:
         """A fresh EnvConfig of this row, with ``TERMINATION_REWARD`` under its reward overrides."""
@@ -63,6 +66,10 @@ class Scenario:
 
             steer = {"commands": CommandConfig(), "observation": "omni", "geometry": "heading"}
             schedule = schedule or course_schedule()
+        if self.robust:
+            from warp_humanoid.envs.randomization import RandomizationConfig
+
+            steer = {**steer, "randomization": RandomizationConfig(), "observation": "sensor"}
         return EnvConfig(variant=self.variant, clock=self.clock, command_schedule=schedule,
                          alt_command_schedules=self.alt_schedules,
                          reward=RewardConfig(tracking=self.tracking, **reward), **steer)
@@ -114,9 +121,22 @@ with a drawn (v_x, v_y, yaw rate) command; v_x tracks with absmod as ``wbc_varyi
 range reaches 10 km/h, Sect. 5.3), v_y and the yaw rate with exp(-2 e^2)."""
 
 
+def _robust(name: str) -> Scenario:
+    base = next(s for s in SCENARIOS if s.name == name)
+    return replace(base, name=f"{name}_robust", paper="beyond the paper (Sect. 6 future work)", robust=True,
+                   description=f"{name} with domain randomization, noise, latency, pushes; sensor-only observation")
+
+
+ROBUST_SCENARIOS: tuple[Scenario, ...] = (_robust("wbc_varying"), _robust("sym6"))
+"""Robust tasks (Sect. 6): the commands and reward of their nominal task, plus randomization of
+friction, masses, pelvis COM, armature, damping, PD gains, torque limits, encoder offsets,
+0-20 ms actuation latency, pelvis pushes and sensor noise (``envs/randomization.py``), and a
+policy that observes only what an IMU and the joint encoders measure ("sensor" observation)."""
+
+
 def register_all() -> None:
-    """Register every scenario of ``SCENARIOS`` and ``STEERING_SCENARIOS`` (idempotent)."""
+    """Register every scenario of ``SCENARIOS``, ``STEERING_SCENARIOS`` and ``ROBUST_SCENARIOS`` (idempotent)."""
     from warp_humanoid.envs.registry import register_task
 
-    for s in SCENARIOS + STEERING_SCENARIOS:
+    for s in SCENARIOS + STEERING_SCENARIOS + ROBUST_SCENARIOS:
         register_task(s.name, s.env_config, f"{s.description} [{s.paper}]", agent=s.agent, overwrite=True)

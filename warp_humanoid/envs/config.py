@@ -41,8 +41,10 @@ class EnvConfig:
     clock: bool = True
     """Include the clock phases cos(2 pi t/T), sin(2 pi t/T) in the observation (T = reward.period)."""
     observation: str = "paper"
-    """Policy observation entries (``observation_layout.OBSERVATIONS``): "paper" (Table 1) or
-    "omni" (projected gravity, heading-frame velocity, the (v_x, v_y, yaw rate) command)."""
+    """Policy observation entries (``observation_layout.OBSERVATIONS``): "paper" (Table 1),
+    "omni" (projected gravity, heading-frame velocity, the (v_x, v_y, yaw rate) command) or
+    "sensor" (IMU and encoders only; the critic gets the true pelvis state and the drawn
+    randomization parameters)."""
     geometry: str = "paper"
     """"paper": world-frame v_x, Cardan X1Y2Z3 angles and the |y| corridor (Sects. 3.4-3.5).
     "heading" (yaw-free, for steering): velocities in the heading frame, tilt = roll / pitch of
@@ -90,7 +92,8 @@ class EnvConfig:
     measured on this project's 2-core CI machine). False runs every launch eagerly."""
     parallel_compile: bool = False
     """CUDA only: with an empty Warp kernel cache, compile the modules this environment launches
-    in parallel worker processes before building it (``envs/precompile.py``), instead of one
+    in parallel worker processes before building it (``envs/precompile.py``, run by ``make_env`` /
+    ``build_env``), instead of one
     after another at their first launches. Does nothing once they are cached, or on a CPU.
     Off by default until it has run on a GPU (checked on the CPU device only; the threaded
     preload before it broke the CUDA-graph capture the first time it ran on a GPU)."""

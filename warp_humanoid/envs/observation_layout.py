@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Literal, Mapping, Sequence
 
+from warp_humanoid.envs.randomization import PRIVILEGED
 from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES
 
 PER_MOTOR = "per_motor"
@@ -65,10 +66,14 @@ class ObsEntry:
     """Present only when the task observes the clock (``EnvConfig.clock``)."""
     joints: tuple[str, ...] = ()
     """Joint names of the columns of a fixed-size ``twin_joints`` entry."""
+    optional: bool = False
+    """Critic-only entry present only in the observations that ask for it (:data:`CRITIC_EXTRAS`)."""
 
     def __post_init__(self) -> None:
         if self.group not in GROUPS:
             raise ValueError(f"entry {self.name!r}: unknown group {self.group!r}; allowed: {', '.join(GROUPS)}")
+        if self.optional and self.group != "critic":
+            raise ValueError(f"entry {self.name!r}: only critic-only entries can be optional")
         if self.size != PER_MOTOR and not (isinstance(self.size, int) and self.size >= 1):
             raise ValueError(f"entry {self.name!r}: size must be an int >= 1 or {PER_MOTOR!r}, got {self.size!r}")
         if self.mirror.kind == "twin_joints" and self.size != PER_MOTOR and len(self.joints) != self.size:
@@ -123,6 +128,19 @@ ENTRIES: tuple[ObsEntry, ...] = (
     ObsEntry("passive_q", 6, "rad", "joint; left then right",
              "privileged: passive joint angles of the four-bar linkages", Mirror("twin_joints"), "critic",
              joints=tuple(f"{s}_{j}" for s in SIDES for j in PASSIVE_JOINTS)),
+    ObsEntry("true_y", 1, "m", "world", "privileged: the pelvis lateral displacement the sensor policy does not see",
+             _sign(-1.0), "critic", optional=True),
+    ObsEntry("true_dz", 1, "m", "world", "privileged: the pelvis height change the sensor policy does not see",
+             _sign(1.0), "critic", optional=True),
+    ObsEntry("true_euler", 3, "rad", "pelvis to world, Cardan X1Y2Z3 (roll, pitch, yaw)",
+             "privileged: the pelvis orientation with its yaw", _sign(-1.0, 1.0, -1.0), "critic", optional=True),
+    ObsEntry("true_lin_vel", 3, "m/s", "world (free-joint qvel[0:3])",
+             "privileged: the pelvis linear velocity, which no sensor measures", _sign(1.0, -1.0, 1.0), "critic",
+             optional=True),
+    ObsEntry("randomization", len(PRIVILEGED), "SI (randomization.PRIVILEGED)", "pelvis frame for the COM offset",
+             "privileged: the world's drawn model parameters (written by envs/randomizer.py; zero without "
+             "randomization)", _sign(*(-1.0 if n == "com_offset_y" else 1.0 for n in PRIVILEGED)), "critic",
+             optional=True),
 )
 """Every observation entry, in row order: the policy group, then the critic-only ones. A task's
 ``observation`` (:data:`OBSERVATIONS`) selects which policy entries its rows hold."""
@@ -132,10 +150,21 @@ POLICY_ENTRIES = tuple(e.name for e in ENTRIES if e.group == "policy")
 OBSERVATIONS: dict[str, tuple[str, ...]] = {
     "paper": ("y", "dz", "euler", "lin_vel", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd"),
     "omni": ("gravity", "lin_vel_heading", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "command"),
+    "sensor": ("gravity", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd"),
 }
 """Policy entries of each named observation (``EnvConfig.observation``), placed in ``ENTRIES`` order.
 ``paper``: Table 1. ``omni``: heading-free, for steering: the tilt as projected gravity, the
-velocity in the heading frame and the (v_x, v_y, yaw rate) command; no world y, dz or yaw."""
+velocity in the heading frame and the (v_x, v_y, yaw rate) command; no world y, dz or yaw.
+``sensor``: what an IMU (projected gravity, gyro) and the motor encoders measure, the previous
+actions, the clock and the v_x command; no world y, dz, linear velocity or Euler angles (Sect. 6:
+observations a real robot can measure)."""
+CRITIC_EXTRAS: dict[str, tuple[str, ...]] = {
+    "paper": (),
+    "omni": (),
+    "sensor": ("true_y", "true_dz", "true_euler", "true_lin_vel", "randomization"),
+}
+"""Optional critic-only entries of each named observation: the sensor observation's critic gets
+the true pelvis state its policy lacks and the drawn model parameters."""
 CRITIC_COPY = "policy"
 """Name of the critic row's leading block, a copy of the policy observation."""
 
@@ -258,8 +287,9 @@ def _place(entries: Sequence[ObsEntry], start: int, motors: tuple[str, ...]) -> 
 
 @lru_cache(maxsize=None)
 def _layout(motors: tuple[str, ...], clock: bool, observation: str) -> ObservationLayout:
-    names = OBSERVATIONS[observation]
-    chosen = [e for e in ENTRIES if (clock or not e.clock_only) and (e.group == "critic" or e.name in names)]
+    names = OBSERVATIONS[observation] + CRITIC_EXTRAS[observation]
+    chosen = [e for e in ENTRIES if (clock or not e.clock_only)
+              and (e.name in names or (e.group == "critic" and not e.optional))]
     policy = _place([e for e in chosen if e.group == "policy"], 0, motors)
     critic = _place([e for e in chosen if e.group == "critic"], policy[-1].stop, motors)
     return ObservationLayout(motors, clock, observation, policy, critic)
@@ -311,5 +341,6 @@ def _placeholder_motors(num_motors: int) -> tuple[str, ...]:
     return tuple(f"motor{i}" for i in range(num_motors))
 
 
-__all__ = ["PER_MOTOR", "Mirror", "ObsEntry", "ENTRIES", "ENTRY", "POLICY_ENTRIES", "OBSERVATIONS", "Block",
+__all__ = ["PER_MOTOR", "Mirror", "ObsEntry", "ENTRIES", "ENTRY", "POLICY_ENTRIES", "OBSERVATIONS", "CRITIC_EXTRAS",
+           "Block",
            "ObservationLayout", "check_observation", "observation_layout", "observation_of_metadata", "policy_layout", "critic_layout", "twin"]

@@ -65,12 +65,19 @@ class ObsParams:
     o_foot_vel: int
     o_foot_height: int
     o_passive_q: int
+    o_true_y: int         # critic row, the sensor observation's privileged pelvis state (-1: absent)
+    o_true_dz: int
+    o_true_euler: int
+    o_true_lin_vel: int
     n_critic: int
 
 
 OFFSET_ENTRIES = ("y", "dz", "euler", "lin_vel", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd",
-                  "gravity", "lin_vel_heading", "command", "foot_force", "foot_vel", "foot_height", "passive_q")
+                  "gravity", "lin_vel_heading", "command", "foot_force", "foot_vel", "foot_height", "passive_q",
+                  "true_y", "true_dz", "true_euler", "true_lin_vel")
 """The entries whose offsets ``ObsParams`` carries (``o_<name>``): what the kernel knows how to compute."""
+WRITTEN_ELSEWHERE = ("randomization",)
+"""Critic entries another kernel writes (``envs/randomizer.py``: the drawn model parameters)."""
 ALWAYS_WRITTEN = ("motor_q", "motor_qd", "prev_actions", "foot_force", "foot_vel", "foot_height", "passive_q")
 """Entries the kernel writes unconditionally: every observation must hold them."""
 
@@ -80,7 +87,7 @@ def obs_params(layout: ObservationLayout, limits: TerminationLimits) -> ObsParam
     termination ``limits`` filled in; the caller sets the model addresses, timing, clock,
     geometry and command-source fields."""
     names = {b.name for b in layout.policy + layout.critic}
-    unknown, missing = names - set(OFFSET_ENTRIES), set(ALWAYS_WRITTEN) - names
+    unknown, missing = names - set(OFFSET_ENTRIES) - set(WRITTEN_ELSEWHERE), set(ALWAYS_WRITTEN) - names
     if unknown or missing:
         raise ValueError(f"the observation layout's entries {sorted(names)} do not fit the kernel: it cannot write "
                          f"{sorted(unknown)} and always writes {sorted(missing)}")
@@ -92,7 +99,8 @@ def obs_params(layout: ObservationLayout, limits: TerminationLimits) -> ObsParam
     for name in OFFSET_ENTRIES:
         setattr(p, "o_" + name, -1)
     for b in layout.policy + layout.critic:
-        setattr(p, "o_" + b.name, b.start)
+        if b.name not in WRITTEN_ELSEWHERE:
+            setattr(p, "o_" + b.name, b.start)
     p.n_policy = layout.num_policy
     p.n_critic = layout.num_critic
     return p
@@ -229,7 +237,8 @@ def observe_kernel(
     reset_mask: wp.array(dtype=wp.bool),
 ):
     """One world: the policy row (Table 1 or the task's observation), privileged critic row
-    (columns at the layout's offsets in ``p``), the reward inputs (``vel_out``: v_x, v_y and the
+    (columns at the layout's offsets in ``p``; the sensor observation's ``true_*`` entries are the
+    paper's y, dz, Cardan angles and world velocity), the reward inputs (``vel_out``: v_x, v_y and the
     world-z yaw rate, heading frame in the "heading" geometry; ``cmd_out``: the command) and,
     if ``update_done``, the Sect. 3.5 terminations and the reset mask. Worlds with mask False are
     left untouched (the post-reset pass recomputes only the reset worlds)."""
@@ -268,6 +277,16 @@ def observe_kernel(
         obs_policy[w, p.o_y] = y
     if p.o_dz >= 0:
         obs_policy[w, p.o_dz] = dz
+    if p.o_true_y >= 0:
+        obs_critic[w, p.o_true_y] = y
+    if p.o_true_dz >= 0:
+        obs_critic[w, p.o_true_dz] = dz
+    if p.o_true_lin_vel >= 0:
+        for i in range(3):
+            obs_critic[w, p.o_true_lin_vel + i] = qvel[w, d0 + i]
+    if p.o_true_euler >= 0:
+        for i in range(3):
+            obs_critic[w, p.o_true_euler + i] = e[i]
     if p.heading_geom != 0:
         e = wp.vec3(h[0], h[1], 0.0)
         y = 0.0
