@@ -26,9 +26,11 @@ TABLE_2 = {  # Table 2 of the paper, row order and weights w_k
 def test_declaration_is_table_2_then_the_environment_terms():
     assert [(t.name, t.weight) for t in REWARD_TERMS[:11]] == list(TABLE_2.items())
     assert all(t.applied_in == REWARD_KERNEL and t.paper.startswith("Table 2") for t in REWARD_TERMS[:11])
-    assert [(t.name, t.weight, t.applied_in) for t in REWARD_TERMS[11:]] == [
-        ("termination", 0.0, ENV_STEP), ("leg_overlap", 0.0, ENV_STEP)]
-    assert TERM_NAMES == tuple(TABLE_2) and STEP_TERM_NAMES == ("termination", "leg_overlap")
+    beyond = ("vy_tracking", "yaw_rate_tracking", "torque_limit", "stance_liftoff", "orientation_speed")
+    assert [(t.name, t.weight, t.applied_in, t.optional) for t in REWARD_TERMS[11:]] == [
+        *((n, 0.0, REWARD_KERNEL, True) for n in beyond), ("termination", 0.0, ENV_STEP, False),
+        ("leg_overlap", 0.0, ENV_STEP, False)]
+    assert TERM_NAMES == (*TABLE_2, *beyond) and STEP_TERM_NAMES == ("termination", "leg_overlap")
     assert all(t.unit and t.description and t.paper for t in REWARD_TERMS)
 
 
@@ -39,7 +41,7 @@ def test_config_weight_fields_are_the_declaration():
     assert all(f.metadata["doc"] for f in weights)
     assert [f.name for f in dataclasses.fields(RewardConfig)][:len(REWARD_TERMS)] == [f.name for f in weights]
     cfg = RewardConfig(w_orientation=-0.5)
-    assert cfg.weights() == tuple(-0.5 if n == "orientation" else TABLE_2[n] for n in TERM_NAMES)
+    assert cfg.weights() == tuple(-0.5 if n == "orientation" else TABLE_2.get(n, 0.0) for n in TERM_NAMES)
     assert cfg.weights(STEP_TERM_NAMES) == (0.0, 0.0) and cfg.weight("orientation") == -0.5
     assert RewardConfig.term("wbc").paper == "Table 2, Sect. 3.4.4, Eq. (12)"
     with pytest.raises(ValueError, match="unknown reward term 'foo'; known: velocity_tracking"):
@@ -72,22 +74,30 @@ def test_each_weight_scales_its_own_column():
     """Scaling w_k by 2^(k+1) scales column k of RewardComputer.terms by exactly that factor."""
     import warp as wp
 
-    from warp_humanoid.envs.rewards import RewardComputer, RewardInputs
+    from mujoco_warp._src.types import vec10
+
+    from warp_humanoid.envs.rewards import RewardComputer, RewardInputs, ServoInputs
 
     n, m = 8, 14
     rng = np.random.default_rng(0)
-    base = RewardConfig(symmetry_activation_periods=0)
+    optional = {t.field_name: 0.1 for t in REWARD_TERMS if t.optional and t.applied_in == REWARD_KERNEL}
+    base = RewardConfig(symmetry_activation_periods=0, **optional)
     scaled = dataclasses.replace(base, **{f"w_{k}": base.weight(k) * 2.0 ** (i + 1) for i, k in enumerate(TERM_NAMES)})
     arr = lambda *s: wp.array(rng.normal(size=s).astype(np.float32), dtype=float, device="cpu")  # noqa: E731
     inputs = RewardInputs(arr(n), arr(n), arr(n), arr(n), arr(n, 3), arr(n, m), arr(n, m), arr(n, m), arr(n, 6),
                           arr(n, 2), arr(n, 2), wp.array(np.linspace(0, 3, n, dtype=np.float32), device="cpu"),
-                          arr(n, m), arr(n, m), arr(n, m), 392.4)
+                          arr(n, m), arr(n, m), arr(n, m), 392.4, vel=arr(n, 3), cmd=arr(n, 3))
+    gain = np.zeros((1, m, 10), np.float32)
+    gain[..., 0] = 100.0
+    inputs.servo = ServoInputs(arr(n, m), wp.array(gain, dtype=vec10, device="cpu"),
+                               wp.zeros((1, m), dtype=vec10, device="cpu"),
+                               wp.array(np.tile(np.float32([-1.0, 1.0]), (1, m, 1)), dtype=wp.vec2, device="cpu"))
     out = []
     for cfg in (base, scaled):
         rc = RewardComputer(cfg, n, m, wbc=True, device="cpu")
         rc.compute(inputs)
         out.append(rc.terms.numpy())
-    assert np.all(out[0] != 0.0), "every term is nonzero on this state"
+    assert np.all((out[0] != 0.0).any(axis=0)), "every term is nonzero on this state"
     np.testing.assert_array_equal(out[1], out[0] * 2.0 ** np.arange(1, len(TERM_NAMES) + 1, dtype=np.float32))
 
 

@@ -158,7 +158,8 @@ def trackers() -> dict:
 def test_interface(legs, cfg):
     assert legs.term_names == TERM_NAMES == (
         "velocity_tracking", "power", "alive", "lateral", "vertical", "orientation", "foot_cycle",
-        "symmetry", "wbc", "action_rate", "action_smoothness")
+        "symmetry", "wbc", "action_rate", "action_smoothness",
+        "vy_tracking", "yaw_rate_tracking", "torque_limit", "stance_liftoff", "orientation_speed")
     assert cfg.window_size == 20
     assert legs.ring_buffer.shape == (N, 20, 12) and legs.counter.shape == (N,)
     assert legs.terms.shape == (N, len(TERM_NAMES)) and legs.total.shape == (N,)

@@ -37,7 +37,7 @@ from tensordict import TensorDict
 
 from warp_humanoid.robot.geometry import leg_overlap
 from warp_humanoid.robot.names import SIDES, bounding_box_names, motor_names, sole_sphere_names
-from warp_humanoid.envs.rewards import STEP_TERM_NAMES, TERM_NAMES, RewardComputer, RewardInputs
+from warp_humanoid.envs.rewards import STEP_TERM_NAMES, TERM_NAMES, RewardComputer, RewardInputs, ServoInputs
 from warp_humanoid.envs.rewards.terms import logged_terms
 from warp_humanoid.robot.spec import default_spec
 from warp_humanoid.envs import observations as ob
@@ -107,7 +107,9 @@ class HumanoidVecEnv(VecEnv):
                 vx=self._vx, vx_cmd=self._vx_cmd, y=self._y, dz=self._dz, euler=self._euler, motor_q=self._motor_q,
                 motor_qd=self._motor_qd, motor_tau=sim.d.actuator_force, foot_vel=self._foot_vel,
                 foot_fn=self._foot_fn, foot_z=self._foot_z, t=self._t, actions=self._act, prev_actions=self._act1,
-                prev_prev_actions=self._act2, robot_weight=self.robot_weight, vel=self._vel, cmd=self._cmd)
+                prev_prev_actions=self._act2, robot_weight=self.robot_weight, vel=self._vel, cmd=self._cmd,
+                servo=ServoInputs(sim.d.ctrl, sim.m.actuator_gainprm, sim.m.actuator_biasprm,
+                                  sim.m.actuator_forcerange))
         self._torch_views()
         self.substep_recorder = None    # physics-rate record, off unless an evaluation turns it on
         self._graph = ControlStepGraph(self._control_step, self.wp_device, cfg.capture_graph)

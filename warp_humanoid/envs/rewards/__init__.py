@@ -3,7 +3,7 @@
 Light (no Warp): the term declaration ``REWARD_TERMS`` (``RewardTerm``; ``TERM_NAMES`` of the
 reward kernel, ``STEP_TERM_NAMES`` of the environment step), ``RewardConfig`` whose ``w_<name>``
 fields derive from it, ``TRACKING_FUNCTIONS``. On first use (Warp):
-``RewardComputer`` and ``RewardInputs`` (fused per-world kernel + Algorithm 1 state), and the
+``RewardComputer``, ``RewardInputs`` and ``ServoInputs`` (fused per-world kernel + Algorithm 1 state), and the
 evaluation helpers ``foot_cycle_weights`` (Fig. 8), ``shoulder_reference`` (Eq. 12) and
 ``velocity_tracking_values`` (Fig. 15a).
 """
@@ -11,7 +11,8 @@ evaluation helpers ``foot_cycle_weights`` (Fig. 8), ``shoulder_reference`` (Eq. 
 from warp_humanoid.envs.rewards.config import TRACKING_FUNCTIONS, RewardConfig
 from warp_humanoid.envs.rewards.terms import REWARD_TERMS, STEP_TERM_NAMES, TERM_NAMES, RewardTerm
 
-_LAZY = {"RewardComputer": "computer", "RewardInputs": "computer", "foot_cycle_weights": "helpers",
+_LAZY = {"RewardComputer": "computer", "RewardInputs": "computer", "ServoInputs": "computer",
+         "foot_cycle_weights": "helpers",
          "shoulder_reference": "helpers", "velocity_tracking_values": "helpers"}
 
 

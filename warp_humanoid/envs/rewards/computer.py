@@ -6,10 +6,27 @@ from dataclasses import dataclass
 from typing import Optional
 
 import warp as wp
+from mujoco_warp._src.types import vec10
 
 from warp_humanoid.envs.rewards.config import RewardConfig
 from warp_humanoid.envs.rewards.kernels import NUM_LEG_MOTORS, make_params, reset_kernel, reward_kernel
 from warp_humanoid.envs.rewards.terms import TERM_NAMES
+
+
+@dataclass
+class ServoInputs:
+    """The motors' position servos, actuator i = motor column i (the ``torque_limit`` term).
+
+    ``ctrl`` (N, M) float32: the PD targets as applied [rad] (within ctrlrange: Eq. (7) maps
+    the clipped actions into it); ``gainprm`` / ``biasprm`` (W, M) vec10 and ``forcerange``
+    (W, M) vec2: MuJoCo's actuator parameters (Eq. (8): gainprm[0] = kp, biasprm[1] = -kp,
+    biasprm[2] = -kd; torque limits [N m]), W = 1 or one row per world (domain randomisation).
+    """
+
+    ctrl: wp.array
+    gainprm: wp.array
+    biasprm: wp.array
+    forcerange: wp.array
 
 
 @dataclass
@@ -38,6 +55,7 @@ class RewardInputs:
     robot_weight: float  # G = m g [N], > 0
     vel: Optional[wp.array] = None  # (N, 3) v_x, v_y [m/s], yaw rate about world z [rad/s]; None: zeros
     cmd: Optional[wp.array] = None  # (N, 3) command v_x, v_y [m/s], yaw rate [rad/s]; None: zeros
+    servo: Optional[ServoInputs] = None  # PD servos for the torque_limit term; None: zero torques
 
 
 class RewardComputer:
@@ -73,6 +91,11 @@ class RewardComputer:
         self.terms = wp.zeros((num_envs, len(TERM_NAMES)), dtype=wp.float32, device=self.device)
         self.total = wp.zeros(num_envs, dtype=wp.float32, device=self.device)
         self._zeros3 = wp.zeros((num_envs, 3), dtype=wp.float32, device=self.device)  # absent vel / cmd inputs
+        self._no_servo = ServoInputs(   # absent servo inputs: zero gains, so tau_pd = 0
+            wp.zeros((num_envs, num_motors), dtype=wp.float32, device=self.device),
+            wp.zeros((1, num_motors), dtype=vec10, device=self.device),
+            wp.zeros((1, num_motors), dtype=vec10, device=self.device),
+            wp.zeros((1, num_motors), dtype=wp.vec2, device=self.device))
 
     @property
     def term_names(self) -> tuple[str, ...]:
@@ -111,10 +134,27 @@ class RewardComputer:
         acts = [self._arr(getattr(inputs, k), (N, M), k) for k in ("actions", "prev_actions", "prev_prev_actions")]
         vel_cmd = [self._zeros3 if getattr(inputs, k) is None else self._arr(getattr(inputs, k), (N, 3), k)
                    for k in ("vel", "cmd")]
+        servo = self._servo(inputs.servo)
         wp.launch(reward_kernel, N,
-                  inputs=[self._params, float(inputs.robot_weight), *vec, euler, *mot, foot_vel, foot_fn,
+                  inputs=[self._params, float(inputs.robot_weight), *vec, euler, *mot, *servo, foot_vel, foot_fn,
                           foot_z, t, *acts, *vel_cmd, self.ring_buffer, self.counter, self.terms, self.total],
                   device=self.device)
+
+    def _servo(self, servo: Optional[ServoInputs]) -> list[wp.array]:
+        """The servo arrays of the kernel (ctrl, gainprm, biasprm, forcerange), validated."""
+        if servo is None:
+            servo = self._no_servo
+        out = [self._arr(servo.ctrl, (self.num_envs, self.num_motors), "servo.ctrl")]
+        for name, dtype in (("gainprm", vec10), ("biasprm", vec10), ("forcerange", wp.vec2)):
+            a = getattr(servo, name)
+            if not isinstance(a, wp.array):
+                raise TypeError(f"input servo.{name} must be a warp array, got {type(a).__name__}")
+            self._check_device(a, f"servo.{name}")
+            if a.dtype != dtype or a.ndim != 2 or a.shape[1] != self.num_motors or a.shape[0] not in (1, self.num_envs):
+                raise ValueError(f"input servo.{name} must be a {dtype.__name__} array of shape (1 or "
+                                 f"{self.num_envs}, {self.num_motors}), got {a.dtype.__name__} {a.shape}")
+            out.append(a)
+        return out
 
     def _check_device(self, a: wp.array, name: str) -> None:
         if a.device != self.device:

@@ -75,6 +75,14 @@ class RewardConfig(RewardWeights):
     wbc_ramp_periods: float = 3.0
     """Eq. (12): the shoulder reference amplitude ramps in over min(t / (3T), 1)."""
 
+    torque_limit_fraction: float = 0.9
+    """*choice* f in (0, 1]: the ``torque_limit`` term penalises the unclamped PD torque beyond
+    this fraction of the motor's torque limit (1: only the part that the clamp removes)."""
+    liftoff_min_stance_weight: float = 1.0
+    """*choice* in (0, 1]: the ``stance_liftoff`` term counts a foot without contact only while
+    its Fig. 8 stance weight is >= this (1: full stance, outside the stance<->swing ramps, so the
+    aerial phase around the switches is not penalised)."""
+
     input_clip: float = 1.0e6
     """*choice*: every input is clamped to [-input_clip, input_clip] before use. No physical
     quantity of this robot reaches 1e6 in SI units, so normal rewards are unchanged, and float32
@@ -91,6 +99,9 @@ class RewardConfig(RewardWeights):
         if not 0.0 < self.ramp_width <= 0.5:
             raise ValueError(f"RewardConfig.ramp_width is a fraction of the period in (0, 0.5], "
                              f"got {self.ramp_width!r}")
+        for name in ("torque_limit_fraction", "liftoff_min_stance_weight"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise ValueError(f"RewardConfig.{name} must be in (0, 1], got {getattr(self, name)!r}")
         if self.symmetry_activation_periods < 0 or self.wbc_ramp_periods < 0:
             raise ValueError("activation/ramp periods must be >= 0")
         if self.window_size < 1:

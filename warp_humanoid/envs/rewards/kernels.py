@@ -7,6 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 import warp as wp
+from mujoco_warp._src.types import vec10
 
 from warp_humanoid.robot.names import LEG_MOTORS, MIRROR_SIGN
 from warp_humanoid.envs.rewards.config import RewardConfig
@@ -58,6 +59,8 @@ class RewardParams:
     sym_max_wz: float
     wbc_ramp_periods: float
     clip: float
+    torque_frac: float  # RewardConfig.torque_limit_fraction
+    liftoff_stance: float  # RewardConfig.liftoff_min_stance_weight
     wbc: wp.int32
     mirror_sign: vec6  # names.MIRROR_SIGN of the six leg motors, Table 1 order
 
@@ -80,6 +83,8 @@ def make_params(cfg: RewardConfig, wbc: bool) -> RewardParams:
     p.sym_max_wz = cfg.symmetry_max_yaw_rate
     p.wbc_ramp_periods = cfg.wbc_ramp_periods
     p.clip = cfg.input_clip
+    p.torque_frac = cfg.torque_limit_fraction
+    p.liftoff_stance = cfg.liftoff_min_stance_weight
     p.wbc = 1 if wbc else 0
     p.mirror_sign = vec6(*(MIRROR_SIGN[m] for m in LEG_MOTORS))
     return p
@@ -119,6 +124,10 @@ def reward_kernel(
     motor_q: wp.array2d(dtype=float),
     motor_qd: wp.array2d(dtype=float),
     motor_tau: wp.array2d(dtype=float),
+    ctrl: wp.array2d(dtype=float),
+    gainprm: wp.array2d(dtype=vec10),
+    biasprm: wp.array2d(dtype=vec10),
+    forcerange: wp.array2d(dtype=wp.vec2),
     foot_vel: wp.array2d(dtype=float),
     foot_fn: wp.array2d(dtype=float),
     foot_z: wp.array2d(dtype=float),
@@ -142,6 +151,10 @@ def reward_kernel(
     foot cycle sum over feet of Eq. (11) with Eq. (10) components; gait symmetry of Table 2 from
     Algorithm 1 stats (only while the v_y and yaw-rate commands are near zero); whole-body coordination with Eq. (12) (zero unless p.wbc); action rate
     ||a_t - a_{t-1}||^2 and smoothness ||a_t - 2 a_{t-1} + a_{t-2}||^2 over all M actions.
+    Beyond the paper (weight 0 by default): torque near the limit from the unclamped PD torque
+    ``gainprm[0] ctrl + biasprm[0] + biasprm[1] q + biasprm[2] qd`` (Eq. (8) of the position
+    servo, actuator i = motor column i; the model rows are one, or one per world); lift-off
+    inside stance; the orientation deviation scaled by |v_cmd|.
     Every input is first clamped to +-p.clip (see RewardConfig.input_clip).
     """
     w = wp.tid()
@@ -167,13 +180,31 @@ def reward_kernel(
     r[SLOT_LATERAL] = yy * yy
     r[SLOT_VERTICAL] = zz * zz
     r[SLOT_ORIENTATION] = wp.abs(clip(euler[w, 0], L)) + wp.abs(clip(euler[w, 1], L)) + wp.abs(clip(euler[w, 2], L))
+    r[SLOT_ORIENTATION_SPEED] = wp.abs(cmd) * r[SLOT_ORIENTATION]
+
+    # --- torque near the motor limit: the unclamped PD torque of Eq. (8) against forcerange ---
+    r_tau = float(0.0)
+    for i in range(nm):
+        g = gainprm[w % gainprm.shape[0], i]
+        b = biasprm[w % biasprm.shape[0], i]
+        fr = forcerange[w % forcerange.shape[0], i]
+        tau_pd = g[0] * clip(ctrl[w, i], L) + b[0] + b[1] * clip(motor_q[w, i], L) + b[2] * clip(motor_qd[w, i], L)
+        lim = wp.where(tau_pd >= 0.0, fr[1], -fr[0])
+        excess = float(0.0)
+        if lim > 0.0:
+            excess = wp.max(clip(wp.abs(tau_pd) / lim, L) - p.torque_frac, 0.0)
+        r_tau += excess * excess
+    r[SLOT_TORQUE_LIMIT] = r_tau
 
     # --- foot periodic cycle, Eqs. (10)-(11); right foot phase-shifted by T/2 ---
     phase = tw / p.period
     apex_on = wp.abs(cmd) < p.apex_speed
     r_foot = float(0.0)
+    r_liftoff = float(0.0)
     for f in range(2):
         ws = swing_weight(phase + 0.5 * float(f), p.ramp_width)
+        if 1.0 - ws >= p.liftoff_stance and not (foot_fn[w, f] > 0.0):
+            r_liftoff += 1.0  # a foot without contact in stance (contact: f_N > 0, as foot_contact)
         vxf = clip(foot_vel[w, 3 * f + 0], L)
         vyf = clip(foot_vel[w, 3 * f + 1], L)
         vzf = clip(foot_vel[w, 3 * f + 2], L)
@@ -184,6 +215,7 @@ def reward_kernel(
             phi_swing += p.apex_gain * dh * dh
         r_foot += (1.0 - ws) * phi_stance + ws * phi_swing
     r[SLOT_FOOT_CYCLE] = r_foot
+    r[SLOT_STANCE_LIFTOFF] = r_liftoff
 
     # --- gait symmetry, Algorithm 1: write sample, stats if c >= 3n, then c += 1 ---
     n = p.window

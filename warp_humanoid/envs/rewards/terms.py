@@ -82,6 +82,19 @@ REWARD_TERMS: tuple[RewardTerm, ...] = (
     RewardTerm("yaw_rate_tracking", 0.0, "not in the paper; Sect. 6 omnidirectional walking", "1",
                "yaw-rate tracking exp(-2 e^2), e = omega_z - omega_z^cmd [rad/s] about world z",
                optional=True),
+    RewardTerm("torque_limit", 0.0, "beyond the paper, issue: motor limits (Sect. 5.3 torques within limits)", "1",
+               "torque near the motor limit: sum_i max(0, |tau_pd,i| / tau_max,i - f)^2 over all motors, "
+               "tau_pd = kp (target - q) - kd qd the unclamped PD torque of Eq. (8), tau_max the "
+               "forcerange bound of its sign, f = RewardConfig.torque_limit_fraction",
+               optional=True),
+    RewardTerm("stance_liftoff", 0.0, "beyond the paper, issue: motor limits (Fig. 8 stance without contact)", "1",
+               "lift-off inside stance: number of feet with no sole contact force (f_N = 0) while the "
+               "Fig. 8 stance weight is >= RewardConfig.liftoff_min_stance_weight (1: outside the ramps)",
+               optional=True),
+    RewardTerm("orientation_speed", 0.0, "beyond the paper, issue: motor limits (orientation at speed)", "rad m/s",
+               "speed-scaled orientation deviation |v_cmd| (|alpha| + |beta| + |gamma|): with it the "
+               "orientation weight is w_orientation + w_orientation_speed |v_cmd|",
+               optional=True),
     RewardTerm("termination", 0.0, "not in the paper; Sect. 3.5 terminations", "1",
                "1 on the step on which an episode fails (any Sect. 3.5 termination; not a time-out, "
                "not a non-finite reset); 0 weight = Table 2 as published", ENV_STEP),
