@@ -134,9 +134,28 @@ friction, masses, pelvis COM, armature, damping, PD gains, torque limits, encode
 policy that observes only what an IMU and the joint encoders measure ("sensor" observation)."""
 
 
+LIMITS_REWARD = {"w_torque_limit": -1.0, "w_stance_liftoff": -0.1, "w_orientation_speed": -0.05}
+"""Weights of the motor-limit terms (beyond the paper) in the ``*_limits`` tasks; untrained choices.
+torque_limit: one motor 20 % past its limit costs 0.09 per step, twice the power term at 2 kW;
+stance_liftoff: 0.1 per foot and step without contact in full stance;
+orientation_speed: the orientation weight grows from -0.07 to -0.21 at 10 km/h."""
+
+
+def _limits(name: str) -> Scenario:
+    base = next(s for s in SCENARIOS if s.name == name)
+    return replace(base, name=f"{name}_limits", paper="beyond the paper (issue: motor limits)",
+                   reward_overrides={**base.reward_overrides, **LIMITS_REWARD},
+                   description=f"{name} with the torque-limit, stance lift-off and speed-scaled orientation terms")
+
+
+LIMITS_SCENARIOS: tuple[Scenario, ...] = (_limits("sym10"), _limits("wbc10"), _limits("wbc_varying"))
+"""Tasks with the motor-limit levers: their nominal task plus ``LIMITS_REWARD``."""
+
+
 def register_all() -> None:
-    """Register every scenario of ``SCENARIOS``, ``STEERING_SCENARIOS`` and ``ROBUST_SCENARIOS`` (idempotent)."""
+    """Register every scenario of ``SCENARIOS``, ``STEERING_SCENARIOS``, ``ROBUST_SCENARIOS`` and
+    ``LIMITS_SCENARIOS`` (idempotent)."""
     from warp_humanoid.envs.registry import register_task
 
-    for s in SCENARIOS + STEERING_SCENARIOS + ROBUST_SCENARIOS:
+    for s in SCENARIOS + STEERING_SCENARIOS + ROBUST_SCENARIOS + LIMITS_SCENARIOS:
         register_task(s.name, s.env_config, f"{s.description} [{s.paper}]", agent=s.agent, overwrite=True)
