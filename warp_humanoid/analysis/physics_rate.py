@@ -10,7 +10,9 @@ turns it into:
 
 * ``torque``: the fraction of control steps in which any motor was at its force limit (the
   unclamped PD torque of Eq. (8) outside ``forcerange`` at any substep), and per motor the peak
-  |unclamped PD torque| / limit and the fraction of control steps it was clamped;
+  |unclamped PD torque| / limit and the fraction of control steps it was clamped; and
+  ``envelope_hits``: the same counted against the assumed torque-speed envelope of
+  ``robot.motors`` (|unclamped PD torque| > tau_max(|qd|) at any substep), where the record has it;
 * ``contact``: touchdowns per foot after merging contact gaps shorter than
   :data:`DEBOUNCE_S` (frequency = 1 / mean interval between successive touchdowns, Hz; also
   without merging, which shows contact chatter), and touchdowns inside a stance: those after a
@@ -27,10 +29,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Optional, Sequence
 
 import mujoco
 import numpy as np
+
+from warp_humanoid.robot.motors import envelope_ratio, envelopes_for
 
 DEBOUNCE_S = 0.020
 """Contact gaps shorter than this [s] are merged (20 ms, 20 substeps of 1 ms)."""
@@ -117,14 +121,16 @@ class PhysicsRateRecord:
     """Per control step k of world w, over its S substeps of ``physics_dt``: ``peak_ratio``
     (K, W, M) largest |unclamped PD torque| / limit, ``clamped`` (K, W, M) forcerange clamp active
     at some substep, ``contact`` (K, W, S, 2) sole contact (left, right) at each substep,
-    ``loop_residual`` (K, W) largest loop-closure gap [m]. Converted and shape-checked on
-    construction (ValueError)."""
+    ``loop_residual`` (K, W) largest loop-closure gap [m]; optional ``envelope_ratio`` (K, W, M)
+    largest |unclamped PD torque| / torque-speed envelope (``robot.motors``). Converted and
+    shape-checked on construction (ValueError)."""
 
     physics_dt: float
     peak_ratio: np.ndarray
     clamped: np.ndarray
     contact: np.ndarray
     loop_residual: np.ndarray
+    envelope_ratio: Optional[np.ndarray] = None
 
     def __post_init__(self) -> None:
         self.physics_dt = float(self.physics_dt)
@@ -132,6 +138,8 @@ class PhysicsRateRecord:
         self.clamped = np.asarray(self.clamped, dtype=bool)
         self.contact = np.asarray(self.contact, dtype=bool)
         self.loop_residual = np.asarray(self.loop_residual, dtype=np.float64)
+        if self.envelope_ratio is not None:
+            self.envelope_ratio = np.asarray(self.envelope_ratio, dtype=np.float64)
         if not (math.isfinite(self.physics_dt) and self.physics_dt > 0):
             raise ValueError(f"physics_dt must be a finite step > 0 [s], got {self.physics_dt!r}")
         if self.peak_ratio.ndim != 3:
@@ -139,8 +147,9 @@ class PhysicsRateRecord:
         k, w, _ = self.peak_ratio.shape
         if self.contact.ndim != 4 or self.contact.shape[:2] != (k, w) or self.contact.shape[3] != 2:
             raise ValueError(f"contact must have shape ({k}, {w}, S, 2), got {self.contact.shape}")
-        for name, shape in (("clamped", self.peak_ratio.shape), ("loop_residual", (k, w))):
-            if getattr(self, name).shape != shape:
+        for name, shape in (("clamped", self.peak_ratio.shape), ("loop_residual", (k, w)),
+                            ("envelope_ratio", self.peak_ratio.shape)):
+            if getattr(self, name) is not None and getattr(self, name).shape != shape:
                 raise ValueError(f"PhysicsRateRecord.{name} has shape {getattr(self, name).shape}, expected {shape}")
 
     @property
@@ -150,13 +159,18 @@ class PhysicsRateRecord:
 
 class MujocoSubstepRecorder:
     """The C MuJoCo twin of ``envs.substep_recorder.SubstepRecorder`` for one instance: call
-    :meth:`record` after every ``mj_step`` of a control step, then :meth:`finish`."""
+    :meth:`record` after every ``mj_step`` of a control step, then :meth:`finish`. The actuators
+    are named by motor (``l_hip_yaw``, ...), which selects their assumed torque-speed envelope;
+    ``last_envelope_ratio`` (M,) is the finished step's largest ratio to it."""
 
     def __init__(self, mjm: mujoco.MjModel, act_ids: Sequence[int], substeps: int) -> None:
         self.mjm, self.act_ids, self.substeps = mjm, np.asarray(act_ids, dtype=np.int64), int(substeps)
         self.pd = PDParameters.from_model(mjm, self.act_ids)
+        self.envelopes = envelopes_for([mjm.actuator(int(i)).name for i in self.act_ids])
         self.connect_ids = connect_equalities(mjm)
         self._torque = np.zeros((self.substeps, self.act_ids.size))
+        self._speed = np.zeros((self.substeps, self.act_ids.size))
+        self.last_envelope_ratio = np.zeros(self.act_ids.size)
         self._contact = np.zeros((self.substeps, 2), dtype=bool)
         self._residual = 0.0
 
@@ -165,6 +179,7 @@ class MujocoSubstepRecorder:
         body frames are those of the step's forward pass); ``foot_contact``: (2,) bool."""
         a = self.act_ids
         self._torque[substep] = unclamped_pd_torque(self.pd, d.ctrl[a], d.actuator_length[a], d.actuator_velocity[a])
+        self._speed[substep] = d.actuator_velocity[a]
         self._contact[substep] = foot_contact
         self._residual = max(self._residual, loop_residual(self.mjm, d, self.connect_ids))
 
@@ -172,6 +187,7 @@ class MujocoSubstepRecorder:
         """(peak ratio (M,), clamped (M,), contact (S, 2), loop residual [m]) of the control step;
         resets the record."""
         peak, clamped = substep_torque_extremes(self.pd, self._torque)
+        self.last_envelope_ratio = envelope_ratio(self.envelopes, self._torque, self._speed).max(axis=0)
         out = peak, clamped, self._contact.copy(), self._residual
         self._residual = 0.0
         return out
@@ -255,14 +271,30 @@ def contact_metrics(contact: np.ndarray, valid: np.ndarray, dt: float) -> dict:
 
 def torque_limit_metrics(rec: PhysicsRateRecord, valid: np.ndarray, motor_names: Sequence[str]) -> dict:
     """Limit hits over the control steps ``valid`` (K, W): fraction of them with any motor
-    clamped, and per motor the peak ratio and clamped fraction."""
+    clamped, and per motor the peak ratio and clamped fraction; ``envelope_hits`` likewise against
+    the torque-speed envelope (:func:`envelope_hits`)."""
     ratio, clamped = rec.peak_ratio[valid], rec.clamped[valid]       # (N, M)
     n = ratio.shape[0]
     motors = {name: {"peak_ratio": float(ratio[:, i].max()) if n else None,
                      "clamped_fraction": float(clamped[:, i].mean()) if n else None}
               for i, name in enumerate(motor_names)}
     return {"limit_step_fraction": float(clamped.any(axis=1).mean()) if n else None,
-            "max_peak_ratio": float(ratio.max()) if n else None, "motors": motors}
+            "max_peak_ratio": float(ratio.max()) if n else None, "motors": motors,
+            "envelope_hits": envelope_hits(rec, valid, motor_names)}
+
+
+def envelope_hits(rec: PhysicsRateRecord, valid: np.ndarray, motor_names: Sequence[str]) -> Optional[dict]:
+    """Hits of the torque-speed envelope over the control steps ``valid`` (K, W): the fraction of
+    them with any motor beyond it (ratio > 1 at some substep), the largest ratio, and per motor the
+    fraction of steps beyond it; None where the record has no envelope ratios."""
+    if rec.envelope_ratio is None:
+        return None
+    ratio = rec.envelope_ratio[valid]                                 # (N, M)
+    n = ratio.shape[0]
+    hit = ratio > 1.0
+    return {"step_fraction": float(hit.any(axis=1).mean()) if n else None,
+            "max_ratio": float(ratio.max()) if n else None,
+            "motors": {name: float(hit[:, i].mean()) if n else None for i, name in enumerate(motor_names)}}
 
 
 def physics_rate_metrics(rec: PhysicsRateRecord, live: np.ndarray, steady: np.ndarray,
@@ -294,4 +326,4 @@ def physics_rate_metrics(rec: PhysicsRateRecord, live: np.ndarray, steady: np.nd
 __all__ = ["DEBOUNCE_S", "SHORT_LIFTOFF_S", "PDParameters", "unclamped_pd_torque", "limit_ratio",
            "substep_torque_extremes", "loop_residual", "connect_equalities", "PhysicsRateRecord",
            "MujocoSubstepRecorder", "true_runs", "merge_short_gaps", "FootEvents", "foot_events", "contact_metrics",
-           "torque_limit_metrics", "physics_rate_metrics"]
+           "torque_limit_metrics", "envelope_hits", "physics_rate_metrics"]

@@ -532,7 +532,8 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     sub = MujocoSubstepRecorder(m, ix.actuator_ids, dec) if physics_rate else None
     if sub is not None:
         rec.update({"peak_ratio": np.zeros((steps, W, M)), "clamped": np.zeros((steps, W, M), bool),
-                    "sub_contact": np.zeros((steps, W, dec, 2), bool), "loop_residual": np.zeros((steps, W))})
+                    "sub_contact": np.zeros((steps, W, dec, 2), bool), "loop_residual": np.zeros((steps, W)),
+                    "envelope_ratio": np.zeros((steps, W, M))})
     a0, v0 = ix.pelvis_qadr, ix.pelvis_dadr
     for w in range(W):
         d = mujoco.MjData(m)
@@ -556,6 +557,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
             if sub is not None:
                 (rec["peak_ratio"][k, w], rec["clamped"][k, w], rec["sub_contact"][k, w],
                  rec["loop_residual"][k, w]) = sub.finish()
+                rec["envelope_ratio"][k, w] = sub.last_envelope_ratio
             if w == 0 and qpos_frames is not None:
                 qpos_frames.append(d.qpos.copy())
             t = (k + 1) * dt
@@ -577,7 +579,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     limits = m.actuator_forcerange[ix.actuator_ids, 1]
     physics = None if sub is None else PhysicsRateRecord(
         physics_dt=float(m.opt.timestep), peak_ratio=rec["peak_ratio"], clamped=rec["clamped"],
-        contact=rec["sub_contact"], loop_residual=rec["loop_residual"])
+        contact=rec["sub_contact"], loop_residual=rec["loop_residual"], envelope_ratio=rec["envelope_ratio"])
     return Rollout(t=(np.arange(steps) + 1) * dt, vx=rec["vx"], vx_cmd=rec["vx_cmd"], pelvis_euler=rec["euler"],
                    motor_q=rec["motor_q"], motor_tau=rec["tau"], torque_limit=limits, foot_fn=rec["fn"],
                    foot_pos=rec["foot_pos"], contact=rec["contact"], overlap=rec["overlap"], alive=rec["alive"],
