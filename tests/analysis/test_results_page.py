@@ -59,3 +59,72 @@ def test_renderer_imports_neither_warp_nor_torch():
     code = ("import sys; import warp_humanoid.analysis.results_page as r; r.render_results(); "
             "assert 'warp' not in sys.modules and 'torch' not in sys.modules, sorted(m for m in sys.modules if m in ('warp', 'torch'))")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+
+
+def _physics_cell(root: Path, label: str, engine: str) -> list[str]:
+    """The cells of one row of the physics-rate table."""
+    from warp_humanoid.analysis.results_page import _Data, table_physics_rate
+    for line in table_physics_rate(_Data(root)).splitlines():
+        cells = [c.strip() for c in line.strip("|").split(" | ")]
+        if cells[0] == label and cells[1].startswith(engine):
+            return cells
+    raise AssertionError(f"no row {label} / {engine}")
+
+
+def _edit(path: Path, edit) -> None:
+    m = json.loads(path.read_text())
+    edit(m)
+    path.write_text(json.dumps(m))
+
+
+def _meets_all(m: dict, pelvis_deg: float = 3.0) -> None:
+    """An evaluation that meets every physics-rate target (pelvis at ``pelvis_deg``)."""
+    pr = m["physics_rate"]
+    m["velocity"]["segments"][0]["mean_vx"] = m["velocity"]["segments"][0]["cmd"] + 0.14
+    pr["torque"]["limit_step_fraction"] = 0.01
+    m["pelvis"]["roll_rms_deg"] = m["pelvis"]["pitch_rms_deg"] = pelvis_deg
+    pr["contact"]["touchdown_frequency_hz"] = {"left": 2.05, "right": 1.95}
+    m["gait"]["clock_agreement"] = {"left": 0.85, "right": 0.9}
+    pr["contact"]["stance_touchdowns"] = {"left": 0, "right": 0}
+    pr["contact"]["aerial_fraction"] = 0.01
+
+
+def test_physics_rate_targets_at_their_bounds_and_beyond(tmp_path):
+    root = _copy_inputs(tmp_path)
+    path = root / "policies/sym10/metrics_mujoco.json"
+    _edit(path, _meets_all)
+    assert _physics_cell(root, "`sym10`", "C MuJoCo")[-1] == "all 7"
+
+    def miss(m):
+        m["physics_rate"]["torque"]["limit_step_fraction"] = 0.011
+        m["pelvis"]["pitch_rms_deg"] = 3.01
+        m["physics_rate"]["contact"]["touchdown_frequency_hz"]["right"] = 4.0
+        m["physics_rate"]["contact"]["stance_touchdowns"]["right"] = 1
+        m["physics_rate"]["contact"]["aerial_fraction"] = 0.0
+    _edit(path, miss)
+    cells = _physics_cell(root, "`sym10`", "C MuJoCo")
+    assert cells[-1] == "2 of 7 (missed: limit, pelvis, 2 Hz, stance touchdowns, aerial)"
+    assert cells[2] == "1.1 %" and cells[6] == "0 / 1"
+
+
+def test_standing_drift_is_a_velocity_target(tmp_path):
+    root = _copy_inputs(tmp_path)
+    rel = "policies/wbc_varying/metrics_mujoco_wbc_varying_b.json"
+
+    def drift(v):
+        def edit(m):
+            _meets_all(m, pelvis_deg=2.0)
+            for s in m["velocity"]["segments"]:
+                s["mean_vx"] = s["cmd"] + (v if abs(s["cmd"]) < 1e-6 else 0.0)
+        return edit
+    _edit(root / rel, drift(0.03))
+    assert _physics_cell(root, "`wbc_varying` on b", "C MuJoCo")[-1] == "all 6"
+    _edit(root / rel, drift(0.031))
+    assert _physics_cell(root, "`wbc_varying` on b", "C MuJoCo")[-1] == "5 of 6 (missed: velocity)"
+
+
+def test_evaluation_without_physics_rate_is_marked(tmp_path):
+    root = _copy_inputs(tmp_path)
+    _edit(root / "policies/sym6/metrics.json", lambda m: m.pop("physics_rate", None))
+    cells = _physics_cell(root, "`sym6`", "MuJoCo-Warp")
+    assert cells[-1] == "not recorded at 1 ms" and cells[2] == "—"

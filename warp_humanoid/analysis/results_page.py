@@ -4,7 +4,9 @@ The prose lives in ``docs/results.template.md``; each ``{{name}}`` placeholder t
 the table that :data:`TABLES` builds under that name. The tables read only committed files:
 
 - ``policies/<task>/metrics.json`` (MuJoCo-Warp) and ``metrics_mujoco.json`` (C MuJoCo), written by
-  ``scripts/evaluate.py``; ``policies/wbc_varying/metrics_<schedule>.json`` for the single policy;
+  ``scripts/evaluate.py``; ``policies/wbc_varying/metrics_<schedule>.json`` and
+  ``metrics_mujoco_<schedule>.json`` for the single policy; their ``physics_rate`` sections (every
+  1 ms substep, ``analysis/physics_rate.py``) feed the motor-limit and contact table;
 - ``docs/data/*.json``: the paper's and our Table 4, the from-scratch runs of Fig. 11, Fig. 15b and
   the 10 M-step ``wbc_varying`` runs (evaluation summaries and sub-sampled training curves), and the
   joint ranges of Fig. 23.
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -118,13 +121,15 @@ def _gait_row(d: _Data, rel: str) -> list[str]:
                d.get(rel, "pelvis.yaw_rms_deg")], lambda x: _f(x, 2)),
         str(d.get(rel, "overlap_events")),
         _f(_peak_torque(d, rel), 2),
+        _f(d.get(rel, "physics_rate.torque.max_peak_ratio"), 2) if _has_physics_rate(d, rel) else "—",
         _pct(d.get(rel, "survival")),
     ]
 
 
 GAIT_HEAD = ["mean v_x [m/s] (command)", "feet L / R [Hz]", "clock L / R", "stride [m]", "aerial",
              "worst \\|Δμ\\|, \\|Δσ\\| [rad]", "pelvis RMS roll / pitch / yaw [deg]", "overlap events",
-             "peak torque / limit", "survival"]
+             "peak clamped force / limit, 25 ms samples (<= 1 by the clamp)",
+             "peak \\|PD torque\\| / limit, 1 ms", "survival"]
 
 
 def _sym6_targets(d: _Data, rel: str) -> str:
@@ -228,6 +233,134 @@ def table_fig23(d: _Data) -> str:
                    "paper, range fwd -> bwd [rad]"], rows)
 
 
+# --- the physics-rate record of policies/*/metrics*.json ---------------------------------------
+
+@dataclass(frozen=True)
+class PhysicsRateTargets:
+    """The targets of the 1 ms evaluation (C MuJoCo, 16 worlds x 20 s) for the 10 km/h and
+    time-varying policies; the 6 km/h policies are held to the same, with the 6 km/h pelvis bound."""
+
+    limit_step_fraction: float = 0.01     # control steps with any motor at its force limit
+    pelvis_rms_deg_fast: float = 3.0      # roll and pitch RMS, commands above 6 km/h
+    pelvis_rms_deg_slow: float = 2.0      # roll and pitch RMS, commands up to 6 km/h
+    touchdown_hz: float = 2.0             # per foot, after the 20 ms debounce (the Fig. 8 clock)
+    touchdown_tol_hz: float = 0.1
+    clock_agreement: float = 0.85
+    velocity_tol: float = 0.15            # per segment [m/s]
+    velocity_tol_10kmh: float = 0.10      # per 10 km/h segment of a time-varying schedule [m/s]
+    velocity_tol_6kmh: float = 0.10       # the single-command 6 km/h policies (targets.sym6) [m/s]
+    standing_drift: float = 0.03          # |mean v_x| at a 0 km/h segment [m/s]
+
+
+PHYSICS_TARGETS = PhysicsRateTargets()
+_FAST = 6.0 / KMH + 1e-3                  # commands above 6 km/h [m/s]
+_10KMH = 10.0 / KMH
+
+
+def _velocity_met(cmd: list[float], vx: list[float], t: PhysicsRateTargets) -> bool:
+    """Per segment: 0 km/h within the standing drift; 10 km/h within 0.10 m/s in a schedule of
+    several segments (0.15 for the single-command policies); 6 km/h single command within 0.10;
+    otherwise within 0.15 m/s."""
+    single = len(cmd) == 1
+    for c, v in zip(cmd, vx):
+        if abs(c) < 1e-6:
+            tol = t.standing_drift
+        elif abs(abs(c) - _10KMH) < 1e-3:
+            tol = t.velocity_tol if single else t.velocity_tol_10kmh
+        elif single and abs(c) < _FAST:
+            tol = t.velocity_tol_6kmh
+        else:
+            tol = t.velocity_tol
+        if abs(v - c) > tol:
+            return False
+    return True
+
+
+def _physics_targets(d: _Data, rel: str, t: PhysicsRateTargets = PHYSICS_TARGETS) -> str:
+    """Which of the physics-rate targets one metrics file meets: velocity, limit hits, pelvis
+    roll/pitch (bound by the fastest command), 2 Hz per foot, clock agreement, no touchdown
+    inside stance, and an aerial phase where a command is 10 km/h."""
+    cmd, vx = _segments(d, rel)
+    fast = max(abs(c) for c in cmd) > _FAST
+    pr = "physics_rate"
+    td = [d.get(rel, f"{pr}.contact.touchdown_frequency_hz.{f}") for f in ("left", "right")]
+    pelvis = t.pelvis_rms_deg_fast if fast else t.pelvis_rms_deg_slow
+    checks = {
+        "velocity": _velocity_met(cmd, vx, t),
+        "limit": d.get(rel, f"{pr}.torque.limit_step_fraction") <= t.limit_step_fraction,
+        "pelvis": max(d.get(rel, "pelvis.roll_rms_deg"), d.get(rel, "pelvis.pitch_rms_deg")) <= pelvis,
+        "2 Hz": all(f is not None and abs(f - t.touchdown_hz) <= t.touchdown_tol_hz for f in td),
+        "clock": min(d.get(rel, "gait.clock_agreement.left"), d.get(rel, "gait.clock_agreement.right"))
+        >= t.clock_agreement,
+        "stance touchdowns": sum(d.get(rel, f"{pr}.contact.stance_touchdowns.{f}") for f in ("left", "right")) == 0,
+    }
+    if any(abs(abs(c) - _10KMH) < 1e-3 for c in cmd):
+        checks["aerial"] = (d.get(rel, f"{pr}.contact.aerial_fraction") or 0.0) > 0.0
+    missed = [k for k, ok in checks.items() if not ok]
+    return f"all {len(checks)}" if not missed else f"{len(checks) - len(missed)} of {len(checks)} (missed: {', '.join(missed)})"
+
+
+def _has_physics_rate(d: _Data, rel: str) -> bool:
+    """Whether the evaluation in ``rel`` recorded the physics substeps (``physics_rate``)."""
+    return "physics_rate" in d.load(rel)
+
+
+def _physics_row(d: _Data, rel: str) -> list[str]:
+    """Limit hits, the top motor, debounced and raw touchdowns, stance touchdowns, aerial phase,
+    pelvis roll/pitch, loop residual and the targets of one metrics file; dashes and "not
+    recorded" for an evaluation made without the physics-rate record."""
+    pr = "physics_rate"
+    if not _has_physics_rate(d, rel):
+        return ["—"] * 6 + [_pair([d.get(rel, "pelvis.roll_rms_deg"), d.get(rel, "pelvis.pitch_rms_deg")],
+                                  lambda x: _f(x, 1)), "—", "not recorded at 1 ms"]
+    motors = d.get(rel, f"{pr}.torque.motors")
+    top = max(motors, key=lambda m: motors[m]["peak_ratio"])
+    feet = ("left", "right")
+    flight = d.get(rel, f"{pr}.contact.mean_flight_s")
+    return [
+        f"{100 * d.get(rel, f'{pr}.torque.limit_step_fraction'):.1f} %",
+        f"{motors[top]['peak_ratio']:.2f} (`{top}`)",
+        _pair([d.get(rel, f"{pr}.contact.touchdown_frequency_hz.{f}") for f in feet], lambda x: _f(x, 2)),
+        _pair([d.get(rel, f"{pr}.contact.touchdown_frequency_unmerged_hz.{f}") for f in feet], lambda x: _f(x, 1)),
+        _pair([d.get(rel, f"{pr}.contact.stance_touchdowns.{f}") for f in feet], str),
+        f"{100 * d.get(rel, f'{pr}.contact.aerial_fraction'):.1f} %"
+        + ("" if flight is None else f", {1000 * flight:.0f} ms"),
+        _pair([d.get(rel, "pelvis.roll_rms_deg"), d.get(rel, "pelvis.pitch_rms_deg")], lambda x: _f(x, 1)),
+        f"{1000 * d.get(rel, f'{pr}.loop_residual_m'):.2f}",
+        _physics_targets(d, rel),
+    ]
+
+
+PHYSICS_HEAD = ["policy", "engine, worlds", "control steps with a motor at its limit (<= 1 %)",
+                "top peak \\|PD torque\\| / limit (motor)", "touchdowns L / R, 20 ms debounce [Hz] (2 Hz)",
+                "touchdowns L / R, raw [Hz]", "touchdowns inside stance L / R (0)", "aerial, mean flight",
+                "pelvis RMS roll / pitch [deg] (<= 3 above 6 km/h, <= 2 up to it)", "max loop residual [mm]",
+                "targets"]
+
+_PHYSICS_POLICIES = ("sym10", "wbc10", "sym6", "wbc6", "sym6_noclock", "sym10_exp2", "sym10_exp05", "sym10_min")
+
+
+def _physics_files() -> list[tuple[str, str, str]]:
+    """(label, engine, file) of every committed evaluation, C MuJoCo first."""
+    out = []
+    for task in _PHYSICS_POLICIES:
+        out += [(f"`{task}`", "C MuJoCo", f"policies/{task}/metrics_mujoco.json"),
+                (f"`{task}`", "MuJoCo-Warp", f"policies/{task}/metrics.json")]
+    for s in SCHEDULES:
+        out += [(f"`wbc_varying` on {s[-1]}", "C MuJoCo", f"policies/wbc_varying/metrics_mujoco_{s}.json"),
+                (f"`wbc_varying` on {s[-1]}", "MuJoCo-Warp", f"policies/wbc_varying/metrics_{s}.json")]
+    for s in SCHEDULES:                    # the four separate policies: evaluated in MuJoCo-Warp only
+        out.append((f"`{s}`", "MuJoCo-Warp", f"policies/{s}/metrics.json"))
+    return out
+
+
+def table_physics_rate(d: _Data) -> str:
+    """Motor limits and contacts at the physics rate: every committed policy in both engines."""
+    rows = [[label, f"{engine}, {d.get(rel, 'num_worlds')}"] + _physics_row(d, rel)
+            for label, engine, rel in _physics_files()]
+    return _table(PHYSICS_HEAD, rows)
+
+
 # --- docs/data/*.json ---------------------------------------------------------------------------
 
 def table_table4(d: _Data) -> str:
@@ -317,6 +450,7 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "fig11": table_fig11,
     "fig15b_scratch": table_fig15b_scratch,
     "fig15b_warm": table_fig15b_warm,
+    "physics_rate": table_physics_rate,
     "fig17": table_fig17,
     "fig19": table_fig19,
     "fig21_separate": table_fig21_separate,
