@@ -281,6 +281,14 @@ def observe_noise_kernel(mask: wp.array(dtype=wp.bool), seed: int, counter: wp.a
 
 
 @wp.kernel
+def any_masked_kernel(mask: wp.array(dtype=wp.bool), flag: wp.array(dtype=wp.int32)):
+    """flag[0] = 1 if any world is masked (flag zeroed before; every writer writes 1)."""
+    w = wp.tid()
+    if mask[w]:
+        flag[0] = 1
+
+
+@wp.kernel
 def advance_counter_kernel(counter: wp.array(dtype=wp.int32)):
     counter[0] = counter[0] + 1
 
@@ -329,6 +337,7 @@ class Randomizer:
         self.last_push = wp.zeros((N, 2), dtype=float)
         self._push_count = wp.zeros(N, dtype=wp.int32)
         self._draw_counter = wp.zeros(1, dtype=wp.int32)
+        self._any_reset = wp.zeros(1, dtype=wp.int32)
         self._noise_counter = wp.zeros(1, dtype=wp.int32)
         self.history_depth = max(1, math.ceil(kmax / self.dec)) + 1
         self._hist = wp.zeros((N, self.history_depth, M), dtype=float)
@@ -365,8 +374,17 @@ class Randomizer:
 
     def draw(self, mask: wp.array) -> None:
         """New draws for the worlds in ``mask`` (just reset by ``reset_data``, so at qpos0), then
-        their derived mass fields."""
-        m, d, N, nz = self.sim.m, self.sim.d, self.num_envs, self._nominal
+        their derived mass fields. Both run only if some world is masked: a device-side branch
+        (``wp.capture_if``, a conditional node of the captured graph), so a control step in which
+        no world resets skips the mass-matrix solves without a host synchronisation."""
+        self._any_reset.zero_()
+        wp.launch(any_masked_kernel, self.num_envs, inputs=[mask], outputs=[self._any_reset])
+        wp.capture_if(self._any_reset, on_true=self._draw_masked, mask=mask)
+        wp.launch(advance_counter_kernel, 1, outputs=[self._draw_counter])
+
+    def _draw_masked(self, mask: wp.array) -> None:
+        m, nz = self.sim.m, self._nominal
+        N = self.num_envs
         wp.launch(draw_kernel, N,
                   inputs=[self._p, mask, self._draw_counter, self._friction_geoms, self._hinge_dofs, self._motor_act,
                           nz["geom_friction"], nz["body_mass"], nz["body_inertia"], nz["body_ipos"],
@@ -375,7 +393,6 @@ class Randomizer:
                   outputs=[m.geom_friction, m.body_mass, m.body_inertia, m.body_ipos, m.dof_armature, m.dof_damping,
                            m.actuator_gainprm, m.actuator_biasprm, m.actuator_forcerange, self.latency, self.encoder,
                            self.privileged])
-        wp.launch(advance_counter_kernel, 1, outputs=[self._draw_counter])
         if self.recompute_mass:
             self.recompute_derived(mask)
 
