@@ -229,3 +229,82 @@ def test_config_round_trips_through_its_dict():
                          "randomization": cfg.to_dict()["randomization"]})
     assert again.randomization == CFG
     assert "randomization" not in EnvConfig().to_dict()
+
+
+def test_two_envs_built_with_the_same_seed_draw_the_same_values(rz_env):
+    from warp_humanoid.envs.make import make_env
+
+    rz_env.reset()
+    twin = make_env("sym6", num_envs=N, device="cpu", randomization=CFG, seed=3)
+    other = make_env("sym6", num_envs=N, device="cpu", randomization=CFG, seed=4)
+    a, b, c = _draws(rz_env), _draws(twin), _draws(other)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert not np.array_equal(a["friction"], c["friction"])
+    twin.close()
+    other.close()
+
+
+def _loop_gap(mjm: mujoco.MjModel, d: mujoco.MjData, qpos: np.ndarray) -> float:
+    """Largest |equality constraint violation| [m] of the linkage loops at ``qpos`` (C MuJoCo
+    kinematics of the nominal model: the loop gap depends on the geometry only)."""
+    d.qpos[:] = qpos
+    mujoco.mj_forward(mjm, d)
+    eq = d.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY
+    return float(np.abs(d.efc_pos[eq]).max())
+
+
+@pytest.mark.parametrize("end", [0, 1])
+def test_warp_loop_residual_stays_below_1mm_at_the_range_extremes(end):
+    """MuJoCo-Warp, the init keyframe held by the PD for 1 s with every model and actuator range
+    at one extreme (masses, armature, damping, Kp, Kd, torque limits, friction, latency, a 5 kg
+    payload at the upper end, the COM offset and encoder bias drawn within their half-widths)."""
+    from tests.envs.test_env import key_actions
+    from warp_humanoid.envs.make import make_env
+
+    c = CFG
+    pick = lambda r: (r[end], r[end])
+    cfg = RandomizationConfig(**{**NO_RANDOMIZATION, **{f: pick(getattr(c, f)) for f in (
+        "friction", "mass_scale", "armature_scale", "damping_scale", "kp_scale", "kd_scale", "torque_scale",
+        "latency_s")}, "payload": (5.0 * end, 5.0 * end), "com_offset": c.com_offset,
+        "encoder_offset": c.encoder_offset})
+    env = make_env("sym6", num_envs=2, device="cpu", randomization=cfg, seed=end)
+    env.reset()
+    scale = env.sim.m.body_mass.numpy()[:, 2] / env.sim.mjm.body_mass[2]
+    np.testing.assert_allclose(scale, c.mass_scale[end], rtol=1e-6)      # the extreme is what the worlds got
+    mjm = load_model("legs")
+    d = mujoco.MjData(mjm)
+    act, worst = key_actions(env), 0.0
+    for _ in range(40):
+        env.step(act)
+        for q in env.sim.d.qpos.numpy():
+            worst = max(worst, _loop_gap(mjm, d, q.astype(np.float64)))
+    env.close()
+    assert worst < 1e-3, worst
+
+
+def test_the_paper_tasks_launch_no_more_warp_modules():
+    """A paper task (randomization off) launches the modules it launched before randomization
+    existed: the named ones of ``sim.STEP_MODULES`` and no module of the randomizer or of
+    mujoco_warp's set_const; 52 in all with mujoco_warp's generated ones (``preload_step_modules``).
+    In a fresh process, so that no other test's launches count."""
+    import json
+    import subprocess
+    import sys
+
+    code = """
+import json, torch, warp as wp
+from warp_humanoid.envs.make import make_env
+env = make_env("sym6", num_envs=2, device="cpu")
+env.reset(); env.step(torch.zeros(2, env.num_actions))
+dev = wp.get_device("cpu")
+print(json.dumps(sorted(n for n, m in wp._src.context.user_modules.items()
+                        if any(c == dev.context and ex.kernel_hooks for (c, _), ex in m.execs.items()))))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    launched = json.loads(out.strip().splitlines()[-1])
+    from warp_humanoid.envs.sim import STEP_MODULES
+
+    assert sorted(n for n in launched if "__locals__" not in n) == sorted(STEP_MODULES)
+    assert not [n for n in launched if "randomizer" in n or "set_const" in n]
+    assert len(launched) <= 52, len(launched)
