@@ -221,29 +221,58 @@ def heading_velocity(R: np.ndarray, lin_vel_world, ang_vel_body) -> np.ndarray:
     return np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1], float(R[2] @ np.asarray(ang_vel_body))])
 
 
-def build_observation(meta: dict, *, y: float, dz: float, quat_wxyz, lin_vel_world, ang_vel_body, motor_q,
-                      motor_qd, prev_actions, t: float, vx_cmd: float, command=None) -> np.ndarray:
+ENTRY_INPUTS: dict[str, tuple[str, ...]] = {
+    "y": ("y",), "dz": ("dz",), "euler": ("quat_wxyz",), "gravity": ("quat_wxyz",), "lin_vel": ("lin_vel_world",),
+    "lin_vel_heading": ("quat_wxyz", "lin_vel_world", "ang_vel_body"), "ang_vel": ("ang_vel_body",),
+    "motor_q": ("motor_q",), "motor_qd": ("motor_qd",), "prev_actions": ("prev_actions",), "clock": ("t",),
+    "vx_cmd": ("vx_cmd",), "command": ("command",),
+}
+"""The :func:`build_observation` inputs each policy entry reads: y, dz and the world linear
+velocity come from a state estimator, the quaternion and gyro from the IMU, the motor angles and
+velocities from the encoders."""
+
+
+def policy_inputs(meta: dict) -> tuple[str, ...]:
+    """The :func:`build_observation` inputs the policy of ``meta`` needs (its ``obs_layout``
+    entries' :data:`ENTRY_INPUTS`, in first-use order): what a deployment must measure."""
+    out: list[str] = []
+    for b in layout_of(meta).policy:
+        out += [k for k in ENTRY_INPUTS[b.name] if k not in out]
+    return tuple(out)
+
+
+def build_observation(meta: dict, *, quat_wxyz, ang_vel_body, motor_q, motor_qd, prev_actions, t: float,
+                      vx_cmd: float, y: Optional[float] = None, dz: Optional[float] = None, lin_vel_world=None,
+                      command=None) -> np.ndarray:
     """The policy observation (float32, (num_obs,)) from sensor-level quantities, in the order of
     the policy's observation layout (:func:`layout_of`, which ``check_metadata`` holds the file's
-    ``obs_layout`` to). Units and frames as in the module docstring; ``t`` = control steps
-    since the episode (or controller) start x control_dt [s]; ``command``: (v_x, v_y, yaw rate)
-    of the "omni" observation (None: (vx_cmd, 0, 0))."""
+    ``obs_layout`` to); only the entries of that layout are computed (:func:`policy_inputs`), so
+    ``y``, ``dz`` and ``lin_vel_world`` may be None for a policy that does not observe them.
+    Units and frames as in the module docstring; ``t`` = control steps since the episode (or
+    controller) start x control_dt [s]; ``command``: (v_x, v_y, yaw rate) of the "omni"
+    observation (None: (vx_cmd, 0, 0))."""
     M = int(meta["num_actions"])
-    R = rotation_from_quat_wxyz(quat_wxyz)
-    parts = {
-        "y": [y], "dz": [dz], "euler": cardan_xyz_from_quat_wxyz(quat_wxyz), "gravity": -R[2],
-        "lin_vel": lin_vel_world, "lin_vel_heading": np.r_[heading_velocity(R, lin_vel_world, ang_vel_body)[:2],
-                                                           lin_vel_world[2]],
-        "ang_vel": ang_vel_body, "motor_q": motor_q, "motor_qd": motor_qd,
-        "prev_actions": prev_actions, "vx_cmd": [vx_cmd], "command": [vx_cmd, 0.0, 0.0] if command is None else command,
-    }
+    given = {"y": y, "dz": dz, "quat_wxyz": quat_wxyz, "lin_vel_world": lin_vel_world, "ang_vel_body": ang_vel_body,
+             "motor_q": motor_q, "motor_qd": motor_qd, "prev_actions": prev_actions, "t": t, "vx_cmd": vx_cmd,
+             "command": [vx_cmd, 0.0, 0.0] if command is None else command}
     layout = layout_of(meta)
-    if layout.clock:
-        ph = 2.0 * math.pi * t / float(meta["clock_period"])
-        parts["clock"] = [math.cos(ph), math.sin(ph)]
+    missing = [k for k in policy_inputs(meta) if given[k] is None]
+    if missing:
+        raise ValueError(f"the policy's observation ({', '.join(b.name for b in layout.policy)}) needs "
+                         f"{', '.join(missing)}")
+    R = lambda: rotation_from_quat_wxyz(quat_wxyz)
+    parts = {
+        "y": lambda: [y], "dz": lambda: [dz], "euler": lambda: cardan_xyz_from_quat_wxyz(quat_wxyz),
+        "gravity": lambda: -R()[2], "lin_vel": lambda: lin_vel_world,
+        "lin_vel_heading": lambda: np.r_[heading_velocity(R(), lin_vel_world, ang_vel_body)[:2], lin_vel_world[2]],
+        "ang_vel": lambda: ang_vel_body, "motor_q": lambda: motor_q, "motor_qd": lambda: motor_qd,
+        "prev_actions": lambda: prev_actions, "vx_cmd": lambda: [vx_cmd], "command": lambda: given["command"],
+        "clock": lambda: [math.cos(2.0 * math.pi * t / float(meta["clock_period"])),
+                          math.sin(2.0 * math.pi * t / float(meta["clock_period"]))],
+    }
     obs = np.empty(layout.num_policy, dtype=np.float64)
     for b in layout.policy:
-        v = np.asarray(parts[b.name], dtype=np.float64).reshape(-1)
+        v = np.asarray(parts[b.name](), dtype=np.float64).reshape(-1)
         if v.size != b.stop - b.start:
             raise ValueError(f"observation entry {b.name!r} has {v.size} values, the layout wants {b.stop - b.start} "
                              f"(num_actions = {M})")
@@ -589,5 +618,6 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
 __all__ = ["META_KEY", "check_metadata", "layout_of", "open_onnx_session", "read_policy_metadata", "metadata_from_session",
            "OnnxRuntimePolicy", "actions_to_targets", "cardan_xyz_from_quat_wxyz", "command_at", "command3_at",
            "rotation_from_quat_wxyz", "heading_tilt", "heading_velocity", "MujocoEpisode", "build_observation",
+           "ENTRY_INPUTS", "policy_inputs",
            "ModelIndex", "observation_from_mujoco", "reset_to_init", "termination_cause", "FootSensors", "obb_overlap",
            "task_config", "check_policy_task", "check_model_matches", "rollout_mujoco"]
