@@ -4,8 +4,9 @@
 
 Every control period (T_s from the ONNX metadata, 25 ms):
 
-1. read the motor encoders (angles, velocities) and the pelvis state (IMU quaternion and gyro,
-   world-frame linear velocity, lateral position and height change from a state estimator);
+1. read the motor encoders (angles, velocities) and the pelvis state (IMU quaternion and gyro; the
+   world-frame linear velocity, lateral position and height change from a state estimator only if
+   the policy's observation holds them, ``sim2sim.policy_inputs``: the "sensor" policies need none);
 2. build the observation in the layout the policy was trained on (``envs/observation_layout.py``,
    which the metadata's ``obs_layout`` must match; ``warp_humanoid.deploy.sim2sim.build_observation``,
    the same code the sim-to-sim check uses);
@@ -32,7 +33,8 @@ import numpy as np
 
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
 from warp_humanoid.deploy.sim2sim import (ModelIndex, actions_to_targets, build_observation, check_model_matches,
-                                          metadata_from_session, open_onnx_session, reset_to_init)
+                                          metadata_from_session, open_onnx_session, policy_inputs,
+                                          reset_to_init)
 from warp_humanoid.robot.kinematics import LegKinematics
 from warp_humanoid.robot.mjcf import load_model
 from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES
@@ -103,9 +105,12 @@ def main(argv=None) -> int:
     fk_err = 0.0
     print(f"[deploy] {meta['task']} ({meta['variant']}): {meta['num_obs']} observations, {len(names)} motors, "
           f"T_s = {dt * 1e3:.0f} ms, vx_cmd = {args.vx:.3f} m/s")
+    measured = [key for key in policy_inputs(meta) if key in robot.read_sensors()]   # only what the policy reads
+    print(f"[deploy] the policy reads: {', '.join(measured)}")
     for k in range(args.steps):
         s = robot.read_sensors()
-        obs = build_observation(meta, prev_actions=prev, t=k * dt, vx_cmd=args.vx, **s)
+        obs = build_observation(meta, prev_actions=prev, t=k * dt, vx_cmd=args.vx,
+                                **{key: s[key] for key in measured})
         raw = session.run(None, {input_name: obs[None]})[0][0]
         prev, targets = actions_to_targets(raw, meta)
         robot.send_targets(targets)

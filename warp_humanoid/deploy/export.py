@@ -28,7 +28,9 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
                         observation: str = "paper") -> dict:
     """Everything besides the weights that a controller needs to run the policy of ``task``
     (model ``variant``, control period [s], gait clock period T [s], clock observed or not).
-    ``obs_layout`` lists the policy entries of the observation layout as [name, start, stop]."""
+    ``obs_layout`` lists the policy entries of the observation layout as [name, start, stop]:
+    exactly what a deployment builds (``sim2sim.policy_inputs``: the measurements they read);
+    ``observation`` names the selection (``observation_layout.OBSERVATIONS``)."""
     m = load_model(variant)
     names = motor_names(variant)
     layout = observation_layout(names, clock, observation)
@@ -43,7 +45,8 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
         "torque_limit": m.actuator_forcerange[ids, 1].tolist(),
         "init_pelvis_z": float(m.key("init").qpos[2]),  # the reference of the Δz observation [m]
         "control_dt": control_dt, "physics_dt": float(m.opt.timestep), "clock_period": clock_period, "clock": clock,
-        "obs_layout": layout.metadata(), "num_obs": layout.num_policy, "num_actions": len(names),
+        "observation": observation, "obs_layout": layout.metadata(), "num_obs": layout.num_policy,
+        "num_actions": len(names),
         "notes": "target = action_offset + action_scale * clip(a, -1, 1) (Eq. 7); "
                  "tau = kp (target - q) - kd qdot, limited to +-torque_limit (Eq. 8)",
     }
