@@ -46,7 +46,6 @@ from warp_humanoid.envs import resets as rs
 from warp_humanoid.envs import step_kernels as sk
 from warp_humanoid.envs.commands import command_seed
 from warp_humanoid.envs.config import EnvConfig, segment_command
-from warp_humanoid.envs.precompile import precompile_env_modules
 from warp_humanoid.envs.sim import ControlStepGraph, Simulation, preload_step_modules
 
 
@@ -67,8 +66,6 @@ class HumanoidVecEnv(VecEnv):
         self.wp_device = wp.get_device(device)
         self.device = str(wp.device_to_torch(self.wp_device))
         self.num_envs = N = cfg.num_envs
-        if cfg.parallel_compile:
-            precompile_env_modules(cfg, self.wp_device.alias)   # CUDA cold start: worker processes compile
         preload_step_modules(self.wp_device)   # CPU cold start: the step's modules compiled in parallel (no-op on CUDA)
         rz_cfg = cfg.randomization
         if rz_cfg is not None:
