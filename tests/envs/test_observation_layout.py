@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from warp_humanoid.envs.observation_layout import (ENTRIES, PER_MOTOR, ObsEntry, Mirror, critic_layout,
+from warp_humanoid.envs.observation_layout import (ENTRIES, OBSERVATIONS, PER_MOTOR, ObsEntry, Mirror, critic_layout,
                                                    observation_layout, policy_layout)
 from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES, motor_names
 
@@ -129,7 +129,7 @@ def test_env_sim2sim_metadata_and_columns_read_one_layout(legs_env):
     meta = deployment_metadata("sym6", env.cfg.variant, env.control_dt, env.cfg.reward.period, env.cfg.clock)
     lay = s2.layout_of(s2.check_metadata(meta))
     assert lay is env.obs_layout
-    assert [e[0] for e in meta["obs_layout"]] == [e.name for e in ENTRIES if e.group == "policy"]
+    assert [e[0] for e in meta["obs_layout"]] == list(OBSERVATIONS["paper"])
     assert meta["obs_layout"] == lay.metadata() and meta["num_obs"] == env.num_obs == lay.num_policy
     assert env.num_critic_obs == lay.num_critic
     assert observation_columns(env.motor_names, env.cfg.clock) == (lay.policy_columns(), lay.critic_columns())

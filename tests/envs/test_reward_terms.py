@@ -114,5 +114,8 @@ def test_env_reward_terms_are_the_declaration_and_sum_to_the_reward(legs_env):
     terms = {k: v.clone() for k, v in env.reward_terms.items()}
     assert terms["termination"][1] == np.float32(env.cfg.reward.w_termination)
     torch.testing.assert_close(rew, sum(terms[t.name] for t in REWARD_TERMS), rtol=1e-6, atol=1e-6)
-    assert {f"Episode_Reward/{t.name}" for t in REWARD_TERMS} <= set(extras["log"])
+    logged = {k for k in extras["log"] if k.startswith("Episode_Reward/")}
+    expected = {t.name for t in REWARD_TERMS if not t.optional or env.cfg.reward.weight(t.name) != 0.0}
+    assert {f"Episode_Reward/{name}" for name in expected} == logged
+    assert expected >= {"velocity_tracking", "termination", "leg_overlap"}  # the paper's terms and ours are logged
     env.reset()

@@ -318,8 +318,10 @@ def observation_of_metadata(names: Sequence[str], clock: bool) -> str:
     for obs, entries in OBSERVATIONS.items():
         if tuple(n for n in entries if clock or not ENTRY[n].clock_only) == tuple(names):
             return obs
-    raise ValueError(f"the observation entries {list(names)} are none of this package's observations "
-                     f"({', '.join(OBSERVATIONS)})")
+    known = "; ".join(f"{obs}: {', '.join(n for n in e if clock or not ENTRY[n].clock_only)}"
+                      for obs, e in OBSERVATIONS.items())
+    raise ValueError(f"the observation entries {list(names)} are none of this package's observations in "
+                     f"their order ({known})")
 
 
 def policy_layout(num_motors: int, clock: bool, observation: str = "paper") -> dict[str, slice]:
