@@ -142,8 +142,12 @@ def test_train_writes_checkpoints_config_and_tensorboard(trained_run):
     assert not list(d.glob("*.tmp"))  # atomic saves leave no temporaries
     timing = json.loads((d / "timing.json").read_text())
     phases = timing["phases_s"]
-    assert list(phases) == ["import torch", "imports", "set-up", "environment", "runner", "training"]
+    assert list(phases) == ["import torch", "imports", "set-up", "import simulation", "environment", "runner",
+                            "training"]
     assert all(v > 0 for v in phases.values())
+    build = timing["environment_build_s"]  # the environment phase split by HumanoidVecEnv
+    assert list(build) == ["step_modules_preload", "simulation", "buffers", "warmup", "reset", "graph_capture"]
+    assert 0 < sum(build.values()) <= phases["environment"] + 0.01
     # each value is rounded to 1 ms, so their sum may exceed the rounded total by a few ms
     assert sum(phases.values()) - 0.01 <= timing["since_script_start_s"] < sum(phases.values()) + 1.0
 

@@ -72,10 +72,13 @@ class PhaseClock:
     """Wall-clock seconds of the run's phases (torch's import, the other imports, set-up,
     environment, runner, training, final save), counted from ``T_START``; printed at the end and
     written to ``timing.json`` of the run, so every run reports the time from process start to its
-    last checkpoint and where the start-up time went (kernel compilation shows up in 'environment')."""
+    last checkpoint and where the start-up time went. ``environment_build`` splits the environment
+    phase (``HumanoidVecEnv.build_timing``: step-module preload, simulation, buffers, warm-up with
+    kernel compilation, reset, graph capture)."""
 
     def __init__(self) -> None:
         self.phases: dict[str, float] = {"import torch": T_TORCH - T_START}
+        self.environment_build: dict[str, float] = {}
         self._mark = T_TORCH
 
     def lap(self, phase: str) -> None:
@@ -90,7 +93,8 @@ class PhaseClock:
 
     def to_dict(self) -> dict:
         return {"since_script_start_s": round(time.monotonic() - T_START, 3),
-                "phases_s": {k: round(v, 3) for k, v in self.phases.items()}}
+                "phases_s": {k: round(v, 3) for k, v in self.phases.items()},
+                "environment_build_s": dict(self.environment_build)}
 
 
 def load_warm_start(runner, ckpt: dict, env, log_dir: Path | None) -> None:
@@ -349,10 +353,13 @@ def main(argv=None) -> int:
 
     torch.manual_seed(run.rank_seed)
     clock.lap("set-up")
+    import warp_humanoid.envs.vec_env  # noqa: F401  (Warp, mujoco_warp: their import is its own phase)
+    clock.lap("import simulation")
     with Progress("[train]", f"building the environment ({run.num_envs} worlds on {device})"):
         env = build_env(run.env_cfg, device)
         env.get_observations()
     clock.lap("environment")
+    clock.environment_build = env.build_timing
     if rank.is_main:
         write_config(run, log_dir)
     runner = build_runner(run, env, ckpt, args, log_dir, rank.is_main)

@@ -26,6 +26,7 @@ rewards, dones and ``time_outs`` belong to the step that ended them.
 from __future__ import annotations
 
 import math
+import time
 from typing import Callable
 
 import mujoco_warp as mjw
@@ -66,13 +67,24 @@ class HumanoidVecEnv(VecEnv):
         self.wp_device = wp.get_device(device)
         self.device = str(wp.device_to_torch(self.wp_device))
         self.num_envs = N = cfg.num_envs
+        self.build_timing: dict[str, float] = {}
+        """Wall-clock seconds of the build's phases, in order (``timing.json`` of a training run)."""
+        mark = [time.perf_counter()]
+
+        def lap(phase: str) -> None:
+            now = time.perf_counter()
+            self.build_timing[phase] = round(now - mark[0], 3)
+            mark[0] = now
+
         preload_step_modules(self.wp_device)   # CPU cold start: the step's modules compiled in parallel (no-op on CUDA)
+        lap("step_modules_preload")
         rz_cfg = cfg.randomization
         if rz_cfg is not None:
             from warp_humanoid.envs.randomization import randomization_columns
             from warp_humanoid.envs.randomizer import BATCH_FIELDS, Randomizer
         self.sim = sim = Simulation(cfg.variant, N, self.wp_device, cfg.nconmax, cfg.njmax, cfg.size_safety_factor,
                                     cfg.timestep, BATCH_FIELDS if rz_cfg is not None else ())
+        lap("simulation")  # MJCF -> MjModel, put_model, make_data
         mjm = sim.mjm
         self.motor_names = motor_names(cfg.variant)
         self.num_actions = M = len(self.motor_names)
@@ -108,12 +120,16 @@ class HumanoidVecEnv(VecEnv):
                 servo=ServoInputs(sim.d.ctrl, sim.m.actuator_gainprm, sim.m.actuator_biasprm,
                                   sim.m.actuator_forcerange))
         self._torch_views()
+        lap("buffers")
         self.substep_recorder = None    # physics-rate record, off unless an evaluation turns it on
         self._graph = ControlStepGraph(self._control_step, self.wp_device, cfg.capture_graph)
         if self._graph.enabled:
             self._graph.warmup()        # eager run: loads every module before capture
+        lap("warmup")                   # on CUDA: the compilation of every module the step launches
         self.reset()                    # undoes the warm-up: every world, counter and statistic
+        lap("reset")
         self._graph.capture()
+        lap("graph_capture")
         self._step_count = 0
 
     # ------------------------------------------------------------------ setup
