@@ -349,8 +349,9 @@ def _physics_files() -> list[tuple[str, str, str]]:
     for s in SCHEDULES:
         out += [(f"`wbc_varying` on {s[-1]}", "C MuJoCo", f"policies/wbc_varying/metrics_mujoco_{s}.json"),
                 (f"`wbc_varying` on {s[-1]}", "MuJoCo-Warp", f"policies/wbc_varying/metrics_{s}.json")]
-    for s in SCHEDULES:                    # the four separate policies: evaluated in MuJoCo-Warp only
-        out.append((f"`{s}`", "MuJoCo-Warp", f"policies/{s}/metrics.json"))
+    for s in SCHEDULES:
+        out += [(f"`{s}`", "C MuJoCo", f"policies/{s}/metrics_mujoco.json"),
+                (f"`{s}`", "MuJoCo-Warp", f"policies/{s}/metrics.json")]
     return out
 
 
