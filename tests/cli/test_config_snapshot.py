@@ -23,7 +23,9 @@ SNAPSHOT = json.loads((Path(__file__).parent / "data" / "config_snapshot.json").
 def expected(task: str, preset: str) -> dict:
     """The snapshot entry with the documented changes: the agent preset no longer carries ``reward``
     and ``physics_dt`` (the fast recipe's EnvOverrides put the same values into ``env_cfg``, which is
-    unchanged), and the symmetry function moved to ``warp_humanoid.rl.symmetry:augment``."""
+    unchanged), the symmetry function moved to ``warp_humanoid.rl.symmetry:augment``, and the fields
+    added since (steering, motor-limit terms) appear at their defaults, which leave the paper's tasks
+    as they were."""
     entry = json.loads(json.dumps(SNAPSHOT[f"{task}/{preset}"]))
     entry["preset"].pop("reward")
     entry["preset"].pop("physics_dt")
@@ -35,6 +37,9 @@ def expected(task: str, preset: str) -> dict:
     entry["env_cfg"].update({"observation": "paper", "geometry": "paper", "commands": None})
     entry["env_cfg"]["reward"].update({"w_vy_tracking": 0.0, "w_yaw_rate_tracking": 0.0, "symmetry_max_vy": 0.1,
                                        "symmetry_max_yaw_rate": 0.1})
+    # the motor-limit terms, off (weight 0) in every task of the snapshot
+    entry["env_cfg"]["reward"].update({"w_torque_limit": 0.0, "w_stance_liftoff": 0.0, "w_orientation_speed": 0.0,
+                                       "torque_limit_fraction": 0.9, "liftoff_min_stance_weight": 1.0})
     return entry
 
 

@@ -267,7 +267,7 @@ def test_evaluate_script_writes_metrics(trained_run, tmp_path):
 def test_bad_task_and_checkpoints_give_clear_errors(trained_run, tmp_path, script_error):
     d, _, _ = trained_run
     err = script_error("train", "--task", "nope", "--device", "cpu")
-    assert err.startswith("error: unknown task 'nope'; known tasks: ") and "sym6" in err
+    assert err.startswith("error: --task 'nope' is not a registered task; known: ") and "sym6" in err
     env = make_env("wbc6", 2, "cpu")
     with pytest.raises(FileNotFoundError, match="does not exist"):
         load_policy(tmp_path / "missing.pt", env, "wbc6")
@@ -465,7 +465,7 @@ def test_auto_ppo_update_is_the_cuda_graph_one_only_on_one_cuda_device():
     assert train_config(get_preset("fast"), 4096, "cuda")["algorithm"]["class_name"].endswith(":GraphedPPO")
 
 
-def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_path, script):
+def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_path, script, script_error):
     """reproduce.py's main in this process; it runs play.py and evaluate.py as subprocesses."""
     d, _, _ = trained_run
     rep = script("reproduce")
@@ -479,9 +479,9 @@ def test_reproduce_exports_and_evaluates_the_newest_checkpoint(trained_run, tmp_
     assert metrics["task"] == "sym6" and metrics["num_worlds"] == 2 and "targets" in metrics
     assert (out / "checkpoint.txt").read_text().strip().endswith("model_1.pt")
     assert list(out.glob("*.png"))
-    with pytest.raises(SystemExit, match=r"no model_\*\.pt"):
-        rep.main(["--task", "sym6", "--skip-train", "--run-dir", str(tmp_path / "empty"), "--out", str(out),
-                  "--device", "cpu"])
+    (tmp_path / "empty").mkdir()
+    assert "holds no model_*.pt" in script_error("reproduce", "--task", "sym6", "--skip-train", "--run-dir",
+                                                 tmp_path / "empty", "--out", tmp_path / "out2", "--device", "cpu")
 
 
 def test_compare_script_draws_two_policies(trained_run, tmp_path, script_error):
@@ -490,7 +490,7 @@ def test_compare_script_draws_two_policies(trained_run, tmp_path, script_error):
     r = run_script(ROOT / "scripts/compare.py", "--figure", "velocity", "--out", out, "--duration", "1",
                    "--device", "cpu", "--run", f"a=sym6:{d / 'model_0.pt'}", "--run", f"b=sym6:{d / 'model_1.pt'}")
     assert out.read_bytes()[:4] == b"\x89PNG" and "[compare] wrote" in r.stdout
-    assert "does not exist" in script_error("compare", "--figure", "velocity", "--out", out, "--device",
+    assert "no such policy file" in script_error("compare", "--figure", "velocity", "--out", out, "--device",
                                             "cpu", "--run", f"a=sym6:{tmp_path / 'missing.pt'}")
 
 

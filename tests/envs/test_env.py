@@ -17,6 +17,7 @@ import torch
 import warp as wp
 
 from warp_humanoid import make_env
+from warp_humanoid.envs.rewards.terms import logged_terms
 from warp_humanoid.envs import sim as sim_module
 from warp_humanoid.envs import (EnvConfig, Simulation, SimulationOverflowError, critic_layout,
                                 make_task_config, policy_layout, register_task, task_names)
@@ -302,8 +303,9 @@ def test_termination_and_time_out_inside_step(legs_env):
     assert float(extras["log"]["Episode_Termination/lateral"]) == 1.0
     y = obs["policy"][:, env.policy_layout["y"]].numpy()[:, 0]
     assert abs(y[1]) < 1e-6, "world 1 must be back at the init pose"
-    assert set(extras["log"]) >= {f"Episode_Reward/{t}" for t in env.reward_terms} | {"nonfinite_resets",
-                                                                                         "Metrics/leg_overlap_rate"}
+    logged = logged_terms(env.cfg.reward.weight)  # every term but the optional ones at weight 0
+    assert set(extras["log"]) >= {f"Episode_Reward/{t}" for t in logged} | {"nonfinite_resets",
+                                                                              "Metrics/leg_overlap_rate"}
     assert float(extras["log"]["Episode_Reward/alive"]) == pytest.approx(env.cfg.reward.w_alive * env.control_dt)
 
 
