@@ -128,3 +128,19 @@ def test_evaluation_without_physics_rate_is_marked(tmp_path):
     _edit(root / "policies/sym6/metrics.json", lambda m: m.pop("physics_rate", None))
     cells = _physics_cell(root, "`sym6`", "MuJoCo-Warp")
     assert cells[-1] == "not recorded at 1 ms" and cells[2] == "—"
+
+
+def test_robustness_table_reads_both_engines_and_refuses_mismatched_rows(tmp_path):
+    """The robustness table shows each engine's survival of every test perturbation, and refuses
+    two engines' files whose perturbations differ."""
+    root = _copy_inputs(tmp_path)
+    warp = root / "policies/wbc_varying/robustness_warp.json"
+    _edit(warp, lambda m: m["rows"]["kp_-30"].update(survival=0.25))
+    page = render_results(root)
+    row = next(line for line in page.splitlines() if line.startswith("| `kp_-30`"))
+    assert row.split(" | ")[1] == "25 %", row  # the Warp cell changed, the C MuJoCo one did not
+    mujoco = json.loads((root / "policies/wbc_varying/robustness_mujoco.json").read_text())
+    assert row.split(" | ")[5] == f"{100 * mujoco['rows']['kp_-30']['survival']:.0f} %", row
+    _edit(warp, lambda m: m["rows"].pop("latency_30ms"))
+    with pytest.raises(ValueError, match="robustness rows differ"):
+        render_results(root)

@@ -445,6 +445,35 @@ def table_wbc_varying_10m(d: _Data) -> str:
                    "overlap events", "sym6-style targets"], rows)
 
 
+ROBUSTNESS_FILES = (("MuJoCo-Warp", "policies/wbc_varying/robustness_warp.json"),
+                    ("C MuJoCo", "policies/wbc_varying/robustness_mujoco.json"))
+"""The robustness evaluations shown on the page (``evaluate.py --robustness``), one per engine."""
+
+
+def table_robustness(d: _Data) -> str:
+    """One row per test perturbation of ``analysis/robustness.py``: survival, falls, the worst
+    per-segment |v_x error| and pelvis roll / pitch RMS, for each engine side by side."""
+    runs = [(engine, d.get(rel, "rows")) for engine, rel in ROBUSTNESS_FILES]
+    names = list(runs[0][1])
+    for engine, rows in runs[1:]:
+        if list(rows) != names:
+            raise ValueError(f"results page: the {engine} robustness rows differ from the {runs[0][0]} ones")
+    out = []
+    for name in names:
+        cells = [f"`{name}`"]
+        for _, rows in runs:
+            r = rows[name]
+            errors = [e for e in r["segment_abs_error"] if e is not None]
+            worst = _f(max(errors), 3) if errors else "—"
+            cells += [_pct(r["survival"]), str(r["falls"]), worst,
+                      f"{_f(r['roll_rms_deg'], 2)} / {_f(r['pitch_rms_deg'], 2)}"]
+        out.append(cells)
+    head = ["perturbation"]
+    for engine, _ in runs:
+        head += [f"{engine}: survival", "falls", "worst segment \\|v err\\| [m/s]", "roll / pitch RMS [deg]"]
+    return _table(head, out)
+
+
 TABLES: dict[str, Callable[[_Data], str]] = {
     "table4": table_table4,
     "gait_targets": table_gait_targets,
@@ -459,6 +488,7 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "fig23": table_fig23,
     "fig24": table_fig24,
     "wbc_varying_10m": table_wbc_varying_10m,
+    "robustness": table_robustness,
 }
 
 _PLACEHOLDER = re.compile(r"\{\{(\w+)\}\}")
