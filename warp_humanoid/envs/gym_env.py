@@ -82,6 +82,10 @@ def _final_obs_env_class():
             if seed == self.cfg.seed:
                 return
             self.cfg.seed = int(seed)
+            if self._cmd_params is not None:   # the command stream is keyed by the seed too
+                from warp_humanoid.envs.commands import command_seed
+
+                self._cmd_params.seed = command_seed(self.cfg.seed)
             if self._graph.captured:
                 self._graph.graph = None
                 self._graph.capture()

@@ -482,9 +482,11 @@ class HumanoidVecEnv(VecEnv):
             raise ValueError(f"set_command needs a task with a command generator (EnvConfig.commands); this "
                              "task follows its command_schedule")
         c = torch.as_tensor(command, dtype=torch.float32, device=self.device)
-        if c.shape not in ((3,), (self.num_envs, 3)) or not bool(torch.isfinite(c).all()):
-            raise ValueError(f"command must be finite (v_x, v_y, yaw rate), shape (3,) or ({self.num_envs}, 3), "
+        if c.shape not in ((3,), (self.num_envs, 3)):
+            raise ValueError(f"command must be (v_x, v_y, yaw rate), shape (3,) or ({self.num_envs}, 3), "
                              f"got {tuple(c.shape)}")
+        if not bool(torch.isfinite(c).all()):
+            raise ValueError(f"command must be finite (v_x, v_y, yaw rate), got {c.tolist()}")
         sel = torch.ones(self.num_envs, dtype=torch.bool, device=self.device) if worlds is None else \
             torch.as_tensor(worlds, device=self.device)
         if sel.dtype != torch.bool or tuple(sel.shape) != (self.num_envs,):
