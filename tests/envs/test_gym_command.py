@@ -117,3 +117,22 @@ def test_a_paper_task_refuses_set_command():
         assert "command" not in info
     finally:
         paper.close()
+
+
+def test_reset_seed_rekeys_the_randomization_streams():
+    """A robust task's ``reset(seed=s)`` draws the model parameters of a new env built with seed s,
+    and another seed draws others."""
+    import gymnasium
+
+    def draws(env, seed):
+        env.reset(seed=seed)
+        return env.unwrapped.warp_env.randomizer.privileged.numpy().copy()
+
+    env = gymnasium.make("WarpHumanoid/sym6_robust-v0", device="cpu")
+    fresh = gymnasium.make("WarpHumanoid/sym6_robust-v0", device="cpu", seed=2)
+    try:
+        np.testing.assert_array_equal(draws(env, 2), draws(fresh, 2))
+        assert not np.array_equal(draws(env, 3), draws(fresh, 2))
+    finally:
+        env.close()
+        fresh.close()

@@ -86,6 +86,8 @@ def _final_obs_env_class():
                 from warp_humanoid.envs.commands import command_seed
 
                 self._cmd_params.seed = command_seed(self.cfg.seed)
+            if self.randomizer is not None:    # and so are the randomization streams
+                self.randomizer.set_seed(self.cfg.seed)
             if self._graph.captured:
                 self._graph.graph = None
                 self._graph.capture()

@@ -325,12 +325,10 @@ class Randomizer:
         p.encoder_offset = float(cfg.encoder_offset)
         kmin, kmax = cfg.latency_steps(sim.timestep)
         p.latency = wp.vec2i(kmin, kmax)
-        p.seeds = seed_vec(*[stream_seed(seed, t) for t in TERMS])
         p.pelvis = int(mjm.body("pelvis").id)
         p.timestep = float(sim.timestep)
         self._p = p
-        self._seed_push = stream_seed(seed, "push")
-        self._seed_noise = stream_seed(seed, "obs_noise")
+        self.set_seed(seed)
         self.latency = wp.zeros(N, dtype=wp.int32)
         self.encoder = wp.zeros((N, M), dtype=float)
         self.privileged = wp.zeros((N, NPRIV), dtype=float)
@@ -367,6 +365,15 @@ class Randomizer:
         self._body_inv = wp.zeros((N, nb), dtype=wp.vec2)
 
     # ------------------------------------------------------------------ reset
+
+    def set_seed(self, seed: int) -> None:
+        """Key every stream (the model terms, pushes, observation noise) by ``seed``, as a new
+        randomizer of that seed; the kernels read the keys as launch arguments, so a captured
+        graph must be captured again."""
+        self._p.seeds = seed_vec(*[stream_seed(seed, t) for t in TERMS])
+        self._seed_push = stream_seed(seed, "push")
+        self._seed_noise = stream_seed(seed, "obs_noise")
+
     def restart(self) -> None:
         """Rewind every stream (a full env reset): the same seed then gives the same draws again."""
         for a in (self._draw_counter, self._noise_counter, self._push_count, self.last_push):
