@@ -2,7 +2,7 @@
 
 The ranks must end in lockstep (bitwise-identical actor, critic, normalisers and Adam state) while
 stepping different worlds (seed + rank), and only rank 0 may write logs or checkpoints. This file
-is also the per-rank worker: ``python -m torch.distributed.run ... tests/test_distributed.py --worker OUT PPO``
+is also the per-rank worker: ``python -m torch.distributed.run ... tests/rl/test_distributed.py --worker OUT PPO``
 (or ``SyncFreePPO``).
 """
 
@@ -186,4 +186,4 @@ if __name__ == "__main__":
     if len(sys.argv) == 4 and sys.argv[1] == "--worker" and sys.argv[3] in ("PPO", "SyncFreePPO"):
         _worker(Path(sys.argv[2]), sync_free=sys.argv[3] == "SyncFreePPO")
     else:
-        raise SystemExit("usage: torchrun --nproc_per_node=2 tests/test_distributed.py --worker OUT_DIR PPO|SyncFreePPO")
+        raise SystemExit("usage: torchrun --nproc_per_node=2 tests/rl/test_distributed.py --worker OUT_DIR PPO|SyncFreePPO")

@@ -1,6 +1,6 @@
 """SyncFreePPO and GraphedPPO compute the update of RSL-RL 5.5's PPO (the reference).
 
-The GraphedPPO comparison needs CUDA; ``python tests/test_ppo.py`` runs it without pytest (the
+The GraphedPPO comparison needs CUDA; ``python tests/rl/test_ppo.py`` runs it without pytest (the
 device machine has no pytest)."""
 
 import copy

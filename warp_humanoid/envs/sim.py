@@ -27,7 +27,7 @@ OWN_NEFC_BIT = 1 << 21
 
 
 # The named Warp modules whose kernels one control step of HumanoidVecEnv launches (one source
-# of truth for preload_step_modules; tests/test_env.py checks it against what a step launches).
+# of truth for preload_step_modules; tests/envs/test_env.py checks it against what a step launches).
 STEP_MODULES = tuple(f"mujoco_warp._src.{n}" for n in ("forward", "smooth", "passive", "solver", "support", "constraint")) \
     + tuple(f"warp_humanoid.{n}" for n in ("envs.step_kernels", "envs.sim", "envs.observations", "robot.geometry",
                                            "envs.rewards.kernels", "envs.resets"))

@@ -26,7 +26,7 @@ It also sets the actor's action distribution without drawing the sample that RSL
 discards (one kernel less, and a random draw cannot be captured in a CUDA graph). Everything
 else — mini-batch order, advantage normalisation, symmetry augmentation, clipped value
 loss, gradient clipping, observation-normaliser update — is RSL-RL's own code path or the same
-formula (``tests/test_ppo.py`` checks parameters, losses and learning rate against ``PPO.update``).
+formula (``tests/rl/test_ppo.py`` checks parameters, losses and learning rate against ``PPO.update``).
 Checkpoints store the learning rate as a float, so they load into either class.
 """
 
