@@ -383,9 +383,9 @@ def test_presets_set_agent_fields_and_the_fast_recipe_its_env_overrides():
     assert cfg.reward.w_termination == make_task_config("sym6").reward.w_termination  # the rest is the task's
     later = fast.env.merged(EnvOverrides(reward={"w_orientation": -0.1}))
     assert later.reward == {"w_orientation": -0.1, "w_leg_overlap": -0.2} and later.timestep == 0.0025
-    with pytest.raises(ValueError, match=r"^unknown reward field 'w_foo'; known: "):
+    with pytest.raises(ValueError, match=r"^'w_foo' is not a reward field; known: apex_gain, "):
         EnvOverrides(reward={"w_foo": 1.0})
-    with pytest.raises(ValueError, match=r"^unknown env field 'reward'"):
+    with pytest.raises(ValueError, match=r"^'reward' is not an env field; known: "):
         EnvOverrides(fields={"reward": None})
     with pytest.raises(ValueError, match="unknown preset 'slow'"):
         task_recipe("sym6", "slow")

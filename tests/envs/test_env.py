@@ -464,7 +464,7 @@ def test_bad_inputs_raise_clear_errors(legs_env):
     if not wp.is_cuda_available():
         with pytest.raises(ValueError, match="no CUDA GPU"):
             make_env("sym6", 2, "cuda")
-    with pytest.raises(ValueError, match="unknown EnvConfig override"):
+    with pytest.raises(ValueError, match=r"^'clok' is not an EnvConfig field; known: .*\bclock\b"):
         make_env("sym6", 2, "cpu", clok=False)
     with pytest.raises(ValueError, match="shape"):
         legs_env.step(torch.zeros(4, 11))

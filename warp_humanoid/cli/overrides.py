@@ -15,6 +15,8 @@ import types
 import typing
 from typing import Any, Union
 
+from warp_humanoid.envs.fields import refuse_unknown_fields, with_article
+
 _TRUE, _FALSE = ("true", "1"), ("false", "0")
 
 
@@ -52,7 +54,7 @@ def parse_value(text: str, tp: Any) -> Any:
                 return parse_value(text, a)
             except ValueError:
                 pass
-        raise ValueError(f"{text!r} is not {_article(type_name(tp))}")
+        raise ValueError(f"{text!r} is not {with_article(type_name(tp))}")
     if origin is tuple:
         if any(typing.get_origin(a) is tuple for a in args):
             raise ValueError("a tuple of tuples cannot be set from the command line")
@@ -72,12 +74,8 @@ def parse_value(text: str, tp: Any) -> Any:
         try:
             return tp(text)
         except ValueError:
-            raise ValueError(f"{text!r} is not {_article(tp.__name__)}") from None
-    raise ValueError(f"{_article(type_name(tp))} cannot be set from the command line")
-
-
-def _article(noun: str) -> str:
-    return f"{'an' if noun[:1] in 'aeiou' else 'a'} {noun}"
+            raise ValueError(f"{text!r} is not {with_article(tp.__name__)}") from None
+    raise ValueError(f"{with_article(type_name(tp))} cannot be set from the command line")
 
 
 def parse_overrides(cls: type, items: list[str], flag: str, what: str,
@@ -89,7 +87,7 @@ def parse_overrides(cls: type, items: list[str], flag: str, what: str,
     A later item wins on the same key. Raises ValueError with a one-line message."""
     types_by_name = field_types(cls)
     refused = refused or {}
-    known = sorted(n for n in types_by_name if n not in refused)
+    known = [n for n in types_by_name if n not in refused]
     values: dict[str, Any] = {}
     for item in items:
         key, sep, text = item.partition("=")
@@ -97,8 +95,7 @@ def parse_overrides(cls: type, items: list[str], flag: str, what: str,
             raise ValueError(f"{flag} {item!r}: expected KEY=VALUE")
         if key in refused:
             raise ValueError(f"{flag} {key}: {refused[key]}")
-        if key not in types_by_name:
-            raise ValueError(f"{flag} {key}={text}: {key!r} is not a {what} field; known: {', '.join(known)}")
+        refuse_unknown_fields(known, [key], what, prefix=f"{flag} {key}={text}: ")
         try:
             values[key] = parse_value(text, types_by_name[key])
         except ValueError as e:

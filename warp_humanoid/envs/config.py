@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any, Optional
 
 from warp_humanoid.envs.commands import CommandConfig
+from warp_humanoid.envs.fields import field_names, refuse_unknown_fields
 from warp_humanoid.envs.observation_layout import check_observation
 from warp_humanoid.envs.randomization import RandomizationConfig
 from warp_humanoid.envs.rewards import RewardConfig
@@ -228,14 +229,8 @@ class EnvOverrides:
         if self.timestep is not None and (isinstance(self.timestep, bool)
                                           or not isinstance(self.timestep, (int, float))):
             raise ValueError(f"EnvOverrides.timestep must be None or a number [s], got {self.timestep!r}")
-        env_fields = {f.name for f in dataclasses.fields(EnvConfig)} - {"reward"}
-        for name in self.fields:
-            if name not in env_fields:
-                raise ValueError(f"unknown env field {name!r}; known: {', '.join(sorted(env_fields))}")
-        reward_fields = {f.name for f in dataclasses.fields(RewardConfig)}
-        for name in self.reward:
-            if name not in reward_fields:
-                raise ValueError(f"unknown reward field {name!r}; known: {', '.join(sorted(reward_fields))}")
+        refuse_unknown_fields([n for n in field_names(EnvConfig) if n != "reward"], self.fields, "env")
+        refuse_unknown_fields(RewardConfig, self.reward, "reward")
 
     def merged(self, later: "EnvOverrides") -> "EnvOverrides":
         """These overrides followed by ``later``'s, which win on the same key."""

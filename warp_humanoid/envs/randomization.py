@@ -19,6 +19,8 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping, Optional
 
+from warp_humanoid.envs.fields import refuse_unknown_fields
+
 Range = tuple[float, float]
 
 TERMS = ("friction", "mass_scale", "com_offset", "payload", "armature_scale", "damping_scale", "kp_scale", "kd_scale",
@@ -155,10 +157,7 @@ class RandomizationConfig:
             return value
         if not isinstance(value, Mapping):
             raise ValueError(f"EnvConfig.randomization must be None, a RandomizationConfig or a dict, got {value!r}")
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(value) - known)
-        if unknown:
-            raise ValueError(f"unknown randomization field(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        refuse_unknown_fields(cls, value, "randomization")
         return cls(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in value.items()})
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable, Optional
 
 from warp_humanoid.envs.config import EnvConfig
+from warp_humanoid.envs.fields import refuse_unknown_fields
 
 if TYPE_CHECKING:
     from warp_humanoid.rl.presets import TrainingRecipe
@@ -89,10 +90,7 @@ def make_task_config(name: str, **overrides) -> EnvConfig:
     cfg = task_spec(name).env()
     if not isinstance(cfg, EnvConfig):
         raise TypeError(f"factory of task {name!r} returned {type(cfg).__name__}, not EnvConfig")
-    allowed = {f.name for f in dataclasses.fields(EnvConfig)}
-    unknown = sorted(set(overrides) - allowed)
-    if unknown:
-        raise ValueError(f"unknown EnvConfig override(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
+    refuse_unknown_fields(EnvConfig, overrides, "EnvConfig")
     return dataclasses.replace(cfg, **overrides) if overrides else cfg
 
 
