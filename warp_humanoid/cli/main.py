@@ -15,7 +15,7 @@ TOOLS = {
     "compare": "compare", "reproduce": "reproduce", "transplant": "transplant",
     "kinematics-table": "kinematics_table", "plot-training": "plot_training",
     "plot-tracking-functions": "plot_tracking_functions", "fit-linkages": "fit_linkages",
-    "timestep-study": "timestep_study",
+    "timestep-study": "timestep_study", "profile-start": "profile_start",
 }
 """Tool name -> module of ``warp_humanoid.cli`` (``export`` is ``play --export DIR``)."""
 
