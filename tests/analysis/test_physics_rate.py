@@ -130,6 +130,24 @@ def _expected_ratio(env, d) -> tuple[np.ndarray, np.ndarray]:
     return np.abs(tau) / lim, np.abs(tau) > lim
 
 
+def assert_envelope_ratio_matches_numpy(env, rec, d) -> None:
+    """The Warp envelope ratio of one recorded substep equals ``robot.motors.envelope_ratio`` of
+    the NumPy unclamped torque and actuator velocity of the same state (as the C MuJoCo recorder)."""
+    from warp_humanoid.analysis.physics_rate import unclamped_pd_torque
+    from warp_humanoid.robot.motors import envelope_ratio, envelopes_for
+
+    mjm = env.sim.mjm
+    ids = np.array([mjm.actuator(n).id for n in env.motor_names])
+    vel = d.actuator_velocity.numpy()[:, ids].astype(np.float64)
+    tau = unclamped_pd_torque(PDParameters.from_model(mjm, ids), d.ctrl.numpy()[:, ids],
+                              d.actuator_length.numpy()[:, ids], vel)
+    want, got = envelope_ratio(envelopes_for(env.motor_names), tau, vel), rec.envelope_ratio.numpy()
+    assert np.array_equal(np.isinf(got), np.isinf(want)) and np.isinf(want).any()
+    fin = np.isfinite(want)
+    np.testing.assert_allclose(got[fin], want[fin], rtol=1e-4, atol=1e-5)
+    assert (want[fin] > 1.0).any() and (want[fin] < 1.0).any()
+
+
 def test_warp_recorder_matches_numpy_pd_law_and_leaves_the_step_unchanged(legs_env):
     import mujoco_warp as mjw
 
@@ -161,6 +179,10 @@ def test_warp_recorder_matches_numpy_pd_law_and_leaves_the_step_unchanged(legs_e
         qvel = d.qvel.numpy()
         ankle = env.motor_names.index("l_ankle_upper_motor")
         qvel[:, env._ix.motor_dadr.numpy()[ankle]] = 15.0           # kd qd = 150 N m > 100 N m
+        # past the knee speed of their envelopes: r ankle at its no-load speed (tau_max = 0), hip at 12 rad/s
+        free, hip = env.motor_names.index("r_ankle_upper_motor"), env.motor_names.index("l_hip_pitch")
+        qvel[:, env._ix.motor_dadr.numpy()[free]] = -25.0
+        qvel[:, env._ix.motor_dadr.numpy()[hip]] = 12.0
         d.qvel.assign(qvel)
         mjw.forward(sim.m, d)
         rec.begin()
@@ -168,6 +190,11 @@ def test_warp_recorder_matches_numpy_pd_law_and_leaves_the_step_unchanged(legs_e
         ratio, over = _expected_ratio(env, d)
         np.testing.assert_allclose(rec.peak_ratio.numpy(), ratio, rtol=1e-4, atol=1e-5)
         assert np.array_equal(rec.clamped.numpy().astype(bool), over) and over[:, ankle].all()
+        assert_envelope_ratio_matches_numpy(env, rec, d)
+        got = rec.envelope_ratio.numpy()
+        assert np.all(np.isinf(got[:, free]))
+        # 12 rad/s is halfway from the hip's knee speed (8) to its no-load speed (16): tau_max = limit / 2
+        np.testing.assert_allclose(got[:, hip], 2.0 * rec.peak_ratio.numpy()[:, hip], rtol=1e-4)
         assert np.allclose(np.abs(d.actuator_force.numpy()[:, ankle]), 100.0)   # MuJoCo's clamp hides it
         m, cd = sim.mjm, mujoco.MjData(sim.mjm)
         for w in range(env.num_envs):
@@ -207,3 +234,30 @@ def test_mujoco_rollout_reports_finite_physics_rate_metrics():
     assert p["contact"]["num_touchdowns"]["left"] + p["contact"]["num_touchdowns"]["right"] >= 2
     assert "physics_rate" not in gait_metrics(rollout_mujoco(str(SYM6_ONNX), 1.5, 1, task="sym6"), cfg.reward,
                                               steady_after=0.5)
+
+
+def _keys(x, prefix=""):
+    """Dotted paths of a nested dict's entries."""
+    if not isinstance(x, dict):
+        return {prefix}
+    return {k for key, v in x.items() for k in _keys(v, f"{prefix}.{key}" if prefix else key)}
+
+
+def test_warp_and_mujoco_engines_report_the_same_physics_rate_entries(legs_env):
+    """An evaluation's physics_rate block (record_rollout, gait_metrics) lists the same entries in
+    both engines, envelope hits included, with each engine's envelope ratio at least its flat-limit ratio."""
+    from warp_humanoid.analysis.metrics import gait_metrics
+    from warp_humanoid.analysis.rollout import onnx_policy, record_rollout
+    from warp_humanoid.deploy.sim2sim import rollout_mujoco
+
+    act, _ = onnx_policy(str(SYM6_ONNX))
+    warp_r = record_rollout(legs_env, act, 0.75, physics_rate=True)
+    mj_r = rollout_mujoco(str(SYM6_ONNX), 0.75, 1, task="sym6", physics_rate=True)
+    blocks = [gait_metrics(r, legs_env.cfg.reward, steady_after=0.5)["physics_rate"] for r in (warp_r, mj_r)]
+    for r, p in zip((warp_r, mj_r), blocks):
+        assert r.physics.envelope_ratio.shape == r.physics.peak_ratio.shape
+        # the envelope's peak torque is the flat limit, so its ratio is never below the flat one
+        assert np.all(r.physics.envelope_ratio >= r.physics.peak_ratio * (1 - 1e-5))
+        hits = p["torque"]["envelope_hits"]
+        assert hits is not None and set(hits["motors"]) == set(legs_env.motor_names)
+    assert _keys(blocks[0]) == _keys(blocks[1])

@@ -65,7 +65,7 @@ def record_rollout(env, act: PolicyFn, duration_s: float, qpos_frames: list | No
 
     xpos, force, qpos = wp.to_torch(sim.d.xpos), wp.to_torch(sim.d.actuator_force), wp.to_torch(sim.d.qpos)
     rec = {k: [] for k in ("vx", "vx_cmd", "euler", "motor_q", "tau", "fn", "foot_pos", "contact", "overlap", "done")}
-    phys = {k: [] for k in ("peak_ratio", "clamped", "contact", "loop_residual")}
+    phys = {k: [] for k in ("peak_ratio", "clamped", "contact", "loop_residual", "envelope_ratio")}
     was_recording = env.substep_recorder is not None
     env.set_substep_recording(physics_rate or was_recording)
     sub = env.substep_recorder if physics_rate else None
@@ -95,7 +95,8 @@ def record_rollout(env, act: PolicyFn, duration_s: float, qpos_frames: list | No
     if sub is not None:
         p = {k: torch.stack(v).cpu().numpy() for k, v in phys.items()}
         physics = PhysicsRateRecord(physics_dt=env.sim.timestep, peak_ratio=p["peak_ratio"], clamped=p["clamped"],
-                                    contact=p["contact"], loop_residual=p["loop_residual"])
+                                    contact=p["contact"], loop_residual=p["loop_residual"],
+                                    envelope_ratio=p["envelope_ratio"])
     alive = np.logical_not(np.cumsum(arr["done"], axis=0) > 0)
     limits = np.array([mjm.actuator_forcerange[i, 1] for i in act_ids])
     t = (np.arange(steps) + 1) * env.control_dt

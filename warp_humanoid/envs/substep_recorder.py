@@ -13,13 +13,17 @@ exceeds the limit. After every substep :class:`SubstepRecorder` updates, per wor
   ``actuator_length`` / ``actuator_velocity``; the limit is the forcerange bound of its sign [N m];
 * ``clamped`` (N, M) int32: 1 if the clamp was active (unclamped torque outside forcerange) at
   any substep;
+* ``envelope_ratio`` (N, M): the largest |unclamped PD torque| / tau_max(|actuator_velocity|) of
+  each motor over the substeps, against its assumed torque-speed envelope
+  (``robot.motors.envelopes_for`` of the actuator names; inf where tau_max = 0 and the torque is
+  not, 0 where both are, as ``TorqueSpeedEnvelope.ratio``);
 * ``contact`` (N, S, 2) int32: per substep, 1 where a sole sphere of the foot (left, right)
   carries a positive normal force (``mjw.contact_force``, as the env's ``foot_contact``);
 * ``loop_residual`` (N,): the largest loop-closure gap |p1 - p2| [m] of the ``connect``
   equality constraints over the substeps (anchors from ``eq_data``, body frames of the substep).
 
 The NumPy twins in ``analysis/physics_rate.py`` (``PDParameters``, ``unclamped_pd_torque``,
-``loop_residual``) define the same quantities for C MuJoCo.
+``loop_residual``, ``MujocoSubstepRecorder``) and ``robot/motors.py`` (``envelope_ratio``) define the same quantities for C MuJoCo.
 
 Everything is written in place into preallocated arrays (CUDA-graph safe); :meth:`begin` resets
 them at the start of each control step. The recorder is off unless an evaluation turns it on
@@ -38,15 +42,18 @@ from mujoco_warp._src.types import vec10
 
 from warp_humanoid.analysis.physics_rate import PDParameters, connect_equalities
 from warp_humanoid.envs.sim import Simulation
+from warp_humanoid.robot.motors import envelopes_for
 
 
 @wp.kernel
 def _begin_kernel(peak: wp.array2d(dtype=float), clamped: wp.array2d(dtype=wp.int32),
-                  contact: wp.array3d(dtype=wp.int32), residual: wp.array(dtype=float)):
+                  contact: wp.array3d(dtype=wp.int32), residual: wp.array(dtype=float),
+                  envelope: wp.array2d(dtype=float)):
     w = wp.tid()
     for j in range(peak.shape[1]):
         peak[w, j] = 0.0
         clamped[w, j] = 0
+        envelope[w, j] = 0.0
     for s in range(contact.shape[1]):
         contact[w, s, 0] = 0
         contact[w, s, 1] = 0
@@ -58,7 +65,9 @@ def _actuator_kernel(act_ids: wp.array(dtype=wp.int32), gainprm: wp.array2d(dtyp
                      biasprm: wp.array2d(dtype=vec10), ctrlrange: wp.array2d(dtype=wp.vec2),
                      forcerange: wp.array2d(dtype=wp.vec2), ctrl: wp.array2d(dtype=float),
                      length: wp.array2d(dtype=float), velocity: wp.array2d(dtype=float),
-                     peak: wp.array2d(dtype=float), clamped: wp.array2d(dtype=wp.int32)):
+                     torque_speed: wp.array(dtype=wp.vec3),
+                     peak: wp.array2d(dtype=float), clamped: wp.array2d(dtype=wp.int32),
+                     envelope: wp.array2d(dtype=float)):
     w, j = wp.tid()
     i = act_ids[j]
     g = gainprm[w % gainprm.shape[0], i]       # a model field holds one row, or one per world
@@ -75,6 +84,18 @@ def _actuator_kernel(act_ids: wp.array(dtype=wp.int32), gainprm: wp.array2d(dtyp
     peak[w, j] = wp.max(peak[w, j], ratio)
     if f > fr[1] or f < fr[0]:
         clamped[w, j] = 1
+    # torque-speed envelope (peak torque, knee speed, no-load speed) at |actuator velocity|
+    e = torque_speed[j]
+    fall = (e[2] - wp.abs(velocity[w, i])) / (e[2] - e[1])
+    avail = e[0] * wp.clamp(fall, 0.0, 1.0)
+    tau = wp.abs(f)
+    r = float(0.0)
+    if tau != 0.0:
+        if avail > 0.0:
+            r = tau / avail
+        else:
+            r = wp.inf
+    envelope[w, j] = wp.max(envelope[w, j], r)
 
 
 @wp.kernel
@@ -114,7 +135,8 @@ def _contact_kernel(substep: int, nacon: wp.array(dtype=int), naconmax: int, con
 class SubstepRecorder:
     """Per-substep extremes of one control step of ``sim``'s worlds (see the module docstring).
 
-    ``act_ids``: the motors' actuator ids (column order of ``peak_ratio``); ``geom_foot``:
+    ``act_ids``: the motors' actuator ids (column order of ``peak_ratio``), named by motor
+    (``l_hip_yaw``, ...), which selects their torque-speed envelope; ``geom_foot``:
     int32 (ngeom,) foot index (0 left, 1 right) of each sole geom, -1 elsewhere; ``substeps``:
     physics substeps per control step."""
 
@@ -124,11 +146,14 @@ class SubstepRecorder:
         mjm, N, M = sim.mjm, sim.num_envs, len(act_ids)
         self.sim, self.num_motors, self.substeps = sim, M, substeps
         PDParameters.from_model(mjm, act_ids)     # checks that the motors are PD position servos
+        envelopes = envelopes_for([mjm.actuator(int(i)).name for i in act_ids])
         eq = connect_equalities(mjm)
         b1, b2 = mjm.eq_obj1id[eq].astype(np.int32), mjm.eq_obj2id[eq].astype(np.int32)
         a1, a2 = mjm.eq_data[eq, 0:3], mjm.eq_data[eq, 3:6]
         with wp.ScopedDevice(sim.device):
             self._act_ids = wp.array(np.asarray(act_ids, dtype=np.int32), dtype=wp.int32)
+            self._torque_speed = wp.array(np.array([[e.peak_torque, e.knee_speed, e.no_load_speed] for e in envelopes],
+                                                   dtype=np.float32).reshape(M, 3), dtype=wp.vec3)
             self._body1, self._body2 = wp.array(b1, dtype=wp.int32), wp.array(b2, dtype=wp.int32)
             self._anchor1 = wp.array(a1.astype(np.float32), dtype=wp.vec3)
             self._anchor2 = wp.array(a2.astype(np.float32), dtype=wp.vec3)
@@ -137,6 +162,7 @@ class SubstepRecorder:
             self._contact_force = wp.zeros(sim.naconmax, dtype=wp.spatial_vector)
             self.peak_ratio = wp.zeros((N, M), dtype=float)
             self.clamped = wp.zeros((N, M), dtype=wp.int32)
+            self.envelope_ratio = wp.zeros((N, M), dtype=float)
             self.contact = wp.zeros((N, substeps, 2), dtype=wp.int32)
             self.loop_residual = wp.zeros(N, dtype=float)
         wp.load_module(module=__name__, device=sim.device)   # loaded before any graph capture
@@ -144,7 +170,8 @@ class SubstepRecorder:
     def begin(self) -> None:
         """Reset the record at the start of a control step (device only)."""
         wp.launch(_begin_kernel, self.sim.num_envs,
-                  outputs=[self.peak_ratio, self.clamped, self.contact, self.loop_residual], device=self.sim.device)
+                  outputs=[self.peak_ratio, self.clamped, self.contact, self.loop_residual, self.envelope_ratio],
+                  device=self.sim.device)
 
     def record(self, substep: int) -> None:
         """Fold the state ``mjw.step`` just computed, substep ``substep`` of the control step, into
@@ -154,8 +181,9 @@ class SubstepRecorder:
         sim, d, dev = self.sim, self.sim.d, self.sim.device
         wp.launch(_actuator_kernel, (sim.num_envs, self.num_motors),
                   inputs=[self._act_ids, sim.m.actuator_gainprm, sim.m.actuator_biasprm, sim.m.actuator_ctrlrange,
-                          sim.m.actuator_forcerange, d.ctrl, d.actuator_length, d.actuator_velocity],
-                  outputs=[self.peak_ratio, self.clamped], device=dev)
+                          sim.m.actuator_forcerange, d.ctrl, d.actuator_length, d.actuator_velocity,
+                          self._torque_speed],
+                  outputs=[self.peak_ratio, self.clamped, self.envelope_ratio], device=dev)
         wp.launch(_loop_kernel, sim.num_envs,
                   inputs=[self._body1, self._body2, self._anchor1, self._anchor2, d.xpos, d.xmat],
                   outputs=[self.loop_residual], device=dev)
