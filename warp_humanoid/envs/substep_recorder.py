@@ -23,7 +23,8 @@ exceeds the limit. After every substep :class:`SubstepRecorder` updates, per wor
   equality constraints over the substeps (anchors from ``eq_data``, body frames of the substep).
 
 The NumPy twins in ``analysis/physics_rate.py`` (``PDParameters``, ``unclamped_pd_torque``,
-``loop_residual``, ``MujocoSubstepRecorder``) and ``robot/motors.py`` (``envelope_ratio``) define the same quantities for C MuJoCo.
+``loop_residual``, ``MujocoSubstepRecorder``) and ``robot/motors.py`` (``envelope_ratio``) define
+the same quantities for C MuJoCo.
 
 Everything is written in place into preallocated arrays (CUDA-graph safe); :meth:`begin` resets
 them at the start of each control step. The recorder is off unless an evaluation turns it on
