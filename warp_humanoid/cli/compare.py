@@ -22,9 +22,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
-from warp_humanoid.cli.output import Progress, add_verbose_option, configure_warp_output
-from warp_humanoid.cli.validate import add_overwrite_option
+from warp_humanoid.cli.errors import UserError, tool_main, user_input
+from warp_humanoid.cli.output import Progress
+from warp_humanoid.cli.rollout_options import parse_rollout_command_line
 
 
 
@@ -52,11 +52,7 @@ def main(argv=None) -> int:
     ap.add_argument("--num-envs", type=int, default=2, help="worlds per run (the longest-lived is drawn)")
     ap.add_argument("--device", default=None)
     ap.add_argument("--title", default="")
-    add_overwrite_option(ap)
-    add_verbose_option(ap)
-    add_debug_option(ap)
-    args = ap.parse_args(argv)
-    configure_warp_output(args.verbose)
+    args = parse_rollout_command_line(ap, argv)
     try:
         runs = [parse_run(r) for r in args.run]
     except ValueError as e:

@@ -22,9 +22,10 @@ import json
 import sys
 from pathlib import Path
 
-from warp_humanoid.cli.errors import add_debug_option, tool_main
-from warp_humanoid.cli.output import Progress, add_verbose_option, configure_warp_output, rollout_progress
-from warp_humanoid.cli.validate import add_overwrite_option
+from warp_humanoid.cli.errors import tool_main
+from warp_humanoid.cli.output import Progress, rollout_progress
+from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_rollout_arguments,
+                                               parse_rollout_command_line)
 
 
 
@@ -60,16 +61,10 @@ def _course(ap, args) -> int:
 
 def validate(args) -> None:
     """Every input, before any environment is built or rollout runs (UserError otherwise)."""
-    from warp_humanoid.cli.validate import (check_at_least, check_device, check_output_dir, check_output_file,
-                                            check_policy, check_positive, check_schedule, check_task)
+    from warp_humanoid.cli.validate import check_at_least, check_output_dir, check_output_file, check_policy
 
-    check_task(args.task)
-    check_schedule(args.schedule)
-    check_at_least(args.num_envs, "--num-envs")
-    check_positive(args.duration, "--duration")
+    check_rollout_arguments(args, warp_device=args.engine == "warp")
     check_at_least(args.steady_after, "--steady-after", 0)
-    if args.engine == "warp" and args.device is not None:
-        check_device(args.device)
     check_policy(args.policy, args.task, "--policy", onnx_only=args.engine == "mujoco")
     check_output_file(args.out, "--out", args.overwrite)
     check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
@@ -78,16 +73,10 @@ def validate(args) -> None:
 @tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--task", required=True)
-    ap.add_argument("--policy", required=True, help="model_*.pt checkpoint or exported .onnx")
-    ap.add_argument("--num-envs", type=int, default=16)
-    ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds")
+    add_rollout_arguments(ap, "--policy", "model_*.pt checkpoint or exported .onnx", num_envs=16, duration=20.0)
     ap.add_argument("--steady-after", type=float, default=3.0, help="start of the steady-state window [s]")
-    ap.add_argument("--schedule", metavar="TASK", help="use TASK's command schedule instead (e.g. evaluate the "
-                    "wbc_varying policy on wbc_varying_d's schedule)")
     ap.add_argument("--course", action="store_true", help="run the scripted 30 s steering course (envs/commands.py; "
                     "the default of tasks with a command generator): tracking error per axis and segment")
-    ap.add_argument("--device", default=None)
     ap.add_argument("--engine", choices=("warp", "mujoco"), default="warp",
                     help="simulator: the batched Warp env, or C MuJoCo (sim-to-sim, .onnx policies only)")
     ap.add_argument("--out", help="metrics JSON (default: print it)")
@@ -97,11 +86,7 @@ def main(argv=None) -> int:
                     "its robustness row")
     ap.add_argument("--robustness", action="store_true", help="run every test perturbation (a table)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the perturbations' draws (pushes, noise)")
-    add_overwrite_option(ap)
-    add_verbose_option(ap)
-    add_debug_option(ap)
-    args = ap.parse_args(argv)
-    configure_warp_output(args.verbose)
+    args = parse_rollout_command_line(ap, argv)
     validate(args)
 
     from warp_humanoid.analysis.metrics import gait_metrics, json_clean, segment_targets, targets_sym6

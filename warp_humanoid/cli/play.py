@@ -20,23 +20,18 @@ import json
 import sys
 from pathlib import Path
 
-from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main
-from warp_humanoid.cli.output import Progress, add_verbose_option, configure_warp_output, rollout_progress
-from warp_humanoid.cli.validate import add_overwrite_option
+from warp_humanoid.cli.errors import UserError, tool_main
+from warp_humanoid.cli.output import Progress, rollout_progress
+from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_rollout_arguments,
+                                               parse_rollout_command_line)
 
 
 
 def validate(args) -> None:
     """Every input, before any environment is built or rollout runs (UserError otherwise)."""
-    from warp_humanoid.cli.validate import (check_at_least, check_device, check_output_dir, check_output_file,
-                                            check_policy, check_positive, check_schedule, check_task)
+    from warp_humanoid.cli.validate import check_output_dir, check_output_file, check_policy
 
-    check_task(args.task)
-    check_schedule(args.schedule)
-    check_at_least(args.num_envs, "--num-envs")
-    check_positive(args.duration, "--duration")
-    if args.device is not None and not args.drive:
-        check_device(args.device)
+    check_rollout_arguments(args, warp_device=not args.drive)
     policy = check_policy(args.checkpoint, args.task, "--checkpoint", onnx_only=bool(args.drive))
     if args.export and policy.kind != "pt":
         raise UserError(f"--export needs a .pt checkpoint, --checkpoint {args.checkpoint!r} is already an export; "
@@ -50,13 +45,8 @@ def validate(args) -> None:
 @tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--task", required=True)
-    ap.add_argument("--checkpoint", required=True, help="model_*.pt from train.py, or an exported .onnx")
-    ap.add_argument("--num-envs", type=int, default=4)
-    ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds")
-    ap.add_argument("--schedule", metavar="TASK", help="use TASK's command schedule instead (e.g. evaluate the "
-                    "wbc_varying policy on wbc_varying_d's schedule)")
-    ap.add_argument("--device", default=None, help="'cpu' or 'cuda[:N]' (default: CUDA if available)")
+    add_rollout_arguments(ap, "--checkpoint", "model_*.pt from train.py, or an exported .onnx", num_envs=4,
+                          duration=10.0)
     ap.add_argument("--export", metavar="DIR", help="write DIR/policy.onnx and DIR/policy.pt (needs a .pt checkpoint)")
     ap.add_argument("--json", metavar="FILE", help="write the full gait metrics as JSON")
     ap.add_argument("--plots", metavar="DIR", help="write the gait figures (PNG)")
@@ -64,11 +54,7 @@ def main(argv=None) -> int:
     ap.add_argument("--viewer", action="store_true", help="replay world 0 in the interactive MuJoCo viewer")
     ap.add_argument("--drive", choices=("keyboard", "course"), help="steering tasks, .onnx in C MuJoCo: drive "
                     "in real time by arrow keys / WASD (cli/drive.py), or run the scripted 30 s course")
-    add_overwrite_option(ap)
-    add_verbose_option(ap)
-    add_debug_option(ap)
-    args = ap.parse_args(argv)
-    configure_warp_output(args.verbose)
+    args = parse_rollout_command_line(ap, argv)
     validate(args)
     if args.drive:
         from warp_humanoid.cli import drive
