@@ -497,8 +497,8 @@ class HumanoidVecEnv(VecEnv):
 
     def set_substep_recording(self, on: bool) -> None:
         """Turn the physics-rate record (``envs/substep_recorder.py``: peak unclamped PD torque /
-        limit, clamp flags, per-substep foot contact, loop-closure residual of each control step,
-        in ``substep_recorder``) on or off; the control-step graph is captured again. It reads the
+        limit and / assumed torque-speed envelope, clamp flags, per-substep foot contact,
+        loop-closure residual of each control step, in ``substep_recorder``) on or off; the control-step graph is captured again. It reads the
         state only: the simulation is the same either way."""
         if bool(on) == (self.substep_recorder is not None):
             return
