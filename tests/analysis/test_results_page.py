@@ -104,7 +104,35 @@ def test_physics_rate_targets_at_their_bounds_and_beyond(tmp_path):
     _edit(path, miss)
     cells = _physics_cell(root, "`sym10`", "C MuJoCo")
     assert cells[-1] == "2 of 7 (missed: limit, pelvis, 2 Hz, stance touchdowns, aerial)"
-    assert cells[2] == "1.1 %" and cells[6] == "0 / 1"
+    assert cells[2] == "1.1 %" and cells[7] == "0 / 1"
+
+
+def test_envelope_hits_column_reads_step_fraction_and_marks_missing(tmp_path):
+    """The envelope column shows physics_rate.torque.envelope_hits.step_fraction, next to the
+    limit column and independent of it; a dash where the evaluation recorded no envelope hits."""
+    root = _copy_inputs(tmp_path)
+    path = root / "policies/sym10/metrics_mujoco.json"
+
+    def hits(m):
+        m["physics_rate"]["torque"]["limit_step_fraction"] = 0.05
+        m["physics_rate"]["torque"]["envelope_hits"] = {"step_fraction": 0.1234, "max_ratio": 1.5, "motors": {}}
+    _edit(path, hits)
+    cells = _physics_cell(root, "`sym10`", "C MuJoCo")
+    assert cells[2:4] == ["5.0 %", "12.3 %"], cells
+    _edit(path, lambda m: m["physics_rate"]["torque"].update(envelope_hits=None))
+    assert _physics_cell(root, "`sym10`", "C MuJoCo")[3] == "—"
+    _edit(path, lambda m: m["physics_rate"]["torque"].pop("envelope_hits"))
+    assert _physics_cell(root, "`sym10`", "C MuJoCo")[3] == "—"
+
+
+def test_motor_envelope_table_is_generated_from_the_envelopes():
+    from warp_humanoid.analysis.results_page import _Data, table_motor_envelopes
+    from warp_humanoid.robot.motors import ASSUMED_ENVELOPES, TorqueSpeedEnvelope
+    lines = table_motor_envelopes(_Data(ROOT), {"knee_motor": TorqueSpeedEnvelope(250.0, 7.5, 15.0)}).splitlines()
+    assert lines[2] == "| `knee_motor` | 250 | 7.5 | 15 |", lines
+    page = (ROOT / OUTPUT).read_text()
+    for joint, e in ASSUMED_ENVELOPES.items():
+        assert f"| `{joint}` | {e.peak_torque:g} | {e.knee_speed:g} | {e.no_load_speed:g} |" in page, joint
 
 
 def test_standing_drift_is_a_velocity_target(tmp_path):
@@ -127,7 +155,7 @@ def test_evaluation_without_physics_rate_is_marked(tmp_path):
     root = _copy_inputs(tmp_path)
     _edit(root / "policies/sym6/metrics.json", lambda m: m.pop("physics_rate", None))
     cells = _physics_cell(root, "`sym6`", "MuJoCo-Warp")
-    assert cells[-1] == "not recorded at 1 ms" and cells[2] == "—"
+    assert cells[-1] == "not recorded at 1 ms" and cells[2] == cells[3] == "—"
 
 
 def test_robustness_table_reads_both_engines_and_refuses_mismatched_rows(tmp_path):

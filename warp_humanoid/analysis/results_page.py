@@ -7,11 +7,12 @@ the table that :data:`TABLES` builds under that name. The tables read only commi
   ``scripts/evaluate.py``; ``policies/wbc_varying/metrics_<schedule>.json`` and
   ``metrics_mujoco_<schedule>.json`` for the single policy; their ``physics_rate`` sections (every
   1 ms substep, ``analysis/physics_rate.py``) feed the motor-limit and contact table;
+- ``warp_humanoid/robot/motors.py``: the assumed torque-speed envelopes (``ASSUMED_ENVELOPES``);
 - ``docs/data/*.json``: the paper's and our Table 4, the from-scratch runs of Fig. 11, Fig. 15b and
   the 10 M-step ``wbc_varying`` runs (evaluation summaries and sub-sampled training curves), and the
   joint ranges of Fig. 23.
 
-Pure Python and ``json`` (no warp, no torch), so ``scripts/render_results.py --check`` and its test
+Pure Python, ``json`` and the NumPy-only motor module (no warp, no torch), so ``scripts/render_results.py --check`` and its test
 run anywhere. A missing file or key raises a one-line ``ValueError`` naming the file and key.
 """
 
@@ -22,6 +23,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
+
+from warp_humanoid.robot.motors import ASSUMED_ENVELOPES, TorqueSpeedEnvelope
 
 ROOT = Path(__file__).resolve().parents[2]
 TEMPLATE = Path("docs/results.template.md")
@@ -305,13 +308,23 @@ def _has_physics_rate(d: _Data, rel: str) -> bool:
     return "physics_rate" in d.load(rel)
 
 
+def _envelope_cell(d: _Data, rel: str) -> str:
+    """Percentage of the steady control steps with a motor beyond its assumed torque-speed envelope
+    (``physics_rate.torque.envelope_hits.step_fraction``); a dash where the evaluation did not
+    record it (``envelope_hits`` absent or null)."""
+    hits = d.get(rel, "physics_rate.torque").get("envelope_hits")
+    if hits is None:
+        return "—"
+    return f"{100 * d.get(rel, 'physics_rate.torque.envelope_hits.step_fraction'):.1f} %"
+
+
 def _physics_row(d: _Data, rel: str) -> list[str]:
-    """Limit hits, the top motor, debounced and raw touchdowns, stance touchdowns, aerial phase,
+    """Limit hits, torque-speed envelope hits, the top motor, debounced and raw touchdowns, stance touchdowns, aerial phase,
     pelvis roll/pitch, loop residual and the targets of one metrics file; dashes and "not
     recorded" for an evaluation made without the physics-rate record."""
     pr = "physics_rate"
     if not _has_physics_rate(d, rel):
-        return ["—"] * 6 + [_pair([d.get(rel, "pelvis.roll_rms_deg"), d.get(rel, "pelvis.pitch_rms_deg")],
+        return ["—"] * 7 + [_pair([d.get(rel, "pelvis.roll_rms_deg"), d.get(rel, "pelvis.pitch_rms_deg")],
                                   lambda x: _f(x, 1)), "—", "not recorded at 1 ms"]
     motors = d.get(rel, f"{pr}.torque.motors")
     top = max(motors, key=lambda m: motors[m]["peak_ratio"])
@@ -319,6 +332,7 @@ def _physics_row(d: _Data, rel: str) -> list[str]:
     flight = d.get(rel, f"{pr}.contact.mean_flight_s")
     return [
         f"{100 * d.get(rel, f'{pr}.torque.limit_step_fraction'):.1f} %",
+        _envelope_cell(d, rel),
         f"{motors[top]['peak_ratio']:.2f} (`{top}`)",
         _pair([d.get(rel, f"{pr}.contact.touchdown_frequency_hz.{f}") for f in feet], lambda x: _f(x, 2)),
         _pair([d.get(rel, f"{pr}.contact.touchdown_frequency_unmerged_hz.{f}") for f in feet], lambda x: _f(x, 1)),
@@ -332,6 +346,7 @@ def _physics_row(d: _Data, rel: str) -> list[str]:
 
 
 PHYSICS_HEAD = ["policy", "engine, worlds", "control steps with a motor at its limit (<= 1 %)",
+                "control steps beyond the assumed torque-speed envelope",
                 "top peak \\|PD torque\\| / limit (motor)", "touchdowns L / R, 20 ms debounce [Hz] (2 Hz)",
                 "touchdowns L / R, raw [Hz]", "touchdowns inside stance L / R (0)", "aerial, mean flight",
                 "pelvis RMS roll / pitch [deg] (<= 3 above 6 km/h, <= 2 up to it)", "max loop residual [mm]",
@@ -360,6 +375,15 @@ def table_physics_rate(d: _Data) -> str:
     rows = [[label, f"{engine}, {d.get(rel, 'num_worlds')}"] + _physics_row(d, rel)
             for label, engine, rel in _physics_files()]
     return _table(PHYSICS_HEAD, rows)
+
+
+def table_motor_envelopes(d: _Data, envelopes: dict[str, TorqueSpeedEnvelope] = ASSUMED_ENVELOPES) -> str:
+    """The assumed torque-speed envelope of each motor joint (``robot.motors.ASSUMED_ENVELOPES``):
+    peak torque (the spec's limit), knee speed and no-load speed at the joint."""
+    rows = [[f"`{joint}`", f"{e.peak_torque:g}", f"{e.knee_speed:g}", f"{e.no_load_speed:g}"]
+            for joint, e in envelopes.items()]
+    return _table(["motor joint", "peak torque = spec limit [N m]", "knee speed [rad/s] (assumed)",
+                   "no-load speed [rad/s] (assumed)"], rows)
 
 
 # --- docs/data/*.json ---------------------------------------------------------------------------
@@ -481,6 +505,7 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "fig15b_scratch": table_fig15b_scratch,
     "fig15b_warm": table_fig15b_warm,
     "physics_rate": table_physics_rate,
+    "motor_envelopes": table_motor_envelopes,
     "fig17": table_fig17,
     "fig19": table_fig19,
     "fig21_separate": table_fig21_separate,
