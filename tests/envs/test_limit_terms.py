@@ -174,3 +174,60 @@ def test_bad_config_and_servo_inputs():
     servo = servo_inputs(servo_params(rng, 2), s["motor_q"])        # 2 rows: neither 1 nor N
     with pytest.raises(ValueError, match=r"servo.gainprm must be a vec10f array of shape \(1 or 32, 14\)"):
         run(RewardConfig(), s, servo)
+
+
+def test_torque_limit_from_substep_peaks_ignores_the_end_state():
+    """With ``servo.peak_ratio`` the term is sum_i max(0, peak_i - f)^2 of the per-substep peaks,
+    whatever torque the end state (ctrl, q, qd) gives."""
+    rng = np.random.default_rng(7)
+    s = random_state(rng)
+    sp = servo_params(rng, 1)
+    ctrl = s["motor_q"].copy()                     # end state: zero PD torque, no penalty
+    s["motor_qd"][:] = 0.0
+    peak = rng.uniform(0.0, 1.4, (N, M)).astype(np.float32)
+    servo = servo_inputs(sp, ctrl)
+    servo.peak_ratio = wp.array(peak, dtype=float, device=DEV)
+    terms, _ = run(WEIGHTED, s, servo)
+    ref = (np.maximum(peak.astype(np.float64) - WEIGHTED.torque_limit_fraction, 0.0) ** 2).sum(1)
+    assert np.all(ref > 0.0)
+    np.testing.assert_allclose(terms[:, COL["torque_limit"]], -1.0 * ref, rtol=2e-5, atol=1e-6)
+    servo.peak_ratio = None
+    terms_end, _ = run(WEIGHTED, s, servo)
+    assert np.all(terms_end[:, COL["torque_limit"]] == 0.0)
+
+
+@pytest.fixture(scope="module")
+def limits_env():
+    from warp_humanoid import make_env
+
+    env = make_env("sym10_limits", 2, "cpu")
+    yield env
+    env.close()
+
+
+def test_a_weighted_torque_limit_term_trains_on_the_substep_peaks(limits_env, legs_env):
+    """A task with a torque_limit weight records each control step's per-substep torque peaks
+    (torque-only recorder, also while training) and its reward reads them; Table 2 tasks record
+    nothing. The peaks of a hard step reach the limit although the step's end state may not."""
+    import torch
+
+    env = limits_env
+    assert legs_env._torque_recorder is None and legs_env.substep_recorder is None
+    rec = env._torque_recorder
+    assert rec is not None and rec.torque_only and env.substep_recorder is None
+    cfg = env.cfg.reward
+    env.reset()
+    worst = 0.0
+    for k in range(6):
+        actions = torch.full((env.num_envs, env.num_actions), 1.0 if k % 2 else -1.0)
+        env.step(actions)
+        peak = rec.peak_ratio.numpy().astype(np.float64)
+        ref = cfg.w_torque_limit * (np.maximum(peak - cfg.torque_limit_fraction, 0.0) ** 2).sum(1)
+        got = env.reward_terms["torque_limit"].numpy()
+        np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-7)
+        worst = max(worst, float(peak.max()))
+    assert worst > 1.0            # full-scale bang-bang targets saturate some motor between samples
+    env.set_substep_recording(True)      # the full recorder takes over, with the same peaks
+    assert env._reward_inputs.servo.peak_ratio is env.substep_recorder.peak_ratio
+    env.set_substep_recording(False)
+    assert env._reward_inputs.servo.peak_ratio is rec.peak_ratio

@@ -27,8 +27,11 @@ The NumPy twins in ``analysis/physics_rate.py`` (``PDParameters``, ``unclamped_p
 the same quantities for C MuJoCo.
 
 Everything is written in place into preallocated arrays (CUDA-graph safe); :meth:`begin` resets
-them at the start of each control step. The recorder is off unless an evaluation turns it on
-(``HumanoidVecEnv.set_substep_recording``), so training launches none of these kernels. The
+them at the start of each control step. The full recorder is off unless an evaluation turns it
+on (``HumanoidVecEnv.set_substep_recording``). A task with a nonzero ``torque_limit`` weight
+trains with a ``torque_only`` recorder (one kernel per substep: ``peak_ratio``, ``clamped``,
+``envelope_ratio``), whose ``peak_ratio`` that reward term reads, so the penalty sees the
+torque peaks between control samples; other tasks launch none of these kernels. The
 actuator gains, ctrlrange and forcerange are read from the device model at every launch (one
 row, or one per world where domain randomisation draws them); the loop anchors from the host
 model (not randomised).
@@ -139,13 +142,15 @@ class SubstepRecorder:
     ``act_ids``: the motors' actuator ids (column order of ``peak_ratio``), named by motor
     (``l_hip_yaw``, ...), which selects their torque-speed envelope; ``geom_foot``:
     int32 (ngeom,) foot index (0 left, 1 right) of each sole geom, -1 elsewhere; ``substeps``:
-    physics substeps per control step."""
+    physics substeps per control step; ``torque_only``: record the actuator arrays only (no
+    contacts, no loop residual)."""
 
-    def __init__(self, sim: Simulation, act_ids: np.ndarray, geom_foot: np.ndarray, substeps: int) -> None:
+    def __init__(self, sim: Simulation, act_ids: np.ndarray, geom_foot: np.ndarray, substeps: int,
+                 torque_only: bool = False) -> None:
         if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
             raise ValueError(f"substeps must be an int >= 1, got {substeps!r}")
         mjm, N, M = sim.mjm, sim.num_envs, len(act_ids)
-        self.sim, self.num_motors, self.substeps = sim, M, substeps
+        self.sim, self.num_motors, self.substeps, self.torque_only = sim, M, substeps, bool(torque_only)
         PDParameters.from_model(mjm, act_ids)     # checks that the motors are PD position servos
         envelopes = envelopes_for([mjm.actuator(int(i)).name for i in act_ids])
         eq = connect_equalities(mjm)
@@ -185,6 +190,8 @@ class SubstepRecorder:
                           sim.m.actuator_forcerange, d.ctrl, d.actuator_length, d.actuator_velocity,
                           self._torque_speed],
                   outputs=[self.peak_ratio, self.clamped, self.envelope_ratio], device=dev)
+        if self.torque_only:
+            return
         wp.launch(_loop_kernel, sim.num_envs,
                   inputs=[self._body1, self._body2, self._anchor1, self._anchor2, d.xpos, d.xmat],
                   outputs=[self.loop_residual], device=dev)

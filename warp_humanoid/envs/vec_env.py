@@ -122,6 +122,9 @@ class HumanoidVecEnv(VecEnv):
         self._torch_views()
         lap("buffers")
         self.substep_recorder = None    # physics-rate record, off unless an evaluation turns it on
+        # the torque_limit term's per-substep torque peaks (training too), when it has a weight
+        self._torque_recorder = self._new_recorder(torque_only=True) if cfg.reward.w_torque_limit != 0.0 else None
+        self._bind_peak_ratio()
         self._graph = ControlStepGraph(self._control_step, self.wp_device, cfg.capture_graph)
         if self._graph.enabled:
             self._graph.warmup()        # eager run: loads every module before capture
@@ -313,7 +316,7 @@ class HumanoidVecEnv(VecEnv):
         self._nonfinite_actions.zero_()
         wp.launch(sk.apply_actions_kernel, (N, M), inputs=[self._actions_in, self._ctrl_lo, self._ctrl_hi],
                   outputs=[self._act, self._act1, self._act2, d.ctrl, self._nonfinite_actions])
-        rz, rec = self.randomizer, self.substep_recorder
+        rz, rec = self.randomizer, self._active_recorder()
         if rz is not None:
             rz.push(self._ep_steps, self._p.pelvis_dadr)
             rz.actuate()
@@ -324,7 +327,7 @@ class HumanoidVecEnv(VecEnv):
 
     def _after_substep_hook(self) -> Callable[[int], None] | None:
         """What runs between the substeps: the substep record, then the randomizer's delayed targets."""
-        rz, rec = self.randomizer, self.substep_recorder
+        rz, rec = self.randomizer, self._active_recorder()
         if rz is None:
             return None if rec is None else rec.record
         if rec is None:
@@ -502,16 +505,30 @@ class HumanoidVecEnv(VecEnv):
         state only: the simulation is the same either way."""
         if bool(on) == (self.substep_recorder is not None):
             return
-        if on:
-            from warp_humanoid.envs.substep_recorder import SubstepRecorder
-
-            mjm = self.sim.mjm
-            act_ids = np.array([mjm.actuator(n).id for n in self.motor_names])
-            self.substep_recorder = SubstepRecorder(self.sim, act_ids, self._geom_foot.numpy(), self.cfg.decimation)
-        else:
-            self.substep_recorder = None
+        self.substep_recorder = self._new_recorder(torque_only=False) if on else None
+        self._bind_peak_ratio()
         self._graph = ControlStepGraph(self._control_step, self.wp_device, self.cfg.capture_graph)
         self._graph.capture()
+
+    def _new_recorder(self, torque_only: bool):
+        """A SubstepRecorder of this env's motors (columns in ``motor_names`` order)."""
+        from warp_humanoid.envs.substep_recorder import SubstepRecorder
+
+        mjm = self.sim.mjm
+        act_ids = np.array([mjm.actuator(n).id for n in self.motor_names])
+        with wp.ScopedDevice(self.wp_device):
+            return SubstepRecorder(self.sim, act_ids, self._geom_foot.numpy(), self.cfg.decimation, torque_only)
+
+    def _active_recorder(self):
+        """The recorder the substeps feed: the full one while recording, else the torque-only one
+        of a torque_limit term, else None."""
+        return self.substep_recorder if self.substep_recorder is not None else self._torque_recorder
+
+    def _bind_peak_ratio(self) -> None:
+        """Point the torque_limit term at the active recorder's per-substep peaks (both recorders
+        compute the same ``peak_ratio``), or at the end state when the term has no weight."""
+        rec = self._active_recorder() if self.cfg.reward.w_torque_limit != 0.0 else None
+        self._reward_inputs.servo.peak_ratio = None if rec is None else rec.peak_ratio
 
     def check_overflow(self) -> None:
         """Raise SimulationOverflowError if any step so far overflowed the contact/constraint buffers."""

@@ -27,6 +27,10 @@ class ServoInputs:
     gainprm: wp.array
     biasprm: wp.array
     forcerange: wp.array
+    peak_ratio: Optional[wp.array] = None
+    """(N, M) float32: each motor's largest |unclamped PD torque| / limit over the physics
+    substeps of the control step (``SubstepRecorder.peak_ratio``); the term then penalises the
+    peaks between control samples. None: the torque of the end state (ctrl, q, qd above)."""
 
 
 @dataclass
@@ -96,6 +100,7 @@ class RewardComputer:
             wp.zeros((1, num_motors), dtype=vec10, device=self.device),
             wp.zeros((1, num_motors), dtype=vec10, device=self.device),
             wp.zeros((1, num_motors), dtype=wp.vec2, device=self.device))
+        self._no_peak = wp.zeros((1, num_motors), dtype=wp.float32, device=self.device)  # unused with use_peak 0
 
     @property
     def term_names(self) -> tuple[str, ...]:
@@ -141,7 +146,7 @@ class RewardComputer:
                   device=self.device)
 
     def _servo(self, servo: Optional[ServoInputs]) -> list[wp.array]:
-        """The servo arrays of the kernel (ctrl, gainprm, biasprm, forcerange), validated."""
+        """The servo arguments of the kernel (ctrl, gainprm, biasprm, forcerange, peak ratio, use_peak), validated."""
         if servo is None:
             servo = self._no_servo
         out = [self._arr(servo.ctrl, (self.num_envs, self.num_motors), "servo.ctrl")]
@@ -154,6 +159,10 @@ class RewardComputer:
                 raise ValueError(f"input servo.{name} must be a {dtype.__name__} array of shape (1 or "
                                  f"{self.num_envs}, {self.num_motors}), got {a.dtype.__name__} {a.shape}")
             out.append(a)
+        if servo.peak_ratio is None:
+            out += [self._no_peak, 0]
+        else:
+            out += [self._arr(servo.peak_ratio, (self.num_envs, self.num_motors), "servo.peak_ratio"), 1]
         return out
 
     def _check_device(self, a: wp.array, name: str) -> None:

@@ -128,6 +128,8 @@ def reward_kernel(
     gainprm: wp.array2d(dtype=vec10),
     biasprm: wp.array2d(dtype=vec10),
     forcerange: wp.array2d(dtype=wp.vec2),
+    peak_ratio: wp.array2d(dtype=float),
+    use_peak: int,
     foot_vel: wp.array2d(dtype=float),
     foot_fn: wp.array2d(dtype=float),
     foot_z: wp.array2d(dtype=float),
@@ -153,7 +155,9 @@ def reward_kernel(
     ||a_t - a_{t-1}||^2 and smoothness ||a_t - 2 a_{t-1} + a_{t-2}||^2 over all M actions.
     Beyond the paper (weight 0 by default): torque near the limit from the unclamped PD torque
     ``gainprm[0] ctrl + biasprm[0] + biasprm[1] q + biasprm[2] qd`` (Eq. (8) of the position
-    servo, actuator i = motor column i; the model rows are one, or one per world); lift-off
+    servo, actuator i = motor column i; the model rows are one, or one per world), or with
+    ``use_peak`` its largest ratio to the limit over the control step's physics substeps
+    (``peak_ratio``, from ``envs/substep_recorder.py``); lift-off
     inside stance; the orientation deviation scaled by |v_cmd|.
     Every input is first clamped to +-p.clip (see RewardConfig.input_clip).
     """
@@ -191,7 +195,9 @@ def reward_kernel(
         tau_pd = g[0] * clip(ctrl[w, i], L) + b[0] + b[1] * clip(motor_q[w, i], L) + b[2] * clip(motor_qd[w, i], L)
         lim = wp.where(tau_pd >= 0.0, fr[1], -fr[0])
         excess = float(0.0)
-        if lim > 0.0:
+        if use_peak != 0:   # the control step's largest |tau_pd| / limit over its physics substeps
+            excess = wp.max(clip(peak_ratio[w, i], L) - p.torque_frac, 0.0)
+        elif lim > 0.0:
             excess = wp.max(clip(wp.abs(tau_pd) / lim, L) - p.torque_frac, 0.0)
         r_tau += excess * excess
     r[SLOT_TORQUE_LIMIT] = r_tau

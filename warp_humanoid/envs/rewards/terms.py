@@ -84,7 +84,8 @@ REWARD_TERMS: tuple[RewardTerm, ...] = (
                optional=True),
     RewardTerm("torque_limit", 0.0, "beyond the paper, issue: motor limits (Sect. 5.3 torques within limits)", "1",
                "torque near the motor limit: sum_i max(0, |tau_pd,i| / tau_max,i - f)^2 over all motors, "
-               "tau_pd = kp (target - q) - kd qd the unclamped PD torque of Eq. (8), tau_max the "
+               "tau_pd = kp (target - q) - kd qd the unclamped PD torque of Eq. (8) at its largest over "
+               "the control step's physics substeps (envs/substep_recorder.py), tau_max the "
                "forcerange bound of its sign, f = RewardConfig.torque_limit_fraction",
                optional=True),
     RewardTerm("stance_liftoff", 0.0, "beyond the paper, issue: motor limits (Fig. 8 stance without contact)", "1",
