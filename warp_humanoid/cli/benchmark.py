@@ -103,20 +103,23 @@ def physics_rate(sim, decimation: int, steps: int) -> float:
     return sim.num_envs * steps * decimation / (time.perf_counter() - t0)
 
 
-def humanoid_physics_rate(num_envs: int, device, decimation: int, steps: int) -> float:
-    """Raw physics rate of mujoco_warp's test humanoid (no loops), same method as ours."""
+def humanoid_physics_rate(num_envs: int, device, decimation: int, steps: int, prune_kernels: bool = True) -> float:
+    """Raw physics rate of mujoco_warp's test humanoid (no loops), same method as ours
+    (``prune_kernels``: ``EnvConfig.prune_kernels``, envs/kernel_pruning.py)."""
     import os
 
     import mujoco
     import mujoco_warp as mjw
     import warp as wp
 
+    from warp_humanoid.envs.kernel_pruning import select_kernels
     from warp_humanoid.envs.sim import ControlStepGraph
 
     path = os.path.join(os.path.dirname(mjw.__file__), "test_data", "humanoid", "humanoid.xml")
     mjm = mujoco.MjModel.from_xml_path(path)
     mjd = mujoco.MjData(mjm)
     mujoco.mj_forward(mjm, mjd)
+    select_kernels(mjm, prune_kernels)
     with wp.ScopedDevice(device):
         m = mjw.put_model(mjm)
         # its line search hits the iteration cap now and then (a warning, not an error): keep it quiet
@@ -309,7 +312,7 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     env = make_env(task, num_envs, device, **overrides)
     after = gpu_used_bytes(env.wp_device)
     sim = Simulation(env.cfg.variant, num_envs, env.wp_device, env.sim.nconmax, env.sim.njmax,
-                     timestep=env.cfg.timestep)
+                     timestep=env.cfg.timestep, prune_kernels=env.cfg.prune_kernels)
     phys = physics_rate(sim, env.cfg.decimation, steps)
     sim.check_overflow()
     rate = env_rate(env, steps)
@@ -335,7 +338,7 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
                     "policy_ratio": env_p * env.cfg.decimation / phys, "policy_physics_steps_per_s": phys_p,
                     "policy_same_state_ratio": env_p * env.cfg.decimation / phys_p})
     if compare_humanoid:
-        hum = humanoid_physics_rate(num_envs, env.wp_device, env.cfg.decimation, steps)
+        hum = humanoid_physics_rate(num_envs, env.wp_device, env.cfg.decimation, steps, env.cfg.prune_kernels)
         out["humanoid_physics_steps_per_s"] = hum
         out["physics_vs_humanoid"] = phys / hum
     if split_iters:

@@ -91,6 +91,11 @@ class EnvConfig:
     """Capture the control step once as a graph and replay it: a CUDA graph on GPU, Warp's CPU
     capture on the CPU (which skips the per-launch Python cost: about 5x faster mujoco_warp steps
     measured on this project's 2-core CI machine). False runs every launch eagerly."""
+    prune_kernels: bool = True
+    """Remove from mujoco_warp's Warp modules the kernels this model never launches (flex,
+    tendon, RK4, implicit, sleep, fluid, ... paths; ``envs/kernel_pruning.py``) before they
+    compile: a cold start compiles less, the physics is the same. Changes the module hashes, so
+    every tool uses the same setting and shares one kernel cache."""
     parallel_compile: bool = False
     """CUDA only: with an empty Warp kernel cache, compile the modules this environment launches
     in parallel worker processes before building it (``envs/precompile.py``, run by ``make_env`` /

@@ -13,6 +13,7 @@ import mujoco_warp as mjw
 import numpy as np
 import warp as wp
 
+from warp_humanoid.envs.kernel_pruning import select_kernels
 from warp_humanoid.robot.mjcf import load_model
 
 wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
@@ -143,9 +144,10 @@ class Simulation:
 
     def __init__(self, variant: str, num_envs: int, device: wp.context.Device, nconmax: Optional[int] = None,
                  njmax: Optional[int] = None, safety: float = 1.5, timestep: Optional[float] = None,
-                 batch_fields: tuple[str, ...] = ()) -> None:
+                 batch_fields: tuple[str, ...] = (), prune_kernels: bool = True) -> None:
         """``batch_fields``: model fields that get one row per world (``put_model`` batch sizes,
-        the domain randomization's); empty keeps every field shared."""
+        the domain randomization's); empty keeps every field shared. ``prune_kernels``:
+        ``EnvConfig.prune_kernels`` (:func:`~warp_humanoid.envs.kernel_pruning.select_kernels`)."""
         self.variant = variant
         self.num_envs = int(num_envs)
         self.device = device
@@ -155,6 +157,7 @@ class Simulation:
         ncon, nrows = worst_case_sizes(self.mjm)
         self.nconmax = int(nconmax) if nconmax is not None else max(1, math.ceil(safety * ncon))
         self.njmax = int(njmax) if njmax is not None else max(1, math.ceil(safety * nrows))
+        select_kernels(self.mjm, prune_kernels)
         with wp.ScopedDevice(device):
             self.m = mjw.put_model(self.mjm, {f: self.num_envs for f in batch_fields} or None)
             self.d = mjw.make_data(self.mjm, nworld=self.num_envs, nconmax=self.nconmax, njmax=self.njmax)

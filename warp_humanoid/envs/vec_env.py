@@ -48,6 +48,8 @@ from warp_humanoid.envs import step_kernels as sk
 from warp_humanoid.envs.commands import command_seed
 from warp_humanoid.envs.config import EnvConfig, segment_command
 from warp_humanoid.envs.sim import ControlStepGraph, Simulation, preload_step_modules
+from warp_humanoid.envs.kernel_pruning import select_kernels
+from warp_humanoid.robot.mjcf import load_model
 
 
 class HumanoidVecEnv(VecEnv):
@@ -76,6 +78,7 @@ class HumanoidVecEnv(VecEnv):
             self.build_timing[phase] = round(now - mark[0], 3)
             mark[0] = now
 
+        select_kernels(load_model(cfg.variant), cfg.prune_kernels)  # before any mujoco_warp module loads
         preload_step_modules(self.wp_device)   # CPU cold start: the step's modules compiled in parallel (no-op on CUDA)
         lap("step_modules_preload")
         rz_cfg = cfg.randomization
@@ -83,7 +86,7 @@ class HumanoidVecEnv(VecEnv):
             from warp_humanoid.envs.randomization import randomization_columns
             from warp_humanoid.envs.randomizer import BATCH_FIELDS, Randomizer
         self.sim = sim = Simulation(cfg.variant, N, self.wp_device, cfg.nconmax, cfg.njmax, cfg.size_safety_factor,
-                                    cfg.timestep, BATCH_FIELDS if rz_cfg is not None else ())
+                                    cfg.timestep, BATCH_FIELDS if rz_cfg is not None else (), cfg.prune_kernels)
         lap("simulation")  # MJCF -> MjModel, put_model, make_data
         mjm = sim.mjm
         self.motor_names = motor_names(cfg.variant)
