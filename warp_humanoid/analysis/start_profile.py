@@ -368,12 +368,14 @@ def fast_recipe_env_config(task: str, num_envs: int, seed: int = 0):
 
 
 def profile_training_start(task: str, num_envs: int = 8, device: str = "cpu", steps: int = 30,
-                           ppo_iteration: bool = True, cache_dir: Optional[str] = None, seed: int = 0) -> StartRun:
+                           ppo_iteration: bool = True, cache_dir: Optional[str] = None, seed: int = 0,
+                           prune_kernels: bool = True) -> StartRun:
     """Profile one start of ``train --preset fast`` of ``task``: build the environment of the fast
     recipe with ``num_envs`` worlds on ``device``, take ``steps`` control steps of uniform random
     actions in [-1, 1] (terminations reset their worlds inside the step), reset every world, and
     with ``ppo_iteration`` run one PPO iteration of the fast preset. ``cache_dir``: Warp's kernel
-    cache for the run (None: a fresh temporary directory, i.e. a cold start)."""
+    cache for the run (None: a fresh temporary directory, i.e. a cold start). ``prune_kernels``:
+    ``EnvConfig.prune_kernels`` of the environment (envs/kernel_pruning.py)."""
     import tempfile
 
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
@@ -393,7 +395,7 @@ def profile_training_start(task: str, num_envs: int = 8, device: str = "cpu", st
             import warp_humanoid.envs.vec_env  # noqa: F401
             from warp_humanoid.envs.make import build_env
             phases["imports"] = time.perf_counter() - t
-            cfg = fast_recipe_env_config(task, num_envs, seed)
+            cfg = dataclasses.replace(fast_recipe_env_config(task, num_envs, seed), prune_kernels=prune_kernels)
             with StartRecorder() as recorder:
                 t = time.perf_counter()
                 env = build_env(cfg, device)

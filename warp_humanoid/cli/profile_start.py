@@ -32,6 +32,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--device", default="cpu", help="'cpu', 'cuda' or 'cuda:N' (default cpu)")
     ap.add_argument("--steps", type=int, default=30, help="control steps after the build (default 30)")
     ap.add_argument("--no-ppo", action="store_true", help="skip the PPO iteration after the steps")
+    ap.add_argument("--no-prune-kernels", action="store_true",
+                    help="compile every kernel of mujoco_warp's modules (EnvConfig.prune_kernels = False)")
     ap.add_argument("--cache", metavar="DIR",
                     help="Warp kernel cache to use and keep (default: a fresh temporary one, i.e. a cold start)")
     ap.add_argument("--json", metavar="PATH", help="write the whole profile (modules, kernels, loads) as JSON")
@@ -61,7 +63,8 @@ def main(argv=None) -> int:
         with kernel_cache(cache):   # before Warp initialises, so that nothing loads from another cache
             configure_warp_output(args.verbose)
             device = check_device(args.device)
-            run = profile_training_start(args.task, args.num_envs, device, args.steps, not args.no_ppo, cache)
+            run = profile_training_start(args.task, args.num_envs, device, args.steps, not args.no_ppo, cache,
+                                         prune_kernels=not args.no_prune_kernels)
     finally:
         if tmp is not None:
             tmp.cleanup()
