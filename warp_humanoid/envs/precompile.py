@@ -15,7 +15,9 @@ processes do it:
    return without running the kernel. ``wp.capture_while`` / ``wp.capture_if`` are replaced by
    calls of their bodies, whose host loops would otherwise wait on conditions no kernel writes,
    and ``wp.get_suggested_block_size`` (which loads the module on CUDA) by a recorded load.
-   No kernel runs, so nothing reads the (unwritten) device data;
+   No kernel runs, so nothing reads the (unwritten) device data. The environment removes
+   mujoco_warp's unused kernels as ``cfg.prune_kernels`` says before anything loads, as the
+   training process's does (``envs/kernel_pruning.py``), so the module hashes agree;
 2. the workers then take the recorded modules one at a time (an ``O_EXCL`` claim file per
    module, so each is compiled once) and load them for real, which compiles each into Warp's
    kernel cache;
