@@ -57,10 +57,15 @@ def test_a_model_with_the_feature_keeps_its_kernels():
         assert f"mujoco_warp._src.forward:{key}" not in unused
     tendon.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
     tendon.opt.density = 1.2
+    tendon.opt.noslip_iterations = 2
+    tendon.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     unused = set(kp.unused_kernels(tendon))
-    assert "mujoco_warp._src.forward:_rk_correct_velocity" not in unused
-    assert "mujoco_warp._src.passive:_fluid_force" not in unused
+    for name in ("forward:_rk_correct_velocity", "passive:_fluid_force", "solver:_noslip_state",
+                 "solver:_gather_M_sparse", "solver:_mul_m_sparse_compact"):
+        assert f"mujoco_warp._src.{name}" not in unused
     assert "mujoco_warp._src.forward:_map_m2d" in unused   # implicit only
+    tendon.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICIT
+    assert "mujoco_warp._src.forward:_map_m2d" not in set(kp.unused_kernels(tendon))
 
 
 MODULE = wp.get_module("warp_humanoid_tests.kernel_pruning_pair")
