@@ -135,8 +135,10 @@ policy that observes only what an IMU and the joint encoders measure ("sensor" o
 
 
 LIMITS_REWARD = {"w_torque_limit": -1.0, "w_stance_liftoff": -0.1, "w_orientation_speed": -0.05}
-"""Weights of the motor-limit terms (beyond the paper) in the ``*_limits`` tasks; untrained choices.
-torque_limit: one motor 20 % past its limit costs 0.09 per step, twice the power term at 2 kW;
+"""Weights of the motor-limit terms (beyond the paper) in the ``*_limits`` tasks; chosen, not tuned
+(the fine-tune measured with them is in docs/results.md, "Motor limits and contacts at the physics rate").
+torque_limit: one motor 20 % past its limit at any physics substep of a control step costs 0.09 per
+step, twice the power term at 2 kW;
 stance_liftoff: 0.1 per foot and step without contact in full stance;
 orientation_speed: the orientation weight grows from -0.07 to -0.21 at 10 km/h."""
 
