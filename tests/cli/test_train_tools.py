@@ -79,6 +79,16 @@ def test_a_multi_schedule_task_is_measured_on_each_of_its_schedules(script_error
     assert "pass --schedule, one of wbc_varying_a, wbc_varying_b" in err
 
 
+def test_play_of_a_multi_schedule_task_plays_its_first_schedule_and_says_so(script, capsys):
+    """play.py's one gait summary needs one schedule in every world: without --schedule it plays
+    the task's default (wbc_varying: schedule a) and names it, instead of failing after the run."""
+    rc = script("play").main(["--task", "wbc_varying", "--checkpoint", str(ROOT / "policies/wbc_varying/policy.onnx"),
+                              "--num-envs", "1", "--duration", "1", "--device", "cpu"])
+    out = capsys.readouterr().out
+    assert rc in (0, None)
+    assert "playing 'wbc_varying_a' in every world (--schedule picks another: wbc_varying_a, wbc_varying_b" in out
+
+
 def test_termination_reward_only_on_failures():
     env = make_env("sym6", 3, "cpu")
     env.reset()

@@ -74,6 +74,14 @@ def main(argv=None) -> int:
     from warp_humanoid.analysis.rollout import record_rollout
     from warp_humanoid.analysis.summary import print_summary
 
+    from warp_humanoid.envs.registry import make_task_config, schedule_tasks
+
+    if args.schedule is None and (choices := schedule_tasks(args.task)):
+        # one summary needs one schedule in every world: play the task's first (its default)
+        first = make_task_config(args.task).command_schedule
+        args.schedule = next((n for n in choices if make_task_config(n).command_schedule == first), choices[0])
+        print(f"[play] task {args.task!r} draws one of {len(choices)} command schedules per episode; playing "
+              f"{args.schedule!r} in every world (--schedule picks another: {', '.join(choices)})")
     with Progress("[play]", "building the environment"):
         env, act, runner = policy_env(args.task, args.checkpoint, args.num_envs, args.duration, args.device,
                                       args.schedule, min_episode_s=20.0)
