@@ -437,6 +437,27 @@ def table_fig15b_scratch(d: _Data) -> str:
                    "worst symmetry [rad]", "pelvis RMS [deg]", "overlap events", "survival"], rows)
 
 
+def table_limits_finetune(d: _Data) -> str:
+    """The motor-limit fine-tunes of ``docs/data/limits_finetune.json``: per run and schedule, the
+    physics-rate limit hits, the segment velocities and the pelvis RMS (C MuJoCo)."""
+    rel = "docs/data/limits_finetune.json"
+    rows = []
+    for run in ("committed", "control_rate_94", "physics_rate_100", "physics_rate_249"):
+        r = d.get(rel, f"runs.{run}")
+        for sched in ("schedule_a", "schedule_b"):
+            if sched not in r:
+                continue
+            e = r[sched]
+            rows.append([r["label"], str(r["iterations"]), sched[-1], str(e["num_worlds"]), f"{100 * e['limit_step_fraction']:.1f} %",
+                         _f(e["max_peak_ratio"], 2),
+                         " / ".join(f"{v:.3f} ({c:.3f})" for v, c in zip(e["mean_vx_mps"], e["cmd_mps"])),
+                         f"{e['pelvis_roll_rms_deg']:.1f} / {e['pelvis_pitch_rms_deg']:.1f}",
+                         "yes" if e["segments_within_0.15"] else "no", "yes" if e["no_overlap"] else "no"])
+    return _table(["run", "fine-tune iterations", "schedule", "instances", "control steps with a motor at its limit",
+                   "top peak \\|PD torque\\| / limit", "mean v_x per segment [m/s] (command)",
+                   "pelvis RMS roll / pitch [deg]", "every segment within 0.15 m/s", "no leg overlap"], rows)
+
+
 def table_fig24(d: _Data) -> str:
     rows = []
     for rel, runs, label in (("docs/data/fig11_clock_ablation.json", [f"clock_s{s}" for s in range(3)], "`sym6`"),
@@ -512,6 +533,7 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "fig21_single": table_fig21_single,
     "fig23": table_fig23,
     "fig24": table_fig24,
+    "limits_finetune": table_limits_finetune,
     "wbc_varying_10m": table_wbc_varying_10m,
     "robustness": table_robustness,
 }
