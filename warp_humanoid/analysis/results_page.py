@@ -442,7 +442,7 @@ def table_limits_finetune(d: _Data) -> str:
     physics-rate limit hits, the segment velocities and the pelvis RMS (C MuJoCo)."""
     rel = "docs/data/limits_finetune.json"
     rows = []
-    for run in ("committed", "control_rate_94", "physics_rate_100", "physics_rate_249"):
+    for run in ("committed", "control_rate_94", "physics_rate_100", "physics_rate_249", "physics_rate_w03_149"):
         r = d.get(rel, f"runs.{run}")
         for sched in ("schedule_a", "schedule_b"):
             if sched not in r:
