@@ -448,8 +448,8 @@ def table_limits_finetune(d: _Data) -> str:
             if sched not in r:
                 continue
             e = r[sched]
-            rows.append([r["label"], str(r["iterations"]), sched[-1], str(e["num_worlds"]), f"{100 * e['limit_step_fraction']:.1f} %",
-                         _f(e["max_peak_ratio"], 2),
+            rows.append([r["label"], str(r["iterations"]), sched[-1], str(e["num_worlds"]),
+                         f"{100 * e['limit_step_fraction']:.1f} %", _f(e["max_peak_ratio"], 2),
                          " / ".join(f"{v:.3f} ({c:.3f})" for v, c in zip(e["mean_vx_mps"], e["cmd_mps"])),
                          f"{e['pelvis_roll_rms_deg']:.1f} / {e['pelvis_pitch_rms_deg']:.1f}",
                          "yes" if e["segments_within_0.15"] else "no", "yes" if e["no_overlap"] else "no"])

@@ -504,8 +504,9 @@ class HumanoidVecEnv(VecEnv):
     def set_substep_recording(self, on: bool) -> None:
         """Turn the physics-rate record (``envs/substep_recorder.py``: peak unclamped PD torque /
         limit and / assumed torque-speed envelope, clamp flags, per-substep foot contact,
-        loop-closure residual of each control step, in ``substep_recorder``) on or off; the control-step graph is captured again. It reads the
-        state only: the simulation is the same either way."""
+        loop-closure residual of each control step, in ``substep_recorder``) on or off; the
+        control-step graph is captured again. It reads the state only: the simulation is the same
+        either way."""
         if bool(on) == (self.substep_recorder is not None):
             return
         self.substep_recorder = self._new_recorder(torque_only=False) if on else None
@@ -529,9 +530,10 @@ class HumanoidVecEnv(VecEnv):
 
     def _bind_peak_ratio(self) -> None:
         """Point the torque_limit term at the active recorder's per-substep peaks (both recorders
-        compute the same ``peak_ratio``), or at the end state when the term has no weight."""
-        rec = self._active_recorder() if self.cfg.reward.w_torque_limit != 0.0 else None
-        self._reward_inputs.servo.peak_ratio = None if rec is None else rec.peak_ratio
+        compute the same ``peak_ratio``), or at the end state when the term has no weight (no
+        torque-only recorder)."""
+        on = self._torque_recorder is not None
+        self._reward_inputs.servo.peak_ratio = self._active_recorder().peak_ratio if on else None
 
     def check_overflow(self) -> None:
         """Raise SimulationOverflowError if any step so far overflowed the contact/constraint buffers."""

@@ -189,16 +189,17 @@ def reward_kernel(
     # --- torque near the motor limit: the unclamped PD torque of Eq. (8) against forcerange ---
     r_tau = float(0.0)
     for i in range(nm):
-        g = gainprm[w % gainprm.shape[0], i]
-        b = biasprm[w % biasprm.shape[0], i]
-        fr = forcerange[w % forcerange.shape[0], i]
-        tau_pd = g[0] * clip(ctrl[w, i], L) + b[0] + b[1] * clip(motor_q[w, i], L) + b[2] * clip(motor_qd[w, i], L)
-        lim = wp.where(tau_pd >= 0.0, fr[1], -fr[0])
         excess = float(0.0)
         if use_peak != 0:   # the control step's largest |tau_pd| / limit over its physics substeps
             excess = wp.max(clip(peak_ratio[w, i], L) - p.torque_frac, 0.0)
-        elif lim > 0.0:
-            excess = wp.max(clip(wp.abs(tau_pd) / lim, L) - p.torque_frac, 0.0)
+        else:               # the end state's
+            g = gainprm[w % gainprm.shape[0], i]
+            b = biasprm[w % biasprm.shape[0], i]
+            fr = forcerange[w % forcerange.shape[0], i]
+            tau_pd = g[0] * clip(ctrl[w, i], L) + b[0] + b[1] * clip(motor_q[w, i], L) + b[2] * clip(motor_qd[w, i], L)
+            lim = wp.where(tau_pd >= 0.0, fr[1], -fr[0])
+            if lim > 0.0:
+                excess = wp.max(clip(wp.abs(tau_pd) / lim, L) - p.torque_frac, 0.0)
         r_tau += excess * excess
     r[SLOT_TORQUE_LIMIT] = r_tau
 
