@@ -28,6 +28,7 @@ def test_a_cpu_training_shows_progress_within_10_s_and_no_module_load_lines(tmp_
     assert proc.wait(timeout=600) == 0, "".join(lines)
     text = "".join(lines)
     assert first_progress is not None and first_progress < 10.0, (first_progress, text)
+    assert text.startswith("[train] importing PyTorch")  # before the seconds of torch, Warp, mujoco_warp imports
     assert "building the environment" in text and "first collection" in text
     assert MODULE_LOAD not in text, text
     assert "Could not find git repository" not in text

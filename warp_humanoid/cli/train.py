@@ -39,11 +39,8 @@ import sys
 import time
 from pathlib import Path
 
-T_START = time.monotonic()  # before torch's import, so the phases below add up to the process's wall clock
+T_START = time.monotonic()  # before any heavy import, so the phases below add up to the process's wall clock
 
-import torch
-
-T_TORCH = time.monotonic()  # torch's import is its own phase, to see its share of a GPU machine's slow start
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
 from warp_humanoid.cli.output import Progress, StepCounter, add_verbose_option, configure_warp_output
 from warp_humanoid.rl.presets import PRESETS
@@ -77,9 +74,9 @@ class PhaseClock:
     kernel compilation, reset, graph capture)."""
 
     def __init__(self) -> None:
-        self.phases: dict[str, float] = {"import torch": T_TORCH - T_START}
+        self.phases: dict[str, float] = {}
         self.environment_build: dict[str, float] = {}
-        self._mark = T_TORCH
+        self._mark = T_START
 
     def lap(self, phase: str) -> None:
         now = time.monotonic()
@@ -332,8 +329,12 @@ def write_timing(clock: PhaseClock, log_dir: Path) -> None:
 
 @tool_main
 def main(argv=None) -> int:
-    args = parse_args(argv)
     clock = PhaseClock()
+    args = parse_args(argv)
+    if args.task and not args.list_tasks:  # torch, Warp and mujoco_warp take seconds to import: say so first
+        print("[train] importing PyTorch, Warp and MuJoCo-Warp ...", flush=True)
+    import torch
+    clock.lap("import torch")  # with argument parsing (ms): its own phase, to see its share of a slow start
     from warp_humanoid.envs.make import build_env
     from warp_humanoid.rl.distributed import RankInfo, bind_device, rank_device, rank_info
     clock.lap("imports")
