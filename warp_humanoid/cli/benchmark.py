@@ -374,6 +374,8 @@ def main(argv=None) -> int:
     if args.policy is not None:
         check_policy(args.policy, args.task)
     if device.startswith("cuda"):
+        import warp as wp
+
         wp.set_mempool_release_threshold(device, 0)  # freed worlds go back, so per-count memory deltas are real
     for n in args.num_envs:
         out = measure(args.task, n, device, args.steps, args.compare_humanoid, args.train_split, args.timestep,
