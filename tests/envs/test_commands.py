@@ -141,3 +141,21 @@ def test_the_mirror_map_flips_v_y_and_the_yaw_rate():
     x = torch.zeros(1, len(maps.policy.perm))
     x[0, sl] = torch.tensor([1.0, 0.3, 0.5])
     np.testing.assert_allclose(maps.policy.apply(x)[0, sl].numpy(), [1.0, -0.3, -0.5])
+
+
+def test_a_rollout_records_the_heading_frame_velocity_tilt_and_command_though_the_policy_sees_none(env):
+    """The omni policy observes no world velocity, Euler angles or v_x command; the rollout's
+    records come from the env's noise-free signals, checked against NumPy on the final state."""
+    from warp_humanoid.analysis.rollout import record_rollout
+    from warp_humanoid.deploy.sim2sim import heading_velocity
+
+    assert "lin_vel" not in env.policy_layout and "euler" not in env.policy_layout
+    r = record_rollout(env, lambda obs: torch.zeros(obs.shape[0], env.num_actions), 0.1)
+    qpos, qvel = env.sim.d.qpos.numpy(), env.sim.d.qvel.numpy()
+    for w in range(N):
+        R = rotation_from_quat_wxyz(qpos[w, 3:7])
+        np.testing.assert_allclose(r.vx[-1, w], heading_velocity(R, qvel[w, :3], qvel[w, 3:6])[0], atol=1e-5)
+        np.testing.assert_allclose(r.pelvis_euler[-1, w, :2], heading_tilt(R)[:2], atol=1e-5)
+    np.testing.assert_array_equal(r.vx_cmd[-1], env.command[:, 0].numpy())
+    motor_qadr = [env.sim.mjm.jnt_qposadr[env.sim.mjm.joint(n).id] for n in env.motor_names]
+    np.testing.assert_allclose(r.motor_q[-1], qpos[:, motor_qadr], atol=1e-6)

@@ -57,7 +57,7 @@ def record_rollout(env, act: PolicyFn, duration_s: float, qpos_frames: list | No
     if steps > env.max_episode_length:
         raise ValueError(f"duration_s = {duration_s} s exceeds the episode limit of "
                          f"{env.max_episode_length * env.control_dt:.2f} s; build the env with a longer episode_length_s")
-    sim, pl, cl = env.sim, env.policy_layout, env.critic_layout
+    sim, cl = env.sim, env.critic_layout
     mjm = sim.mjm
     foot_ids = [mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_BODY, f"{s}_foot") for s in ("l", "r")]
     act_ids = [mujoco.mj_name2id(mjm, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in env.motor_names]
@@ -74,11 +74,13 @@ def record_rollout(env, act: PolicyFn, duration_s: float, qpos_frames: list | No
     for _ in range(steps):
         actions = act(obs["policy"])
         obs, _, dones, _ = env.step(actions)
-        p, c = obs["policy"], obs["critic"]
-        rec["vx"].append(p[:, pl["lin_vel"]][:, 0])
-        rec["vx_cmd"].append(p[:, pl["vx_cmd"]][:, 0])
-        rec["euler"].append(p[:, pl["euler"]])
-        rec["motor_q"].append(p[:, pl["motor_q"]])
+        c = obs["critic"]
+        # the env's own noise-free signals, not the policy observation: a sensor-only or omni policy
+        # observes no world velocity, Euler angles or v_x command, and a robust task's carry noise
+        rec["vx"].append(env.pelvis_velocity[:, 0].clone())
+        rec["vx_cmd"].append(env.command[:, 0].clone())
+        rec["euler"].append(env.pelvis_euler.clone())
+        rec["motor_q"].append(env.motor_positions.clone())
         rec["tau"].append(force[:, act_ids].clone())
         rec["fn"].append(c[:, cl["foot_force"]] * env.robot_weight)
         rec["foot_pos"].append(xpos[:, foot_ids].clone())

@@ -252,6 +252,7 @@ class HumanoidVecEnv(VecEnv):
         self._t_overlap, self._t_foot_contact = t(self._overlap), t(self._foot_contact)
         self._t_nonfinite_actions = t(self._nonfinite_actions)
         self._t_cmd, self._t_vel = t(self._cmd), t(self._vel)
+        self._t_euler, self._t_motor_q = t(self._euler), t(self._motor_q)
         self._t_cmd_gen, self._t_cmd_next_t = t(self._ix.cmd_gen), t(self._cmd_next_t)
         self._t_cmd_heading_on = t(self._cmd_heading_on)
         self.reward_terms = {name: self._t_terms[:, k] for k, name in enumerate(TERM_NAMES)}
@@ -473,6 +474,24 @@ class HumanoidVecEnv(VecEnv):
         """(N, 3) command of the last evaluation: v_x, v_y [m/s] (heading frame in the "heading"
         geometry), yaw rate [rad/s]; a view."""
         return self._t_cmd
+
+    @property
+    def pelvis_velocity(self) -> torch.Tensor:
+        """(N, 3) pelvis v_x, v_y [m/s] in the frame the command is given in (world; the heading frame
+        in the "heading" geometry) and yaw rate [rad/s], of the last evaluation: what the tracking
+        terms compare with :attr:`command`, free of observation noise, whatever the policy observes; a view."""
+        return self._t_vel
+
+    @property
+    def pelvis_euler(self) -> torch.Tensor:
+        """(N, 3) pelvis roll, pitch, yaw [rad] of the last evaluation: Cardan X1Y2Z3 to world; in the
+        "heading" geometry roll and pitch of the heading frame and yaw 0. Noise-free; a view."""
+        return self._t_euler
+
+    @property
+    def motor_positions(self) -> torch.Tensor:
+        """(N, M) motor joint angles [rad] of the last evaluation, in ``motor_names`` order, noise-free; a view."""
+        return self._t_motor_q
 
     @property
     def command_resample_time(self) -> torch.Tensor:
