@@ -558,3 +558,10 @@ def test_warp_humanoid_dispatcher_runs_train_and_refuses_unknown_tools(capsys):
     assert "sym6 " in capsys.readouterr().out
     assert main(["trian"]) == 2
     assert "error: unknown tool 'trian'; known: train, " in capsys.readouterr().err
+
+
+def test_play_of_a_steering_task_refuses_what_the_course_cannot_record(script_error):
+    err = script_error("play", "--task", "wbc_omni", "--checkpoint", ROOT / "policies/wbc_varying/policy.onnx",
+                       "--video", "x.mp4", "--device", "cpu")
+    assert err.count("\n") == 1 and "--video: task 'wbc_omni' draws random commands" in err
+    assert "--schedule TASK" in err

@@ -159,3 +159,12 @@ def test_a_rollout_records_the_heading_frame_velocity_tilt_and_command_though_th
     np.testing.assert_array_equal(r.vx_cmd[-1], env.command[:, 0].numpy())
     motor_qadr = [env.sim.mjm.jnt_qposadr[env.sim.mjm.joint(n).id] for n in env.motor_names]
     np.testing.assert_allclose(r.motor_q[-1], qpos[:, motor_qadr], atol=1e-6)
+
+
+def test_a_paper_schedule_switches_the_generator_off():
+    """evaluate/play --schedule on a steering task: the schedule's commands, not random draws."""
+    from warp_humanoid.envs.registry import schedule_overrides
+
+    cfg = make_task_config("wbc_omni", **schedule_overrides("wbc_varying_a"))
+    assert make_task_config("wbc_omni").commands is not None
+    assert cfg.commands is None and cfg.command_schedule == make_task_config("wbc_varying_a").command_schedule

@@ -34,7 +34,7 @@ def _course(ap, args) -> int:
     from warp_humanoid.analysis.course import course_metrics, course_targets, run_course_mujoco, run_course_warp
     from warp_humanoid.analysis.metrics import json_clean
     from warp_humanoid.cli.drive import print_course
-    from warp_humanoid.envs.commands import COURSE_DURATION, course_schedule
+    from warp_humanoid.envs.commands import course_overrides
 
     if args.engine == "mujoco":
         if not str(args.policy).endswith(".onnx"):
@@ -45,8 +45,7 @@ def _course(ap, args) -> int:
         from warp_humanoid.envs.make import make_env
 
         with Progress("[evaluate]", "building the environment"):
-            env = make_env(args.task, num_envs=args.num_envs, device=args.device, episode_length_s=COURSE_DURATION + 1.0,
-                           commands=None, command_schedule=course_schedule(), alt_command_schedules=())
+            env = make_env(args.task, num_envs=args.num_envs, device=args.device, **course_overrides())
             act, _ = load_policy(args.policy, env, args.task)
         rec = run_course_warp(env, act)
     metrics = course_metrics(rec)

@@ -6,6 +6,10 @@
     python scripts/play.py --task wbc_omni --checkpoint logs/wbc_omni/<stamp>/model_<it>.pt --export /tmp/wbc_omni
     python scripts/play.py --task wbc_omni --checkpoint /tmp/wbc_omni/policy.onnx --drive keyboard
 
+A steering task (``wbc_omni``, ``legs_omni``) draws random commands per world; without
+``--schedule`` or ``--drive`` it plays the scripted 30 s course (``envs/commands.py``) in Warp in
+every world and prints the per-segment tracking, as ``evaluate.py`` does.
+
 ``--export DIR`` writes ``DIR/policy.onnx`` (dynamic batch, observation normaliser, deployment
 metadata) and ``DIR/policy.pt`` (TorchScript) from a ``.pt`` checkpoint, after checking that both
 reproduce the torch policy to 1e-5. Every input is checked before the environment is built;
@@ -25,6 +29,16 @@ from warp_humanoid.cli.output import Progress, rollout_progress
 from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_rollout_arguments,
                                                parse_rollout_command_line)
 
+DURATION = 10.0  # default --duration [s] of a rollout (the keyboard drive's default is 600 s)
+
+
+
+def plays_the_course(args) -> bool:
+    """A steering task without ``--schedule`` or ``--drive``: its random per-world commands have no
+    one summary, so play runs the scripted course instead."""
+    from warp_humanoid.envs.registry import make_task_config
+
+    return not args.drive and args.schedule is None and make_task_config(args.task).commands is not None
 
 
 def validate(args) -> None:
@@ -32,6 +46,13 @@ def validate(args) -> None:
     from warp_humanoid.cli.validate import check_output_dir, check_output_file, check_policy
 
     check_rollout_arguments(args, warp_device=not args.drive)
+    if plays_the_course(args):
+        given = [f for f, v in (("--plots", args.plots), ("--video", args.video), ("--viewer", args.viewer),
+                                ("--duration", args.duration != DURATION)) if v]
+        if given:
+            raise UserError(f"{', '.join(given)}: task {args.task!r} draws random commands, so play runs the 30 s "
+                            "steering course, which takes none of these; give --schedule TASK (e.g. "
+                            "wbc_varying_a) or --drive keyboard --video FILE")
     policy = check_policy(args.checkpoint, args.task, "--checkpoint", onnx_only=bool(args.drive))
     if args.export and policy.kind != "pt":
         raise UserError(f"--export needs a .pt checkpoint, --checkpoint {args.checkpoint!r} is already an export; "
@@ -42,11 +63,25 @@ def validate(args) -> None:
     check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
 
 
+def play_course(task: str, env, act, json_path: str | None) -> int:
+    """The steering course in ``env`` (built with ``course_overrides()``): per-segment tracking."""
+    from warp_humanoid.analysis.course import course_metrics, course_targets, run_course_warp
+    from warp_humanoid.analysis.metrics import json_clean
+    from warp_humanoid.cli.drive import print_course
+
+    metrics = course_metrics(run_course_warp(env, act))
+    metrics["targets"], metrics["task"], metrics["engine"] = course_targets(metrics), task, "warp"
+    print_course(metrics)
+    if json_path:
+        Path(json_path).write_text(json.dumps(json_clean(metrics), indent=2, allow_nan=False) + "\n")
+    return 0
+
+
 @tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_rollout_arguments(ap, "--checkpoint", "model_*.pt from train.py, or an exported .onnx", num_envs=4,
-                          duration=10.0)
+                          duration=DURATION)
     ap.add_argument("--export", metavar="DIR", help="write DIR/policy.onnx and DIR/policy.pt (needs a .pt checkpoint)")
     ap.add_argument("--json", metavar="FILE", help="write the full gait metrics as JSON")
     ap.add_argument("--plots", metavar="DIR", help="write the gait figures (PNG)")
@@ -62,7 +97,7 @@ def main(argv=None) -> int:
         if not str(args.checkpoint).endswith(".onnx"):
             ap.error("--drive runs an exported .onnx policy in C MuJoCo")
         if args.drive == "keyboard":
-            drive.drive_keyboard(args.checkpoint, args.duration if args.duration != 10.0 else 600.0, args.video)
+            drive.drive_keyboard(args.checkpoint, args.duration if args.duration != DURATION else 600.0, args.video)
         else:
             metrics = drive.drive_course(args.checkpoint, args.num_envs)
             if args.json:
@@ -74,6 +109,7 @@ def main(argv=None) -> int:
     from warp_humanoid.analysis.rollout import record_rollout
     from warp_humanoid.analysis.summary import print_summary
 
+    from warp_humanoid.envs.commands import course_overrides
     from warp_humanoid.envs.registry import make_task_config, schedule_tasks
 
     if args.schedule is None and (choices := schedule_tasks(args.task)):
@@ -82,13 +118,19 @@ def main(argv=None) -> int:
         args.schedule = next((n for n in choices if make_task_config(n).command_schedule == first), choices[0])
         print(f"[play] task {args.task!r} draws one of {len(choices)} command schedules per episode; playing "
               f"{args.schedule!r} in every world (--schedule picks another: {', '.join(choices)})")
+    course = plays_the_course(args)
+    if course:
+        print(f"[play] task {args.task!r} draws random commands per world; playing the 30 s steering course in "
+              "every world (--schedule TASK plays a paper schedule; --drive course runs it in C MuJoCo)")
     with Progress("[play]", "building the environment"):
         env, act, runner = policy_env(args.task, args.checkpoint, args.num_envs, args.duration, args.device,
-                                      args.schedule, min_episode_s=20.0)
+                                      args.schedule, min_episode_s=20.0, overrides=course_overrides() if course else None)
     if args.export:
         out = export_policy(runner, env, args.task, args.export)
         print(f"[play] exported {out['onnx']} and {out['torchscript']} (max |Δa| onnx {out['onnx_max_error']:.1e}, "
               f"torchscript {out['jit_max_error']:.1e})")
+    if course:
+        return play_course(args.task, env, act, args.json)
     frames = [] if (args.video or args.viewer) else None
     with rollout_progress("[play]", env, args.duration):
         rollout = record_rollout(env, act, args.duration, qpos_frames=frames)

@@ -159,7 +159,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--parallel-compile", action="store_true",
                     help="CUDA, empty Warp kernel cache: compile the environment's Warp modules in parallel worker "
                          "processes first, instead of one after another at their first launches "
-                         "(EnvConfig.parallel_compile; not yet measured on a GPU)")
+                         "(EnvConfig.parallel_compile; off by default: on an H100 with 16 cores a fresh "
+                         "wbc_varying start compiled for 51.6 s with it against 39.8 s without, docs/performance.md)")
     ap.add_argument("--distributed", action="store_true",
                     help="data-parallel PPO under torchrun: one process per GPU (cuda:LOCAL_RANK, NCCL) or, with "
                          "--device cpu, per CPU process (gloo); --num-envs is per rank, seeds are seed + rank, "

@@ -45,16 +45,17 @@ def load_policy(path: str | Path, env, task: str) -> tuple[PolicyFn, Runner | No
 
 
 def policy_env(task: str, policy: str | Path, num_envs: int, duration_s: float, device: str | None = None,
-               schedule: str | None = None, min_episode_s: float = 0.0):
+               schedule: str | None = None, min_episode_s: float = 0.0, overrides: dict | None = None):
     """(env, act, runner) for recording ``duration_s`` of ``policy`` on ``task``: episodes last
     max(``min_episode_s``, duration_s + 1 s) so the time limit never cuts the rollout;
     ``schedule`` replaces the task's command schedule(s) by that task's (e.g. wbc_varying_d);
+    ``overrides``: further EnvConfig fields (e.g. ``envs.commands.course_overrides()``), applied last;
     ``runner`` is None for an ``.onnx`` policy."""
     from warp_humanoid.envs.registry import schedule_overrides
     from warp_humanoid.envs.make import make_env
 
-    env = make_env(task, num_envs=num_envs, device=device, episode_length_s=max(min_episode_s, duration_s + 1.0),
-                   **schedule_overrides(schedule))
+    kw = {"episode_length_s": max(min_episode_s, duration_s + 1.0), **schedule_overrides(schedule), **(overrides or {})}
+    env = make_env(task, num_envs=num_envs, device=device, **kw)
     act, runner = load_policy(policy, env, task)
     return env, act, runner
 

@@ -104,6 +104,13 @@ COURSE: tuple[CourseSegment, ...] = (
 COURSE_DURATION = sum(s.duration for s in COURSE)
 
 
+def course_overrides(course: tuple[CourseSegment, ...] = COURSE) -> dict:
+    """EnvConfig overrides that drive every world through ``course``: its schedule, no generator,
+    episodes long enough for the whole course."""
+    return {"commands": None, "command_schedule": course_schedule(course), "alt_command_schedules": (),
+            "episode_length_s": sum(s.duration for s in course) + 1.0}
+
+
 def course_schedule(course: tuple[CourseSegment, ...] = COURSE) -> tuple[tuple[float, float, float, float], ...]:
     """The course as an ``EnvConfig.command_schedule``: (start [s], v_x, v_y, yaw rate) segments."""
     out, t = [], 0.0
@@ -114,4 +121,4 @@ def course_schedule(course: tuple[CourseSegment, ...] = COURSE) -> tuple[tuple[f
 
 
 __all__ = ["COMMAND_AXES", "COURSE", "COURSE_DURATION", "CommandConfig", "CourseSegment", "command_seed",
-           "course_schedule"]
+           "course_overrides", "course_schedule"]

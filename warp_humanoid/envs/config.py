@@ -101,8 +101,8 @@ class EnvConfig:
     in parallel worker processes before building it (``envs/precompile.py``, run by ``make_env`` /
     ``build_env``), instead of one
     after another at their first launches. Does nothing once they are cached, or on a CPU.
-    Off by default until it has run on a GPU (checked on the CPU device only; the threaded
-    preload before it broke the CUDA-graph capture the first time it ran on a GPU)."""
+    Off by default: it runs on a GPU, but a fresh ``wbc_varying`` start on an H100 with 16 cores
+    compiled for 51.6 s with it against 39.8 s without (docs/performance.md)."""
     randomization: Optional[RandomizationConfig] = None
     """Domain randomization, sensor noise, latency and pushes (``envs/randomization.py``); None
     (the paper's tasks) runs none of it, and ``to_dict`` then leaves the key out."""

@@ -23,7 +23,8 @@ processes do it:
    kernel cache;
 3. the training process, which waited, finds every module in the cache.
 
-Opt-in (``EnvConfig.parallel_compile``, ``train.py --parallel-compile``) until measured on a GPU.
+Opt-in (``EnvConfig.parallel_compile``, ``train.py --parallel-compile``): on an H100 with 16 cores it lost
+11.8 s against Warp's in-process compilation of a fresh ``wbc_varying`` start (docs/performance.md).
 
 A stamp file in Warp's kernel cache directory, named by a hash of what decides the modules
 (package and model sources, the environment config with the seed dropped, the Warp,

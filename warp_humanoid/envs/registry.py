@@ -96,10 +96,13 @@ def make_task_config(name: str, **overrides) -> EnvConfig:
 
 def schedule_overrides(task: str | None) -> dict:
     """EnvConfig overrides that replace a task's command schedule(s) by the single schedule of
-    ``task`` (None: no override) — e.g. to measure the ``wbc_varying`` policy on one profile."""
+    ``task`` (None: no override) — e.g. to measure the ``wbc_varying`` policy on one profile, or a
+    steering policy on the paper's schedules (its command generator is switched off, else it would
+    override the schedule)."""
     if task is None:
         return {}
-    return {"command_schedule": make_task_config(task).command_schedule, "alt_command_schedules": ()}
+    return {"command_schedule": make_task_config(task).command_schedule, "alt_command_schedules": (),
+            "commands": None}
 
 
 def schedule_tasks(task: str) -> tuple[str, ...]:
