@@ -458,6 +458,24 @@ def table_limits_finetune(d: _Data) -> str:
                    "pelvis RMS roll / pitch [deg]", "every segment within 0.15 m/s", "no leg overlap"], rows)
 
 
+def table_limits_scratch(d: _Data) -> str:
+    """The ``*_limits`` tasks trained from scratch (``docs/data/limits_scratch.json``): speed, limit
+    hits, touchdowns and pelvis RMS at the physics rate (C MuJoCo), against the 2.78 m/s command."""
+    rel = "docs/data/limits_scratch.json"
+    rows = []
+    for task in ("sym10_limits", "wbc10_limits"):
+        e = d.get(rel, f"runs.{task}.eval")
+        rows.append([f"`{task}`", str(d.get(rel, f"runs.{task}.iterations")), str(e["num_worlds"]),
+                     f"{e['mean_vx_mps']:.2f} ({e['cmd_mps']:.2f})", f"{100 * e['survival']:.0f} %",
+                     f"{100 * e['limit_step_fraction']:.1f} %", _f(e["max_peak_ratio"], 2),
+                     " / ".join(f"{e['touchdown_frequency_hz'][s]:.1f}" for s in ("left", "right")),
+                     " / ".join(f"{100 * e['clock_agreement'][s]:.0f} %" for s in ("left", "right")),
+                     f"{e['pelvis_roll_rms_deg']:.1f} / {e['pelvis_pitch_rms_deg']:.1f}"])
+    return _table(["task", "iterations", "instances", "mean v_x [m/s] (command)", "survival",
+                   "control steps with a motor at its limit", "top peak \\|PD torque\\| / limit",
+                   "touchdowns L / R [Hz]", "clock agreement L / R", "pelvis RMS roll / pitch [deg]"], rows)
+
+
 def table_fig24(d: _Data) -> str:
     rows = []
     for rel, runs, label in (("docs/data/fig11_clock_ablation.json", [f"clock_s{s}" for s in range(3)], "`sym6`"),
@@ -536,6 +554,7 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "limits_finetune": table_limits_finetune,
     "wbc_varying_10m": table_wbc_varying_10m,
     "robustness": table_robustness,
+    "limits_scratch": table_limits_scratch,
 }
 
 _PLACEHOLDER = re.compile(r"\{\{(\w+)\}\}")
