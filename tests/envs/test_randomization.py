@@ -180,6 +180,28 @@ def test_derived_mass_fields_are_recomputed_as_mj_setconst_does(rz_env):
     assert not np.allclose(m.body_subtreemass.numpy()[0], nominal.body_subtreemass)
 
 
+def test_the_derived_mass_recompute_writes_the_masked_worlds_only(rz_env):
+    """A one-world mask writes that world's rows, equal to those of an all-world recompute, and
+    leaves every other world's rows as they were."""
+    env = rz_env
+    env.reset()
+    m, rz = env.sim.m, env.randomizer
+    fields = ("body_subtreemass", "dof_invweight0", "body_invweight0")
+    saved = {f: getattr(m, f).numpy().copy() for f in fields}
+    rz.recompute_derived(wp.array(np.ones(N, bool), dtype=wp.bool, device="cpu"))
+    full = {f: getattr(m, f).numpy().copy() for f in fields}
+    for f in fields:
+        getattr(m, f).assign(np.full_like(saved[f], -7.0))
+    one = np.zeros(N, bool)
+    one[1] = True
+    rz.recompute_derived(wp.array(one, dtype=wp.bool, device="cpu"))
+    for f in fields:
+        got = getattr(m, f).numpy()
+        np.testing.assert_array_equal(got[1], full[f][1], err_msg=f)
+        np.testing.assert_array_equal(got[~one], -7.0, err_msg=f)
+        getattr(m, f).assign(saved[f])
+
+
 @pytest.mark.parametrize("end", [0, 1])
 def test_loop_residual_stays_below_1mm_at_the_range_extremes(end):
     """C MuJoCo, init keyframe held by the PD for 1 s at one extreme of every model range."""

@@ -19,13 +19,11 @@ from __future__ import annotations
 import math
 
 import mujoco
-import mujoco_warp as mjw
 import numpy as np
 import warp as wp
-from mujoco_warp._src import set_const as _sc
-from mujoco_warp._src import smooth as _smooth
 from mujoco_warp._src.types import vec10
 
+from warp_humanoid.envs.mass_derived import MassDerived
 from warp_humanoid.envs.randomization import PRIVILEGED, TERMS, RandomizationConfig, stream_seed
 
 wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
@@ -155,34 +153,6 @@ def draw_kernel(p: DrawParams, mask: wp.array(dtype=wp.bool), counter: wp.array(
     priv[w, 7] = kds / float(nm)
     priv[w, 8] = tqs / float(nm)
     priv[w, 9] = float(k) * p.timestep
-
-
-@wp.kernel
-def subtreemass_kernel(mask: wp.array(dtype=wp.bool), body_subtreenum: wp.array(dtype=int),
-                       body_mass: wp.array2d(dtype=float), body_subtreemass: wp.array2d(dtype=float)):
-    """Mass of each body and its descendants (the contiguous range [b, b + subtreenum[b]))."""
-    w, b = wp.tid()
-    if not mask[w]:
-        return
-    s = float(0.0)
-    for j in range(b, b + body_subtreenum[b]):
-        s += body_mass[w, j]
-    body_subtreemass[w, b] = s
-
-
-@wp.kernel
-def copy_masked_kernel(mask: wp.array(dtype=wp.bool), src: wp.array2d(dtype=float), dst: wp.array2d(dtype=float)):
-    w, i = wp.tid()
-    if mask[w]:
-        dst[w, i] = src[w, i]
-
-
-@wp.kernel
-def copy_masked_vec2_kernel(mask: wp.array(dtype=wp.bool), src: wp.array2d(dtype=wp.vec2),
-                            dst: wp.array2d(dtype=wp.vec2)):
-    w, i = wp.tid()
-    if mask[w]:
-        dst[w, i] = src[w, i]
 
 
 @wp.kernel
@@ -353,16 +323,8 @@ class Randomizer:
         self._noise_cols, self._noise_half = i32(cols), wp.array(np.asarray(half, np.float32), dtype=float)
         self._enc_cols = i32(list(range(encoder_columns.start, encoder_columns.stop)) if cfg.encoder_offset > 0 else [])
         self._priv_col = int(privileged_column)
-        # derived-field scratch (inverse weights of all worlds, copied to the reset worlds)
         self.recompute_mass = cfg.randomizes_mass
-        nv, nb = mjm.nv, mjm.nbody
-        self._unit = wp.zeros((N, nv), dtype=float)
-        self._res = wp.zeros((N, nv), dtype=float)
-        self._dof_diag = wp.zeros((N, nv), dtype=float)
-        self._dof_inv = wp.zeros((N, nv), dtype=float)
-        self._jac = wp.zeros((N, nv), dtype=float)
-        self._body_diag = wp.zeros((N, nb, 6), dtype=float)
-        self._body_inv = wp.zeros((N, nb), dtype=wp.vec2)
+        self._mass_derived = MassDerived(sim) if self.recompute_mass else None
 
     # ------------------------------------------------------------------ reset
 
@@ -405,35 +367,12 @@ class Randomizer:
 
     def recompute_derived(self, mask: wp.array) -> None:
         """``body_subtreemass``, ``dof_invweight0`` and ``body_invweight0`` of the masked worlds from
-        their current model fields at their current ``qpos`` (qpos0 right after ``reset_data``),
-        as ``mj_setConst`` computes them: inverse weights from solves with the factored mass matrix.
-        Every world's kinematics, mass matrix and factor are recomputed from its own state (the next
-        physics step recomputes them anyway); only the masked worlds' model rows change."""
-        m, d, N, mjm = self.sim.m, self.sim.d, self.num_envs, self.sim.mjm
-        wp.launch(subtreemass_kernel, (N, mjm.nbody), inputs=[mask, m.body_subtreenum, m.body_mass],
-                  outputs=[m.body_subtreemass])
-        mjw.kinematics(m, d)
-        mjw.com_pos(m, d)
-        _smooth.crb(m, d)
-        _smooth.factor_m(m, d)
-        for dof in range(mjm.nv):
-            wp.launch(_sc._set_unit_vector, N, inputs=[dof], outputs=[self._unit])
-            _smooth.solve_m(m, d, self._res, self._unit)
-            wp.launch(_sc._extract_dof_A_diag, N, inputs=[dof, self._res], outputs=[self._dof_diag])
-        wp.launch(_sc._finalize_dof_invweight0, (N, mjm.nv), inputs=[m.dof_jntid, m.jnt_type, m.jnt_dofadr,
-                                                                      self._dof_diag], outputs=[self._dof_inv])
-        wp.launch(copy_masked_kernel, (N, mjm.nv), inputs=[mask, self._dof_inv], outputs=[m.dof_invweight0])
-        for body in range(1, mjm.nbody):
-            for row in range(6):
-                wp.launch(_sc._compute_body_jac_row, N,
-                          inputs=[mjm.nv, body, row, m.body_parentid, m.body_rootid, m.body_dofadr, m.body_dofnum,
-                                  m.dof_parentid, d.subtree_com, d.xipos, d.cdof], outputs=[self._jac])
-                _smooth.solve_m(m, d, self._res, self._jac)
-                wp.launch(_sc._compute_body_A_diag_entry, N, inputs=[mjm.nv, body, row, self._jac, self._res],
-                          outputs=[self._body_diag])
-        wp.launch(_sc._finalize_body_invweight0, (N, mjm.nbody), inputs=[m.body_weldid, self._body_diag],
-                  outputs=[self._body_inv])
-        wp.launch(copy_masked_vec2_kernel, (N, mjm.nbody), inputs=[mask, self._body_inv], outputs=[m.body_invweight0])
+        their current model fields at their current ``qpos`` (qpos0 right after ``reset_data``), as
+        ``mj_setConst`` computes them (``envs/mass_derived.py``: four kernels of their own, which
+        return at once for an unmasked world). Every world's kinematics and mass matrix are
+        recomputed from its own state (the next physics step recomputes them anyway); only the
+        masked worlds' model rows change."""
+        self._mass_derived.recompute(mask)
 
     def after_reset(self, mask: wp.array) -> None:
         """Fill the delayed-target history of the reset worlds with their reset targets."""
