@@ -565,3 +565,18 @@ def test_play_of_a_steering_task_refuses_what_the_course_cannot_record(script_er
                        "--video", "x.mp4", "--device", "cpu")
     assert err.count("\n") == 1 and "--video: task 'wbc_omni' draws random commands" in err
     assert "--schedule TASK" in err
+
+
+def test_play_of_a_steering_task_runs_the_course_in_warp(script, capsys, tmp_path):
+    """Random per-world commands have no one gait summary: play drives every world through the course."""
+    from warp_humanoid.envs.commands import COURSE
+
+    out_json = tmp_path / "course.json"
+    rc = script("play").main(["--task", "wbc_omni", "--checkpoint", str(ROOT / "policies/wbc_omni/policy.onnx"),
+                              "--num-envs", "1", "--device", "cpu", "--json", str(out_json)])
+    assert rc in (0, None)
+    assert "playing the 30 s steering course in every world" in capsys.readouterr().out
+    m = json.loads(out_json.read_text())
+    assert m["engine"] == "warp" and m["task"] == "wbc_omni" and m["num_worlds"] == 1
+    assert [s["name"] for s in m["segments"]] == [s.name for s in COURSE]
+    assert m["survival"] == 1.0  # the committed policy walks the whole course

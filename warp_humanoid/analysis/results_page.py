@@ -508,15 +508,16 @@ def table_wbc_varying_10m(d: _Data) -> str:
                    "overlap events", "sym6-style targets"], rows)
 
 
-ROBUSTNESS_FILES = (("MuJoCo-Warp", "policies/wbc_varying/robustness_warp.json"),
-                    ("C MuJoCo", "policies/wbc_varying/robustness_mujoco.json"))
-"""The robustness evaluations shown on the page (``evaluate.py --robustness``), one per engine."""
+def robustness_files(policy: str) -> tuple[tuple[str, str], ...]:
+    """The robustness evaluations of ``policy`` shown on the page (``evaluate.py --robustness``), one per engine."""
+    return (("MuJoCo-Warp", f"policies/{policy}/robustness_warp.json"),
+            ("C MuJoCo", f"policies/{policy}/robustness_mujoco.json"))
 
 
-def table_robustness(d: _Data) -> str:
+def _robustness_table(d: _Data, files: tuple[tuple[str, str], ...]) -> str:
     """One row per test perturbation of ``analysis/robustness.py``: survival, falls, the worst
     per-segment |v_x error| and pelvis roll / pitch RMS, for each engine side by side."""
-    runs = [(engine, d.get(rel, "rows")) for engine, rel in ROBUSTNESS_FILES]
+    runs = [(engine, d.get(rel, "rows")) for engine, rel in files]
     names = list(runs[0][1])
     for engine, rows in runs[1:]:
         if list(rows) != names:
@@ -537,6 +538,57 @@ def table_robustness(d: _Data) -> str:
     return _table(head, out)
 
 
+def table_robustness(d: _Data) -> str:
+    return _robustness_table(d, robustness_files("wbc_varying"))
+
+
+def table_robust_scratch(d: _Data) -> str:
+    """``wbc_varying_robust`` from scratch (not committed): its nominal schedule evaluations in C MuJoCo."""
+    rows = [_schedule_row(d, f"`wbc_varying_robust` on {s[-1]}",
+                          f"docs/data/wbc_varying_robust_scratch/metrics_mujoco_{s}.json") for s in ("wbc_varying_a", "wbc_varying_b")]
+    return _table(SCHEDULE_HEAD, rows)
+
+
+STEERING_POLICIES = ("wbc_omni", "legs_omni")
+COURSE_ENGINES = (("MuJoCo-Warp", "course_warp.json"), ("C MuJoCo", "course_mujoco.json"))
+
+
+def table_course(d: _Data) -> str:
+    """The steering course (``evaluate.py`` on a steering task) per policy and engine: survival,
+    the worst per-segment mean error per axis, tilt, gait frequency, clock agreement, targets."""
+    rows = []
+    for policy in STEERING_POLICIES:
+        for engine, name in COURSE_ENGINES:
+            rel = f"policies/{policy}/{name}"
+            e = d.get(rel, "max_mean_error")
+            rows.append([f"`{policy}`", f"{engine}, {d.get(rel, 'num_worlds')}", _pct(d.get(rel, "survival")),
+                         " / ".join(_f(e[k], 3) for k in ("vx", "vy", "yaw_rate")), _f(d.get(rel, "tilt_rms_deg"), 2),
+                         _pair(d.get(rel, "gait_frequency_hz"), lambda x: _f(x, 2)),
+                         _pair(d.get(rel, "clock_agreement"), _pct), _yes(d.get(rel, "targets.all"))])
+    return _table(["policy", "engine, worlds", "survival (100 %)",
+                   "worst segment error v_x / v_y [m/s] / yaw rate [rad/s] (0.15 / 0.15 / 0.2)",
+                   "tilt RMS [deg] (< 2.5)", "feet L / R [Hz]", "clock L / R (>= 85 %)", "every target"], rows)
+
+
+def table_course_segments(d: _Data) -> str:
+    """Per course segment, each steering policy's mean error per axis in C MuJoCo."""
+    files = {p: d.get(f"policies/{p}/course_mujoco.json", "segments") for p in STEERING_POLICIES}
+    rows = []
+    for k, seg in enumerate(files[STEERING_POLICIES[0]]):
+        cells = [seg["name"], " / ".join(_f(c, 1) for c in seg["command"]), _f(seg["duration"], 0)]
+        for p in STEERING_POLICIES:
+            s = files[p][k]
+            cells.append(" / ".join(_f(s[f"mean_error_{a}"], 3) for a in ("vx", "vy", "yaw_rate")))
+        rows.append(cells)
+    return _table(["segment", "command v_x / v_y [m/s] / yaw rate [rad/s]", "s"]
+                  + [f"`{p}`: mean error v_x / v_y / yaw rate" for p in STEERING_POLICIES], rows)
+
+
+def table_omni_schedules(d: _Data) -> str:
+    rows = [_schedule_row(d, f"`wbc_omni` on {s[-1]}", f"policies/wbc_omni/metrics_mujoco_{s}.json") for s in SCHEDULES]
+    return _table(SCHEDULE_HEAD, rows)
+
+
 TABLES: dict[str, Callable[[_Data], str]] = {
     "table4": table_table4,
     "gait_targets": table_gait_targets,
@@ -555,6 +607,10 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "wbc_varying_10m": table_wbc_varying_10m,
     "robustness": table_robustness,
     "limits_scratch": table_limits_scratch,
+    "robust_scratch": table_robust_scratch,
+    "course": table_course,
+    "course_segments": table_course_segments,
+    "omni_schedules": table_omni_schedules,
 }
 
 _PLACEHOLDER = re.compile(r"\{\{(\w+)\}\}")
