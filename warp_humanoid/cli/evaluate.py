@@ -7,6 +7,8 @@
 Runs the policy deterministically (mean actions) for ``--duration`` simulated seconds (>= 20 s by
 default) in ``--num-envs`` worlds; metrics are computed in steady state (after 3 s), see
 ``warp_humanoid/analysis/metrics.py``. Works on the Warp CPU device (``--device cpu``) as on CUDA.
+A robust task's policy is measured on the nominal model in both engines (its randomization,
+latency, pushes and noise off); ``--perturb`` / ``--robustness`` apply the test perturbations.
 ``--engine mujoco`` runs an ONNX policy in C MuJoCo instead (``warp_humanoid/deploy/sim2sim.py``:
 ``--num-envs`` independent instances one after the other, double precision, same metrics).
 Both engines also record every physics substep (``physics_rate`` in the JSON: limit hits of the
@@ -41,11 +43,12 @@ def _course(ap, args) -> int:
             ap.error("--engine mujoco runs exported .onnx policies")
         rec = run_course_mujoco(args.policy, args.num_envs)
     else:
-        from warp_humanoid.deploy.policy_io import load_policy
+        from warp_humanoid.deploy.policy_io import load_policy, nominal_overrides
         from warp_humanoid.envs.make import make_env
 
         with Progress("[evaluate]", "building the environment"):
-            env = make_env(args.task, num_envs=args.num_envs, device=args.device, **course_overrides())
+            env = make_env(args.task, num_envs=args.num_envs, device=args.device, **nominal_overrides(args.task),
+                           **course_overrides())
             act, _ = load_policy(args.policy, env, args.task)
         rec = run_course_warp(env, act)
     metrics = course_metrics(rec)

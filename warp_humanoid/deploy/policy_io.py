@@ -44,17 +44,30 @@ def load_policy(path: str | Path, env, task: str) -> tuple[PolicyFn, Runner | No
     return torch_policy(runner.get_inference_policy(env.device)), runner
 
 
+def nominal_overrides(task: str) -> dict:
+    """EnvConfig overrides that evaluate ``task`` on its nominal model: a robust task's randomization
+    block with every term nominal (no model or gain draws, latency, pushes or observation noise),
+    the code path of ``analysis/robustness.py``'s nominal row and the model C MuJoCo evaluates on;
+    nothing for a task without randomization. Perturbed evaluations: ``evaluate.py --robustness``."""
+    from warp_humanoid.envs.randomization import NO_RANDOMIZATION
+    from warp_humanoid.envs.registry import make_task_config
+
+    return {} if make_task_config(task).randomization is None else {"randomization": NO_RANDOMIZATION}
+
+
 def policy_env(task: str, policy: str | Path, num_envs: int, duration_s: float, device: str | None = None,
                schedule: str | None = None, min_episode_s: float = 0.0, overrides: dict | None = None):
     """(env, act, runner) for recording ``duration_s`` of ``policy`` on ``task``: episodes last
     max(``min_episode_s``, duration_s + 1 s) so the time limit never cuts the rollout;
     ``schedule`` replaces the task's command schedule(s) by that task's (e.g. wbc_varying_d);
     ``overrides``: further EnvConfig fields (e.g. ``envs.commands.course_overrides()``), applied last;
+    a task with randomization runs on its nominal model (``nominal_overrides``);
     ``runner`` is None for an ``.onnx`` policy."""
     from warp_humanoid.envs.registry import schedule_overrides
     from warp_humanoid.envs.make import make_env
 
-    kw = {"episode_length_s": max(min_episode_s, duration_s + 1.0), **schedule_overrides(schedule), **(overrides or {})}
+    kw = {"episode_length_s": max(min_episode_s, duration_s + 1.0), **nominal_overrides(task),
+          **schedule_overrides(schedule), **(overrides or {})}
     env = make_env(task, num_envs=num_envs, device=device, **kw)
     act, runner = load_policy(policy, env, task)
     return env, act, runner
