@@ -52,7 +52,12 @@ class Scenario:
     evaluations (empty: the scripted course, ``commands.COURSE``)."""
     robust: bool = False
     """Domain randomization, sensor noise, latency and pushes at the training ranges
-    (``envs/randomization.RandomizationConfig()``) and the "sensor" observation."""
+    (``envs/randomization.RandomizationConfig()``), the "sensor" observation and the yaw-free
+    "heading" geometry: a policy that observes neither its world position nor its heading is not
+    asked to hold them (no |y| corridor or yaw limit, no y or yaw penalty; v_x tracked in the
+    heading frame); v_y and yaw-rate tracking toward the zero command (``STEERING_REWARD``) take
+    their place. Trained with the paper geometry, the one ``wbc_varying_robust`` run (H100, 10 M
+    steps) ended with 4.7 lateral-corridor terminations to 0.5 falls in its last logged iteration."""
 
     def env_config(self) -> EnvConfig:
         """A fresh EnvConfig of this row, with ``TERMINATION_REWARD`` under its reward overrides."""
@@ -69,7 +74,8 @@ class Scenario:
         if self.robust:
             from warp_humanoid.envs.randomization import RandomizationConfig
 
-            steer = {**steer, "randomization": RandomizationConfig(), "observation": "sensor"}
+            steer = {**steer, "randomization": RandomizationConfig(), "observation": "sensor", "geometry": "heading"}
+            reward = {**STEERING_REWARD, **reward}
         return EnvConfig(variant=self.variant, clock=self.clock, command_schedule=schedule,
                          alt_command_schedules=self.alt_schedules,
                          reward=RewardConfig(tracking=self.tracking, **reward), **steer)
@@ -130,8 +136,9 @@ def _robust(name: str) -> Scenario:
 ROBUST_SCENARIOS: tuple[Scenario, ...] = (_robust("wbc_varying"), _robust("sym6"))
 """Robust tasks (Sect. 6): the commands and reward of their nominal task, plus randomization of
 friction, masses, pelvis COM, armature, damping, PD gains, torque limits, encoder offsets,
-0-20 ms actuation latency, pelvis pushes and sensor noise (``envs/randomization.py``), and a
-policy that observes only what an IMU and the joint encoders measure ("sensor" observation)."""
+0-20 ms actuation latency, pelvis pushes and sensor noise (``envs/randomization.py``), a
+policy that observes only what an IMU and the joint encoders measure ("sensor" observation), and
+the yaw-free "heading" geometry with v_y / yaw-rate tracking toward zero (``Scenario.robust``)."""
 
 
 LIMITS_REWARD = {"w_torque_limit": -1.0, "w_stance_liftoff": -0.1, "w_orientation_speed": -0.05}
