@@ -104,3 +104,22 @@ def test_omni_observation_matches_warp_on_a_yawed_tilted_state(env):
     # entry does not carry psi
     g0 = s2.rotation_from_quat_wxyz(heading_quat(0.0, ROLL[0], PITCH[0])).T @ [0.0, 0.0, -1.0]
     np.testing.assert_allclose(obs[0, lay["gravity"]], g0, atol=2e-6)
+
+
+def test_a_c_mujoco_rollout_of_a_heading_geometry_task_records_heading_frame_angles():
+    """As the Warp env does (``pelvis_euler``): roll and pitch of the heading frame and yaw 0, so a
+    turned robot is neither cut off at the paper's 45 deg yaw limit nor reported as tilted."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    frames: list = []
+    r = s2.rollout_mujoco(str(root / "policies/wbc_omni/policy.onnx"), 0.5, schedule=((0.0, 0.5),), noise_yaw=1.2,
+                          qpos_frames=frames)
+    assert r.alive.all()
+    expect = np.array([s2.heading_tilt(s2.rotation_from_quat_wxyz(q[3:7]))[:2] for q in frames])
+    np.testing.assert_allclose(r.pelvis_euler[:, 0, :2], expect, atol=1e-12)
+    assert not r.pelvis_euler[:, 0, 2].any()
+    assert np.abs(s2.cardan_xyz_from_quat_wxyz(frames[0][3:7])[2]) > 0.1   # the reset yaw is real
+    R = s2.rotation_from_quat_wxyz(frames[0][3:7])
+    e, vx = s2.pelvis_angles_and_vx(frames[0][3:7], np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]), True)
+    assert vx == pytest.approx(s2.heading_velocity(R, [1.0, 0.0, 0.0], [0.0, 0.0, 0.0])[0])

@@ -507,6 +507,18 @@ def check_model_matches(m: mujoco.MjModel, meta: dict) -> int:
     return dec
 
 
+def pelvis_angles_and_vx(quat_wxyz, qvel_free, yaw_free: bool) -> tuple[np.ndarray, float]:
+    """What a rollout records of the pelvis, as the Warp env's ``pelvis_euler`` and
+    ``pelvis_velocity[:, 0]`` define it: Cardan X1Y2Z3 angles and world v_x, or, in the yaw-free
+    "heading" geometry, (roll, pitch, 0) of the heading frame and v_x in the heading frame.
+    ``qvel_free``: the free joint's 6 velocities (world linear, body angular)."""
+    if not yaw_free:
+        return cardan_xyz_from_quat_wxyz(quat_wxyz), float(qvel_free[0])
+    R = rotation_from_quat_wxyz(quat_wxyz)
+    roll, pitch, _ = heading_tilt(R)
+    return np.array([roll, pitch, 0.0]), float(heading_velocity(R, qvel_free[:3], qvel_free[3:6])[0])
+
+
 def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instances: int = 1,
                    schedule: Optional[Sequence[tuple[float, float]]] = None, seed: int = 0,
                    noise_hip: float = 0.02, noise_yaw: float = 0.02, qpos_frames: Optional[list] = None,
@@ -590,9 +602,9 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
             if w == 0 and qpos_frames is not None:
                 qpos_frames.append(d.qpos.copy())
             t = (k + 1) * dt
-            euler = cardan_xyz_from_quat_wxyz(d.qpos[a0 + 3:a0 + 7])
+            euler, vx = pelvis_angles_and_vx(d.qpos[a0 + 3:a0 + 7], d.qvel[v0:v0 + 6], limits.yaw_free)
             fn = feet.normal_forces(m, d)
-            rec["vx"][k, w], rec["vx_cmd"][k, w], rec["euler"][k, w] = d.qvel[v0], command_at(schedule, t), euler
+            rec["vx"][k, w], rec["vx_cmd"][k, w], rec["euler"][k, w] = vx, command_at(schedule, t), euler
             rec["motor_q"][k, w], rec["tau"][k, w] = d.qpos[ix.motor_qadr], d.actuator_force[ix.actuator_ids]
             rec["fn"][k, w], rec["contact"][k, w] = fn, fn > 0.0
             rec["foot_pos"][k, w] = d.xpos[feet.foot_body]
@@ -617,7 +629,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
 
 __all__ = ["META_KEY", "check_metadata", "layout_of", "open_onnx_session", "read_policy_metadata", "metadata_from_session",
            "OnnxRuntimePolicy", "actions_to_targets", "cardan_xyz_from_quat_wxyz", "command_at", "command3_at",
-           "rotation_from_quat_wxyz", "heading_tilt", "heading_velocity", "MujocoEpisode", "build_observation",
-           "ENTRY_INPUTS", "policy_inputs",
+           "rotation_from_quat_wxyz", "heading_tilt", "heading_velocity", "pelvis_angles_and_vx", "MujocoEpisode",
+           "build_observation", "ENTRY_INPUTS", "policy_inputs",
            "ModelIndex", "observation_from_mujoco", "reset_to_init", "termination_cause", "FootSensors", "obb_overlap",
            "task_config", "check_policy_task", "check_model_matches", "rollout_mujoco"]
