@@ -9,23 +9,14 @@ import pytest
 import warp as wp
 from warp._src import context
 
+from kernel_pair import kernel_pair
 from warp_humanoid.analysis.start_profile import (
     StartRecorder, interval_union_s, kernel_cache, module_profiles, profile_table, start_totals,
 )
 
-MODULE = wp.get_module("warp_humanoid_tests.start_profile_pair")
-
-
-@wp.kernel(module=MODULE)
-def add_one(a: wp.array(dtype=wp.float32)):
-    i = wp.tid()
-    a[i] = a[i] + 1.0
-
-
-@wp.kernel(module=MODULE)
-def scale_two(a: wp.array(dtype=wp.float32)):
-    i = wp.tid()
-    a[i] = a[i] * 2.0
+PAIR = kernel_pair("start_profile_pair")
+MODULE, add_one, scale_two = PAIR.module, PAIR.add_one, PAIR.scale_two
+ADD, SCALE = add_one.key, scale_two.key
 
 
 @pytest.fixture
@@ -53,13 +44,13 @@ def test_a_cold_load_compiles_both_kernels_and_lists_the_unlaunched_one(cold_cac
     assert a.numpy().tolist() == [2.0] * 4
     p = pair_profile(rec.record)
     assert (p.loads, p.compiled_loads) == (1, 1) and p.compile_s > 0
-    assert sorted(k.key for k in p.kernels) == ["add_one", "scale_two"]
-    assert [k.key for k in p.launched] == ["add_one"]
-    assert [k.key for k in p.never_launched] == ["scale_two"]
+    assert sorted(k.key for k in p.kernels) == sorted([ADD, SCALE])
+    assert [k.key for k in p.launched] == [ADD]
+    assert [k.key for k in p.never_launched] == [SCALE]
     assert all(k.symbol.startswith(k.key + "_") for k in p.kernels)
     totals = start_totals(rec.record)
     assert totals.kernels_never_launched >= 1 and totals.share_with_unlaunched > 0
-    assert "scale_two" in profile_table([p], start_totals(rec.record))
+    assert SCALE in profile_table([p], start_totals(rec.record))
     assert wp.launch is launch   # Warp's own functions are back
     assert context.Module.load is load
 
@@ -79,7 +70,7 @@ def test_a_launch_during_graph_capture_counts_and_a_warm_load_compiles_nothing(c
         wp.launch(add_one, dim=4, inputs=[a], device="cpu")
     p = pair_profile(warm.record)
     assert (p.loads, p.compiled_loads, p.compile_s) == (1, 0, 0.0)
-    assert [k.key for k in p.never_launched] == ["scale_two"]   # the module holds it, cached or not
+    assert [k.key for k in p.never_launched] == [SCALE]   # the module holds it, cached or not
     assert start_totals(warm.record).kernels_compiled == 0
 
 
@@ -89,7 +80,7 @@ def test_an_entry_point_query_outside_a_launch_is_not_a_launch(cold_cache):
         wp.launch(add_one, dim=4, inputs=[a], device="cpu")
         (exec_,) = MODULE.execs.values()   # the executable that the launch loaded
         exec_.get_kernel_hooks(scale_two)
-    assert [k.key for k in pair_profile(rec.record).never_launched] == ["scale_two"]
+    assert [k.key for k in pair_profile(rec.record).never_launched] == [SCALE]
 
 
 def test_interval_union_counts_overlaps_once():

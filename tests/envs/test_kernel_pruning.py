@@ -9,6 +9,7 @@ import mujoco
 import pytest
 import warp as wp
 
+from kernel_pair import kernel_pair
 from warp_humanoid.analysis.start_profile import kernel_cache
 from warp_humanoid.envs import kernel_pruning as kp
 from warp_humanoid.envs.config import EnvConfig
@@ -68,26 +69,16 @@ def test_a_model_with_the_feature_keeps_its_kernels():
     assert "mujoco_warp._src.forward:_map_m2d" not in set(kp.unused_kernels(tendon))
 
 
-MODULE = wp.get_module("warp_humanoid_tests.kernel_pruning_pair")
-
-
-@wp.kernel(module=MODULE)
-def always(a: wp.array(dtype=wp.float32)):
-    i = wp.tid()
-    a[i] = a[i] + 1.0
-
-
-@wp.kernel(module=MODULE)
-def tendon_only(a: wp.array(dtype=wp.float32)):
-    i = wp.tid()
-    a[i] = a[i] * 2.0
+PAIR = kernel_pair("kernel_pruning_pair")
+MODULE, always, tendon_only = PAIR.module, PAIR.add_one, PAIR.scale_two   # the second: "tendons only"
+TENDON_ONLY = tendon_only.key
 
 
 @pytest.fixture
 def pair_rules(tmp_path, monkeypatch):
     """One rule (``tendon_only`` unused without tendons) on the pair module, fresh pruning state,
     an empty kernel cache; the module is unloaded before and after."""
-    rule = kp.KernelRule(MODULE.name, "tendon_only", lambda mjm: mjm.ntendon == 0, "test: tendons only")
+    rule = kp.KernelRule(MODULE.name, TENDON_ONLY, lambda mjm: mjm.ntendon == 0, "test: tendons only")
     monkeypatch.setattr(kp, "RULES", (rule,))
     monkeypatch.setattr(kp, "_removed", {})
     monkeypatch.setattr(kp, "_needed", set())
@@ -102,8 +93,8 @@ def test_a_removed_kernel_comes_back_when_a_later_model_needs_it(pair_rules):
     full_hash = MODULE.get_module_hash()
     plain = load_model(EnvConfig().variant)
     tendon = mujoco.MjModel.from_xml_string(TENDON_XML)
-    assert kp.prune_unused_kernels(plain) == [f"{MODULE.name}:tendon_only"]
-    assert "tendon_only" not in MODULE.kernels and MODULE.get_module_hash() != full_hash
+    assert kp.prune_unused_kernels(plain) == [f"{MODULE.name}:{TENDON_ONLY}"]
+    assert TENDON_ONLY not in MODULE.kernels and MODULE.get_module_hash() != full_hash
     a = wp.ones(4, dtype=wp.float32, device="cpu")
     wp.launch(always, dim=4, inputs=[a], device="cpu")
     wp.launch(tendon_only, dim=0, inputs=[a], device="cpu")   # zero-size: never touches the module
@@ -112,7 +103,7 @@ def test_a_removed_kernel_comes_back_when_a_later_model_needs_it(pair_rules):
     assert a.numpy().tolist() == [2.0] * 4
 
     assert kp.prune_unused_kernels(tendon) == []
-    assert "tendon_only" in MODULE.kernels and MODULE.get_module_hash() == full_hash
+    assert TENDON_ONLY in MODULE.kernels and MODULE.get_module_hash() == full_hash
     wp.launch(tendon_only, dim=4, inputs=[a], device="cpu")   # the module recompiled with it
     assert a.numpy().tolist() == [4.0] * 4
     assert kp.prune_unused_kernels(plain) == []   # once needed, kept: no recompile back and forth
@@ -122,4 +113,4 @@ def test_keep_all_kernels_puts_every_removed_kernel_back(pair_rules):
     full_hash = MODULE.get_module_hash()
     kp.select_kernels(load_model(EnvConfig().variant), prune=True)
     assert kp.select_kernels(load_model(EnvConfig().variant), prune=False) == []
-    assert "tendon_only" in MODULE.kernels and MODULE.get_module_hash() == full_hash
+    assert TENDON_ONLY in MODULE.kernels and MODULE.get_module_hash() == full_hash
