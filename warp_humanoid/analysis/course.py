@@ -122,5 +122,13 @@ def course_targets(metrics: dict) -> dict[str, bool]:
     return out
 
 
+def course_report(rec: CourseRecord, task: str, engine: str) -> dict:
+    """What a course run reports (``evaluate.py``, ``play.py``, ``--drive course``): the metrics
+    of ``rec`` with their ``targets``, the ``task`` and the ``engine`` ("warp" or "mujoco")."""
+    metrics = course_metrics(rec)
+    metrics["targets"], metrics["task"], metrics["engine"] = course_targets(metrics), task, engine
+    return metrics
+
+
 __all__ = ["COURSE", "COURSE_DURATION", "CourseRecord", "run_course_mujoco", "run_course_warp", "course_metrics",
-           "course_targets"]
+           "course_targets", "course_report"]

@@ -175,10 +175,10 @@ def drive_keyboard(policy: str, duration_s: float = 600.0, video: str | None = N
 
 def drive_course(policy: str, num_worlds: int = 1) -> dict:
     """The scripted course (``envs/commands.COURSE``) in C MuJoCo; prints and returns its metrics."""
-    from warp_humanoid.analysis.course import course_metrics, course_targets, run_course_mujoco
+    from warp_humanoid.analysis.course import course_report, run_course_mujoco
+    from warp_humanoid.deploy.sim2sim import read_policy_metadata
 
-    metrics = course_metrics(run_course_mujoco(policy, num_worlds))
-    metrics["targets"] = course_targets(metrics)
+    metrics = course_report(run_course_mujoco(policy, num_worlds), read_policy_metadata(policy)["task"], "mujoco")
     print_course(metrics)
     return metrics
 

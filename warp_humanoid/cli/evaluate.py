@@ -33,7 +33,7 @@ from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_roll
 
 def _course(ap, args) -> int:
     """--course: the steering course in the chosen engine, metrics as JSON (analysis/course.py)."""
-    from warp_humanoid.analysis.course import course_metrics, course_targets, run_course_mujoco, run_course_warp
+    from warp_humanoid.analysis.course import course_report, run_course_mujoco, run_course_warp
     from warp_humanoid.analysis.metrics import json_clean
     from warp_humanoid.cli.drive import print_course
     from warp_humanoid.envs.commands import course_overrides
@@ -51,8 +51,7 @@ def _course(ap, args) -> int:
                            **course_overrides())
             act, _ = load_policy(args.policy, env, args.task)
         rec = run_course_warp(env, act)
-    metrics = course_metrics(rec)
-    metrics["targets"], metrics["task"], metrics["engine"] = course_targets(metrics), args.task, args.engine
+    metrics = course_report(rec, args.task, args.engine)
     print_course(metrics)
     text = json.dumps(json_clean(metrics), indent=2, allow_nan=False)
     if args.out:

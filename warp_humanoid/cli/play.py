@@ -32,7 +32,6 @@ from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_roll
 DURATION = 10.0  # default --duration [s] of a rollout (the keyboard drive's default is 600 s)
 
 
-
 def plays_the_course(args) -> bool:
     """A steering task without ``--schedule`` or ``--drive``: its random per-world commands have no
     one summary, so play runs the scripted course instead."""
@@ -65,12 +64,11 @@ def validate(args) -> None:
 
 def play_course(task: str, env, act, json_path: str | None) -> int:
     """The steering course in ``env`` (built with ``course_overrides()``): per-segment tracking."""
-    from warp_humanoid.analysis.course import course_metrics, course_targets, run_course_warp
+    from warp_humanoid.analysis.course import course_report, run_course_warp
     from warp_humanoid.analysis.metrics import json_clean
     from warp_humanoid.cli.drive import print_course
 
-    metrics = course_metrics(run_course_warp(env, act))
-    metrics["targets"], metrics["task"], metrics["engine"] = course_targets(metrics), task, "warp"
+    metrics = course_report(run_course_warp(env, act), task, "warp")
     print_course(metrics)
     if json_path:
         Path(json_path).write_text(json.dumps(json_clean(metrics), indent=2, allow_nan=False) + "\n")
