@@ -508,16 +508,15 @@ def table_wbc_varying_10m(d: _Data) -> str:
                    "overlap events", "sym6-style targets"], rows)
 
 
-def robustness_files(policy: str) -> tuple[tuple[str, str], ...]:
-    """The robustness evaluations of ``policy`` shown on the page (``evaluate.py --robustness``), one per engine."""
-    return (("MuJoCo-Warp", f"policies/{policy}/robustness_warp.json"),
-            ("C MuJoCo", f"policies/{policy}/robustness_mujoco.json"))
+ROBUSTNESS_FILES = (("MuJoCo-Warp", "policies/wbc_varying/robustness_warp.json"),
+                    ("C MuJoCo", "policies/wbc_varying/robustness_mujoco.json"))
+"""The robustness evaluations shown on the page (``evaluate.py --robustness``), one per engine."""
 
 
-def _robustness_table(d: _Data, files: tuple[tuple[str, str], ...]) -> str:
+def table_robustness(d: _Data) -> str:
     """One row per test perturbation of ``analysis/robustness.py``: survival, falls, the worst
     per-segment |v_x error| and pelvis roll / pitch RMS, for each engine side by side."""
-    runs = [(engine, d.get(rel, "rows")) for engine, rel in files]
+    runs = [(engine, d.get(rel, "rows")) for engine, rel in ROBUSTNESS_FILES]
     names = list(runs[0][1])
     for engine, rows in runs[1:]:
         if list(rows) != names:
@@ -538,14 +537,11 @@ def _robustness_table(d: _Data, files: tuple[tuple[str, str], ...]) -> str:
     return _table(head, out)
 
 
-def table_robustness(d: _Data) -> str:
-    return _robustness_table(d, robustness_files("wbc_varying"))
-
-
 def table_robust_scratch(d: _Data) -> str:
     """``wbc_varying_robust`` from scratch (not committed): its nominal schedule evaluations in C MuJoCo."""
     rows = [_schedule_row(d, f"`wbc_varying_robust` on {s[-1]}",
-                          f"docs/data/wbc_varying_robust_scratch/metrics_mujoco_{s}.json") for s in ("wbc_varying_a", "wbc_varying_b")]
+                          f"docs/data/wbc_varying_robust_scratch/metrics_mujoco_{s}.json")
+            for s in ("wbc_varying_a", "wbc_varying_b")]
     return _table(SCHEDULE_HEAD, rows)
 
 
