@@ -36,20 +36,18 @@ def _course(ap, args) -> int:
     from warp_humanoid.analysis.course import course_report, run_course_mujoco, run_course_warp
     from warp_humanoid.analysis.metrics import json_clean
     from warp_humanoid.cli.drive import print_course
-    from warp_humanoid.envs.commands import course_overrides
+    from warp_humanoid.envs.commands import COURSE_DURATION, course_overrides
 
     if args.engine == "mujoco":
         if not str(args.policy).endswith(".onnx"):
             ap.error("--engine mujoco runs exported .onnx policies")
         rec = run_course_mujoco(args.policy, args.num_envs)
     else:
-        from warp_humanoid.deploy.policy_io import load_policy, nominal_overrides
-        from warp_humanoid.envs.make import make_env
+        from warp_humanoid.deploy.policy_io import policy_env
 
         with Progress("[evaluate]", "building the environment"):
-            env = make_env(args.task, num_envs=args.num_envs, device=args.device, **nominal_overrides(args.task),
-                           **course_overrides())
-            act, _ = load_policy(args.policy, env, args.task)
+            env, act, _ = policy_env(args.task, args.policy, args.num_envs, COURSE_DURATION, args.device,
+                                     overrides=course_overrides())
         rec = run_course_warp(env, act)
     metrics = course_report(rec, args.task, args.engine)
     print_course(metrics)
