@@ -4,9 +4,13 @@ Each test file asks for a module of its own name, since pruning changes a module
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
+from typing import Iterator
 
 import warp as wp
+
+from warp_humanoid.analysis.start_profile import kernel_cache
 
 
 @dataclass(frozen=True)
@@ -14,6 +18,16 @@ class KernelPair:
     module: "wp.context.Module"
     add_one: "wp.Kernel"       # a[i] += 1
     scale_two: "wp.Kernel"     # a[i] *= 2
+
+    @contextlib.contextmanager
+    def in_empty_cache(self, cache_dir: str) -> Iterator[None]:
+        """Warp's kernel cache at the empty ``cache_dir``; the module is unloaded before and after,
+        so its first launch inside compiles it."""
+        wp.init()
+        self.module.unload()
+        with kernel_cache(cache_dir):
+            yield
+        self.module.unload()
 
 
 _PAIRS: dict[str, KernelPair] = {}

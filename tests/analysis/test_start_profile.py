@@ -11,7 +11,7 @@ from warp._src import context
 
 from kernel_pair import kernel_pair
 from warp_humanoid.analysis.start_profile import (
-    StartRecorder, interval_union_s, kernel_cache, module_profiles, profile_table, start_totals,
+    StartRecorder, interval_union_s, module_profiles, profile_table, start_totals,
 )
 
 PAIR = kernel_pair("start_profile_pair")
@@ -22,11 +22,8 @@ ADD, SCALE = add_one.key, scale_two.key
 @pytest.fixture
 def cold_cache(tmp_path):
     """An empty Warp kernel cache for the test; the pair module is unloaded before and after."""
-    wp.init()
-    MODULE.unload()
-    with kernel_cache(str(tmp_path / "cache")):
+    with PAIR.in_empty_cache(str(tmp_path / "cache")):
         yield
-    MODULE.unload()
 
 
 def pair_profile(record):

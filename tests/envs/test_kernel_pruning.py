@@ -10,7 +10,6 @@ import pytest
 import warp as wp
 
 from kernel_pair import kernel_pair
-from warp_humanoid.analysis.start_profile import kernel_cache
 from warp_humanoid.envs import kernel_pruning as kp
 from warp_humanoid.envs.config import EnvConfig
 from warp_humanoid.robot.mjcf import load_model
@@ -82,11 +81,8 @@ def pair_rules(tmp_path, monkeypatch):
     monkeypatch.setattr(kp, "RULES", (rule,))
     monkeypatch.setattr(kp, "_removed", {})
     monkeypatch.setattr(kp, "_needed", set())
-    wp.init()
-    MODULE.unload()
-    with kernel_cache(str(tmp_path / "cache")):
+    with PAIR.in_empty_cache(str(tmp_path / "cache")):
         yield
-    MODULE.unload()
 
 
 def test_a_removed_kernel_comes_back_when_a_later_model_needs_it(pair_rules):
