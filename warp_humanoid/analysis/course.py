@@ -10,6 +10,7 @@ the Fig. 8 clock (``metrics.touchdowns`` / ``clock_agreement``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from warp_humanoid.envs.commands import COMMAND_AXES, COURSE, COURSE_DURATION, C
 @dataclass
 class CourseRecord:
     """K control steps of W worlds: time (K,), command and velocity (K, W, 3), tilt (K, W, 2) [rad],
-    contact (K, W, 2) bool, alive (K, W) bool."""
+    contact (K, W, 2) bool, alive (K, W) bool; ``physics_dt``: the physics step of the run [s]."""
 
     t: np.ndarray
     command: np.ndarray
@@ -27,18 +28,21 @@ class CourseRecord:
     tilt: np.ndarray
     contact: np.ndarray
     alive: np.ndarray
+    physics_dt: Optional[float] = None
 
 
 def run_course_mujoco(policy, num_worlds: int = 16, seed: int = 0,
-                      course: tuple[CourseSegment, ...] = COURSE) -> CourseRecord:
-    """The course in C MuJoCo, ``num_worlds`` instances one after the other (NumPy seed seed + i)."""
+                      course: tuple[CourseSegment, ...] = COURSE, physics_dt: Optional[float] = None) -> CourseRecord:
+    """The course in C MuJoCo, ``num_worlds`` instances one after the other (NumPy seed seed + i),
+    at the physics step ``physics_dt`` [s] (None: the policy metadata's)."""
     from warp_humanoid.deploy.sim2sim import MujocoEpisode, command3_at
 
     sched = course_schedule(course)
-    ep = MujocoEpisode(policy, seed)
+    ep = MujocoEpisode(policy, seed, physics_dt=physics_dt)
     K = int(round(sum(s.duration for s in course) / ep.control_dt))
     rec = CourseRecord(np.arange(1, K + 1) * ep.control_dt, np.zeros((K, num_worlds, 3)), np.zeros((K, num_worlds, 3)),
-                       np.zeros((K, num_worlds, 2)), np.zeros((K, num_worlds, 2), bool), np.zeros((K, num_worlds), bool))
+                       np.zeros((K, num_worlds, 2)), np.zeros((K, num_worlds, 2), bool), np.zeros((K, num_worlds), bool),
+                       float(ep.m.opt.timestep))
     for w in range(num_worlds):
         ep.reset(seed + w)
         for k in range(K):
@@ -60,7 +64,7 @@ def run_course_warp(env, act, course: tuple[CourseSegment, ...] = COURSE) -> Cou
     K = int(round(sum(s.duration for s in course) / env.control_dt))
     N = env.num_envs
     rec = CourseRecord(np.arange(1, K + 1) * env.control_dt, np.zeros((K, N, 3)), np.zeros((K, N, 3)),
-                       np.zeros((K, N, 2)), np.zeros((K, N, 2), bool), np.zeros((K, N), bool))
+                       np.zeros((K, N, 2)), np.zeros((K, N, 2), bool), np.zeros((K, N), bool), float(env.sim.timestep))
     obs = env.reset()["policy"]
     alive = np.ones(N, bool)
     with torch.no_grad():
@@ -124,9 +128,11 @@ def course_targets(metrics: dict) -> dict[str, bool]:
 
 def course_report(rec: CourseRecord, task: str, engine: str) -> dict:
     """What a course run reports (``evaluate.py``, ``play.py``, ``--drive course``): the metrics
-    of ``rec`` with their ``targets``, the ``task`` and the ``engine`` ("warp" or "mujoco")."""
+    of ``rec`` with their ``targets``, the ``task``, the ``engine`` ("warp" or "mujoco") and the
+    ``physics_dt`` [s] it ran at."""
     metrics = course_metrics(rec)
     metrics["targets"], metrics["task"], metrics["engine"] = course_targets(metrics), task, engine
+    metrics["physics_dt"] = rec.physics_dt
     return metrics
 
 

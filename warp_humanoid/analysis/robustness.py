@@ -86,9 +86,10 @@ class MujocoPerturbation:
     """One fixed perturbation (a RandomizationConfig of single values) in C MuJoCo, as the Warp
     env applies it: :meth:`apply_model` edits the model and runs ``mj_setConst``; the rollout calls
     :meth:`begin` after each reset, :meth:`push` at each control step start, :meth:`ctrl` before
-    every ``mj_step`` and :meth:`observe` on each policy observation."""
+    every ``mj_step`` and :meth:`observe` on each policy observation. ``physics_dt``: the step [s]
+    the rollout's model runs at (None: the metadata's), which counts the substeps of the latency."""
 
-    def __init__(self, cfg: RandomizationConfig, meta: dict, seed: int = 0):
+    def __init__(self, cfg: RandomizationConfig, meta: dict, seed: int = 0, physics_dt: Optional[float] = None):
         for name in ("friction", "mass_scale", "payload", "armature_scale", "damping_scale", "kp_scale", "kd_scale",
                      "torque_scale", "latency_s", "push_speed"):
             lo, hi = getattr(cfg, name)
@@ -99,8 +100,9 @@ class MujocoPerturbation:
         self.cfg, self.meta = cfg, meta
         self.rng = np.random.default_rng(seed)
         self.dt = float(meta["control_dt"])
-        self.dec = int(round(self.dt / float(meta["physics_dt"])))
-        self.k = int(round(cfg.latency_s[0] / float(meta["physics_dt"])))
+        self.physics_dt = float(meta["physics_dt"] if physics_dt is None else physics_dt)
+        self.dec = int(round(self.dt / self.physics_dt))
+        self.k = int(round(cfg.latency_s[0] / self.physics_dt))
         self.hist: list[np.ndarray] = []
 
     def apply_model(self, m: mujoco.MjModel) -> None:
@@ -169,52 +171,58 @@ class MujocoPerturbation:
 
 
 def run_warp(task: str, policy: str, perturbation: Perturbation, num_envs: int, duration_s: float,
-             schedule: Optional[str], device: Optional[str], seed: int = 0):
-    """Rollout (physics rate) of ``policy`` under ``perturbation`` in the Warp env, and its reward config."""
+             schedule: Optional[str], device: Optional[str], seed: int = 0, physics_dt: Optional[float] = None):
+    """Rollout (physics rate) of ``policy`` under ``perturbation`` in the Warp env, and its reward
+    config; ``physics_dt`` [s]: the physics step (None: the task's), T_s kept (``timestep_overrides``)."""
     from warp_humanoid.analysis.rollout import record_rollout
     from warp_humanoid.deploy.policy_io import load_policy
+    from warp_humanoid.envs.config import timestep_overrides
     from warp_humanoid.envs.make import make_env
     from warp_humanoid.envs.registry import schedule_overrides
 
+    steps = {} if physics_dt is None else timestep_overrides(physics_dt)
     env = make_env(task, num_envs=num_envs, device=device, episode_length_s=duration_s + 1.0, seed=seed,
-                   randomization=perturbation.randomization(), **schedule_overrides(schedule))
+                   randomization=perturbation.randomization(), **schedule_overrides(schedule), **steps)
     act, _ = load_policy(policy, env, task)
     return record_rollout(env, act, duration_s, physics_rate=True), env.cfg.reward
 
 
 def run_mujoco(task: str, policy: str, perturbation: Perturbation, num_envs: int, duration_s: float,
-               schedule: Optional[str], seed: int = 0):
+               schedule: Optional[str], seed: int = 0, physics_dt: Optional[float] = None):
     """The same in C MuJoCo (``rollout_mujoco`` with a :class:`MujocoPerturbation`)."""
     from warp_humanoid.deploy.sim2sim import OnnxRuntimePolicy, rollout_mujoco
     from warp_humanoid.envs.registry import make_task_config, schedule_overrides
 
     cfg = make_task_config(task, **schedule_overrides(schedule))
     pol = OnnxRuntimePolicy(policy)
-    perturb = MujocoPerturbation(perturbation.randomization(), pol.metadata, seed)
+    perturb = MujocoPerturbation(perturbation.randomization(), pol.metadata, seed, physics_dt)
     return rollout_mujoco(pol, duration_s, num_envs, cfg.command_schedule, seed=seed, task=task, physics_rate=True,
-                          perturb=perturb), cfg.reward
+                          perturb=perturb, physics_dt=physics_dt), cfg.reward
 
 
 def robustness_table(task: str, policy: str, names, engine: str, num_envs: int, duration_s: float,
                      schedule: Optional[str], device: Optional[str] = None, seed: int = 0,
-                     log: Callable[[str], None] = print) -> dict:
-    """{perturbation name: row} for ``names`` in ``engine`` ("warp" or "mujoco")."""
+                     log: Callable[[str], None] = print, physics_dt: Optional[float] = None) -> dict:
+    """{perturbation name: row} for ``names`` in ``engine`` ("warp" or "mujoco"), at the physics
+    step ``physics_dt`` [s] (None: the engine's default: the task's in Warp, the policy metadata's
+    in C MuJoCo); the table's ``physics_dt`` is the step the rollouts ran at."""
     from warp_humanoid.analysis.metrics import gait_metrics
 
-    rows = {}
+    rows, used = {}, physics_dt
     for name in names:
         p = get_perturbation(name)
         if engine == "mujoco":
-            rollout, reward_cfg = run_mujoco(task, policy, p, num_envs, duration_s, schedule, seed)
+            rollout, reward_cfg = run_mujoco(task, policy, p, num_envs, duration_s, schedule, seed, physics_dt)
         else:
-            rollout, reward_cfg = run_warp(task, policy, p, num_envs, duration_s, schedule, device, seed)
+            rollout, reward_cfg = run_warp(task, policy, p, num_envs, duration_s, schedule, device, seed, physics_dt)
+        used = rollout.physics.physics_dt
         rows[name] = {"description": p.description, **robustness_row(gait_metrics(rollout, reward_cfg))}
         r = rows[name]
         log(f"[robustness] {engine:6s} {name:18s} survival {r['survival']:.2f}  falls {r['falls']}  "
             f"roll/pitch RMS {_fmt(r['roll_rms_deg'])}/{_fmt(r['pitch_rms_deg'])} deg  "
             f"|v err| per segment {[_fmt(e, 3) for e in r['segment_abs_error']]}")
     return {"task": task, "policy": str(policy), "engine": engine, "num_worlds": num_envs, "duration_s": duration_s,
-            "schedule": schedule, "seed": seed, "rows": rows}
+            "schedule": schedule, "seed": seed, "physics_dt": used, "rows": rows}
 
 
 def _fmt(x, nd: int = 2) -> str:

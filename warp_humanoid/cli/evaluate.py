@@ -13,6 +13,11 @@ latency, pushes and noise off); ``--perturb`` / ``--robustness`` apply the test 
 ``--num-envs`` independent instances one after the other, double precision, same metrics).
 Both engines also record every physics substep (``physics_rate`` in the JSON: limit hits of the
 unclamped PD torque, debounced touchdowns, aerial phase, loop residual; ``analysis/physics_rate.py``).
+``--physics-dt DT`` runs the physics at DT seconds in either engine, with the decimation that keeps
+the 25 ms control period (``envs/config.py timestep_overrides``); ``--physics-dt training`` at the
+step the policy was trained at (the ONNX metadata's ``training_physics_dt``, a checkpoint's run
+``config.json``). The default is the model's 1 ms (C MuJoCo: the metadata's ``physics_dt``). The
+JSON's top-level ``physics_dt`` is the step the rollout ran at.
 Every input is checked before the environment is built; an existing ``--out`` file or PNGs in
 ``--plots`` are replaced only with ``--overwrite``; a refusal is one line and exit status 2.
 """
@@ -41,13 +46,13 @@ def _course(ap, args) -> int:
     if args.engine == "mujoco":
         if not str(args.policy).endswith(".onnx"):
             ap.error("--engine mujoco runs exported .onnx policies")
-        rec = run_course_mujoco(args.policy, args.num_envs)
+        rec = run_course_mujoco(args.policy, args.num_envs, physics_dt=args.physics_dt)
     else:
         from warp_humanoid.deploy.policy_io import policy_env
 
         with Progress("[evaluate]", "building the environment"):
             env, act, _ = policy_env(args.task, args.policy, args.num_envs, COURSE_DURATION, args.device,
-                                     overrides=course_overrides())
+                                     overrides={**course_overrides(), **physics_overrides(args.physics_dt)})
         rec = run_course_warp(env, act)
     metrics = course_report(rec, args.task, args.engine)
     print_course(metrics)
@@ -58,13 +63,23 @@ def _course(ap, args) -> int:
     return 0
 
 
+def physics_overrides(physics_dt: float | None) -> dict:
+    """The Warp env's EnvConfig overrides of ``--physics-dt`` (none when not given)."""
+    from warp_humanoid.envs.config import timestep_overrides
+
+    return {} if physics_dt is None else timestep_overrides(physics_dt)
+
+
 def validate(args) -> None:
-    """Every input, before any environment is built or rollout runs (UserError otherwise)."""
-    from warp_humanoid.cli.validate import check_at_least, check_output_dir, check_output_file, check_policy
+    """Every input, before any environment is built or rollout runs (UserError otherwise);
+    ``args.physics_dt`` becomes the step in seconds (or None: the engine's default)."""
+    from warp_humanoid.cli.validate import (check_at_least, check_output_dir, check_output_file, check_physics_dt,
+                                            check_policy)
 
     check_rollout_arguments(args, warp_device=args.engine == "warp")
     check_at_least(args.steady_after, "--steady-after", 0)
-    check_policy(args.policy, args.task, "--policy", onnx_only=args.engine == "mujoco")
+    policy = check_policy(args.policy, args.task, "--policy", onnx_only=args.engine == "mujoco")
+    args.physics_dt = check_physics_dt(args.physics_dt, policy, args.task)
     check_output_file(args.out, "--out", args.overwrite)
     check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
 
@@ -78,6 +93,9 @@ def main(argv=None) -> int:
                     "the default of tasks with a command generator): tracking error per axis and segment")
     ap.add_argument("--engine", choices=("warp", "mujoco"), default="warp",
                     help="simulator: the batched Warp env, or C MuJoCo (sim-to-sim, .onnx policies only)")
+    ap.add_argument("--physics-dt", metavar="DT", help="physics step [s] in either engine, dividing the 25 ms "
+                    "control period (e.g. 0.0005, 0.001, 0.0025), or 'training': the policy's training step "
+                    "(default: the model's, 1 ms)")
     ap.add_argument("--out", help="metrics JSON (default: print it)")
     ap.add_argument("--plots", metavar="DIR", help="write the figures (PNG)")
     ap.add_argument("--perturb", metavar="NAME", help="run one fixed test perturbation "
@@ -110,16 +128,18 @@ def main(argv=None) -> int:
         cfg = make_task_config(args.task, **schedule_overrides(args.schedule))
         with Progress("[evaluate]", f"C MuJoCo rollout of {args.duration:g} s x {args.num_envs} instances"):
             rollout = rollout_mujoco(args.policy, args.duration, args.num_envs, cfg.command_schedule, task=args.task,
-                                     physics_rate=True)
+                                     physics_rate=True, physics_dt=args.physics_dt)
         reward_cfg = cfg.reward
     else:
         with Progress("[evaluate]", "building the environment"):
-            env, act, _ = policy_env(args.task, args.policy, args.num_envs, args.duration, args.device, args.schedule)
+            env, act, _ = policy_env(args.task, args.policy, args.num_envs, args.duration, args.device, args.schedule,
+                                     overrides=physics_overrides(args.physics_dt))
         with rollout_progress("[evaluate]", env, args.duration):
             rollout = record_rollout(env, act, args.duration, physics_rate=True)
         reward_cfg = env.cfg.reward
     metrics = gait_metrics(rollout, reward_cfg, steady_after=args.steady_after)
     metrics["task"], metrics["policy"] = args.task, str(args.policy)
+    metrics["engine"], metrics["physics_dt"] = args.engine, rollout.physics.physics_dt
     metrics["targets"] = {"sym6": targets_sym6(metrics), "segments_0.15": segment_targets(metrics, 0.15)}
     print_summary(args.task, metrics)
     text = json.dumps(json_clean(metrics), indent=2, allow_nan=False)
@@ -144,7 +164,7 @@ def _robustness(ap, args) -> int:
         ap.error("--engine mujoco runs exported .onnx policies")
     names = [p.name for p in PERTURBATIONS] if args.robustness else [args.perturb]
     table = robustness_table(args.task, args.policy, names, args.engine, args.num_envs, args.duration, args.schedule,
-                             args.device, args.seed)
+                             args.device, args.seed, physics_dt=args.physics_dt)
     text = json.dumps(json_clean(table), indent=2, allow_nan=False)
     if args.out:
         Path(args.out).write_text(text + "\n")

@@ -148,6 +148,56 @@ def check_policy(path: str | os.PathLike, task: str, flag: str = "--policy", onn
     return PolicyFile(p, "pt")
 
 
+TRAINING_STEP = "training"
+"""``--physics-dt training``: the step the policy was trained at (its metadata or run configuration)."""
+
+
+def check_physics_step(dt: float, task: str, flag: str = "--physics-dt", control_dt: Optional[float] = None) -> float:
+    """``dt`` [s] as a physics step of ``task``: one the environment accepts (``EnvConfig.timestep``)
+    that divides the control period ``control_dt`` (default: the task's, 25 ms), so the decimation
+    ``control_dt / dt`` is an integer (``envs.config.timestep_overrides``); UserError otherwise."""
+    from warp_humanoid.envs.config import timestep_overrides
+    from warp_humanoid.envs.registry import make_task_config
+
+    try:
+        make_task_config(task, **timestep_overrides(float(dt), control_dt))
+    except ValueError as e:
+        raise UserError(f"{flag} {dt}: {str(e).removeprefix('EnvConfig.')}") from None
+    return float(dt)
+
+
+def check_physics_dt(value: Optional[str], policy: PolicyFile, task: str, flag: str = "--physics-dt") -> Optional[float]:
+    """The physics step [s] of an evaluation: ``value`` in seconds, or ``training`` for the policy's
+    training step (an ONNX's ``training_physics_dt``, a checkpoint's run ``config.json``), checked by
+    :func:`check_physics_step`; None (not given) keeps each engine's default."""
+    if value is None:
+        return None
+    if str(value).strip().lower() == TRAINING_STEP:
+        if policy.kind == "onnx":
+            dt = (policy.metadata or {}).get("training_physics_dt")
+            where = "its metadata names no training_physics_dt (exported before it was recorded, or from a " \
+                    "checkpoint without its run's config.json; play --export --training-physics-dt adds it)"
+        else:
+            from warp_humanoid.rl.checkpoint import run_physics_dt
+
+            try:
+                dt = run_physics_dt(policy.path)
+            except ValueError as e:
+                raise UserError(f"{flag} {TRAINING_STEP}: {e}") from None
+            where = "no config.json of its training run lies next to it"
+        if dt is None:
+            raise UserError(f"{flag} {TRAINING_STEP}: the training step of {str(policy.path)!r} is unknown: {where}; "
+                            "give the step in seconds (e.g. 0.0025)")
+    else:
+        try:
+            dt = float(value)
+        except ValueError:
+            raise UserError(f"{flag} {value!r} is neither a physics step in seconds (e.g. 0.001, 0.0025) nor "
+                            f"{TRAINING_STEP!r}") from None
+    control_dt = float(policy.metadata["control_dt"]) if policy.kind == "onnx" else None
+    return check_physics_step(dt, task, flag, control_dt)
+
+
 def newest_checkpoint(run_dir: Path) -> Optional[Path]:
     """The ``model_<it>.pt`` with the highest iteration in ``run_dir`` (None if there is none)."""
     found = [(int(m.group(1)), p) for p in Path(run_dir).glob("model_*.pt")
@@ -223,5 +273,6 @@ def add_overwrite_option(ap) -> None:
 
 
 __all__ = ["check_task", "check_schedule", "check_at_least", "check_positive", "check_device", "config_dims", "task_dims",
-           "check_readable_file", "onnx_metadata", "PolicyFile", "check_policy", "newest_checkpoint",
+           "check_readable_file", "onnx_metadata", "PolicyFile", "check_policy", "TRAINING_STEP",
+           "check_physics_step", "check_physics_dt", "newest_checkpoint",
            "resolve_checkpoint", "check_output_file", "check_output_dir", "add_overwrite_option"]

@@ -1,7 +1,9 @@
 """Sim-to-sim: run an exported ONNX policy in C MuJoCo (double precision) instead of mujoco_warp.
 
 Same MJCF (``assets/humanoid_{variant}.xml``), same init keyframe, same control period
-(``decimation = control_dt / physics_dt`` ``mj_step`` substeps with ctrl held), same PD: the
+(``decimation = control_dt / physics_dt`` ``mj_step`` substeps with ctrl held; the physics step is
+the metadata's ``physics_dt`` unless a rollout is given another that divides ``control_dt``,
+:func:`policy_model`), same PD: the
 model's position actuators, fed the Eq. (7) targets computed from the ONNX metadata. The
 observation is built from the C MuJoCo state as the Warp kernel (``envs/observations.py``)
 builds it, in the layout both read (``envs/observation_layout.py``, for the metadata's motor
@@ -39,6 +41,7 @@ import mujoco
 import numpy as np
 
 from warp_humanoid.deploy.export import META_KEY
+from warp_humanoid.envs.config import timestep_overrides
 from warp_humanoid.envs.observation_layout import (ENTRY, POLICY_ENTRIES, ObservationLayout, observation_layout,
                                                    observation_of_metadata)
 from warp_humanoid.envs.terminations import TerminationLimits, termination_cause
@@ -403,14 +406,15 @@ def obb_overlap(c1, R1, h1, c2, R2, h2) -> bool:
 class MujocoEpisode:
     """One C MuJoCo instance run by a policy one control step at a time, the command given per
     step (interactive play, the scripted course). ``policy``: ONNX path or a callable with a
-    ``metadata`` attribute; ``limits``: termination limits (None: the metadata task's)."""
+    ``metadata`` attribute; ``limits``: termination limits (None: the metadata task's);
+    ``physics_dt``: the physics step [s] (None: the metadata's, :func:`policy_model`)."""
 
     def __init__(self, policy, seed: int = 0, noise_hip: float = 0.02, noise_yaw: float = 0.02,
-                 limits: Optional[TerminationLimits] = None):
+                 limits: Optional[TerminationLimits] = None, physics_dt: Optional[float] = None):
         self.policy = OnnxRuntimePolicy(policy) if isinstance(policy, (str, Path)) else policy
         self.meta = check_metadata(self.policy.metadata)
         self.limits = task_config(self.meta["task"]).termination if limits is None else limits
-        self.m = load_model(self.meta["variant"])
+        self.m = policy_model(self.meta, physics_dt)
         self.decimation = check_model_matches(self.m, self.meta)
         self.index = ModelIndex.from_model(self.m, self.meta)
         self.feet = FootSensors(self.m)
@@ -489,16 +493,22 @@ def check_policy_task(meta: dict, task: str) -> None:
                          "another task")
 
 
+def policy_model(meta: dict, physics_dt: Optional[float] = None) -> mujoco.MjModel:
+    """The C model of the policy's variant, stepping at ``physics_dt`` [s]; None keeps the
+    metadata's ``physics_dt`` (the model's own step at export, 1 ms). Any step that divides the
+    control period runs the same control law (:func:`check_model_matches` derives the decimation);
+    the metadata's ``training_physics_dt``, where given, is the step the policy learnt at."""
+    m = load_model(meta["variant"])
+    m.opt.timestep = float(meta["physics_dt"] if physics_dt is None else physics_dt)
+    return m
+
+
 def check_model_matches(m: mujoco.MjModel, meta: dict) -> int:
-    """Check the C model against the policy metadata (actuators, motor limits, timestep) and
-    return the decimation (control_dt / physics_dt, an integer)."""
+    """Check the C model against the policy metadata (actuators, motor limits) and return the
+    decimation: the ``mj_step`` substeps of one control period at the model's timestep, which
+    must divide ``control_dt`` (ValueError otherwise)."""
     ix = ModelIndex.from_model(m, meta)
-    if not math.isclose(float(m.opt.timestep), float(meta["physics_dt"]), rel_tol=1e-9):
-        raise ValueError(f"model timestep {m.opt.timestep} s != policy physics_dt {meta['physics_dt']} s")
-    ratio = float(meta["control_dt"]) / float(meta["physics_dt"])
-    dec = int(round(ratio))
-    if dec < 1 or abs(ratio - dec) > 1e-6:
-        raise ValueError(f"control_dt / physics_dt = {ratio} is not an integer number of substeps")
+    dec = timestep_overrides(float(m.opt.timestep), float(meta["control_dt"]))["decimation"]
     if "motor_lower" in meta:
         lo, hi = m.actuator_ctrlrange[ix.actuator_ids, 0], m.actuator_ctrlrange[ix.actuator_ids, 1]
         if not (np.allclose(lo, meta["motor_lower"], atol=1e-6) and np.allclose(hi, meta["motor_upper"], atol=1e-6)):
@@ -523,7 +533,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
                    schedule: Optional[Sequence[tuple[float, float]]] = None, seed: int = 0,
                    noise_hip: float = 0.02, noise_yaw: float = 0.02, qpos_frames: Optional[list] = None,
                    task: Optional[str] = None, limits: Optional[TerminationLimits] = None,
-                   physics_rate: bool = False, perturb=None):
+                   physics_rate: bool = False, perturb=None, physics_dt: Optional[float] = None):
     """Run ``policy`` (ONNX path, or a callable obs -> actions with a ``metadata`` dict attribute)
     for ``duration_s`` seconds in ``num_instances`` independent C MuJoCo instances, one after
     the other, and record a ``metrics.Rollout`` (the same arrays ``rollout.record_rollout`` records,
@@ -538,7 +548,9 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     instance 0's qpos every control step. ``physics_rate``: also record every ``mj_step``
     (``physics_rate.MujocoSubstepRecorder``) into ``Rollout.physics``. ``perturb``: a fixed test
     perturbation (``analysis.robustness.MujocoPerturbation``) applied to the model, the targets,
-    the pelvis velocity and the observations as the Warp env applies it."""
+    the pelvis velocity and the observations as the Warp env applies it. ``physics_dt``: the
+    physics step [s], None = the metadata's (:func:`policy_model`); the control period stays
+    ``control_dt``, so a finer step runs more substeps per control step."""
     from warp_humanoid.analysis.metrics import Rollout
     from warp_humanoid.analysis.physics_rate import MujocoSubstepRecorder, PhysicsRateRecord
     from warp_humanoid.robot.spec import default_spec
@@ -559,7 +571,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     schedule = tuple((float(t0), float(v)) for t0, v in schedule)
     if not schedule or schedule[0][0] != 0.0:
         raise ValueError(f"schedule must be (start_s, vx) segments, the first starting at 0 s, got {schedule!r}")
-    m = load_model(meta["variant"])
+    m = policy_model(meta, physics_dt)
     if perturb is not None:
         perturb.apply_model(m)
     dec = check_model_matches(m, meta)
@@ -632,4 +644,4 @@ __all__ = ["META_KEY", "check_metadata", "layout_of", "open_onnx_session", "read
            "rotation_from_quat_wxyz", "heading_tilt", "heading_velocity", "pelvis_angles_and_vx", "MujocoEpisode",
            "build_observation", "ENTRY_INPUTS", "policy_inputs",
            "ModelIndex", "observation_from_mujoco", "reset_to_init", "termination_cause", "FootSensors", "obb_overlap",
-           "task_config", "check_policy_task", "check_model_matches", "rollout_mujoco"]
+           "task_config", "check_policy_task", "policy_model", "check_model_matches", "rollout_mujoco"]
