@@ -12,7 +12,9 @@ every world and prints the per-segment tracking, as ``evaluate.py`` does.
 
 ``--export DIR`` writes ``DIR/policy.onnx`` (dynamic batch, observation normaliser, deployment
 metadata) and ``DIR/policy.pt`` (TorchScript) from a ``.pt`` checkpoint, after checking that both
-reproduce the torch policy to 1e-5. Every input is checked before the environment is built;
+reproduce the torch policy to 1e-5. The metadata's ``training_physics_dt`` is the step of the run
+that wrote the checkpoint (its ``config.json``), or ``--training-physics-dt`` for a checkpoint
+copied without one. Every input is checked before the environment is built;
 existing outputs (``--json``, ``--video``, the export's files, PNGs in ``--plots``) are replaced
 only with ``--overwrite``; a refusal is one line and exit status 2.
 """
@@ -57,9 +59,34 @@ def validate(args) -> None:
         raise UserError(f"--export needs a .pt checkpoint, --checkpoint {args.checkpoint!r} is already an export; "
                         "give a model_*.pt")
     check_output_dir(args.export, "--export", args.overwrite, writes=("policy.onnx", "policy.pt"))
+    args.training_physics_dt = export_training_step(args)
     check_output_file(args.json, "--json", args.overwrite)
     check_output_file(args.video, "--video", args.overwrite)
     check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
+
+
+def export_training_step(args) -> float | None:
+    """The training step [s] an export's metadata names: ``--training-physics-dt`` or the
+    checkpoint's run configuration (``rl.checkpoint.run_physics_dt``); they must agree; None if
+    neither knows it. UserError for a step given without --export or one that does not divide T_s."""
+    from warp_humanoid.cli.validate import check_physics_step
+    from warp_humanoid.rl.checkpoint import run_physics_dt
+
+    given = args.training_physics_dt
+    if given is not None and not args.export:
+        raise UserError("--training-physics-dt names the training step in an export's metadata; give --export DIR too")
+    if not args.export:
+        return None
+    if given is not None:
+        check_physics_step(given, args.task, "--training-physics-dt")
+    try:
+        recorded = run_physics_dt(args.checkpoint)
+    except ValueError as e:
+        raise UserError(f"--checkpoint: {e}") from None
+    if given is not None and recorded is not None and abs(given - recorded) > 1e-12:
+        raise UserError(f"--training-physics-dt {given} disagrees with the run's config.json next to "
+                        f"{str(args.checkpoint)!r}, which trained at {recorded} s; leave the flag out")
+    return recorded if given is None else float(given)
 
 
 def play_course(task: str, env, act, json_path: str | None) -> int:
@@ -81,6 +108,9 @@ def main(argv=None) -> int:
     add_rollout_arguments(ap, "--checkpoint", "model_*.pt from train.py, or an exported .onnx", num_envs=4,
                           duration=DURATION)
     ap.add_argument("--export", metavar="DIR", help="write DIR/policy.onnx and DIR/policy.pt (needs a .pt checkpoint)")
+    ap.add_argument("--training-physics-dt", type=float, metavar="DT", help="with --export: the physics step [s] "
+                    "the checkpoint was trained at, for a checkpoint without its run's config.json (default: read "
+                    "from that file; unknown without it)")
     ap.add_argument("--json", metavar="FILE", help="write the full gait metrics as JSON")
     ap.add_argument("--plots", metavar="DIR", help="write the gait figures (PNG)")
     ap.add_argument("--video", metavar="FILE.mp4", help="record world 0 with MuJoCo's offscreen renderer")
@@ -124,9 +154,12 @@ def main(argv=None) -> int:
         env, act, runner = policy_env(args.task, args.checkpoint, args.num_envs, args.duration, args.device,
                                       args.schedule, min_episode_s=20.0, overrides=course_overrides() if course else None)
     if args.export:
-        out = export_policy(runner, env, args.task, args.export)
+        out = export_policy(runner, env, args.task, args.export, training_physics_dt=args.training_physics_dt)
         print(f"[play] exported {out['onnx']} and {out['torchscript']} (max |Δa| onnx {out['onnx_max_error']:.1e}, "
               f"torchscript {out['jit_max_error']:.1e})")
+        step = args.training_physics_dt
+        print(f"[play] training physics step in the metadata: " + (f"{step:g} s" if step is not None else
+              "unknown (no config.json next to the checkpoint; --training-physics-dt names it)"))
     if course:
         return play_course(args.task, env, act, args.json)
     frames = [] if (args.video or args.viewer) else None

@@ -25,12 +25,16 @@ META_KEY = "warp_humanoid"
 
 
 def deployment_metadata(task: str, variant: str, control_dt: float, clock_period: float, clock: bool,
-                        observation: str = "paper") -> dict:
+                        observation: str = "paper", training_physics_dt: float | None = None) -> dict:
     """Everything besides the weights that a controller needs to run the policy of ``task``
     (model ``variant``, control period [s], gait clock period T [s], clock observed or not).
     ``obs_layout`` lists the policy entries of the observation layout as [name, start, stop]:
     exactly what a deployment builds (``sim2sim.policy_inputs``: the measurements they read);
-    ``observation`` names the selection (``observation_layout.OBSERVATIONS``)."""
+    ``observation`` names the selection (``observation_layout.OBSERVATIONS``).
+    ``physics_dt`` is the model's step (1 ms), the default step of a simulated evaluation;
+    ``training_physics_dt`` the step the policy was trained at [s] (None: unknown). They may differ
+    (the ``fast`` recipe trains at 2.5 ms), and a policy can depend on its training step, so an
+    evaluation names the step it ran at (``evaluate --physics-dt``)."""
     m = load_model(variant)
     names = motor_names(variant)
     layout = observation_layout(names, clock, observation)
@@ -44,7 +48,9 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
         "kp": m.actuator_gainprm[ids, 0].tolist(), "kd": (-m.actuator_biasprm[ids, 2]).tolist(),
         "torque_limit": m.actuator_forcerange[ids, 1].tolist(),
         "init_pelvis_z": float(m.key("init").qpos[2]),  # the reference of the Δz observation [m]
-        "control_dt": control_dt, "physics_dt": float(m.opt.timestep), "clock_period": clock_period, "clock": clock,
+        "control_dt": control_dt, "physics_dt": float(m.opt.timestep),
+        "training_physics_dt": None if training_physics_dt is None else float(training_physics_dt),
+        "clock_period": clock_period, "clock": clock,
         "observation": observation, "obs_layout": layout.metadata(), "num_obs": layout.num_policy,
         "num_actions": len(names),
         "notes": "target = action_offset + action_scale * clip(a, -1, 1) (Eq. 7); "

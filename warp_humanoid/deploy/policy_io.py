@@ -73,11 +73,14 @@ def policy_env(task: str, policy: str | Path, num_envs: int, duration_s: float, 
     return env, act, runner
 
 
-def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol: float = 1e-5) -> dict[str, Path]:
+def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol: float = 1e-5,
+                  training_physics_dt: float | None = None) -> dict[str, Path]:
     """Write ``policy.onnx`` (dynamic batch, normaliser, metadata) and ``policy.pt`` (TorchScript)
     and check that both reproduce the torch policy's actions on 64 seeded random inputs, to
     ``check_tol`` times the largest action magnitude (at least 1): float32 rounding of the
-    different matrix kernels scales with the outputs (an unseeded draw once gave 1.05e-5 absolute)."""
+    different matrix kernels scales with the outputs (an unseeded draw once gave 1.05e-5 absolute).
+    ``training_physics_dt`` [s]: the step the checkpoint was trained at, for the metadata
+    (``rl.checkpoint.run_physics_dt``; None: unknown)."""
     from tensordict import TensorDict
 
     from warp_humanoid.deploy.export import OnnxPolicy
@@ -85,7 +88,7 @@ def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol
     out_dir = Path(out_dir)
     policy = runner.get_inference_policy("cpu")
     meta = deployment_metadata(task, env.cfg.variant, env.control_dt, env.cfg.reward.period, env.cfg.clock,
-                               env.cfg.observation)
+                               env.cfg.observation, training_physics_dt)
     onnx_path = export_onnx(policy, out_dir / "policy.onnx", meta)
     jit_path = export_torchscript(policy, out_dir / "policy.pt")
     obs = torch.randn(64, env.num_obs, generator=torch.Generator().manual_seed(0)) * 2.0

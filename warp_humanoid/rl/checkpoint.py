@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import os
+from pathlib import Path
+from typing import Optional
 
 
 def read_checkpoint(path: str) -> dict:
@@ -36,4 +39,27 @@ def check_checkpoint_matches(ckpt: dict, path: str, num_obs: int, num_actions: i
                          f"{task!r} has {num_obs} and {num_actions}: it belongs to another task")
 
 
-__all__ = ["read_checkpoint", "checkpoint_dims", "check_checkpoint_matches"]
+RUN_CONFIG = "config.json"
+"""The resolved run configuration ``train`` writes next to its checkpoints (``cli/run_config.py``)."""
+
+
+def run_physics_dt(checkpoint: str | os.PathLike) -> Optional[float]:
+    """The physics step [s] the run that wrote ``checkpoint`` trained at: its ``config.json``'s
+    ``env_cfg.timestep``, or the model's step (``robot_spec.timestep``, 1 ms) where that is None;
+    None without a ``config.json`` next to the checkpoint (a copied file: the step is unknown).
+    A warm-started or resumed run names the step of its own stage (e.g. a 1 ms fine-tune)."""
+    path = Path(checkpoint).parent / RUN_CONFIG
+    if not path.is_file():
+        return None
+    try:
+        env_cfg = json.loads(path.read_text())["env_cfg"]
+    except (ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"{str(path)!r} is not a run configuration of train ({type(e).__name__}: {e})") from None
+    if env_cfg.get("timestep") is not None:
+        return float(env_cfg["timestep"])
+    from warp_humanoid.robot.spec import default_spec
+
+    return float(default_spec().timestep)
+
+
+__all__ = ["read_checkpoint", "checkpoint_dims", "check_checkpoint_matches", "RUN_CONFIG", "run_physics_dt"]
