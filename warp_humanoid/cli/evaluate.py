@@ -3,6 +3,8 @@
     python scripts/evaluate.py --task sym6 --policy policies/sym6/policy.onnx
     python scripts/evaluate.py --task sym6 --policy logs/sym6/<stamp>/model_99.pt --out m.json --plots figs/
     python scripts/evaluate.py --task sym6 --policy policies/sym6/policy.onnx --engine mujoco   # sim-to-sim check
+    python scripts/evaluate.py --task sym6 --policy policies/sym6/policy.onnx --engine mujoco --physics-dt 0.0025
+    python scripts/evaluate.py --task sym10_limits --policy /tmp/x/policy.onnx --engine mujoco --physics-dt training
 
 Runs the policy deterministically (mean actions) for ``--duration`` simulated seconds (>= 20 s by
 default) in ``--num-envs`` worlds; metrics are computed in steady state (after 3 s), see

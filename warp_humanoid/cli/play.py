@@ -2,6 +2,7 @@
 
     python scripts/play.py --task wbc_varying --checkpoint policies/wbc_varying/policy.onnx
     python scripts/play.py --task sym6 --checkpoint logs/sym6/<stamp>/model_99.pt --export /tmp/sym6_export
+    python scripts/play.py --task sym10_limits --checkpoint <copied>.pt --export /tmp/x --training-physics-dt 0.0025
     python scripts/play.py --task sym6 --checkpoint policies/sym6/policy.onnx --video sym6.mp4
     python scripts/play.py --task wbc_omni --checkpoint logs/wbc_omni/<stamp>/model_<it>.pt --export /tmp/wbc_omni
     python scripts/play.py --task wbc_omni --checkpoint /tmp/wbc_omni/policy.onnx --drive keyboard

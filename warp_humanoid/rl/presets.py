@@ -118,7 +118,10 @@ FAST_ENV = EnvOverrides(timestep=0.0025, reward={"w_orientation": -0.5, "w_leg_o
 """The environment of the ``fast`` recipe: 2.5 ms physics keeps the loops closed at 2.5x fewer
 substeps (docs/performance.md), and an orientation weight of -0.5 (Table 2: -0.07) with a leg-overlap
 penalty of -0.2 per step cuts the pelvis roll of 10 M-step ``wbc_varying`` policies from 2.8-5.1 to
-0.5-0.7 deg RMS with no overlap (three seeds, one H200, docs/results.md)."""
+0.5-0.7 deg RMS with no overlap (three seeds, one H200, docs/results.md). At 2.5 ms the explicit
+Euler damping of the ankle servos rings (kd dt / I about 1.9, stable below 2; docs/performance.md),
+and policies trained only here can learn that and fall at 1 ms: evaluate at 1 ms
+(``evaluate --physics-dt``) and fine-tune there (``train --init-from CKPT --timestep 0.001``)."""
 
 
 @dataclass(frozen=True)
