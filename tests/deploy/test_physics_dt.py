@@ -89,7 +89,7 @@ def test_warp_evaluate_at_2_5_ms(script, tmp_path):
 
 def test_course_and_robustness_rows_run_at_the_step_asked_for():
     from warp_humanoid.analysis.course import run_course_mujoco
-    from warp_humanoid.analysis.robustness import robustness_table
+    from warp_humanoid.analysis.robustness import MujocoPerturbation, get_perturbation, robustness_table
     from warp_humanoid.envs.commands import CourseSegment
 
     rec = run_course_mujoco(ROOT / "policies/wbc_omni/policy.onnx", 1, course=(CourseSegment("walk", 0.5, 0, 0, 0.25),),
@@ -98,6 +98,10 @@ def test_course_and_robustness_rows_run_at_the_step_asked_for():
     table = robustness_table("sym6", str(SYM6_ONNX), ["latency_30ms"], "mujoco", 1, 0.5, None, log=lambda _: None,
                              physics_dt=0.0025)
     assert table["physics_dt"] == 0.0025 and set(table["rows"]) == {"latency_30ms"}
+    pol = s2.OnnxRuntimePolicy(SYM6_ONNX)
+    at_1ms = MujocoPerturbation(get_perturbation("latency_30ms").randomization(), pol.metadata)
+    with pytest.raises(ValueError, match="same physics_dt"):    # its latency would count 1 ms substeps
+        s2.rollout_mujoco(pol, 0.1, perturb=at_1ms, physics_dt=0.0025)
 
 
 def test_export_names_the_training_step_and_evaluate_runs_there(script, script_error, tmp_path):

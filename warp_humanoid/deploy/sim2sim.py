@@ -573,6 +573,9 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
         raise ValueError(f"schedule must be (start_s, vx) segments, the first starting at 0 s, got {schedule!r}")
     m = policy_model(meta, physics_dt)
     if perturb is not None:
+        if not math.isclose(float(perturb.physics_dt), float(m.opt.timestep), rel_tol=1e-9):
+            raise ValueError(f"the perturbation counts substeps of {perturb.physics_dt} s, the rollout steps "
+                             f"{m.opt.timestep} s: give both the same physics_dt")
         perturb.apply_model(m)
     dec = check_model_matches(m, meta)
     ix = ModelIndex.from_model(m, meta)
