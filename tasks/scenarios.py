@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Callable, Optional
 
+from warp_humanoid.analysis.targets import CourseTargets, GaitTargets, RobustnessTargets, TaskTargets
+
 if TYPE_CHECKING:  # imported where used: ``import warp_humanoid`` imports this table, so no import back at load
     from warp_humanoid.envs.config import EnvConfig
 
@@ -23,6 +25,21 @@ def kmh_schedule(starts_s: tuple[float, ...], speeds_kmh: tuple[float, ...]) -> 
     """Piecewise-constant command (start [s], v_x^cmd [m/s]) from speeds in km/h."""
     return tuple((float(t), v * KMH) for t, v in zip(starts_s, speeds_kmh))
 
+
+SYM6_TARGETS = TaskTargets(GaitTargets(segment_tol=0.1, pelvis_rms_deg=2.0, pelvis_yaw=True, symmetry_rad=0.05,
+                                        no_overlap=True))
+"""The sym6 bar of Sect. 5.2 at 6 km/h: v_x within 0.1 m/s, 2 Hz with clock agreement >= 85 %,
+mirror symmetry <= 0.05 rad, pelvis roll / pitch / yaw < 2 deg RMS, no leg overlap, survival."""
+SPEED10_TARGETS = TaskTargets(GaitTargets(segment_tol=0.15, pelvis_rms_deg=3.0, limit_step_fraction=0.01))
+"""10 km/h (Sect. 5.3, Fig. 17): within 0.15 m/s of 2.78 m/s, a motor at its force limit in <= 1 %
+of control steps, pelvis roll / pitch <= 3 deg RMS, 2 Hz, survival."""
+VARYING_TARGETS = TaskTargets(GaitTargets(segment_tol=0.15, top_speed_tol=0.10, standing_tol=0.03,
+                                          limit_step_fraction=0.01))
+"""One policy for schedules a-d: every segment within 0.15 m/s (10 km/h within 0.10), standing
+drift <= 0.03 m/s, limit hits <= 1 %, 2 Hz."""
+STEERING_TARGETS = TaskTargets(gait=None, course=CourseTargets())
+"""Steering: per-axis errors <= 0.15 m/s and 0.2 rad/s on every course segment, tilt < 2.5 deg RMS,
+clock agreement >= 85 %, survival."""
 
 SCHEDULE_A = kmh_schedule((0, 7, 14), (6, 8, 10))
 SCHEDULE_B = kmh_schedule((0, 5, 10, 15), (0, 2, 4, 6))
@@ -46,6 +63,9 @@ class Scenario:
     agent: Optional[Callable[[], dict]] = None
     """Training recipes by preset name (``warp_humanoid.rl.presets.TrainingRecipe``); None: the
     shared ``paper``, ``fast`` and ``fast24`` recipes."""
+    targets: TaskTargets = TaskTargets()
+    """The bar its policies are judged by (``analysis/targets.py``): every segment within 0.15 m/s,
+    2 Hz with clock agreement >= 85 %, survival, unless the row says otherwise."""
     steering: bool = False
     """Omnidirectional: the command generator (``envs/commands.py``, default ranges), the "omni"
     observation and the yaw-free "heading" geometry; ``schedule`` is then only the default of
@@ -82,19 +102,22 @@ class Scenario:
 
 
 SCENARIOS: tuple[Scenario, ...] = (
-    Scenario("sym6", "Sect. 5.2", "legs", kmh_schedule((0,), (6,)), description="legs, 6 km/h from standstill"),
-    Scenario("sym6_noclock", "Fig. 11 ablation", "legs", kmh_schedule((0,), (6,)), clock=False,
+    Scenario("sym6", "Sect. 5.2", "legs", kmh_schedule((0,), (6,)), targets=SYM6_TARGETS, description="legs, 6 km/h from standstill"),
+    Scenario("sym6_noclock", "Fig. 11 ablation", "legs", kmh_schedule((0,), (6,)), clock=False, targets=SYM6_TARGETS,
              description="legs, 6 km/h, no clock phases in the observation"),
     Scenario("sym10_exp2", "Sect. 5.3, Fig. 15", "legs", kmh_schedule((0,), (10,)), tracking="exp2",
+             targets=SPEED10_TARGETS,
              description="legs, 10 km/h from standstill, exp(-2e^2) tracking (the paper's failure case)"),
     Scenario("sym10_exp05", "Sect. 5.3, Fig. 15", "legs", kmh_schedule((0,), (10,)), tracking="exp05",
+             targets=SPEED10_TARGETS,
              description="legs, 10 km/h, exp(-0.5e^2) tracking"),
     Scenario("sym10_min", "Sect. 5.3, Fig. 15", "legs", kmh_schedule((0,), (10,)), tracking="min",
+             targets=SPEED10_TARGETS,
              description="legs, 10 km/h, min(v/v_cmd, 1) tracking"),
-    Scenario("sym10", "Sect. 5.3", "legs", kmh_schedule((0,), (10,)), tracking="absmod",
+    Scenario("sym10", "Sect. 5.3", "legs", kmh_schedule((0,), (10,)), tracking="absmod", targets=SPEED10_TARGETS,
              description="legs, 10 km/h, 1-|v/v_cmd-1| tracking (the paper's choice)"),
-    Scenario("wbc6", "Sect. 5.4", "wbc", kmh_schedule((0,), (6,)), description="whole-body coordination, 6 km/h"),
-    Scenario("wbc10", "Sect. 5.4", "wbc", kmh_schedule((0,), (10,)), tracking="absmod",
+    Scenario("wbc6", "Sect. 5.4", "wbc", kmh_schedule((0,), (6,)), targets=SYM6_TARGETS, description="whole-body coordination, 6 km/h"),
+    Scenario("wbc10", "Sect. 5.4", "wbc", kmh_schedule((0,), (10,)), tracking="absmod", targets=SPEED10_TARGETS,
              description="whole-body coordination, 10 km/h, absmod tracking"),
     Scenario("wbc_varying_a", "Sect. 5.5, Fig. 21a", "wbc", SCHEDULE_A, description="wbc, 6/8/10 km/h (0, 7, 14 s)"),
     Scenario("wbc_varying_b", "Sect. 5.5, Fig. 21b", "wbc", SCHEDULE_B, description="wbc, 0/2/4/6 km/h (every 5 s)"),
@@ -105,7 +128,7 @@ SCENARIOS: tuple[Scenario, ...] = (
     # reach 10 km/h (Sect. 5.3), not Table 2's exp2 that the a-d cases keep: every walking wbc_varying policy
     # of this project was trained with absmod; from scratch with exp2 the runs stood (docs/results.md).
     Scenario("wbc_varying", "beyond the paper (Sect. 6 future work)", "wbc", SCHEDULE_A,
-             alt_schedules=(SCHEDULE_B, SCHEDULE_C, SCHEDULE_D), tracking="absmod",
+             alt_schedules=(SCHEDULE_B, SCHEDULE_C, SCHEDULE_D), tracking="absmod", targets=VARYING_TARGETS,
              description="wbc, one policy for all four schedules a-d, one drawn per episode, absmod tracking"),
 )
 
@@ -116,10 +139,10 @@ tracking (0.25), so each commanded axis counts alike."""
 
 STEERING_SCENARIOS: tuple[Scenario, ...] = (
     Scenario("wbc_omni", "beyond the paper (Sect. 6 future work)", "wbc", (), tracking="absmod", steering=True,
-             reward_overrides=STEERING_REWARD,
+             reward_overrides=STEERING_REWARD, targets=STEERING_TARGETS,
              description="wbc, steerable: v_x -1.1..2.8 m/s, v_y +-0.5 m/s, yaw rate +-1 rad/s, resampled"),
     Scenario("legs_omni", "beyond the paper (Sect. 6 future work)", "legs", (), tracking="absmod", steering=True,
-             reward_overrides=STEERING_REWARD,
+             reward_overrides=STEERING_REWARD, targets=STEERING_TARGETS,
              description="legs, steerable: v_x -1.1..2.8 m/s, v_y +-0.5 m/s, yaw rate +-1 rad/s, resampled"),
 )
 """Omnidirectional tasks (Sect. 6): the paper's gait structure (2 Hz clock, foot cycle, symmetry)
@@ -127,13 +150,18 @@ with a drawn (v_x, v_y, yaw rate) command; v_x tracks with absmod as ``wbc_varyi
 range reaches 10 km/h, Sect. 5.3), v_y and the yaw rate with exp(-2 e^2)."""
 
 
-def _robust(name: str) -> Scenario:
+def _robust(name: str, targets: TaskTargets) -> Scenario:
     base = next(s for s in SCENARIOS if s.name == name)
     return replace(base, name=f"{name}_robust", paper="beyond the paper (Sect. 6 future work)", robust=True,
+                   targets=targets,
                    description=f"{name} with domain randomization, noise, latency, pushes; sensor-only observation")
 
 
-ROBUST_SCENARIOS: tuple[Scenario, ...] = (_robust("wbc_varying"), _robust("sym6"))
+ROBUST_SCENARIOS: tuple[Scenario, ...] = (
+    _robust("wbc_varying", TaskTargets(GaitTargets(segment_tol=0.15, top_speed_tol=0.2, pelvis_rms_deg=2.5),
+                                       robustness=RobustnessTargets(schedules=("wbc_varying_b", "wbc_varying_a")))),
+    _robust("sym6", replace(SYM6_TARGETS, robustness=RobustnessTargets())),
+)
 """Robust tasks (Sect. 6): the commands and reward of their nominal task, plus randomization of
 friction, masses, pelvis COM, armature, damping, PD gains, torque limits, encoder offsets,
 0-20 ms actuation latency, pelvis pushes and sensor noise (``envs/randomization.py``), a
@@ -167,4 +195,5 @@ def register_all() -> None:
     from warp_humanoid.envs.registry import register_task
 
     for s in SCENARIOS + STEERING_SCENARIOS + ROBUST_SCENARIOS + LIMITS_SCENARIOS:
-        register_task(s.name, s.env_config, f"{s.description} [{s.paper}]", agent=s.agent, overwrite=True)
+        register_task(s.name, s.env_config, f"{s.description} [{s.paper}]", agent=s.agent, targets=s.targets,
+                      overwrite=True)

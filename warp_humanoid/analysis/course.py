@@ -113,15 +113,13 @@ def course_metrics(rec: CourseRecord, period: float = 0.5, settle_s: float = 1.0
     }
 
 
-def course_targets(metrics: dict) -> dict[str, bool]:
-    """The issue's course targets: survival 100 %, segment errors <= 0.15 m/s (v_x, v_y) and
-    <= 0.2 rad/s (yaw rate), tilt < 2.5 deg RMS, clock agreement >= 85 %."""
-    e = metrics["max_mean_error"]
-    agree = [a for a in (metrics["clock_agreement"] or []) if a is not None]
-    out = {"survival": metrics["survival"] >= 1.0, "vx": e["vx"] <= 0.15, "vy": e["vy"] <= 0.15,
-           "yaw_rate": e["yaw_rate"] <= 0.2,
-           "tilt": metrics["tilt_rms_deg"] is not None and metrics["tilt_rms_deg"] < 2.5,
-           "clock_agreement": bool(agree) and min(agree) >= 0.85}
+def course_targets(metrics: dict, targets=None) -> dict[str, bool]:
+    """Met / missed of the course targets (``analysis/targets.CourseTargets``, default: survival
+    100 %, segment errors <= 0.15 m/s (v_x, v_y) and <= 0.2 rad/s (yaw rate), tilt < 2.5 deg RMS,
+    clock agreement >= 85 %); ``all`` = every one."""
+    from warp_humanoid.analysis.targets import CourseTargets, course_checks
+
+    out = {k: c.met for k, c in course_checks(metrics, targets or CourseTargets()).items()}
     out["all"] = all(out.values())
     return out
 
@@ -131,7 +129,10 @@ def course_report(rec: CourseRecord, task: str, engine: str) -> dict:
     of ``rec`` with their ``targets``, the ``task``, the ``engine`` ("warp" or "mujoco") and the
     ``physics_dt`` [s] it ran at."""
     metrics = course_metrics(rec)
-    metrics["targets"], metrics["task"], metrics["engine"] = course_targets(metrics), task, engine
+    from warp_humanoid.analysis.targets import task_targets
+
+    metrics["targets"] = course_targets(metrics, task_targets(task).course)
+    metrics["task"], metrics["engine"] = task, engine
     metrics["physics_dt"] = rec.physics_dt
     return metrics
 

@@ -109,6 +109,7 @@ def main(argv=None) -> int:
     validate(args)
 
     from warp_humanoid.analysis.metrics import gait_metrics, json_clean, segment_targets, targets_sym6
+    from warp_humanoid.analysis.targets import gait_checks, task_targets
     from warp_humanoid.deploy.policy_io import policy_env
     from warp_humanoid.analysis.rollout import record_rollout
     from warp_humanoid.analysis.summary import print_summary
@@ -143,6 +144,9 @@ def main(argv=None) -> int:
     metrics["task"], metrics["policy"] = args.task, str(args.policy)
     metrics["engine"], metrics["physics_dt"] = args.engine, rollout.physics.physics_dt
     metrics["targets"] = {"sym6": targets_sym6(metrics), "segments_0.15": segment_targets(metrics, 0.15)}
+    gait = task_targets(args.task).gait
+    if gait is not None:  # the task's own bar (its row of the task table)
+        metrics["targets"]["task"] = {k: c.to_dict() for k, c in gait_checks(metrics, gait).items()}
     print_summary(args.task, metrics)
     text = json.dumps(json_clean(metrics), indent=2, allow_nan=False)
     if args.out:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable, Optional
+from typing import TYPE_CHECKING, Any, Callable, Optional
 
 from warp_humanoid.envs.config import EnvConfig
 from warp_humanoid.envs.fields import refuse_unknown_fields
@@ -30,12 +30,15 @@ def default_recipes() -> dict[str, "TrainingRecipe"]:
 
 @dataclass(frozen=True)
 class TaskSpec:
-    """One task: ``env`` builds its EnvConfig, ``agent`` returns its training recipes by preset name."""
+    """One task: ``env`` builds its EnvConfig, ``agent`` returns its training recipes by preset name,
+    ``targets`` is the bar its policies are judged by (``analysis.targets.TaskTargets``, held here
+    as given: the environment layer does not read it; None: the default targets)."""
 
     name: str
     env: Callable[[], EnvConfig]
     description: str
     agent: Callable[[], dict[str, "TrainingRecipe"]] = default_recipes
+    targets: Any = None
 
     @property
     def presets(self) -> tuple[str, ...]:
@@ -48,10 +51,10 @@ _TASKS: dict[str, TaskSpec] = {}
 
 def register_task(name: str, factory: Callable[[], EnvConfig], description: str, *,
                   agent: Optional[Callable[[], dict[str, "TrainingRecipe"]]] = None,
-                  overwrite: bool = False) -> None:
+                  targets: Any = None, overwrite: bool = False) -> None:
     """Register ``factory`` (no arguments, returns a fresh EnvConfig) under ``name``, with the
-    training recipes ``agent()`` returns (default: ``default_recipes``). Re-registering a name
-    raises unless ``overwrite=True``."""
+    training recipes ``agent()`` returns (default: ``default_recipes``) and the task's ``targets``.
+    Re-registering a name raises unless ``overwrite=True``."""
     if not isinstance(name, str) or not name:
         raise ValueError(f"task name must be a non-empty string, got {name!r}")
     if not callable(factory):
@@ -60,7 +63,7 @@ def register_task(name: str, factory: Callable[[], EnvConfig], description: str,
         raise TypeError(f"agent of task {name!r} must be callable, got {type(agent).__name__}")
     if name in _TASKS and not overwrite:
         raise ValueError(f"task {name!r} is already registered (pass overwrite=True to replace it)")
-    _TASKS[name] = TaskSpec(name, factory, str(description), agent or default_recipes)
+    _TASKS[name] = TaskSpec(name, factory, str(description), agent or default_recipes, targets)
 
 
 def task_names() -> tuple[str, ...]:

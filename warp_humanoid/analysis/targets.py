@@ -1,0 +1,210 @@
+"""A task's targets: the bar its policy is judged by, declared once per row of the task table
+(``tasks/scenarios.py``) and read by ``evaluate``, ``sweep`` and the results page.
+
+Targets are checked on the JSON an evaluation writes, in either engine and at any physics step:
+
+* :class:`GaitTargets` on a schedule evaluation (``analysis/metrics.gait_metrics``): per command
+  segment |mean v_x - v_x^cmd| [m/s] (tighter or looser bounds for the standing and the 10 km/h
+  segments), survival, pelvis roll / pitch (/ yaw) RMS [deg], touchdown frequency [Hz] and Fig. 8
+  clock agreement, the mirror symmetry of Sect. 5.2 [rad], leg overlap, and the share of control
+  steps with a motor at its force limit at some physics substep (``physics_rate``);
+* :class:`CourseTargets` on a steering course (``analysis/course.py``): per-axis mean error, tilt,
+  clock agreement, survival;
+* :class:`RobustnessTargets` on a robustness row (``analysis/robustness.py``): survival and the
+  per-segment error under one test perturbation.
+
+Each check is a :class:`Check`: the measured value, its bound and whether it is met. A missing
+measurement (no steady samples, no touchdowns) is a missed target, never a met one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Optional
+
+TOP_SPEED_MIN = 2.7
+"""[m/s] Segments commanded at or above this are the 10 km/h segments (2.78 m/s), which
+``GaitTargets.top_speed_tol`` bounds."""
+STANDING_MAX = 1e-6
+"""[m/s] Segments commanded at or below this |v_x| are standing (0 km/h, stepping in place)."""
+GAIT_HZ_TOL = 0.15
+"""[Hz] A touchdown frequency within this of ``GaitTargets.gait_hz`` is the commanded gait."""
+
+
+@dataclass(frozen=True)
+class Check:
+    """One target on one evaluation: ``value`` against ``bound`` (``sense``: "<=" an upper bound,
+    ">=" a lower bound on a fraction in [0, 1])."""
+
+    value: Optional[float]
+    bound: float
+    sense: str = "<="
+
+    @property
+    def met(self) -> bool:
+        if self.value is None or not math.isfinite(self.value):
+            return False
+        if self.sense == "<=":
+            return self.value <= self.bound + 1e-12
+        return self.value >= self.bound - 1e-12
+
+    @property
+    def ratio(self) -> float:
+        """How far the value uses its bound, 0 = perfect, 1 = at the bound (``sweep``'s score):
+        value / bound for an upper bound; the shortfall (1 - value) / (1 - bound) scaled to 1 at the
+        bound for a lower bound on a fraction (survival, clock agreement); a missing value counts 10."""
+        if self.value is None or not math.isfinite(self.value):
+            return 10.0
+        if self.sense == "<=":
+            return self.value / self.bound if self.bound > 0 else (0.0 if self.value <= 0 else 10.0)
+        short = max(0.0, 1.0 - self.value)
+        room = 1.0 - self.bound
+        return short / room if room > 0 else (0.0 if short <= 0 else 1.0 + 10.0 * short)
+
+    def to_dict(self) -> dict:
+        return {"value": self.value, "bound": self.bound, "sense": self.sense, "met": self.met}
+
+
+@dataclass(frozen=True)
+class GaitTargets:
+    """Targets of a schedule evaluation (paper Sect. 5 and the issues' bars)."""
+
+    segment_tol: float = 0.15
+    """[m/s] Every segment's |mean v_x - v_x^cmd| (steady state)."""
+    top_speed_tol: Optional[float] = None
+    """[m/s] Bound of the 10 km/h segments (command >= ``TOP_SPEED_MIN``); None: ``segment_tol``."""
+    standing_tol: Optional[float] = None
+    """[m/s] Bound of the standing segments' drift |mean v_x|; None: ``segment_tol``."""
+    survival: float = 1.0
+    pelvis_rms_deg: Optional[float] = None
+    """[deg] Pelvis roll and pitch RMS (and yaw with ``pelvis_yaw``) strictly below this."""
+    pelvis_yaw: bool = False
+    gait_hz: Optional[float] = 2.0
+    """[Hz] Touchdown frequency of both feet (the 2 Hz clock of Fig. 8), within ``GAIT_HZ_TOL``."""
+    clock_agreement: Optional[float] = 0.85
+    """Minimum Fig. 8 clock agreement of either foot."""
+    symmetry_rad: Optional[float] = None
+    """[rad] Every motor's |d mu| and |d sigma| of the left/right comparison (Sect. 5.2)."""
+    no_overlap: bool = False
+    limit_step_fraction: Optional[float] = None
+    """Share of control steps in which a motor's unclamped PD torque reaches its force limit at some
+    physics substep (``physics_rate.torque.limit_step_fraction``); None: not a target."""
+
+
+@dataclass(frozen=True)
+class CourseTargets:
+    """Targets of a steering course (scripted, combined or random commands)."""
+
+    velocity_tol: float = 0.15
+    """[m/s] Per-segment mean |v_x| and |v_y| error (heading frame)."""
+    yaw_rate_tol: float = 0.2
+    """[rad/s] Per-segment mean yaw-rate error."""
+    tilt_rms_deg: float = 2.5
+    clock_agreement: float = 0.85
+    survival: float = 1.0
+
+
+@dataclass(frozen=True)
+class RobustnessTargets:
+    """Targets under each test perturbation of ``analysis/robustness.py``."""
+
+    survival: float = 1.0
+    segment_tol: float = 0.2
+    """[m/s] Every segment's |mean v_x - v_x^cmd| under the perturbation."""
+    schedules: tuple[str, ...] = ()
+    """Tasks whose schedule the robustness set runs on (empty: the task's own)."""
+
+
+@dataclass(frozen=True)
+class TaskTargets:
+    """Everything a policy of one task is judged by; None parts are not evaluated."""
+
+    gait: Optional[GaitTargets] = field(default_factory=GaitTargets)
+    course: Optional[CourseTargets] = None
+    robustness: Optional[RobustnessTargets] = None
+
+
+def _get(d: dict, *path):
+    for k in path:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
+
+
+def gait_checks(metrics: dict, t: GaitTargets) -> dict[str, Check]:
+    """The checks of ``t`` on a schedule evaluation's metrics (``evaluate``'s JSON)."""
+    out: dict[str, Check] = {}
+    segs = _get(metrics, "velocity", "segments") or []
+    if not segs:
+        out["segments"] = Check(None, t.segment_tol)
+    for i, s in enumerate(segs):
+        cmd, v = s.get("cmd"), s.get("mean_vx")
+        err = None if v is None or cmd is None else abs(v - cmd)
+        tol = t.segment_tol
+        if cmd is not None and cmd >= TOP_SPEED_MIN and t.top_speed_tol is not None:
+            tol = t.top_speed_tol
+        if cmd is not None and abs(cmd) <= STANDING_MAX and t.standing_tol is not None:
+            tol = t.standing_tol
+        out[f"segment_{i}"] = Check(err, tol)
+    out["survival"] = Check(metrics.get("survival"), t.survival, ">=")
+    if t.pelvis_rms_deg is not None:
+        axes = ("roll", "pitch", "yaw") if t.pelvis_yaw else ("roll", "pitch")
+        vals = [_get(metrics, "pelvis", f"{a}_rms_deg") for a in axes]
+        worst = None if any(v is None for v in vals) else max(vals)
+        out["pelvis"] = Check(worst, t.pelvis_rms_deg)
+    if t.gait_hz is not None:
+        hz = _get(metrics, "gait", "frequency_hz") or {}
+        devs = [abs(hz[f] - t.gait_hz) for f in ("left", "right") if hz.get(f) is not None]
+        out["gait_hz"] = Check(max(devs) if len(devs) == 2 else None, GAIT_HZ_TOL)
+    if t.clock_agreement is not None:
+        agree = _get(metrics, "gait", "clock_agreement") or {}
+        vals = [agree.get(f) for f in ("left", "right")]
+        out["clock_agreement"] = Check(None if None in vals else min(vals), t.clock_agreement, ">=")
+    if t.symmetry_rad is not None:
+        sym = metrics.get("symmetry") or {}
+        vals = [v.get(k) for v in sym.values() if isinstance(v, dict) and "mean_abs_dmu" in v
+                for k in ("mean_abs_dmu", "mean_abs_dsigma")]
+        out["symmetry"] = Check(None if not vals or None in vals else max(vals), t.symmetry_rad)
+    if t.no_overlap:
+        out["no_overlap"] = Check(metrics.get("overlap_events"), 0.0)
+    if t.limit_step_fraction is not None:
+        out["limit_hits"] = Check(_get(metrics, "physics_rate", "torque", "limit_step_fraction"),
+                                  t.limit_step_fraction)
+    return out
+
+
+def course_checks(metrics: dict, t: CourseTargets) -> dict[str, Check]:
+    """The checks of ``t`` on a course evaluation's metrics (``analysis/course.course_metrics``)."""
+    e = metrics.get("max_mean_error") or {}
+    agree = [a for a in (metrics.get("clock_agreement") or []) if a is not None]
+    return {"survival": Check(metrics.get("survival"), t.survival, ">="),
+            "vx": Check(e.get("vx"), t.velocity_tol), "vy": Check(e.get("vy"), t.velocity_tol),
+            "yaw_rate": Check(e.get("yaw_rate"), t.yaw_rate_tol),
+            "tilt": Check(metrics.get("tilt_rms_deg"), t.tilt_rms_deg),
+            "clock_agreement": Check(min(agree) if agree else None, t.clock_agreement, ">=")}
+
+
+def robustness_checks(row: dict, t: RobustnessTargets) -> dict[str, Check]:
+    """The checks of ``t`` on one robustness row (``analysis/robustness.robustness_row``)."""
+    errs = row.get("segment_abs_error") or []
+    worst = None if not errs or any(e is None for e in errs) else max(errs)
+    return {"survival": Check(row.get("survival"), t.survival, ">="), "segments": Check(worst, t.segment_tol)}
+
+
+def all_met(checks: dict[str, Check]) -> bool:
+    return bool(checks) and all(c.met for c in checks.values())
+
+
+__all__ = ["TOP_SPEED_MIN", "STANDING_MAX", "GAIT_HZ_TOL", "Check", "GaitTargets", "CourseTargets",
+           "RobustnessTargets", "TaskTargets", "gait_checks", "course_checks", "robustness_checks", "all_met",
+           "task_targets"]
+
+
+def task_targets(task: str) -> TaskTargets:
+    """The targets of a registered task (its row of the task table; default ``TaskTargets()``)."""
+    from warp_humanoid.envs.registry import task_spec
+
+    t = task_spec(task).targets
+    return TaskTargets() if t is None else t
