@@ -11,7 +11,7 @@ import importlib
 import sys
 
 TOOLS = {
-    "train": "train", "play": "play", "evaluate": "evaluate", "benchmark": "benchmark", "export": "play",
+    "train": "train", "sweep": "sweep", "play": "play", "evaluate": "evaluate", "benchmark": "benchmark", "export": "play",
     "compare": "compare", "reproduce": "reproduce", "transplant": "transplant",
     "kinematics-table": "kinematics_table", "plot-training": "plot_training",
     "plot-tracking-functions": "plot_tracking_functions", "fit-linkages": "fit_linkages",

@@ -1,0 +1,390 @@
+"""Train several seeds and variants of one or more tasks, evaluate each in C MuJoCo, rank them and
+promote the best.
+
+    python scripts/sweep.py --task wbc_varying_robust --seeds 0-3 --timesteps 30000000 --out sweeps/robust \\
+        --deadline-s 420
+    python scripts/sweep.py --task sym10_limits --seeds 0-1 --grid reward.w_torque_limit=-0.3,-1 timestep=0.001 \\
+        --out sweeps/limits
+    python scripts/sweep.py --resume sweeps/robust --promote         # finish what the deadline stopped, promote
+    python scripts/sweep.py --task sym6_robust --baseline ckpts/sym6_robust_25M.pt --timesteps 0 --out sweeps/b
+
+Each run is an ordinary ``train`` run directory ``OUT/runs/<task>_s<seed>[_<field><value>...]``
+(``warp_humanoid/sweep/plan.py``); ``--concurrent`` of them train side by side on the device, and
+``--deadline-s`` stops every run with a final checkpoint before that many seconds
+(``sweep/training.py``). As each run ends it is exported (ONNX + TorchScript) and evaluated with its
+task's own evaluation in C MuJoCo at every step of ``--eval-dts`` (1 ms and the training step),
+``--eval-workers`` processes at a time (``sweep/evaluation.py``), and ``OUT/leaderboard.json`` /
+``leaderboard.md`` are rewritten (``sweep/leaderboard.py``: targets met, then score).
+``--baseline CKPT`` adds an existing checkpoint (or ONNX) as a row to beat; ``--promote`` also
+evaluates the committed ``policies/<task>/policy.onnx`` and copies the best run of each task there
+unless it misses a target the committed policy meets (``sweep/promote.py``). ``--resume OUT``
+continues a sweep: unfinished runs resume from their newest checkpoint, evaluations already
+written are kept. Every input is checked before anything starts; a refusal is one line, exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main
+
+DEFAULT_CONCURRENT = 4
+"""Runs side by side on one GPU: on an H200 four ``wbc_varying_robust`` runs trained 161 k env
+steps/s together against 155 k for one alone (docs/performance.md), so side by side costs no
+throughput and overlaps each run's start-up and evaluation with the others' training."""
+DEFAULT_TIMESTEPS = 30_000_000
+"""The hard tasks (robust, 10 km/h, steering) needed about 30 M steps, not 10 M (docs/results.md)."""
+SWEEP_FILE = "sweep.json"
+
+
+def parse_args(argv=None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", nargs="+", help="task(s) to train (see train.py --list-tasks)")
+    ap.add_argument("--seeds", default="0", help="seeds, e.g. 0-3 or 0,2,5 (default 0)")
+    ap.add_argument("--timesteps", type=int, default=None,
+                    help=f"environment steps of each run (default {DEFAULT_TIMESTEPS:,}; 0: train nothing, "
+                         "only evaluate --baseline rows)")
+    ap.add_argument("--grid", nargs="+", default=[], metavar="KEY=V1,V2",
+                    help="variants: reward.<field>, env.<field>, ppo.<field> (train's --reward / --env / --ppo) "
+                         "or timestep, each with comma-separated values; every combination is a run")
+    ap.add_argument("--init-from", metavar="CKPT", help="warm start every run from this checkpoint (train --init-from)")
+    ap.add_argument("--num-envs", type=int, help="training worlds per run (default: the preset's)")
+    ap.add_argument("--preset", help="training recipe (train --preset; default: fast on CUDA, paper on CPU)")
+    ap.add_argument("--device", help="training device (default: CUDA if available); evaluation runs on the CPU")
+    ap.add_argument("--out", metavar="DIR", help="sweep directory (runs/, leaderboard.json, leaderboard.md)")
+    ap.add_argument("--resume", metavar="DIR", help="continue the sweep in DIR (its sweep.json holds the plan)")
+    ap.add_argument("--concurrent", type=int, default=DEFAULT_CONCURRENT,
+                    help=f"runs training side by side (default {DEFAULT_CONCURRENT})")
+    ap.add_argument("--deadline-s", type=float, metavar="S",
+                    help="every run ends with a checkpoint within S seconds of the sweep's start (the "
+                         "evaluation follows; leave it time: a 10-minute command takes --deadline-s 420)")
+    ap.add_argument("--baseline", nargs="+", default=[], metavar="[TASK=]CKPT",
+                    help="existing checkpoints (.pt, a run's config.json beside it is read) or .onnx policies "
+                         "to evaluate as rows to beat")
+    ap.add_argument("--promote", action="store_true",
+                    help="copy the best run of each task into --promote-dir/<task> (see the description)")
+    ap.add_argument("--promote-dir", default="policies", help="where --promote writes (default policies/)")
+    ap.add_argument("--eval-envs", type=int, default=16, help="C MuJoCo instances per evaluation (default 16)")
+    ap.add_argument("--eval-duration", type=float, default=20.0, help="simulated seconds per schedule evaluation")
+    ap.add_argument("--eval-dts", default="0.001,training",
+                    help="physics steps of the evaluation, comma-separated seconds or 'training' (default "
+                         "0.001,training)")
+    ap.add_argument("--eval-workers", type=int, default=os.cpu_count() or 1,
+                    help="evaluation processes at a time (default: the CPU count)")
+    add_debug_option(ap)
+    return ap.parse_args(argv)
+
+
+def card_name() -> str:
+    """The GPU's name (nvidia-smi), else ``CPU (<n> cores)``."""
+    try:
+        out = subprocess.run(["nvidia-smi", "--query-gpu=name", "--format=csv,noheader"], capture_output=True,
+                             text=True, timeout=20)
+        names = [n.strip() for n in out.stdout.splitlines() if n.strip()]
+        if out.returncode == 0 and names:
+            return names[0]
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return f"CPU ({os.cpu_count()} cores)"
+
+
+def source_commit() -> str:
+    """The package's git commit (``+dirty`` with uncommitted changes to tracked files), or ``unknown``."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        sha = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"], capture_output=True,
+                             text=True, timeout=10)
+        if sha.returncode != 0:
+            return "unknown"
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        return sha.stdout.strip() + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def parse_baselines(items: list[str], tasks: tuple[str, ...]) -> list[tuple[str, Path]]:
+    """``[TASK=]PATH`` items -> (task, path); TASK may be left out when the sweep has one task."""
+    from warp_humanoid.cli.validate import check_policy, check_task
+
+    out = []
+    for item in items:
+        task, sep, path = item.partition("=")
+        if not sep:
+            if len(tasks) != 1:
+                raise UserError(f"--baseline {item!r}: name its task (TASK=PATH) when the sweep has several tasks")
+            task, path = tasks[0], item
+        check_task(task, "--baseline")
+        check_policy(path, task, "--baseline")
+        out.append((task, Path(path)))
+    return out
+
+
+def validate(args) -> dict:
+    """Every input, before anything starts; returns the sweep description written to sweep.json."""
+    from warp_humanoid.cli.validate import check_at_least, check_device, check_output_dir, check_positive, check_task
+    from warp_humanoid.sweep.evaluation import TRAINING_STEP
+    from warp_humanoid.sweep.plan import SweepPlan, check_run, expand, parse_grid, parse_seeds
+
+    check_at_least(args.concurrent, "--concurrent")
+    check_at_least(args.eval_envs, "--eval-envs")
+    check_at_least(args.eval_workers, "--eval-workers")
+    check_positive(args.eval_duration, "--eval-duration")
+    if args.deadline_s is not None:
+        check_positive(args.deadline_s, "--deadline-s")
+    dts = tuple(d.strip() for d in args.eval_dts.split(","))
+    for d in dts:
+        if d != TRAINING_STEP:
+            try:
+                v = float(d)
+            except ValueError:
+                raise UserError(f"--eval-dts {d!r} is neither a physics step in seconds nor {TRAINING_STEP!r}") from None
+            if not (0 < v <= 0.01) or abs(round(0.025 / v) * v - 0.025) > 1e-9:
+                raise UserError(f"--eval-dts {d!r}: a physics step must lie in (0, 0.01] s and divide the 25 ms "
+                                "control period")
+    if args.resume:
+        given = [f for f, v in (("--task", args.task), ("--grid", args.grid), ("--out", args.out),
+                                ("--init-from", args.init_from), ("--timesteps", args.timesteps)) if v]
+        if given:
+            raise UserError(f"--resume takes its plan from {SWEEP_FILE}; drop {', '.join(given)}")
+        path = Path(args.resume) / SWEEP_FILE
+        if not path.is_file():
+            raise UserError(f"--resume {args.resume!r} holds no {SWEEP_FILE}; give a sweep directory")
+        desc = json.loads(path.read_text())
+        desc["eval_dts"] = list(dts)
+        return desc
+    if not args.task:
+        raise UserError("--task is required (or --resume DIR)")
+    if not args.out:
+        raise UserError("--out DIR is required: the sweep's runs and leaderboard go there")
+    for t in args.task:
+        check_task(t)
+    if len(set(args.task)) != len(args.task):
+        raise UserError("--task names a task twice")
+    if args.device is not None:
+        check_device(args.device)
+    timesteps = DEFAULT_TIMESTEPS if args.timesteps is None else args.timesteps
+    check_at_least(timesteps, "--timesteps", 0)
+    check_output_dir(args.out, "--out", False, writes=(SWEEP_FILE,))
+    try:
+        seeds = parse_seeds(args.seeds)
+        grid = parse_grid(args.grid)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+    baselines = parse_baselines(args.baseline, tuple(args.task))
+    if args.init_from:
+        from warp_humanoid.cli.validate import resolve_checkpoint
+        args.init_from = str(resolve_checkpoint(args.init_from, "--init-from"))
+    plan = SweepPlan(tuple(args.task), seeds, timesteps, grid, args.init_from, args.num_envs, args.device, args.preset)
+    runs = expand(plan) if timesteps > 0 else ()
+    if not runs and not baselines:
+        raise UserError("--timesteps 0 trains nothing: give --baseline checkpoints to evaluate")
+    for run in runs:
+        try:
+            check_run(run)
+        except ValueError as e:
+            raise UserError(f"run {run.name}: {e}") from None
+    return {"plan": {"tasks": list(plan.tasks), "seeds": list(seeds), "timesteps": timesteps,
+                     "grid": {k: list(v) for k, v in grid}},
+            "runs": [r.to_dict() for r in runs], "baselines": [[t, str(p)] for t, p in baselines],
+            "eval_dts": list(dts), "card": None, "commit": None}
+
+
+class Sweep:
+    """One sweep directory: its runs, their export and evaluation, the leaderboard."""
+
+    def __init__(self, root: Path, desc: dict, args) -> None:
+        from warp_humanoid.sweep.plan import RunSpec
+
+        self.root, self.desc, self.args = root, desc, args
+        self.runs = [RunSpec.from_dict(d) for d in desc["runs"]]
+        self.lock = threading.Lock()
+        self.jobs: dict[str, list] = {}
+        self.meta: dict[str, dict] = {}
+        self.eval_device = "cpu"
+
+    def run_dir(self, name: str) -> Path:
+        return self.root / "runs" / name
+
+    def log(self, msg: str) -> None:
+        with self.lock:
+            print(msg, flush=True)
+
+    # -- rows that are not trained here
+    def add_baselines(self) -> None:
+        for task, path in self.desc["baselines"]:
+            name = f"baseline_{task}_{Path(path).stem}"
+            self._add_existing(name, task, Path(path), "baseline")
+
+    def add_committed(self) -> None:
+        for task in sorted({r.task for r in self.runs} | {t for t, _ in self.desc["baselines"]}):
+            onnx = Path(self.args.promote_dir) / task / "policy.onnx"
+            if onnx.is_file():
+                self._add_existing(f"committed_{task}", task, onnx, "committed")
+
+    def _add_existing(self, name: str, task: str, path: Path, source: str) -> None:
+        d = self.run_dir(name)
+        d.mkdir(parents=True, exist_ok=True)
+        (d / "source.json").write_text(json.dumps({"path": str(path), "task": task, "source": source}) + "\n")
+        cfg = path.parent / "config.json"
+        if path.suffix == ".pt" and cfg.is_file() and not (d / "config.json").exists():
+            shutil.copy2(cfg, d / "config.json")
+        self.meta[name] = {"task": task, "source": source, "path": path}
+
+    # -- export and evaluation of one row
+    def policy_of(self, name: str) -> tuple[Path | None, Path | None]:
+        """(ONNX to evaluate, checkpoint it came from) of a row, exporting the checkpoint first."""
+        from warp_humanoid.sweep.evaluation import export_argv, run_tool
+        from warp_humanoid.sweep.training import newest_checkpoint
+
+        meta = self.meta.get(name)
+        d = self.run_dir(name)
+        if meta is not None and meta["path"].suffix == ".onnx":
+            return meta["path"], None
+        ckpt = meta["path"] if meta is not None else newest_checkpoint(d)
+        if ckpt is None:
+            return None, None
+        task = meta["task"] if meta else next(r.task for r in self.runs if r.name == name)
+        out = d / "export"
+        stamp = out / "source.txt"
+        if not (stamp.exists() and stamp.read_text().strip() == str(ckpt) and (out / "policy.onnx").exists()):
+            shutil.rmtree(out, ignore_errors=True)
+            argv = export_argv(task, ckpt, out, self.eval_device)
+            if meta is None and (d / "config.json").exists():
+                pass  # export reads the run's training step from config.json beside the checkpoint
+            elif (d / "config.json").exists():
+                dt = json.loads((d / "config.json").read_text()).get("env_cfg", {}).get("timestep")
+                if dt:
+                    argv += ["--training-physics-dt", str(dt)]
+            code = run_tool("play", argv, d / "export.log")
+            if code != 0 or not (out / "policy.onnx").exists():
+                self.log(f"[sweep] export of {name} FAILED (exit {code}, see {d / 'export.log'})")
+                return None, ckpt
+            stamp.write_text(f"{ckpt}\n")
+            for old in (d / "eval").glob("*.json"):  # evaluations of an older checkpoint
+                old.unlink()
+        return out / "policy.onnx", ckpt
+
+    def evaluate(self, name: str) -> None:
+        from warp_humanoid.sweep.evaluation import eval_jobs, resolve_dts, run_jobs, training_step
+
+        task = self.meta[name]["task"] if name in self.meta else next(r.task for r in self.runs if r.name == name)
+        onnx, _ = self.policy_of(name)
+        d = self.run_dir(name)
+        train_dt = training_step(d)
+        if onnx is not None and name in self.meta and self.meta[name]["path"].suffix == ".onnx":
+            from warp_humanoid.deploy.sim2sim import read_policy_metadata
+            train_dt = float(read_policy_metadata(onnx).get("training_physics_dt") or train_dt)
+        dts = resolve_dts(tuple(self.desc["eval_dts"]), train_dt)
+        jobs = [] if onnx is None else eval_jobs(task, onnx, d / "eval", dts, self.args.eval_envs,
+                                                 self.args.eval_duration)
+        self.jobs[name] = jobs
+        run_jobs([(name, j) for j in jobs], self.args.eval_workers, self.log)
+        self.write_leaderboard()
+
+    # -- leaderboard
+    def rows(self):
+        from warp_humanoid.sweep.leaderboard import Row, gathered_checks
+        from warp_humanoid.sweep.plan import RunSpec
+        from warp_humanoid.sweep.training import RunState, run_steps
+
+        rows = []
+        for name, jobs in sorted(self.jobs.items()):
+            d = self.run_dir(name)
+            run = next((r for r in self.runs if r.name == name), None)
+            meta = self.meta.get(name, {})
+            state = RunState.load(d)
+            task = run.task if run else meta["task"]
+            rows.append(Row(run=name, task=task, seed=run.seed if run else None,
+                            overrides=dict(run.overrides) if isinstance(run, RunSpec) else {},
+                            steps=run_steps(d), wall_s=state.wall_s if run else None,
+                            card=self.desc["card"] if run else "-", commit=self.desc["commit"] if run else "-",
+                            status=state.status if run else meta.get("source", "-"),
+                            checks=gathered_checks(task, jobs) if jobs else {},
+                            source="sweep" if run else meta["source"]))
+        return rows
+
+    def write_leaderboard(self):
+        from warp_humanoid.sweep.leaderboard import write_leaderboard
+
+        with self.lock:
+            rows = self.rows()
+            write_leaderboard(rows, self.root)
+        return rows
+
+
+def _save(root: Path, desc: dict) -> None:
+    (root / SWEEP_FILE).write_text(json.dumps(desc, indent=2) + "\n")
+
+
+def print_table(rows) -> None:
+    from warp_humanoid.sweep.leaderboard import rank
+
+    for r in rank(rows):
+        missed = [k for k, c in sorted(r.checks.items()) if not c.met]
+        steps = "-" if r.steps is None else f"{r.steps / 1e6:.1f} M"
+        print(f"[sweep] {r.task:20s} #{r.rank} {r.run:40s} {r.met:2d}/{len(r.checks):2d} met  score "
+              f"{r.score:6.3f}  {steps:>8s}  missed: {', '.join(missed) or '-'}")
+
+
+@tool_main
+def main(argv=None) -> int:
+    t0 = time.monotonic()
+    args = parse_args(argv)
+    desc = validate(args)
+    root = Path(args.resume or args.out)
+    root.mkdir(parents=True, exist_ok=True)
+    desc["card"] = desc.get("card") or card_name()
+    desc["commit"] = desc.get("commit") or source_commit()
+    _save(root, desc)
+    sweep = Sweep(root, desc, args)
+    sweep.add_baselines()
+    if args.promote:
+        sweep.add_committed()
+    from warp_humanoid.sweep.training import train_runs
+
+    print(f"[sweep] {len(sweep.runs)} run(s), {len(sweep.meta)} existing polic(ies) to evaluate -> {root} "
+          f"(card {desc['card']}, commit {desc['commit']})", flush=True)
+    deadline = None if args.deadline_s is None else t0 + args.deadline_s
+    with ThreadPoolExecutor(max_workers=1) as evaluator:  # one row's evaluation at a time, each in parallel jobs
+        pending = [evaluator.submit(sweep.evaluate, name) for name in sweep.meta]
+        if sweep.runs:
+            dirs = {r.name: sweep.run_dir(r.name) for r in sweep.runs}
+            train_runs(sweep.runs, dirs, args.concurrent, deadline, sweep.log,
+                       on_finished=lambda run: pending.append(evaluator.submit(sweep.evaluate, run.name)))
+            for run in sweep.runs:  # runs trained by an earlier call of a resumed sweep
+                if not any(run.name == n for n in sweep.jobs) and (sweep.run_dir(run.name) / "config.json").exists():
+                    pending.append(evaluator.submit(sweep.evaluate, run.name))
+        for f in list(pending):
+            f.result()
+    rows = sweep.write_leaderboard()
+    print_table(rows)
+    print(f"[sweep] leaderboard: {root / 'leaderboard.md'} ({time.monotonic() - t0:.0f} s)")
+    if args.promote:
+        from warp_humanoid.sweep.leaderboard import rank
+        from warp_humanoid.sweep.promote import decide, promote
+
+        for dec in decide(rank(rows)):
+            if dec.row is None:
+                print(f"[sweep] {dec.task}: not promoted: {dec.reason}")
+                continue
+            onnx, ckpt = sweep.policy_of(dec.row.run)
+            if ckpt is None:
+                print(f"[sweep] {dec.task}: not promoted: {dec.row.run} has no checkpoint to commit")
+                continue
+            promote(dec, sweep.run_dir(dec.row.run), ckpt, onnx.parent, sweep.jobs[dec.row.run],
+                    Path(args.promote_dir), root / "leaderboard.md", sweep.eval_device, sweep.log)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,146 @@
+"""Export a sweep's runs and evaluate each with its task's own evaluation, in parallel processes.
+
+The evaluation of a task follows from its targets (``analysis/targets.py``) and its config: a
+schedule evaluation per command schedule it is judged on (each of ``wbc_varying``'s a-d), the
+steering course for a task with a command generator, and one robustness row per test perturbation
+of ``analysis/robustness.py`` on the schedules its robustness targets name. Schedule and course
+evaluations run at every physics step of ``physics_dts`` (default: the 1 ms evaluation step and
+the run's training step, so a gap between them shows); robustness rows at the first one. Each job
+is one ``evaluate`` process in C MuJoCo (``--engine mujoco``) writing ``RUN_DIR/eval/<job>.json``;
+a job whose file exists is not run again (``sweep --resume``).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+EVAL_STEP = 0.001
+"""[s] The physics step every policy is judged at (the model's, Sect. 3.1)."""
+TRAINING_STEP = "training"
+"""``--eval-dts`` entry that stands for the run's own training step."""
+
+
+@dataclass(frozen=True)
+class EvalJob:
+    """One ``evaluate`` invocation of a run's policy."""
+
+    name: str
+    kind: str
+    """"gait", "course" or "robustness"."""
+    physics_dt: float
+    argv: tuple[str, ...]
+    schedule: Optional[str] = None
+    perturbation: Optional[str] = None
+
+
+def dt_label(dt: float) -> str:
+    """0.001 -> "1ms", 0.0025 -> "2.5ms"."""
+    return f"{dt * 1e3:g}ms"
+
+
+def training_step(run_dir: Path) -> float:
+    """The physics step [s] a run trained at (its ``config.json``; the model's 1 ms if unset)."""
+    cfg = run_dir / "config.json"
+    if not cfg.exists():
+        return EVAL_STEP
+    dt = json.loads(cfg.read_text()).get("env_cfg", {}).get("timestep")
+    return float(dt) if dt else EVAL_STEP
+
+
+def resolve_dts(dts: tuple[str, ...], train_dt: float) -> tuple[float, ...]:
+    """The evaluation steps of ``--eval-dts`` with ``training`` replaced by ``train_dt``, in
+    order, without repeats."""
+    out: list[float] = []
+    for d in dts:
+        v = train_dt if d == TRAINING_STEP else float(d)
+        if not any(abs(v - o) < 1e-12 for o in out):
+            out.append(v)
+    return tuple(out)
+
+
+def eval_jobs(task: str, policy: Path, out_dir: Path, physics_dts: tuple[float, ...], num_envs: int,
+              duration: float) -> list[EvalJob]:
+    """The jobs of ``task``'s evaluation of ``policy`` (ONNX), each writing ``out_dir/<name>.json``."""
+    from warp_humanoid.analysis.robustness import PERTURBATIONS
+    from warp_humanoid.analysis.targets import task_targets
+    from warp_humanoid.envs.registry import make_task_config, schedule_tasks
+
+    targets = task_targets(task)
+    steering = make_task_config(task).commands is not None
+    base = ("--task", task, "--policy", str(policy), "--engine", "mujoco", "--num-envs", str(num_envs),
+            "--duration", f"{duration:g}", "--overwrite")
+    jobs = []
+
+    def job(name, kind, dt, extra, **kw):
+        out = out_dir / f"{name}.json"
+        jobs.append(EvalJob(name, kind, dt, (*base, "--physics-dt", f"{dt:g}", "--out", str(out), *extra), **kw))
+
+    for dt in physics_dts:
+        if targets.gait is not None and not steering:
+            for sched in schedule_tasks(task) or (task,):
+                extra = () if sched == task else ("--schedule", sched)
+                job(f"gait_{sched}_{dt_label(dt)}", "gait", dt, extra, schedule=sched)
+        if targets.course is not None:
+            job(f"course_{dt_label(dt)}", "course", dt, ("--course",))
+    if targets.robustness is not None:
+        dt = physics_dts[0]
+        for sched in targets.robustness.schedules or (task,):
+            extra = () if sched == task else ("--schedule", sched)
+            for p in PERTURBATIONS:
+                job(f"robust_{sched}_{p.name}_{dt_label(dt)}", "robustness", dt, (*extra, "--perturb", p.name),
+                    schedule=sched, perturbation=p.name)
+    return jobs
+
+
+def export_argv(task: str, checkpoint: Path, out_dir: Path, device: str) -> list[str]:
+    """``play``'s arguments that export ``checkpoint`` to ``out_dir/policy.onnx`` and ``policy.pt``
+    (a 2-world, 1 s rollout checks the export's parity on the way)."""
+    return ["--task", task, "--checkpoint", str(checkpoint), "--num-envs", "2", "--duration", "1",
+            "--export", str(out_dir), "--device", device, "--overwrite"]
+
+
+def run_tool(tool: str, argv: list[str] | tuple[str, ...], log_file: Path, python: str = sys.executable) -> int:
+    """Run ``warp_humanoid.cli.<tool>`` with ``argv`` as a process, its output appended to ``log_file``."""
+    log_file.parent.mkdir(parents=True, exist_ok=True)
+    with open(log_file, "a") as f:
+        f.write(f"$ {tool} {' '.join(argv)}\n")
+        f.flush()
+        return subprocess.run([python, "-m", f"warp_humanoid.cli.{tool}", *argv], stdout=f,
+                              stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL).returncode
+
+
+def run_jobs(jobs: list[tuple[str, EvalJob]], workers: int, log: Callable[[str], None] = print,
+             python: str = sys.executable) -> dict[tuple[str, str], int]:
+    """Run (run name, job) pairs whose output is missing, ``workers`` processes at a time; returns
+    each job's exit status (0 for a job already done)."""
+    def one(pair):
+        run, job = pair
+        out = Path(job.argv[job.argv.index("--out") + 1])
+        if out.exists():
+            return pair, 0
+        code = run_tool("evaluate", job.argv, out.parent / "evaluate.log", python)
+        log(f"[sweep] evaluated {run} {job.name}" + ("" if code == 0 else f": FAILED (exit {code}, see "
+                                                      f"{out.parent / 'evaluate.log'})"))
+        return pair, code
+
+    results = {}
+    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        for (run, job), code in pool.map(one, jobs):
+            results[(run, job.name)] = code
+    return results
+
+
+def load_result(job: EvalJob) -> Optional[dict]:
+    """The JSON a job wrote (None if it did not)."""
+    out = Path(job.argv[job.argv.index("--out") + 1])
+    return json.loads(out.read_text()) if out.exists() else None
+
+
+__all__ = ["EVAL_STEP", "TRAINING_STEP", "EvalJob", "dt_label", "training_step", "resolve_dts", "eval_jobs",
+           "export_argv", "run_tool", "run_jobs", "load_result"]

@@ -1,0 +1,125 @@
+"""Promotion: the best run of each task of a sweep replaces ``policies/<task>/``.
+
+The best run is rank 1 of its task (``leaderboard.rank``). It is promoted only if it misses no
+target that the committed policy of the task meets (the sweep evaluates the committed policy as a
+row of its own, ``source="committed"``); if the committed policy ranks first, it stays. A promoted
+directory holds the policy (``policy.onnx``, ``policy.pt``), its checkpoint and run
+``config.json``, every C MuJoCo evaluation of the sweep (``mujoco_<job>.json``), the MuJoCo-Warp
+evaluations at 1 ms of its schedules or course (``warp_<job>.json``), and a README with the recipe
+(the training commands) and its leaderboard row.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Optional
+
+from warp_humanoid.sweep.evaluation import EVAL_STEP, EvalJob, run_tool
+from warp_humanoid.sweep.leaderboard import Row, to_markdown
+
+
+@dataclass(frozen=True)
+class Decision:
+    task: str
+    row: Optional[Row]
+    """The row to promote; None: nothing is promoted (``reason`` says why)."""
+    reason: str
+
+
+def decide(rows: list[Row]) -> list[Decision]:
+    """Per task of the ranked ``rows``: promote its rank-1 row unless it is the committed policy
+    or misses a target the committed policy meets."""
+    out = []
+    for task in sorted({r.task for r in rows}):
+        trows = sorted((r for r in rows if r.task == task), key=lambda r: r.rank)
+        best = trows[0]
+        committed = next((r for r in trows if r.source == "committed"), None)
+        if best.source == "committed":
+            out.append(Decision(task, None, "the committed policy ranks first"))
+            continue
+        if not best.checks:
+            out.append(Decision(task, None, f"{best.run} has no evaluation"))
+            continue
+        lost = sorted(committed.met_names() - best.met_names()) if committed else []
+        if lost:
+            out.append(Decision(task, None, f"{best.run} misses {', '.join(lost)}, which the committed policy meets"))
+            continue
+        out.append(Decision(task, best, f"{best.run} ranks first ({best.met}/{len(best.checks)} targets met)"))
+    return out
+
+
+def recipe_lines(run_dir: Path) -> list[str]:
+    """The commands that trained the run: one ``python scripts/train.py ...`` per start
+    (``sweep_run.json``), or the source of a baseline checkpoint."""
+    state = run_dir / "sweep_run.json"
+    if state.exists():
+        starts = json.loads(state.read_text()).get("starts", [])
+        lines = [f"python scripts/train.py {' '.join(s['argv'])}   # exit {s['exit']}, {s['wall_s']:.0f} s" for s in starts]
+        if lines:
+            return lines
+    src = run_dir / "source.json"
+    if src.exists():
+        s = json.loads(src.read_text())
+        lines = [f"checkpoint {s['path']} (evaluated as a baseline of the sweep, not trained by it)"]
+        cfg = run_dir / "config.json"
+        if cfg.exists():
+            c = json.loads(cfg.read_text())
+            lines.append(f"its run config.json: task {c.get('task')}, seed {c.get('seed')}, preset "
+                         f"{c.get('preset_name')}, physics step {c.get('env_cfg', {}).get('timestep')} s, "
+                         f"resume {c.get('resume')}, init_from {c.get('init_from')}")
+        return lines
+    return ["(no recipe recorded)"]
+
+
+def promote(decision: Decision, run_dir: Path, checkpoint: Path, policy_dir: Path, jobs: list[EvalJob],
+            dest_root: Path, leaderboard: Path, device: str, log: Callable[[str], None] = print) -> Path:
+    """Write ``dest_root/<task>/`` for ``decision.row`` (see the module docstring); the previous
+    content of that directory is replaced. Returns the directory."""
+    row, task = decision.row, decision.task
+    dest = dest_root / task
+    tmp = dest_root / f".{task}.promoting"
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    for name in ("policy.onnx", "policy.pt"):
+        shutil.copy2(policy_dir / name, tmp / name)
+    shutil.copy2(checkpoint, tmp / "checkpoint.pt")
+    if (run_dir / "config.json").exists():
+        shutil.copy2(run_dir / "config.json", tmp / "config.json")
+    for job in jobs:
+        out = Path(job.argv[job.argv.index("--out") + 1])
+        if out.exists():
+            shutil.copy2(out, tmp / f"mujoco_{job.name}.json")
+    for job in jobs:  # the same schedules / course in MuJoCo-Warp, at the evaluation step
+        if job.kind in ("gait", "course") and abs(job.physics_dt - EVAL_STEP) < 1e-12:
+            argv = list(job.argv)
+            i = argv.index("--engine")
+            argv[i + 1] = "warp"
+            argv[argv.index("--policy") + 1] = str(tmp / "policy.onnx")
+            argv[argv.index("--out") + 1] = str(tmp / f"warp_{job.name}.json")
+            argv += ["--device", device]
+            code = run_tool("evaluate", argv, run_dir / "eval" / "evaluate_warp.log")
+            log(f"[sweep] promote {task}: MuJoCo-Warp {job.name}" + ("" if code == 0 else f" FAILED (exit {code})"))
+    row_md = to_markdown([row]).split("\n")
+    table = [ln for ln in row_md if ln.startswith("|")]
+    readme = [f"# {task}", "",
+              f"Promoted by `warp-humanoid sweep` on {dt.date.today().isoformat()}: run `{row.run}` ranked first "
+              f"of its task in the sweep's leaderboard (`{leaderboard.name}` of that sweep), {row.met} of "
+              f"{len(row.checks)} targets met; card {row.card}, commit {row.commit}.", "",
+              "## Recipe", "", "```bash", *recipe_lines(run_dir), "```", "",
+              "## Leaderboard row", "", *table, "",
+              "## Targets (C MuJoCo; `warp_humanoid/analysis/targets.py`)", ""]
+    for k, c in sorted(row.checks.items()):
+        v = "-" if c.value is None else f"{c.value:.4g}"
+        readme.append(f"- `{k}`: {'met' if c.met else 'MISSED'} ({v} {c.sense} {c.bound:g})")
+    (tmp / "README.md").write_text("\n".join(readme) + "\n")
+    shutil.rmtree(dest, ignore_errors=True)
+    tmp.rename(dest)
+    log(f"[sweep] promoted {row.run} -> {dest}")
+    return dest
+
+
+__all__ = ["Decision", "decide", "recipe_lines", "promote"]
