@@ -136,3 +136,52 @@ def test_reset_seed_rekeys_the_randomization_streams():
     finally:
         env.close()
         fresh.close()
+
+
+def numpy_heading_law(target, psi, gain, limit):
+    """clamp(gain * wrap(target - psi), +-limit), wrap to [-pi, pi) by a remainder."""
+    return float(np.clip(gain * (np.remainder(target - psi + np.pi, 2.0 * np.pi) - np.pi), -limit, limit))
+
+
+def heading_of(env) -> float:
+    from warp_humanoid.deploy.sim2sim import heading_tilt, rotation_from_quat_wxyz
+
+    w = env.unwrapped.warp_env
+    a = w._p.pelvis_qadr
+    return float(heading_tilt(rotation_from_quat_wxyz(w.sim.d.qpos.numpy()[0, a + 3:a + 7].astype(np.float64)))[2])
+
+
+def test_a_target_heading_sets_the_yaw_rate_by_the_heading_law_every_step(env):
+    """set_command((v_x, v_y), heading=...) and reset(options={"command", "heading"}): the yaw-rate
+    command is clamp(gain * wrap(target - psi), +-max|yaw rate|) of the state observed, each step."""
+    cfg = env.unwrapped.warp_env.cfg.commands
+    law = lambda target: numpy_heading_law(target, heading_of(env), cfg.heading_gain, cfg.max_yaw_rate)
+    obs, info = env.reset(seed=1, options={"command": (0.4, -0.1), "heading": 0.6})
+    np.testing.assert_allclose(info["command"], [0.4, -0.1, law(0.6)], atol=1e-6)
+    np.testing.assert_allclose(command_of(env, obs), info["command"])
+    env.unwrapped.set_command((0.2, 0.0), heading=-3.0)        # beyond -pi/2: the clamp
+    for _ in range(3):
+        obs, _, term, trunc, info = env.step(stand_action(env))
+        assert not (term or trunc)
+        np.testing.assert_allclose(info["command"], [0.2, 0.0, law(-3.0)], atol=1e-6)
+    assert info["command"][2] == pytest.approx(-cfg.max_yaw_rate)   # 0.5 * wrap(-3 - psi) ~ -1.5: clamped
+    env.unwrapped.set_command((0.1, 0.0, 0.3))                 # a plain command ends heading mode
+    _, _, _, _, info = env.step(stand_action(env))
+    np.testing.assert_array_equal(info["command"], np.array([0.1, 0.0, 0.3], np.float32))
+
+
+@pytest.mark.parametrize("command,heading,match", [
+    ((0.5, 0.0, 0.0), 1.0, r"\(v_x, v_y\)"),
+    ((0.5, 0.0), float("nan"), "heading"),
+    ((0.5, 0.0), (1.0, 2.0), "heading"),
+])
+def test_bad_heading_commands_are_refused_with_one_line(env, command, heading, match):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=match) as e:
+        env.unwrapped.set_command(command, heading=heading)
+    assert "\n" not in str(e.value)
+
+
+def test_a_heading_without_a_command_is_refused(env):
+    with pytest.raises(ValueError, match="options\\['heading'\\] needs"):
+        env.reset(options={"heading": 1.0})

@@ -25,7 +25,10 @@ Commands (tasks with a command generator, ``EnvConfig.commands``: ``wbc_omni``, 
 ``reset(options={"command": (v_x, v_y, yaw_rate)})`` starts the episodes with that command
 held (shape (3,) or (N, 3); m/s, m/s, rad/s, heading frame), ``set_command(command)`` holds a
 new one from the next step on, until the world's next reset (then the generator draws again),
-and ``info["command"]`` ((N, 3) float32; (3,) in the single env) reports the command of the
+``set_command((v_x, v_y), heading=psi_target)`` (and ``options={"command": (v_x, v_y),
+"heading": psi_target}``) holds (v_x, v_y) and a target heading [rad, world z, counter-clockwise]
+whose yaw-rate command the env computes every step (the generator's heading mode,
+``HumanoidVecEnv.set_command``), and ``info["command"]`` ((N, 3) float32; (3,) in the single env) reports the command of the
 returned observation, from ``reset`` and every ``step``.
 
 Seeding: the reset noise comes from Warp's counter-based RNG keyed by ``EnvConfig.seed``.
@@ -187,6 +190,9 @@ class WarpHumanoidVectorEnv(VectorEnv):
         env = self.warp_env
         options = dict(options or {})
         command = options.pop("command", None)
+        heading = options.pop("heading", None)
+        if heading is not None and command is None:
+            raise ValueError("options['heading'] needs options['command'] = (v_x, v_y)")
         mask = options.get("reset_mask")
         if seed is not None:
             if mask is not None:
@@ -202,16 +208,19 @@ class WarpHumanoidVectorEnv(VectorEnv):
                                  f"{mask.dtype} {mask.shape}")
             obs = env.reset_worlds(self._torch.as_tensor(mask, device=env.device))
         if command is not None:
-            self.set_command(command, mask)
+            self.set_command(command, mask, heading)
             obs = env.observe_state()
         return obs["policy"].cpu().numpy(), self._command_info()
 
-    def set_command(self, command, worlds: Optional[np.ndarray] = None) -> None:
+    def set_command(self, command, worlds: Optional[np.ndarray] = None, heading=None) -> None:
         """Hold ``command`` (v_x [m/s], v_y [m/s], yaw rate [rad/s]; (3,) or (N, 3)) in ``worlds``
-        (bool (N,), None: all) from the next step until their next reset; the generator tasks only."""
+        (bool (N,), None: all) from the next step until their next reset; the generator tasks only.
+        With ``heading`` (target heading [rad]; a number or (N,)), ``command`` is (v_x, v_y) and the
+        yaw rate follows the heading (module docstring)."""
         env = self.warp_env
         sel = None if worlds is None else self._torch.as_tensor(np.asarray(worlds, dtype=bool), device=env.device)
-        env.set_command(np.asarray(command, dtype=np.float32), sel)
+        env.set_command(np.asarray(command, dtype=np.float32), sel,
+                        None if heading is None else np.asarray(heading, dtype=np.float32))
 
     def _command_info(self) -> dict[str, Any]:
         env = self.warp_env
@@ -287,12 +296,16 @@ class WarpHumanoidEnv(gymnasium.Env):
         obs, info = self._vec.reset(seed=seed, options=options)
         return obs[0], {k: v[0] for k, v in info.items()}
 
-    def set_command(self, command) -> None:
-        """Hold ``command`` (v_x [m/s], v_y [m/s], yaw rate [rad/s]) until the next reset."""
+    def set_command(self, command, heading: Optional[float] = None) -> None:
+        """Hold ``command`` (v_x [m/s], v_y [m/s], yaw rate [rad/s]) until the next reset; with
+        ``heading`` (target heading [rad]) ``command`` is (v_x, v_y) and the yaw rate follows it."""
         c = np.asarray(command, dtype=np.float32)
-        if c.shape != (3,):
+        if heading is None and c.shape != (3,):
             raise ValueError(f"command must be (v_x, v_y, yaw_rate), shape (3,), got {c.shape}")
-        self._vec.set_command(c)
+        if heading is not None and (c.shape != (2,) or np.ndim(heading) != 0):
+            raise ValueError(f"with a heading, command must be (v_x, v_y), shape (2,), and heading one number, got "
+                             f"{c.shape} and {heading!r}")
+        self._vec.set_command(c, None, heading)
 
     def step(self, action: np.ndarray):
         a = np.asarray(action, dtype=np.float32)

@@ -254,7 +254,7 @@ class HumanoidVecEnv(VecEnv):
         self._t_cmd, self._t_vel = t(self._cmd), t(self._vel)
         self._t_euler, self._t_motor_q = t(self._euler), t(self._motor_q)
         self._t_cmd_gen, self._t_cmd_next_t = t(self._ix.cmd_gen), t(self._cmd_next_t)
-        self._t_cmd_heading_on = t(self._cmd_heading_on)
+        self._t_cmd_heading_on, self._t_cmd_heading_target = t(self._cmd_heading_on), t(self._cmd_heading_target)
         self.reward_terms = {name: self._t_terms[:, k] for k, name in enumerate(TERM_NAMES)}
         t_step_terms = t(self._step_terms)
         self.reward_terms.update({name: t_step_terms[k] for k, name in enumerate(STEP_TERM_NAMES)})
@@ -498,27 +498,44 @@ class HumanoidVecEnv(VecEnv):
         """(N,) episode time [s] of each world's next command draw (generator tasks); a view."""
         return self._t_cmd_next_t
 
-    def set_command(self, command, worlds: torch.Tensor | None = None) -> None:
+    def set_command(self, command, worlds: torch.Tensor | None = None, heading=None) -> None:
         """Hold the command (v_x [m/s], v_y [m/s], yaw rate [rad/s]) in ``worlds`` (bool (N,), None:
         all) until their next reset: the generator draws no new one there and heading mode is off.
-        ``command``: (3,) or (N, 3). The observations show it from the next step (or call
-        ``observe_state``). Only for tasks with a command generator (``EnvConfig.commands``)."""
+        ``command``: (3,) or (N, 3). With ``heading`` (target heading [rad], world z, counter-clockwise;
+        a number or (N,)) ``command`` is (v_x, v_y), (2,) or (N, 2), and heading mode is on: the
+        yaw-rate command is clamp(heading_gain * wrap(heading - psi), +-max|yaw rate|) of the task's
+        ``CommandConfig``, now and every control step (``observations.command_kernel``). The
+        observations show it from the next step (or call ``observe_state``). Only for tasks with a
+        command generator (``EnvConfig.commands``)."""
         if self._cmd_params is None:
             raise ValueError(f"set_command needs a task with a command generator (EnvConfig.commands); this "
                              "task follows its command_schedule")
+        n = 3 if heading is None else 2
+        what = "(v_x, v_y, yaw rate)" if heading is None else "(v_x, v_y) with a target heading"
         c = torch.as_tensor(command, dtype=torch.float32, device=self.device)
-        if c.shape not in ((3,), (self.num_envs, 3)):
-            raise ValueError(f"command must be (v_x, v_y, yaw rate), shape (3,) or ({self.num_envs}, 3), "
-                             f"got {tuple(c.shape)}")
+        if c.shape not in ((n,), (self.num_envs, n)):
+            raise ValueError(f"command must be {what}, shape ({n},) or ({self.num_envs}, {n}), got {tuple(c.shape)}")
         if not bool(torch.isfinite(c).all()):
-            raise ValueError(f"command must be finite (v_x, v_y, yaw rate), got {c.tolist()}")
+            raise ValueError(f"command must be finite {what}, got {c.tolist()}")
         sel = torch.ones(self.num_envs, dtype=torch.bool, device=self.device) if worlds is None else \
             torch.as_tensor(worlds, device=self.device)
         if sel.dtype != torch.bool or tuple(sel.shape) != (self.num_envs,):
             raise ValueError(f"worlds must be None or a bool tensor of shape ({self.num_envs},)")
-        self._t_cmd_gen[sel] = c.expand(self.num_envs, 3)[sel]
+        if heading is None:
+            self._t_cmd_gen[sel] = c.expand(self.num_envs, 3)[sel]
+        else:
+            h = torch.as_tensor(heading, dtype=torch.float32, device=self.device)
+            if h.shape not in ((), (self.num_envs,)) or not bool(torch.isfinite(h).all()):
+                raise ValueError(f"heading must be a finite target heading [rad], a number or shape ({self.num_envs},), "
+                                 f"got {h.tolist()}")
+            self._t_cmd_gen[sel, :2] = c.expand(self.num_envs, 2)[sel]
+            self._t_cmd_heading_target[sel] = h.expand(self.num_envs)[sel]
         self._t_cmd_next_t[sel] = 1.0e30
-        self._t_cmd_heading_on[sel] = 0
+        self._t_cmd_heading_on[sel] = 0 if heading is None else 1
+        if heading is not None:   # the yaw-rate command of the current state, by the kernel's law
+            mask = wp.array(sel.cpu().numpy(), dtype=wp.bool, device=self.wp_device)
+            with wp.ScopedDevice(self.wp_device):
+                self._run_on_device(lambda: self._draw_commands(mask, redraw=False))
 
     def set_substep_recording(self, on: bool) -> None:
         """Turn the physics-rate record (``envs/substep_recorder.py``: peak unclamped PD torque /
