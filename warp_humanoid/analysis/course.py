@@ -1,8 +1,15 @@
-"""The scripted steering course (``envs/commands.COURSE``, 30 s) in both engines and its metrics.
+"""Steering courses (``envs/commands.py``: the scripted ``COURSE``, ``COMBINED_COURSE``, random
+per-world courses) in both engines and their metrics.
 
-Per segment and axis: the mean absolute tracking error of v_x, v_y [m/s] (heading frame) and the
-yaw rate [rad/s] (about world z), over the segment after its first ``settle_s`` seconds (the
-response to the step of the command); survival; the pelvis tilt (heading-frame roll and pitch,
+Both runners set each world's command every control step from its course
+(``commands.course_command`` at the time of the observation: a heading segment's yaw rate from
+the heading psi of that state, the C MuJoCo runner on the host, the Warp one by the generator's
+heading mode in ``observations.command_kernel``, the same law).
+
+Per segment (per world and segment for per-world courses) and axis: the mean absolute tracking
+error of v_x, v_y [m/s] (heading frame) and the yaw rate [rad/s] (about world z) against the
+command given, over the segment after its first ``settle_s`` seconds (the response to the step
+of the command); the falls in it; survival; the pelvis tilt (heading-frame roll and pitch,
 yaw-free) RMS [deg]; and, from the sole contacts, the touchdown frequency and the agreement with
 the Fig. 8 clock (``metrics.touchdowns`` / ``clock_agreement``).
 """
@@ -10,16 +17,19 @@ the Fig. 8 clock (``metrics.touchdowns`` / ``clock_agreement``).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
-from warp_humanoid.envs.commands import COMMAND_AXES, COURSE, COURSE_DURATION, CourseSegment, course_schedule
+from warp_humanoid.envs.commands import (COMBINED_COURSE, COMMAND_AXES, COURSE, COURSE_DURATION, Course,
+                                         CourseSegment, course_command, course_duration, course_segment_at,
+                                         world_courses, wrap_angle)
 
 
 @dataclass
 class CourseRecord:
     """K control steps of W worlds: time (K,), command and velocity (K, W, 3), tilt (K, W, 2) [rad],
-    contact (K, W, 2) bool, alive (K, W) bool."""
+    contact (K, W, 2) bool, alive (K, W) bool, heading psi (K, W) [rad] (None: not recorded)."""
 
     t: np.ndarray
     command: np.ndarray
@@ -27,71 +37,126 @@ class CourseRecord:
     tilt: np.ndarray
     contact: np.ndarray
     alive: np.ndarray
+    heading: Optional[np.ndarray] = None
+
+
+def _empty_record(K: int, W: int, dt: float) -> CourseRecord:
+    return CourseRecord(np.arange(1, K + 1) * dt, np.zeros((K, W, 3)), np.zeros((K, W, 3)), np.zeros((K, W, 2)),
+                        np.zeros((K, W, 2), bool), np.zeros((K, W), bool), np.zeros((K, W)))
 
 
 def run_course_mujoco(policy, num_worlds: int = 16, seed: int = 0,
-                      course: tuple[CourseSegment, ...] = COURSE) -> CourseRecord:
-    """The course in C MuJoCo, ``num_worlds`` instances one after the other (NumPy seed seed + i)."""
-    from warp_humanoid.deploy.sim2sim import MujocoEpisode, command3_at
+                      course: Course | tuple[Course, ...] = COURSE) -> CourseRecord:
+    """``course`` (one for all worlds, or one per world) in C MuJoCo, ``num_worlds`` instances one
+    after the other (NumPy seed seed + i); a heading segment uses the policy task's CommandConfig."""
+    from warp_humanoid.deploy.sim2sim import MujocoEpisode, task_config
 
-    sched = course_schedule(course)
+    courses = world_courses(course, num_worlds)
     ep = MujocoEpisode(policy, seed)
-    K = int(round(sum(s.duration for s in course) / ep.control_dt))
-    rec = CourseRecord(np.arange(1, K + 1) * ep.control_dt, np.zeros((K, num_worlds, 3)), np.zeros((K, num_worlds, 3)),
-                       np.zeros((K, num_worlds, 2)), np.zeros((K, num_worlds, 2), bool), np.zeros((K, num_worlds), bool))
-    for w in range(num_worlds):
+    commands = task_config(ep.meta["task"]).commands
+    K = int(round(course_duration(course) / ep.control_dt))
+    rec = _empty_record(K, num_worlds, ep.control_dt)
+    for w, cw in enumerate(courses):
         ep.reset(seed + w)
+        c = course_command(cw, ep.time, ep.tilt()[2], commands)
         for k in range(K):
-            c = command3_at(sched, ep.time)
             ep.step(c)
-            rec.command[k, w], rec.velocity[k, w] = command3_at(sched, ep.time), ep.velocity()
-            rec.tilt[k, w], rec.contact[k, w] = ep.tilt()[:2], ep.contact()
+            psi = ep.tilt()[2]
+            c = course_command(cw, ep.time, psi, commands)
+            rec.command[k, w], rec.velocity[k, w] = c, ep.velocity()
+            rec.tilt[k, w], rec.contact[k, w], rec.heading[k, w] = ep.tilt()[:2], ep.contact(), psi
             rec.alive[k, w] = ep.termination() is None
             if not rec.alive[k, w]:
                 break
     return rec
 
 
-def run_course_warp(env, act, course: tuple[CourseSegment, ...] = COURSE) -> CourseRecord:
-    """The course in a Warp env built with ``command_schedule=course_schedule(course)`` and no
-    generator; ``act``: observations (N, num_obs) torch -> actions. Worlds that end stay dead."""
+def _set_course_commands(env, courses: tuple[Course, ...], t: float) -> None:
+    """Every world's command of time ``t`` [s]: held commands, and heading segments in heading mode."""
     import torch
 
-    K = int(round(sum(s.duration for s in course) / env.control_dt))
+    segs = [course_segment_at(c, t) for c in courses]
+    on = np.array([s.heading is not None for s in segs])
+    cmd = np.array([(s.vx, s.vy, s.yaw_rate) for s in segs], dtype=np.float32)
+    if (~on).any():
+        env.set_command(cmd, torch.as_tensor(~on, device=env.device))
+    if on.any():
+        env.set_command(cmd[:, :2], torch.as_tensor(on, device=env.device),
+                        np.array([s.heading if s.heading is not None else 0.0 for s in segs], dtype=np.float32))
+
+
+def run_course_warp(env, act, course: Course | tuple[Course, ...] = COURSE) -> CourseRecord:
+    """``course`` (one for all worlds, or one per world) in a Warp env of a task with a command
+    generator, built with ``commands.course_overrides(course)``: each world's command is set every
+    control step (``set_command``, heading segments in heading mode); ``act``: observations
+    (N, num_obs) torch -> actions. Worlds that end stay dead."""
+    import torch
+
+    from warp_humanoid.deploy.sim2sim import heading_tilt, rotation_from_quat_wxyz
+
     N = env.num_envs
-    rec = CourseRecord(np.arange(1, K + 1) * env.control_dt, np.zeros((K, N, 3)), np.zeros((K, N, 3)),
-                       np.zeros((K, N, 2)), np.zeros((K, N, 2), bool), np.zeros((K, N), bool))
-    obs = env.reset()["policy"]
+    courses = world_courses(course, N)
+    K = int(round(course_duration(course) / env.control_dt))
+    if env.cfg.episode_length_s < course_duration(course):
+        raise ValueError(f"episodes of {env.cfg.episode_length_s} s are shorter than the {course_duration(course)} s "
+                         "course: build the env with commands.course_overrides(course)")
+    rec = _empty_record(K, N, env.control_dt)
+    a = env._p.pelvis_qadr
+    env.reset()
+    _set_course_commands(env, courses, 0.0)
+    obs = env.observe_state()["policy"]
     alive = np.ones(N, bool)
     with torch.no_grad():
         for k in range(K):
+            _set_course_commands(env, courses, (k + 1) * env.control_dt)
             obs, _, done, _ = env.step(act(obs))
             obs = obs["policy"]
             alive &= ~done.cpu().numpy().astype(bool)
             rec.command[k], rec.velocity[k] = env._t_cmd.cpu().numpy(), env._t_vel.cpu().numpy()
             rec.tilt[k] = env._euler.numpy()[:, :2]   # heading-frame roll, pitch in the "heading" geometry
             rec.contact[k], rec.alive[k] = env.foot_contact.cpu().numpy() > 0, alive
+            q = env.sim.d.qpos.numpy()[:, a + 3:a + 7].astype(np.float64)
+            rec.heading[k] = [heading_tilt(rotation_from_quat_wxyz(qw))[2] for qw in q]
     return rec
 
 
 def course_metrics(rec: CourseRecord, period: float = 0.5, settle_s: float = 1.0,
-                   course: tuple[CourseSegment, ...] = COURSE) -> dict:
-    """Per-segment, per-axis mean absolute tracking error, survival, tilt RMS [deg], gait frequency
-    [Hz] and clock agreement of a course record (live samples only)."""
+                   course: Course | tuple[Course, ...] = COURSE) -> dict:
+    """Per-segment, per-axis mean absolute tracking error, falls, survival, tilt RMS [deg], gait
+    frequency [Hz] and clock agreement of a course record (live samples only). One row per
+    segment over all worlds for a shared course; for per-world courses (random), one row per
+    world and segment ("world" names it). A heading segment's row also has ``heading`` (its
+    target) and ``heading_error_end_rad``: the mean |wrap(target - psi)| at its last sample."""
     from warp_humanoid.analysis.metrics import clock_agreement, touchdowns
 
     dt = float(rec.t[1] - rec.t[0])
     live = rec.alive
-    segments, start = [], 0.0
-    for s in course:
-        sel = (rec.t > start + settle_s) & (rec.t <= start + s.duration + 1e-9)
-        m = live[sel]
-        err = np.abs(rec.velocity[sel] - rec.command[sel])
-        row = {"name": s.name, "command": [s.vx, s.vy, s.yaw_rate], "start": start, "duration": s.duration}
-        for i, axis in enumerate(COMMAND_AXES):
-            row[f"mean_error_{axis}"] = float(err[..., i][m].mean()) if m.any() else None
-        segments.append(row)
-        start += s.duration
+    W = live.shape[1]
+    shared = bool(course) and isinstance(course[0], CourseSegment)
+    courses = world_courses(course, W)
+    groups = [(None, np.arange(W))] if shared else [(w, np.array([w])) for w in range(W)]
+    segments = []
+    for w, worlds in groups:
+        start = 0.0
+        for s in courses[worlds[0]]:
+            sel = (rec.t > start + settle_s) & (rec.t <= start + s.duration + 1e-9)
+            first, last = np.flatnonzero((rec.t > start) & (rec.t <= start + s.duration + 1e-9))[[0, -1]]
+            m = live[sel][:, worlds]
+            err = np.abs(rec.velocity[sel][:, worlds] - rec.command[sel][:, worlds])
+            row = {"name": s.name, "command": [s.vx, s.vy, s.yaw_rate], "start": start, "duration": s.duration}
+            if w is not None:
+                row["world"] = int(w)
+            for i, axis in enumerate(COMMAND_AXES):
+                row[f"mean_error_{axis}"] = float(err[..., i][m].mean()) if m.any() else None
+            alive_before = live[first - 1, worlds] if first > 0 else np.ones(len(worlds), bool)
+            row["falls"] = int((alive_before & ~live[last, worlds]).sum())   # worlds that ended in this segment
+            if s.heading is not None:
+                ok = live[last, worlds]
+                e = wrap_angle(s.heading - rec.heading[last, worlds][ok]) if rec.heading is not None else np.zeros(0)
+                row["heading"] = s.heading
+                row["heading_error_end_rad"] = float(np.abs(e).mean()) if e.size else None
+            segments.append(row)
+            start += s.duration
     tilt = np.degrees(rec.tilt)[live]
     ev = touchdowns(rec.contact, live)
     n_td = ev.sum(axis=(0, 1)) if ev.size else np.zeros(2)
@@ -100,8 +165,8 @@ def course_metrics(rec: CourseRecord, period: float = 0.5, settle_s: float = 1.0
     w_stance = np.stack([(phase >= 0.5), (phase < 0.5)], -1).astype(float)   # left stance [0.5, 1), right opposite
     agree = clock_agreement(rec.contact, w_stance, live)
     return {
-        "duration_s": float(sum(s.duration for s in course)), "num_worlds": int(live.shape[1]),
-        "survival": float(live[-1].mean()), "segments": segments,
+        "duration_s": course_duration(course), "num_worlds": int(W),
+        "survival": float(live[-1].mean()), "falls": int((~live[-1]).sum()), "segments": segments,
         "max_mean_error": {axis: max((r[f"mean_error_{axis}"] or 0.0) for r in segments) for axis in COMMAND_AXES},
         "tilt_rms_deg": float(np.sqrt(np.mean(tilt ** 2))) if tilt.size else None,
         "gait_frequency_hz": (n_td / live_time).tolist() if live_time > 0 else None,
@@ -122,13 +187,16 @@ def course_targets(metrics: dict) -> dict[str, bool]:
     return out
 
 
-def course_report(rec: CourseRecord, task: str, engine: str) -> dict:
+def course_report(rec: CourseRecord, task: str, engine: str, course: Course | tuple[Course, ...] = COURSE,
+                  name: str = "scripted") -> dict:
     """What a course run reports (``evaluate.py``, ``play.py``, ``--drive course``): the metrics
-    of ``rec`` with their ``targets``, the ``task`` and the ``engine`` ("warp" or "mujoco")."""
-    metrics = course_metrics(rec)
+    of ``rec`` on ``course`` with their ``targets``, the ``task``, the ``engine`` ("warp" or
+    "mujoco") and the course's ``name`` ("scripted", "combined", "random")."""
+    metrics = course_metrics(rec, course=course)
     metrics["targets"], metrics["task"], metrics["engine"] = course_targets(metrics), task, engine
+    metrics["course"] = name
     return metrics
 
 
-__all__ = ["COURSE", "COURSE_DURATION", "CourseRecord", "run_course_mujoco", "run_course_warp", "course_metrics",
-           "course_targets", "course_report"]
+__all__ = ["COURSE", "COURSE_DURATION", "COMBINED_COURSE", "CourseRecord", "run_course_mujoco", "run_course_warp",
+           "course_metrics", "course_targets", "course_report"]
