@@ -14,6 +14,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SYM6_ONNX = ROOT / "policies/sym6/policy.onnx"
 SYM6_PT = ROOT / "policies/sym6/checkpoint.pt"
 WBC6_PT = ROOT / "policies/wbc6/checkpoint.pt"
+OMNI_ONNX = ROOT / "policies/wbc_omni/policy.onnx"
 
 try:
     import torch
@@ -64,6 +65,17 @@ CASES = [
     ("evaluate", ["--task", "sym6", "--policy", str(SYM6_ONNX), "--out", "{file}/m.json"], "--out '"),
     ("evaluate", ["--task", "sym6", "--policy", str(SYM6_ONNX), "--plots", "{file}"], "--plots '"),
     ("evaluate", ["--task", "sym6", "--policy", str(SYM6_PT), "--engine", "mujoco"], "--policy '"),
+    ("evaluate", ["--task", "wbc_omni", "--policy", str(OMNI_ONNX), "--course", "zigzag"], "--course 'zigzag'"),
+    ("evaluate", ["--task", "wbc_omni", "--policy", str(OMNI_ONNX), "--draws", "4"], "--draws 4"),
+    ("evaluate", ["--task", "wbc_omni", "--policy", str(OMNI_ONNX), "--course", "combined", "--draws", "4"],
+     "--course random"),
+    ("evaluate", ["--task", "wbc_omni", "--policy", str(OMNI_ONNX), "--course", "random", "--draws", "0"], "--draws 0"),
+    ("evaluate", ["--task", "wbc_omni", "--policy", str(OMNI_ONNX), "--course", "random", "--seed", "-1"], "--seed -1"),
+    ("evaluate", ["--task", "sym6", "--policy", str(SYM6_ONNX), "--course", "combined"], "--course needs a steering"),
+    ("evaluate", ["--task", "wbc_omni", "--policy", str(OMNI_ONNX), "--course", "--schedule", "wbc_varying_c"],
+     "--schedule"),
+    ("evaluate", ["--task", "wbc_omni", "--policy", str(OMNI_ONNX), "--course", "random", "--perturb", "mass_-20"],
+     "--perturb"),
     ("compare", ["--figure", "velocity", "--out", "{tmp}/c.png", "--run", f"a=nope:{SYM6_ONNX}"], "--run a: task"),
     ("compare", ["--figure", "velocity", "--out", "{tmp}/c.png", "--run", "a=sym6:{tmp}/missing.onnx"], "missing.onnx"),
     ("compare", ["--figure", "velocity", "--out", "{tmp}/c.png", "--run", "a=sym6:{bad}"], "bad.onnx"),

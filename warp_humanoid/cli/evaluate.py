@@ -3,6 +3,8 @@
     python scripts/evaluate.py --task sym6 --policy policies/sym6/policy.onnx
     python scripts/evaluate.py --task sym6 --policy logs/sym6/<stamp>/model_99.pt --out m.json --plots figs/
     python scripts/evaluate.py --task sym6 --policy policies/sym6/policy.onnx --engine mujoco   # sim-to-sim check
+    python scripts/evaluate.py --task wbc_omni --policy policies/wbc_omni/policy.onnx --course combined --engine mujoco
+    python scripts/evaluate.py --task wbc_omni --policy policies/wbc_omni/policy.onnx --course random --draws 8
 
 Runs the policy deterministically (mean actions) for ``--duration`` simulated seconds (>= 20 s by
 default) in ``--num-envs`` worlds; metrics are computed in steady state (after 3 s), see
@@ -13,6 +15,10 @@ latency, pushes and noise off); ``--perturb`` / ``--robustness`` apply the test 
 ``--num-envs`` independent instances one after the other, double precision, same metrics).
 Both engines also record every physics substep (``physics_rate`` in the JSON: limit hits of the
 unclamped PD torque, debounced touchdowns, aerial phase, loop residual; ``analysis/physics_rate.py``).
+A steering task (a command generator) runs a course instead (``analysis/course.py``), in either
+engine: ``--course`` (or none) the scripted 30 s one, ``--course combined`` the 33 s one of combined
+commands with a heading segment, ``--course random`` ``--draws`` commands per world drawn from the
+task's ranges (seed ``--seed``; the same draws in both engines), 4 s each.
 Every input is checked before the environment is built; an existing ``--out`` file or PNGs in
 ``--plots`` are replaced only with ``--overwrite``; a refusal is one line and exit status 2.
 """
@@ -31,25 +37,44 @@ from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_roll
 
 
 
+DEFAULT_DRAWS = 8
+"""``--draws`` of ``--course random`` when not given."""
+
+COURSES = ("scripted", "combined", "random")
+"""The values of ``--course``: ``commands.COURSE``, ``commands.COMBINED_COURSE``, ``--draws``
+random commands per world (``commands.random_courses``)."""
+
+
 def _course(ap, args) -> int:
-    """--course: the steering course in the chosen engine, metrics as JSON (analysis/course.py)."""
+    """--course: a steering course in the chosen engine, metrics as JSON (analysis/course.py)."""
     from warp_humanoid.analysis.course import course_report, run_course_mujoco, run_course_warp
     from warp_humanoid.analysis.metrics import json_clean
     from warp_humanoid.cli.drive import print_course
-    from warp_humanoid.envs.commands import COURSE_DURATION, course_overrides
+    from warp_humanoid.envs.commands import (COMBINED_COURSE, COURSE, RANDOM_SEGMENT_S, course_duration,
+                                             course_overrides, random_courses)
+    from warp_humanoid.envs.registry import make_task_config
 
+    name, draws = args.course or "scripted", args.draws or DEFAULT_DRAWS
+    if name == "random":
+        course = random_courses(make_task_config(args.task).commands, args.num_envs, draws, args.seed)
+    else:
+        course = COMBINED_COURSE if name == "combined" else COURSE
     if args.engine == "mujoco":
-        if not str(args.policy).endswith(".onnx"):
-            ap.error("--engine mujoco runs exported .onnx policies")
-        rec = run_course_mujoco(args.policy, args.num_envs)
+        with Progress("[evaluate]", f"C MuJoCo {name} course of {course_duration(course):g} s x {args.num_envs} "
+                      "instances"):
+            rec = run_course_mujoco(args.policy, args.num_envs, course=course)
     else:
         from warp_humanoid.deploy.policy_io import policy_env
 
         with Progress("[evaluate]", "building the environment"):
-            env, act, _ = policy_env(args.task, args.policy, args.num_envs, COURSE_DURATION, args.device,
-                                     overrides=course_overrides())
-        rec = run_course_warp(env, act)
-    metrics = course_report(rec, args.task, args.engine)
+            env, act, _ = policy_env(args.task, args.policy, args.num_envs, course_duration(course), args.device,
+                                     overrides=course_overrides(course))
+        with Progress("[evaluate]", f"Warp {name} course of {course_duration(course):g} s x {args.num_envs} worlds"):
+            rec = run_course_warp(env, act, course)
+    metrics = course_report(rec, args.task, args.engine, course, name)
+    metrics["policy"] = str(args.policy)
+    if name == "random":
+        metrics["random"] = {"draws": draws, "seed": args.seed, "segment_s": RANDOM_SEGMENT_S}
     print_course(metrics)
     text = json.dumps(json_clean(metrics), indent=2, allow_nan=False)
     if args.out:
@@ -58,12 +83,40 @@ def _course(ap, args) -> int:
     return 0
 
 
+def check_course_arguments(args) -> None:
+    """``--course`` / ``--draws``: a known course, of a task with a command generator, alone
+    (UserError otherwise)."""
+    from warp_humanoid.cli.errors import UserError
+    from warp_humanoid.cli.validate import check_at_least
+    from warp_humanoid.envs.registry import make_task_config
+
+    if args.draws is not None and args.course != "random":
+        raise UserError(f"--draws {args.draws} counts the commands of --course random; pass --course random or "
+                        "drop --draws")
+    if args.course is None:
+        return
+    if args.course not in COURSES:
+        raise UserError(f"--course {args.course!r} is not a course; it is one of {', '.join(COURSES)}")
+    if make_task_config(args.task).commands is None:
+        raise UserError(f"--course needs a steering task (a command generator: wbc_omni, legs_omni); task "
+                        f"{args.task!r} follows its command schedule")
+    for flag, given in (("--schedule", args.schedule is not None), ("--perturb", args.perturb is not None),
+                        ("--robustness", args.robustness), ("--plots", args.plots is not None)):
+        if given:
+            raise UserError(f"--course runs a steering course and writes its metrics; {flag} is for the gait "
+                            "evaluation, drop one of them")
+    check_at_least(args.draws, "--draws", 1)
+    if args.course == "random":
+        check_at_least(args.seed, "--seed", 0)
+
+
 def validate(args) -> None:
     """Every input, before any environment is built or rollout runs (UserError otherwise)."""
     from warp_humanoid.cli.validate import check_at_least, check_output_dir, check_output_file, check_policy
 
     check_rollout_arguments(args, warp_device=args.engine == "warp")
     check_at_least(args.steady_after, "--steady-after", 0)
+    check_course_arguments(args)
     check_policy(args.policy, args.task, "--policy", onnx_only=args.engine == "mujoco")
     check_output_file(args.out, "--out", args.overwrite)
     check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
@@ -74,8 +127,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_rollout_arguments(ap, "--policy", "model_*.pt checkpoint or exported .onnx", num_envs=16, duration=20.0)
     ap.add_argument("--steady-after", type=float, default=3.0, help="start of the steady-state window [s]")
-    ap.add_argument("--course", action="store_true", help="run the scripted 30 s steering course (envs/commands.py; "
-                    "the default of tasks with a command generator): tracking error per axis and segment")
+    ap.add_argument("--course", nargs="?", const="scripted", metavar="{scripted,combined,random}",
+                    help="run a steering course (envs/commands.py; the scripted 30 s one, the default of tasks with "
+                    "a command generator; combined: 33 s of combined commands with a heading segment; random: "
+                    "--draws commands per world from the task's ranges, 4 s each, seeded by --seed): tracking "
+                    "error per axis and segment, falls")
+    ap.add_argument("--draws", type=int, help=f"--course random: commands per world (default {DEFAULT_DRAWS})")
     ap.add_argument("--engine", choices=("warp", "mujoco"), default="warp",
                     help="simulator: the batched Warp env, or C MuJoCo (sim-to-sim, .onnx policies only)")
     ap.add_argument("--out", help="metrics JSON (default: print it)")
@@ -84,7 +141,8 @@ def main(argv=None) -> int:
                     "(analysis/robustness.py: friction_0.3, mass_-20, latency_30ms, push_lateral_0.8, ...) and write "
                     "its robustness row")
     ap.add_argument("--robustness", action="store_true", help="run every test perturbation (a table)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the perturbations' draws (pushes, noise)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the perturbations' draws (pushes, noise) and of "
+                    "--course random's commands")
     args = parse_rollout_command_line(ap, argv)
     validate(args)
 

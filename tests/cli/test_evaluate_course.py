@@ -1,0 +1,44 @@
+"""``evaluate --course combined|random`` end to end in C MuJoCo, in this process: the committed
+``wbc_omni`` policy, 1 world (the combined course's 33 s, one random draw of 4 s)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from warp_humanoid.envs.commands import COMBINED_COURSE, random_course_commands
+from warp_humanoid.envs.registry import make_task_config
+
+ROOT = Path(__file__).resolve().parents[2]
+WBC_OMNI = ROOT / "policies/wbc_omni/policy.onnx"
+
+
+def test_the_combined_course_in_c_mujoco_writes_its_json(script, tmp_path, capsys):
+    out = tmp_path / "combined.json"
+    assert script("evaluate").main(["--task", "wbc_omni", "--policy", str(WBC_OMNI), "--course", "combined",
+                                    "--engine", "mujoco", "--num-envs", "1", "--out", str(out)]) == 0
+    m = json.loads(out.read_text())
+    assert (m["course"], m["engine"], m["task"], m["num_worlds"], m["duration_s"]) == \
+        ("combined", "mujoco", "wbc_omni", 1, 33.0)
+    assert [r["name"] for r in m["segments"]] == [s.name for s in COMBINED_COURSE]
+    assert m["survival"] == 1.0 and m["falls"] == 0                  # the committed policy walks it
+    heading = [r for r in m["segments"] if "heading" in r]
+    assert len(heading) == 1 and heading[0]["heading_error_end_rad"] < 0.5
+    assert set(m["targets"]) >= {"survival", "vx", "vy", "yaw_rate", "tilt", "clock_agreement", "all"}
+    assert "heading left 90 deg" in capsys.readouterr().out
+
+
+def test_random_draws_in_c_mujoco_report_each_draw_and_the_worst(script, tmp_path):
+    out = tmp_path / "random.json"
+    assert script("evaluate").main(["--task", "wbc_omni", "--policy", str(WBC_OMNI), "--course", "random",
+                                    "--draws", "1", "--seed", "3", "--engine", "mujoco", "--num-envs", "1",
+                                    "--out", str(out)]) == 0
+    m = json.loads(out.read_text())
+    assert m["course"] == "random" and m["random"] == {"draws": 1, "seed": 3, "segment_s": 4.0}
+    (row,) = m["segments"]
+    want = random_course_commands(make_task_config("wbc_omni").commands, 1, 1, seed=3)[0, 0]
+    np.testing.assert_array_equal(row["command"], want)
+    assert row["world"] == 0 and row["name"] == "w0 draw 0"
+    assert m["max_mean_error"] == {a: row[f"mean_error_{a}"] for a in ("vx", "vy", "yaw_rate")}
