@@ -48,3 +48,32 @@ def test_key_codes_through_a_pty():
 
 def test_parse_keys_splits_escapes_and_characters():
     assert parse_keys("a\x1b[Bs ") == ["a", "down", "s", " "]
+
+
+def test_heading_mode_holds_the_current_heading_and_left_right_turn_the_target():
+    import math
+
+    from warp_humanoid.cli.drive import HEADING_KEY, HEADING_STEP
+
+    cfg = CommandConfig()
+    k = KeyboardCommand.for_config(cfg)
+    k.press("w")
+    k.press("a")                                        # a yaw rate, until heading mode
+    np.testing.assert_allclose(k.target(0.0), [0.1, 0.0, 0.1])
+    assert k.press(HEADING_KEY, psi=3.0)
+    assert k.heading == pytest.approx(3.0)
+    np.testing.assert_allclose(k.target(3.0), [0.1, 0.0, 0.0])    # on target: no turn
+    for _ in range(2):
+        k.press("left", psi=3.0)                        # +30 deg: wraps past +pi
+    assert k.heading == pytest.approx(3.0 + 2 * HEADING_STEP - 2 * math.pi)
+    assert k.command[2] == pytest.approx(0.1)           # the yaw-rate key state is untouched
+    want = np.clip(cfg.heading_gain * (np.remainder(k.heading - 2.0 + math.pi, 2 * math.pi) - math.pi), -1.0, 1.0)
+    np.testing.assert_allclose(k.target(2.0), [0.1, 0.0, want])
+    assert k.target(0.5)[2] == pytest.approx(1.0)       # wrap(-2.76 - 0.5) = +3.02 rad: clamped to the range
+    k.press(HEADING_KEY)
+    assert k.heading is None
+    np.testing.assert_allclose(k.target(1.0), [0.1, 0.0, 0.1])
+    k.press(HEADING_KEY, psi=0.5)
+    k.press(" ")                                        # stand leaves heading mode too
+    assert k.heading is None
+    np.testing.assert_array_equal(k.target(0.0), 0.0)

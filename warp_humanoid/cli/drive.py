@@ -4,6 +4,10 @@ Keys (arrow keys or WASD): up / w +v_x, down / s -v_x, left / a +yaw rate (turn 
 right / d -yaw rate, q / e side-step left / right (+-v_y), space: stand (all zero). Each press
 changes its axis by one step (0.1 m/s, 0.1 m/s, 0.1 rad/s), clamped to the task's command
 ranges (``envs/commands.CommandConfig``), so the command stays one the policy was trained on.
+h switches heading mode on (target heading = the current one) and off: in it left / a and
+right / d turn the target heading by +-15 deg instead, and the yaw-rate command follows it every
+control step as the generator's heading mode does (``commands.heading_yaw_rate``: the task's
+heading gain, clamped to the yaw-rate range); space also leaves it.
 
 Without a display the keys come from the terminal (:class:`TerminalKeys`: stdlib ``termios``,
 non-canonical, non-blocking); with one, from ``mujoco.viewer``'s key callback (GLFW key codes,
@@ -12,6 +16,7 @@ non-canonical, non-blocking); with one, from ``mujoco.viewer``'s key callback (G
 
 from __future__ import annotations
 
+import math
 import os
 import select
 import sys
@@ -29,41 +34,70 @@ KEYS: dict[str, tuple[int, float]] = {
 }
 """Key name -> (command axis, direction)."""
 STOP = " "
+HEADING_KEY = "h"
+"""Switches heading mode on and off."""
+HEADING_STEP = math.radians(15.0)
+"""Change of the target heading per left / right press in heading mode [rad] (left: counter-clockwise)."""
 
 ESCAPES = {"\x1b[A": "up", "\x1b[B": "down", "\x1b[C": "right", "\x1b[D": "left"}
 """ANSI escape sequences of the arrow keys."""
 GLFW_KEYS = {265: "up", 264: "down", 263: "left", 262: "right", 87: "w", 83: "s", 65: "a", 68: "d", 81: "q",
-             69: "e", 32: STOP}
+             69: "e", 32: STOP, 72: HEADING_KEY}
 """GLFW key codes (what ``mujoco.viewer``'s key callback receives) -> key names."""
 
 
 @dataclass
 class KeyboardCommand:
-    """The command a person steers: ``press(key)`` changes it, ``command`` is (v_x, v_y, yaw rate)."""
+    """The command a person steers: ``press(key, psi)`` changes it; ``command`` is (v_x, v_y, yaw
+    rate) and ``heading`` the target heading [rad] in heading mode (None: off); :meth:`target`
+    is what to send for a robot of heading psi."""
 
     lo: tuple[float, float, float]
     hi: tuple[float, float, float]
     command: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    heading_gain: float = 0.5
+    heading: float | None = None
 
     @classmethod
     def for_config(cls, commands) -> "KeyboardCommand":
-        """Limits from a ``CommandConfig``."""
+        """Limits and heading gain from a ``CommandConfig``."""
         return cls((commands.vx_range[0], commands.vy_range[0], commands.yaw_rate_range[0]),
-                   (commands.vx_range[1], commands.vy_range[1], commands.yaw_rate_range[1]))
+                   (commands.vx_range[1], commands.vy_range[1], commands.yaw_rate_range[1]),
+                   heading_gain=commands.heading_gain)
 
-    def press(self, key: str) -> bool:
-        """Apply one key (a name of :data:`KEYS`, or a space); False if it is not a driving key."""
+    def press(self, key: str, psi: float = 0.0) -> bool:
+        """Apply one key (a name of :data:`KEYS`, a space or :data:`HEADING_KEY`) for a robot of
+        heading ``psi`` [rad]; False if it is not a driving key."""
+        from warp_humanoid.envs.commands import wrap_angle
+
         key = key.lower() if len(key) == 1 else key
         if key == STOP:
-            self.command = np.zeros(3)
+            self.command, self.heading = np.zeros(3), None
+            return True
+        if key == HEADING_KEY:
+            self.heading = None if self.heading is not None else wrap_angle(float(psi))
             return True
         if key not in KEYS:
             return False
         axis, sign = KEYS[key]
+        if axis == 2 and self.heading is not None:
+            self.heading = wrap_angle(self.heading + sign * HEADING_STEP)
+            return True
         c = self.command.copy()
         c[axis] = float(np.clip(round(c[axis] + sign * STEP[axis], 6), self.lo[axis], self.hi[axis]))
         self.command = c
         return True
+
+    def target(self, psi: float) -> np.ndarray:
+        """(v_x, v_y, yaw rate) to send to a robot of heading ``psi`` [rad]: ``command``, its yaw
+        rate in heading mode from the heading law (gain, clamp to the yaw-rate range)."""
+        from warp_humanoid.envs.commands import heading_yaw_rate
+
+        if self.heading is None:
+            return self.command.copy()
+        limit = max(abs(self.lo[2]), abs(self.hi[2]))
+        return np.array([self.command[0], self.command[1],
+                         heading_yaw_rate(self.heading, psi, self.heading_gain, limit)])
 
 
 def parse_keys(data: str) -> list[str]:
@@ -146,10 +180,10 @@ def drive_keyboard(policy: str, duration_s: float = 600.0, video: str | None = N
     try:
         t_next = time.perf_counter()
         while ep.time < duration_s and (viewer is None or viewer.is_running()):
-            if any(drive.press(k) for k in keys()):
+            if any(drive.press(k, ep.tilt()[2]) for k in keys()):
                 print(f"[drive] command v_x {drive.command[0]:+.1f} m/s  v_y {drive.command[1]:+.1f} m/s  "
                       f"yaw rate {drive.command[2]:+.1f} rad/s")
-            ep.step(drive.command)
+            ep.step(drive.target(ep.tilt()[2]))
             frames.append(ep.d.qpos.copy())
             if ep.termination() is not None:
                 print(f"[drive] {ep.termination()} at t = {ep.time:.2f} s: reset")
@@ -193,5 +227,5 @@ def print_course(metrics: dict) -> None:
         print(f"[course] {r['name']:<16} {errs}")
 
 
-__all__ = ["STEP", "KEYS", "GLFW_KEYS", "KeyboardCommand", "parse_keys", "TerminalKeys", "has_display",
+__all__ = ["STEP", "KEYS", "HEADING_KEY", "HEADING_STEP", "GLFW_KEYS", "KeyboardCommand", "parse_keys", "TerminalKeys", "has_display",
            "drive_keyboard", "drive_course", "print_course"]
