@@ -7,6 +7,8 @@ the table that :data:`TABLES` builds under that name. The tables read only commi
   ``scripts/evaluate.py``; ``policies/wbc_varying/metrics_<schedule>.json`` and
   ``metrics_mujoco_<schedule>.json`` for the single policy; their ``physics_rate`` sections (every
   1 ms substep, ``analysis/physics_rate.py``) feed the motor-limit and contact table;
+- ``policies/<task>/course_<engine>.json``, ``course_combined_<engine>.json`` and
+  ``course_random_<engine>.json`` of the steering policies (``evaluate.py --course``);
 - ``warp_humanoid/robot/motors.py``: the assumed torque-speed envelopes (``ASSUMED_ENVELOPES``);
 - ``docs/data/*.json``: the paper's and our Table 4, the from-scratch runs of Fig. 11, Fig. 15b and
   the 10 M-step ``wbc_varying`` runs (evaluation summaries and sub-sampled training curves), and the
@@ -546,24 +548,29 @@ def table_robust_scratch(d: _Data) -> str:
 
 
 STEERING_POLICIES = ("wbc_omni", "legs_omni")
-COURSE_ENGINES = (("MuJoCo-Warp", "course_warp.json"), ("C MuJoCo", "course_mujoco.json"))
+ENGINES = (("MuJoCo-Warp", "warp"), ("C MuJoCo", "mujoco"))
+COURSE_ENGINES = tuple((engine, f"course_{key}.json") for engine, key in ENGINES)
+"""The scripted course's files; the combined and random courses' are ``course_<course>_<engine>.json``."""
+COURSE_HEAD = ["policy", "engine, worlds", "survival (100 %)",
+               "worst segment error v_x / v_y [m/s] / yaw rate [rad/s] (0.15 / 0.15 / 0.2)",
+               "tilt RMS [deg] (< 2.5)", "feet L / R [Hz]", "clock L / R (>= 85 %)", "every target"]
+
+
+def _course_row(d: _Data, policy: str, engine: str, rel: str) -> list[str]:
+    """One course file's row of :data:`COURSE_HEAD`."""
+    e = d.get(rel, "max_mean_error")
+    return [f"`{policy}`", f"{engine}, {d.get(rel, 'num_worlds')}", _pct(d.get(rel, "survival")),
+            " / ".join(_f(e[k], 3) for k in ("vx", "vy", "yaw_rate")), _f(d.get(rel, "tilt_rms_deg"), 2),
+            _pair(d.get(rel, "gait_frequency_hz"), lambda x: _f(x, 2)),
+            _pair(d.get(rel, "clock_agreement"), _pct), _yes(d.get(rel, "targets.all"))]
 
 
 def table_course(d: _Data) -> str:
     """The steering course (``evaluate.py`` on a steering task) per policy and engine: survival,
     the worst per-segment mean error per axis, tilt, gait frequency, clock agreement, targets."""
-    rows = []
-    for policy in STEERING_POLICIES:
-        for engine, name in COURSE_ENGINES:
-            rel = f"policies/{policy}/{name}"
-            e = d.get(rel, "max_mean_error")
-            rows.append([f"`{policy}`", f"{engine}, {d.get(rel, 'num_worlds')}", _pct(d.get(rel, "survival")),
-                         " / ".join(_f(e[k], 3) for k in ("vx", "vy", "yaw_rate")), _f(d.get(rel, "tilt_rms_deg"), 2),
-                         _pair(d.get(rel, "gait_frequency_hz"), lambda x: _f(x, 2)),
-                         _pair(d.get(rel, "clock_agreement"), _pct), _yes(d.get(rel, "targets.all"))])
-    return _table(["policy", "engine, worlds", "survival (100 %)",
-                   "worst segment error v_x / v_y [m/s] / yaw rate [rad/s] (0.15 / 0.15 / 0.2)",
-                   "tilt RMS [deg] (< 2.5)", "feet L / R [Hz]", "clock L / R (>= 85 %)", "every target"], rows)
+    rows = [_course_row(d, policy, engine, f"policies/{policy}/{name}")
+            for policy in STEERING_POLICIES for engine, name in COURSE_ENGINES]
+    return _table(COURSE_HEAD, rows)
 
 
 def table_course_segments(d: _Data) -> str:
@@ -578,6 +585,70 @@ def table_course_segments(d: _Data) -> str:
         rows.append(cells)
     return _table(["segment", "command v_x / v_y [m/s] / yaw rate [rad/s]", "s"]
                   + [f"`{p}`: mean error v_x / v_y / yaw rate" for p in STEERING_POLICIES], rows)
+
+
+def table_course_combined(d: _Data) -> str:
+    """The combined course (``evaluate.py --course combined``) per policy and engine, as :func:`table_course`."""
+    rows = [_course_row(d, policy, engine, f"policies/{policy}/course_combined_{key}.json")
+            for policy in STEERING_POLICIES for engine, key in ENGINES]
+    return _table(COURSE_HEAD, rows)
+
+
+def table_course_combined_segments(d: _Data) -> str:
+    """Per combined-course segment, each policy's mean error per axis and falls in both engines;
+    the heading segment's command shows its target and its end heading error."""
+    files = {(p, k): d.get(f"policies/{p}/course_combined_{k}.json", "segments")
+             for p in STEERING_POLICIES for _, k in ENGINES}
+    rows = []
+    for i, seg in enumerate(files[(STEERING_POLICIES[0], ENGINES[0][1])]):
+        if "heading" in seg:
+            command = f"{_f(seg['command'][0], 1)} / {_f(seg['command'][1], 1)} / heading {_f(seg['heading'], 2)} rad"
+        else:
+            command = " / ".join(_f(c, 1) for c in seg["command"])
+        cells = [seg["name"], command, _f(seg["duration"], 0)]
+        for p in STEERING_POLICIES:
+            for _, k in ENGINES:
+                s = files[(p, k)][i]
+                cell = " / ".join(_f(s[f"mean_error_{a}"], 3) for a in ("vx", "vy", "yaw_rate"))
+                if "heading" in s:
+                    cell += f"; end {_f(s['heading_error_end_rad'], 2)} rad"
+                if s["falls"]:
+                    cell += f"; {s['falls']} fell"
+                cells.append(cell)
+        rows.append(cells)
+    return _table(["segment", "command v_x / v_y [m/s] / yaw rate [rad/s]", "s"]
+                  + [f"`{p}` {engine}" for p in STEERING_POLICIES for engine, _ in ENGINES], rows)
+
+
+def _median(xs: list[float]) -> float | None:
+    xs = sorted(xs)
+    n = len(xs)
+    return None if n == 0 else (xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2]))
+
+
+def table_course_random(d: _Data) -> str:
+    """The random commands (``evaluate.py --course random``) per policy and engine: worlds x draws,
+    falls, the median and worst per-draw mean error per axis (draws measured: the world alive
+    after the draw's first second) and the draws within the course targets."""
+    rows = []
+    for policy in STEERING_POLICIES:
+        for engine, key in ENGINES:
+            rel = f"policies/{policy}/course_random_{key}.json"
+            segs, e = d.get(rel, "segments"), d.get(rel, "max_mean_error")
+            measured = [s for s in segs if s["mean_error_vx"] is not None]
+            within = sum(s["mean_error_vx"] <= 0.15 and s["mean_error_vy"] <= 0.15 and s["mean_error_yaw_rate"] <= 0.2
+                         for s in measured)
+            rows.append([f"`{policy}`", engine,
+                         f"{d.get(rel, 'num_worlds')} x {d.get(rel, 'random.draws')} x {_f(d.get(rel, 'random.segment_s'), 0)} s",
+                         _pct(d.get(rel, "survival")), str(d.get(rel, "falls")),
+                         " / ".join(_f(_median([s[f"mean_error_{k}"] for s in measured]), 3)
+                                    for k in ("vx", "vy", "yaw_rate")),
+                         " / ".join(_f(e[k], 3) for k in ("vx", "vy", "yaw_rate")),
+                         f"{within} of {len(segs)}", _f(d.get(rel, "tilt_rms_deg"), 2),
+                         _pair(d.get(rel, "clock_agreement"), _pct)])
+    return _table(["policy", "engine", "worlds x draws x hold", "survival", "falls",
+                   "median draw error v_x / v_y [m/s] / yaw rate [rad/s]", "worst draw error", "draws within 0.15 / 0.15 / 0.2",
+                   "tilt RMS [deg]", "clock L / R"], rows)
 
 
 def table_omni_schedules(d: _Data) -> str:
@@ -606,6 +677,9 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "robust_scratch": table_robust_scratch,
     "course": table_course,
     "course_segments": table_course_segments,
+    "course_combined": table_course_combined,
+    "course_combined_segments": table_course_combined_segments,
+    "course_random": table_course_random,
     "omni_schedules": table_omni_schedules,
 }
 
