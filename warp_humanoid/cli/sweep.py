@@ -222,7 +222,7 @@ class Sweep:
     # -- rows that are not trained here
     def add_baselines(self) -> None:
         for task, path in self.desc["baselines"]:
-            name = f"baseline_{task}_{Path(path).stem}"
+            name = f"baseline_{Path(path).parent.name}_{Path(path).stem}"
             self._add_existing(name, task, Path(path), "baseline")
 
     def add_committed(self) -> None:

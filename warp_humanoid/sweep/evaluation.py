@@ -2,7 +2,7 @@
 
 The evaluation of a task follows from its targets (``analysis/targets.py``) and its config: a
 schedule evaluation per command schedule it is judged on (each of ``wbc_varying``'s a-d), the
-steering course for a task with a command generator, and one robustness row per test perturbation
+scripted, combined and random steering courses for a task with a command generator, and one robustness row per test perturbation
 of ``analysis/robustness.py`` on the schedules its robustness targets name. Schedule and course
 evaluations run at every physics step of ``physics_dts`` (default: the 1 ms evaluation step and
 the run's training step, so a gap between them shows); robustness rows at the first one. Each job
@@ -22,6 +22,8 @@ from typing import Callable, Optional
 
 EVAL_STEP = 0.001
 """[s] The physics step every policy is judged at (the model's, Sect. 3.1)."""
+COURSES = ("scripted", "combined", "random")
+"""Steering courses a task with course targets is evaluated on (``evaluate --course``)."""
 TRAINING_STEP = "training"
 """``--eval-dts`` entry that stands for the run's own training step."""
 
@@ -37,6 +39,7 @@ class EvalJob:
     argv: tuple[str, ...]
     schedule: Optional[str] = None
     perturbation: Optional[str] = None
+    course: Optional[str] = None
 
 
 def dt_label(dt: float) -> str:
@@ -87,7 +90,8 @@ def eval_jobs(task: str, policy: Path, out_dir: Path, physics_dts: tuple[float, 
                 extra = () if sched == task else ("--schedule", sched)
                 job(f"gait_{sched}_{dt_label(dt)}", "gait", dt, extra, schedule=sched)
         if targets.course is not None:
-            job(f"course_{dt_label(dt)}", "course", dt, ("--course",))
+            for course in COURSES:
+                job(f"course_{course}_{dt_label(dt)}", "course", dt, ("--course", course), course=course)
     if targets.robustness is not None:
         dt = physics_dts[0]
         for sched in targets.robustness.schedules or (task,):

@@ -2,7 +2,7 @@
 
 A row's targets are its evaluations' checks (``analysis/targets.py``) gathered by kind and physics
 step, e.g. ``segments@1ms`` (every segment of every schedule), ``limit_hits@2.5ms``,
-``course_vy@1ms``, ``robust_survival@1ms`` (every perturbation): a gathered target is met when
+``course_combined_vy@1ms``, ``robust_survival@1ms`` (every perturbation): a gathered target is met when
 each of its checks is, and shows its worst check (the largest ``Check.ratio``). An evaluation
 that did not run counts as missed.
 
@@ -35,7 +35,7 @@ def gathered_checks(task: str, jobs: list[EvalJob]) -> dict[str, Check]:
                 groups.setdefault(f"{'segments' if k.startswith('segment') else k}@{at}", []).append(c)
         elif job.kind == "course":
             for k, c in course_checks(result, targets.course).items():
-                groups.setdefault(f"course_{k}@{at}", []).append(c)
+                groups.setdefault(f"course_{job.course}_{k}@{at}", []).append(c)
         elif job.kind == "robustness":
             row = (result.get("rows") or {}).get(job.perturbation, {})
             for k, c in robustness_checks(row, targets.robustness).items():
