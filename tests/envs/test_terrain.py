@@ -1,0 +1,122 @@
+"""Terrain generator, height query and the heightfield model (NumPy and C MuJoCo; no Warp)."""
+
+from __future__ import annotations
+
+import hashlib
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from warp_humanoid.envs.terrain import (TERRAINS, TEST_TERRAINS, FlatPatch, RoughPatch, SlopePatch, StairsPatch,
+                                        TerrainConfig, curriculum_levels, generate_heights, initial_levels,
+                                        terrain_height, terrain_preset, world_columns)
+from warp_humanoid.envs.terrain_model import task_model, terrain_xml
+from warp_humanoid.robot.mjcf import asset_path, load_model, model_xml
+
+# sha256 of robot.mjcf.model_xml(variant) at the terrain branch point (commit 5b0f173): the flat
+# tasks' model must stay byte-identical.
+FLAT_XML_SHA256 = {"legs": "6629ef91d8a83717acd9d6ed85bbb0bd0c9030384ee0101f7f64a2c5415b9883",
+                   "wbc": "60233dee604a4074c2a6b751062bea5f5b0d03d0982c63d231cad23a186fb602"}
+
+SMALL = TerrainConfig(patches=(FlatPatch(), SlopePatch(angle_deg=(0.0, 10.0)), StairsPatch(step_height=(0.02, 0.06)),
+                               RoughPatch(amplitude=(0.01, 0.03))),
+                      num_rows=3, patch_length=4.0, patch_width=2.0, border=1.0, run_out=1.0, resolution=0.05)
+
+
+@pytest.mark.parametrize("variant", ["legs", "wbc"])
+def test_flat_model_is_byte_identical_to_the_branch_point(variant):
+    xml = model_xml(variant)
+    assert hashlib.sha256(xml.encode()).hexdigest() == FLAT_XML_SHA256[variant]
+    assert asset_path(variant).read_text() == xml
+    m = task_model(variant, None)
+    assert m.nhfield == 0 and m.nq == load_model(variant).nq
+
+
+def test_generation_is_deterministic_and_seeded():
+    a, b = generate_heights(SMALL), generate_heights(SMALL)
+    assert a.shape == SMALL.shape == (int(round(8 / 0.05)) + 1, int(round(20 / 0.05)) + 1)
+    assert np.array_equal(a, b)
+    c = generate_heights(TerrainConfig(**{**SMALL.to_dict(), "seed": 1}))
+    rough_cols = slice(int(round((2 + 12) / 0.05)) + 1, int(round((2 + 16) / 0.05)))
+    assert not np.array_equal(a[:, rough_cols], c[:, rough_cols])
+    assert np.array_equal(a[:, :rough_cols.start - 1], c[:, :rough_cols.start - 1])
+
+
+def test_patch_profiles_match_their_formulas():
+    """Independent reference: the height formula of each patch type at the patch centres and edges."""
+    h = generate_heights(SMALL)
+    q = lambda x, y: float(terrain_height(SMALL, h, x, y))
+    for row in range(3):
+        level_angle = math.radians(5.0 * row)
+        cx, cy = SMALL.patch_centre(row, 1)
+        run = 2.0 - 0.5
+        assert q(cx, cy) == pytest.approx(-math.tan(level_angle) * run, abs=1e-9)        # valley floor
+        assert q(cx + 1.0, cy) == pytest.approx(-math.tan(level_angle) * 1.0, abs=1e-9)  # 1 m from the edge
+        assert q(cx + 2.0, cy) == pytest.approx(0.0, abs=1e-9)                             # the edge
+        sx, sy = SMALL.patch_centre(row, 2)
+        step = 0.02 + 0.02 * row
+        assert q(sx, sy) == pytest.approx(-5 * step, abs=1e-9)        # floor(1.5 / 0.3) = 5 steps down
+        assert q(sx + 2.0 - 0.32, sy) == pytest.approx(-step, abs=1e-9)   # first tread
+        assert q(sx + 2.0 - 0.1, sy) == pytest.approx(0.0, abs=1e-9)
+        rx, ry = SMALL.patch_centre(row, 3)
+        assert q(rx, ry) == 0.0 and q(rx + 0.4, ry + 0.4) == 0.0    # the flat platform
+        amp = 0.01 + 0.01 * row
+        patch = h[int(round((1 + 2 * row) / 0.05)):int(round((1 + 2 * row + 2) / 0.05)),
+                  int(round((2 + 12) / 0.05)) + 1:int(round((2 + 16) / 0.05))]
+        assert np.abs(patch).max() <= amp + 1e-12 and np.abs(patch).max() > 0.5 * amp
+    assert np.all(h[:, :int(round(2 / 0.05)) + 1] == 0.0)          # border + run-out are flat
+    assert np.all(h[:int(round(1 / 0.05))] == 0.0)
+
+
+@pytest.mark.parametrize("name", ["rough_3cm", "steps_down_6cm"])
+def test_height_query_matches_c_mujoco_ray_on_the_heightfield(name):
+    """Independent reference: C MuJoCo's ray cast onto the compiled heightfield geom."""
+    cfg = terrain_preset(name)
+    m = task_model("legs", cfg)
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    h = generate_heights(cfg)
+    pts = np.random.default_rng(0).uniform([-30, -3.5], [30, 3.5], size=(100, 2))
+    geomid = np.zeros(1, np.int32)
+    floor = m.geom("floor").id
+    for x, y in pts:
+        dist = mujoco.mj_ray(m, d, np.array([x, y, 10.0]), np.array([0.0, 0.0, -1.0]), None, 1, -1, geomid)
+        assert geomid[0] == floor
+        assert 10.0 - dist == pytest.approx(float(terrain_height(cfg, h, x, y)), abs=2e-6)
+
+
+def test_terrain_xml_is_readable_and_compiles():
+    xml = terrain_xml("wbc", TERRAINS["steps_up_6cm"])
+    assert "elevation" not in xml and len(xml) < 2 * len(asset_path("wbc").read_text())
+    assert '<hfield name="terrain" nrow="161" ncol="1481"' in xml
+    m = mujoco.MjModel.from_xml_string(xml)
+    assert m.nhfield == 1 and m.geom_type[m.geom("floor").id] == mujoco.mjtGeom.mjGEOM_HFIELD
+
+
+def test_presets_and_bad_input():
+    assert set(TEST_TERRAINS) <= set(TERRAINS)
+    for name in TEST_TERRAINS:
+        assert TERRAINS[name].num_rows == 1 and len(TERRAINS[name].patches) == 1
+    with pytest.raises(ValueError, match="unknown terrain 'moon'; known: slope_up_10deg"):
+        terrain_preset("moon")
+    with pytest.raises(ValueError, match="not a multiple of resolution"):
+        TerrainConfig(patch_length=4.03)
+    with pytest.raises(ValueError, match="angle_deg must lie in"):
+        SlopePatch(angle_deg=(0.0, 60.0))
+    with pytest.raises(ValueError, match="max_init_level"):
+        TerrainConfig(num_rows=2, max_init_level=2)
+    assert TerrainConfig.of(SMALL.to_dict()) == SMALL
+    assert TerrainConfig.of("rough_3cm") is TERRAINS["rough_3cm"]
+
+
+def test_worlds_on_patches_and_curriculum_rule():
+    cfg = TERRAINS["training"]
+    assert initial_levels(cfg, 7).tolist() == [0, 1, 2, 0, 1, 2, 0]
+    cols = world_columns(cfg, 12)
+    assert cols.tolist() == [0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5]
+    new = curriculum_levels([0, 5, 9, 3, 3, 0], distance=[5.0, 5.0, 5.0, 1.0, 3.0, 0.0],
+                            commanded_distance=[8.0, 8.0, 8.0, 8.0, 4.0, 0.0],
+                            fell=[False, True, False, False, False, True], num_rows=10, patch_length=8.0)
+    assert new.tolist() == [1, 4, 9, 2, 3, 0]

@@ -1,0 +1,384 @@
+"""Terrain: typed configs of a grid of patches, its heightfield (NumPy) and the height query.
+
+Beyond the paper (its Sect. 6 names slopes and stairs as the next environment). The terrain is
+one MuJoCo heightfield laid out as a grid of square-or-rectangular patches: **rows** (along world
+y) are difficulty levels, rising from row 0; **columns** (along world x, the walking direction)
+are patch types (:class:`FlatPatch`, :class:`SlopePatch`, :class:`StairsPatch`,
+:class:`RoughPatch`), one per entry of ``TerrainConfig.patches``. A flat border of
+``TerrainConfig.border`` surrounds the grid, and the grid is centred on the world origin.
+
+Every patch has a flat square platform of side ``platform`` at its centre, where a world
+spawns. Slopes and stairs vary along x only, symmetric about the patch centre and at height 0 on
+the patch's x edges (so neighbouring patches meet without a cliff): "up" patches are valleys
+(walking away from the centre, forwards or backwards, climbs), "down" patches are ridges. Along y
+a patch does not change, so neighbouring levels of one column meet with a step between them.
+
+Heights are sampled every ``resolution`` metres; between samples the surface is MuJoCo's
+triangulation of the heightfield (each cell split along its diagonal from sample (r, c) to
+(r + 1, c + 1)), which :func:`terrain_height` evaluates exactly, as the collision and
+``mj_ray`` see it. World frame: z up, heights in metres.
+
+Light: NumPy only (no Warp, no MuJoCo).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Optional, Union
+
+import numpy as np
+
+Range = tuple[float, float]
+
+
+def _check_range(owner: str, name: str, r, lo: float, hi: float) -> Range:
+    try:
+        a, b = (float(x) for x in r)
+    except (TypeError, ValueError):
+        raise ValueError(f"{owner}.{name} must be a (level 0, last level) pair, got {r!r}") from None
+    if not (math.isfinite(a) and math.isfinite(b) and lo <= a <= hi and lo <= b <= hi):
+        raise ValueError(f"{owner}.{name} must lie in [{lo}, {hi}], got {r!r}")
+    return (a, b)
+
+
+def level_value(r: Range, level: int, num_rows: int) -> float:
+    """The parameter of ``level`` (0 .. num_rows - 1), linear from r[0] at row 0 to r[1] at the
+    last row; a one-row grid takes r[1]."""
+    if num_rows == 1:
+        return r[1]
+    return r[0] + (r[1] - r[0]) * level / (num_rows - 1)
+
+
+@dataclass(frozen=True)
+class FlatPatch:
+    """A flat patch at height 0."""
+
+    kind: str = "flat"
+
+    def __post_init__(self) -> None:
+        _check_kind(self, "flat")
+
+
+@dataclass(frozen=True)
+class SlopePatch:
+    """A slope along x: ``up`` a valley (centre platform low, |x| away from it climbs), else a ridge."""
+
+    angle_deg: Range = (0.0, 10.0)
+    """Slope angle [deg] at row 0 and at the last row (``level_value``)."""
+    up: bool = True
+    kind: str = "slope"
+
+    def __post_init__(self) -> None:
+        _check_kind(self, "slope")
+        object.__setattr__(self, "angle_deg", _check_range("SlopePatch", "angle_deg", self.angle_deg, 0.0, 45.0))
+
+
+@dataclass(frozen=True)
+class StairsPatch:
+    """Stairs along x, as heightfield steps: ``up`` climbs away from the centre platform, else descends."""
+
+    step_height: Range = (0.0, 0.06)
+    """Riser height [m] at row 0 and at the last row (``level_value``)."""
+    step_depth: float = 0.3
+    """Tread depth [m] along x; a multiple of ``TerrainConfig.resolution``."""
+    up: bool = True
+    kind: str = "stairs"
+
+    def __post_init__(self) -> None:
+        _check_kind(self, "stairs")
+        object.__setattr__(self, "step_height", _check_range("StairsPatch", "step_height", self.step_height, 0.0, 0.5))
+        if not (isinstance(self.step_depth, (int, float)) and math.isfinite(self.step_depth) and self.step_depth > 0):
+            raise ValueError(f"StairsPatch.step_depth must be a finite number > 0 [m], got {self.step_depth!r}")
+
+
+@dataclass(frozen=True)
+class RoughPatch:
+    """Random ground: heights uniform in [-amplitude, amplitude] at knots every ``knot_spacing``
+    metres (one NumPy generator per patch, seeded by (TerrainConfig.seed, row, column)), linearly
+    interpolated between knots; 0 on the centre platform."""
+
+    amplitude: Range = (0.0, 0.03)
+    """Half-range [m] of the knot heights at row 0 and at the last row (``level_value``)."""
+    knot_spacing: float = 0.1
+    """Distance [m] between random knots; a multiple of ``TerrainConfig.resolution``."""
+    kind: str = "rough"
+
+    def __post_init__(self) -> None:
+        _check_kind(self, "rough")
+        object.__setattr__(self, "amplitude", _check_range("RoughPatch", "amplitude", self.amplitude, 0.0, 0.5))
+        if not (isinstance(self.knot_spacing, (int, float)) and math.isfinite(self.knot_spacing)
+                and self.knot_spacing > 0):
+            raise ValueError(f"RoughPatch.knot_spacing must be a finite number > 0 [m], got {self.knot_spacing!r}")
+
+
+Patch = Union[FlatPatch, SlopePatch, StairsPatch, RoughPatch]
+PATCH_TYPES: dict[str, type] = {"flat": FlatPatch, "slope": SlopePatch, "stairs": StairsPatch, "rough": RoughPatch}
+"""``kind`` -> patch config class."""
+
+
+def _check_kind(p, kind: str) -> None:
+    if p.kind != kind:
+        raise ValueError(f"{type(p).__name__}.kind is {kind!r}, got {p.kind!r}")
+
+
+def _patch_of(value) -> Patch:
+    if isinstance(value, tuple(PATCH_TYPES.values())):
+        return value
+    if isinstance(value, Mapping):
+        kind = value.get("kind")
+        if kind not in PATCH_TYPES:
+            raise ValueError(f"unknown terrain patch kind {kind!r}; allowed: {', '.join(PATCH_TYPES)}")
+        cls = PATCH_TYPES[kind]
+        unknown = sorted(set(value) - {f.name for f in dataclasses.fields(cls)})
+        if unknown:
+            raise ValueError(f"{', '.join(map(repr, unknown))}: not fields of {cls.__name__}")
+        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
+    raise ValueError(f"a terrain patch must be one of {', '.join(c.__name__ for c in PATCH_TYPES.values())}, "
+                     f"got {type(value).__name__}")
+
+
+@dataclass(frozen=True)
+class TerrainConfig:
+    """A grid of ``num_rows`` levels (world y) x ``len(patches)`` types (world x), with a border.
+
+    Lengths in metres; ``patch_length``, ``patch_width``, ``border``, ``platform`` and every
+    patch's tread / knot spacing must be multiples of ``resolution`` (checked)."""
+
+    patches: tuple = (FlatPatch(),)
+    """One patch type per column, in x order."""
+    num_rows: int = 1
+    """Difficulty levels (rows along y); row r takes each parameter's ``level_value(r)``."""
+    patch_length: float = 8.0
+    """Patch extent [m] along x (the walking direction)."""
+    patch_width: float = 8.0
+    """Patch extent [m] along y."""
+    border: float = 4.0
+    """Width [m] of the flat border around the grid."""
+    run_out: float = 0.0
+    """Further flat ground [m] beyond the border at both x ends: room for a world that walks off
+    the last patch column within its episode."""
+    platform: float = 1.0
+    """Side [m] of the flat square at each patch centre (the spawn point)."""
+    resolution: float = 0.05
+    """Sample spacing [m] of the heightfield (both axes)."""
+    seed: int = 0
+    """Seed of the rough patches."""
+    curriculum: bool = False
+    """Move a world one row harder / easier at its reset (``curriculum_levels``)."""
+    max_init_level: int = 0
+    """With ``curriculum``: worlds start on rows 0 .. max_init_level (``initial_levels``)."""
+
+    def __post_init__(self) -> None:
+        patches = self.patches if isinstance(self.patches, (tuple, list)) else (self.patches,)
+        if not patches:
+            raise ValueError("TerrainConfig.patches needs at least one patch type")
+        object.__setattr__(self, "patches", tuple(_patch_of(p) for p in patches))
+        for name in ("num_rows", "seed", "max_init_level"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "num_rows" else 0):
+                raise ValueError(f"TerrainConfig.{name} must be an int >= {1 if name == 'num_rows' else 0}, got {v!r}")
+        if self.max_init_level >= self.num_rows:
+            raise ValueError(f"TerrainConfig.max_init_level = {self.max_init_level} must be < num_rows = {self.num_rows}")
+        res = self.resolution
+        if not (isinstance(res, (int, float)) and math.isfinite(res) and res > 0):
+            raise ValueError(f"TerrainConfig.resolution must be a finite number > 0 [m], got {res!r}")
+        lengths = {"patch_length": self.patch_length, "patch_width": self.patch_width, "border": self.border,
+                   "run_out": self.run_out, "platform": self.platform}
+        for p in self.patches:
+            if isinstance(p, StairsPatch):
+                lengths[f"{p.kind}.step_depth"] = p.step_depth
+            if isinstance(p, RoughPatch):
+                lengths[f"{p.kind}.knot_spacing"] = p.knot_spacing
+        for name, v in lengths.items():
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"TerrainConfig.{name} must be a finite length >= 0 [m], got {v!r}")
+            if abs(v / res - round(v / res)) > 1e-6:
+                raise ValueError(f"TerrainConfig.{name} = {v} m is not a multiple of resolution = {res} m")
+        if self.patch_length <= 0 or self.patch_width <= 0:
+            raise ValueError("TerrainConfig.patch_length and patch_width must be > 0")
+        if not self.platform < min(self.patch_length, self.patch_width):
+            raise ValueError(f"TerrainConfig.platform = {self.platform} m must be smaller than the patch")
+
+    @classmethod
+    def of(cls, value) -> Optional["TerrainConfig"]:
+        """None, a TerrainConfig, the name of a preset (:data:`TERRAINS`) or a dict (``to_dict``'s)."""
+        if value is None or isinstance(value, TerrainConfig):
+            return value
+        if isinstance(value, str):
+            return terrain_preset(value)
+        if isinstance(value, Mapping):
+            unknown = sorted(set(value) - {f.name for f in dataclasses.fields(cls)})
+            if unknown:
+                raise ValueError(f"{', '.join(map(repr, unknown))}: not fields of TerrainConfig")
+            return cls(**value)
+        raise ValueError(f"terrain must be None, a preset name or a TerrainConfig, got {type(value).__name__}")
+
+    # ------------------------------------------------------------------ layout
+    @property
+    def num_cols(self) -> int:
+        return len(self.patches)
+
+    @property
+    def size(self) -> tuple[float, float]:
+        """Extent (x, y) [m] of the whole heightfield, border included."""
+        return (self.num_cols * self.patch_length + 2 * (self.border + self.run_out),
+                self.num_rows * self.patch_width + 2 * self.border)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Heightfield samples (rows along y, columns along x)."""
+        sx, sy = self.size
+        return (int(round(sy / self.resolution)) + 1, int(round(sx / self.resolution)) + 1)
+
+    def patch_centre(self, row, col) -> np.ndarray:
+        """World (x, y) [m] of patch centres; ``row``, ``col`` ints or int arrays; shape (..., 2)."""
+        sx, sy = self.size
+        row, col = np.asarray(row), np.asarray(col)
+        x = -0.5 * sx + self.border + self.run_out + (col + 0.5) * self.patch_length
+        y = -0.5 * sy + self.border + (row + 0.5) * self.patch_width
+        return np.stack(np.broadcast_arrays(x, y), axis=-1).astype(np.float64)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+# ------------------------------------------------------------------ generation
+
+def _patch_heights(p: Patch, u: np.ndarray, v: np.ndarray, level: int, cfg: TerrainConfig, col: int) -> np.ndarray:
+    """Heights [m] of one patch at local coordinates u (x), v (y) relative to its centre."""
+    half = 0.5 * cfg.patch_length
+    edge = half - np.abs(u)                           # distance to the patch's x edge [m]
+    run = half - 0.5 * cfg.platform                   # length of the slope / stairs on each side
+    if isinstance(p, FlatPatch):
+        return np.zeros(np.broadcast(u, v).shape)
+    if isinstance(p, SlopePatch):
+        rise = math.tan(math.radians(level_value(p.angle_deg, level, cfg.num_rows))) * np.minimum(edge, run)
+        return np.broadcast_to(-rise if p.up else rise, np.broadcast(u, v).shape).copy()
+    if isinstance(p, StairsPatch):
+        steps = math.floor(run / p.step_depth + 1e-9)
+        k = np.minimum(np.floor(edge / p.step_depth + 1e-9), steps)
+        h = level_value(p.step_height, level, cfg.num_rows) * k
+        return np.broadcast_to(-h if p.up else h, np.broadcast(u, v).shape).copy()
+    # rough: knots on a grid of knot_spacing over the patch, linear interpolation between them
+    amp = level_value(p.amplitude, level, cfg.num_rows)
+    nx = int(round(cfg.patch_length / p.knot_spacing)) + 1
+    ny = int(round(cfg.patch_width / p.knot_spacing)) + 1
+    knots = np.random.default_rng([cfg.seed, level, col]).uniform(-amp, amp, size=(ny, nx))
+    fx = (u + half) / p.knot_spacing
+    fy = (v + 0.5 * cfg.patch_width) / p.knot_spacing
+    i0 = np.clip(np.floor(fx + 1e-9).astype(int), 0, nx - 2)
+    j0 = np.clip(np.floor(fy + 1e-9).astype(int), 0, ny - 2)
+    tx, ty = fx - i0, fy - j0
+    h = ((1 - tx) * (1 - ty) * knots[j0, i0] + tx * (1 - ty) * knots[j0, i0 + 1]
+         + (1 - tx) * ty * knots[j0 + 1, i0] + tx * ty * knots[j0 + 1, i0 + 1])
+    on_platform = (np.abs(u) < 0.5 * cfg.platform + 1e-9) & (np.abs(v) < 0.5 * cfg.platform + 1e-9)
+    return np.where(on_platform, 0.0, h)
+
+
+def generate_heights(cfg: TerrainConfig) -> np.ndarray:
+    """The heightfield [m], float64 (rows along y, columns along x; ``cfg.shape``), sample (r, c)
+    at world (x0 + c * resolution, y0 + r * resolution), (x0, y0) = -size / 2. Deterministic."""
+    nr, nc = cfg.shape
+    res = cfg.resolution
+    x = -0.5 * cfg.size[0] + res * np.arange(nc)
+    y = -0.5 * cfg.size[1] + res * np.arange(nr)
+    h = np.zeros((nr, nc))
+    b, bx = int(round(cfg.border / res)), int(round((cfg.border + cfg.run_out) / res))
+    pl, pw = int(round(cfg.patch_length / res)), int(round(cfg.patch_width / res))
+    for row in range(cfg.num_rows):
+        for col, p in enumerate(cfg.patches):
+            r0, c0 = b + row * pw, bx + col * pl
+            rs, cs = slice(r0, r0 + pw + 1), slice(c0, c0 + pl + 1)
+            cx, cy = cfg.patch_centre(row, col)
+            u, v = x[cs][None, :] - cx, y[rs][:, None] - cy
+            # shared edge samples: the later patch writes them; slopes and stairs are 0 there
+            h[rs, cs] = _patch_heights(p, u, v, row, cfg, col)
+    return h
+
+
+def terrain_height(cfg: TerrainConfig, heights: np.ndarray, x, y) -> np.ndarray:
+    """Ground height [m] at world (x, y) (arrays broadcast), on MuJoCo's triangulation of the
+    heightfield ``heights`` (:func:`generate_heights` of ``cfg``). Points outside the heightfield
+    take the height of its nearest edge point (the flat border's 0 for a generated terrain)."""
+    nr, nc = heights.shape
+    res = cfg.resolution
+    fx = (np.asarray(x, dtype=np.float64) + 0.5 * cfg.size[0]) / res
+    fy = (np.asarray(y, dtype=np.float64) + 0.5 * cfg.size[1]) / res
+    fx, fy = np.clip(fx, 0.0, nc - 1.0), np.clip(fy, 0.0, nr - 1.0)
+    c = np.minimum(np.floor(fx).astype(int), nc - 2)
+    r = np.minimum(np.floor(fy).astype(int), nr - 2)
+    tx, ty = fx - c, fy - r
+    h00, h10 = heights[r, c], heights[r, c + 1]          # h10: one column (x) further
+    h01, h11 = heights[r + 1, c], heights[r + 1, c + 1]  # h01: one row (y) further
+    lower = h00 + tx * (h10 - h00) + ty * (h11 - h10)    # triangle (r,c), (r,c+1), (r+1,c+1): tx >= ty
+    upper = h00 + ty * (h01 - h00) + tx * (h11 - h01)    # triangle (r,c), (r+1,c+1), (r+1,c): ty > tx
+    return np.where(tx >= ty, lower, upper)
+
+
+# ------------------------------------------------------------------ worlds on patches
+
+def initial_levels(cfg: TerrainConfig, num_envs: int) -> np.ndarray:
+    """Row of each world at the start (int32 (N,)): with the curriculum ``w % (max_init_level + 1)``,
+    without it ``w % num_rows`` (every level alike)."""
+    n = cfg.max_init_level + 1 if cfg.curriculum else cfg.num_rows
+    return (np.arange(num_envs) % n).astype(np.int32)
+
+
+def world_columns(cfg: TerrainConfig, num_envs: int) -> np.ndarray:
+    """Column (patch type) of each world, fixed for the run (int32 (N,)): ``w * num_cols // N``,
+    equal blocks of consecutive worlds per type."""
+    return (np.arange(num_envs) * cfg.num_cols // num_envs).astype(np.int32)
+
+
+def curriculum_levels(levels, distance, commanded_distance, fell, num_rows: int, patch_length: float) -> np.ndarray:
+    """New rows at a reset (NumPy reference of the Warp kernel): one row harder where the world got
+    farther than ``patch_length / 2`` [m] from its spawn point without falling; one row easier where
+    it fell or covered less than half its ``commanded_distance`` (integral of |commanded planar
+    speed| over the episode [m]); else unchanged. Rows stay in [0, num_rows - 1] (the top row keeps
+    a world that keeps succeeding, row 0 one that keeps failing)."""
+    levels = np.asarray(levels, dtype=np.int64)
+    distance = np.asarray(distance, dtype=np.float64)
+    fell = np.asarray(fell, dtype=bool)
+    up = (distance > 0.5 * patch_length) & ~fell
+    down = ~up & (fell | (distance < 0.5 * np.asarray(commanded_distance, dtype=np.float64)))
+    return np.clip(levels + up.astype(np.int64) - down.astype(np.int64), 0, num_rows - 1).astype(np.int32)
+
+
+# ------------------------------------------------------------------ presets
+
+def _test(patch: Patch) -> TerrainConfig:
+    """A one-patch test terrain: 40 m of it along x, then 15 m of flat run-out (20 s at 6 km/h from
+    the centre, 33 m, stays on the ground)."""
+    return TerrainConfig(patches=(patch,), patch_length=40.0, patch_width=4.0, border=2.0, run_out=15.0,
+                         platform=1.0, resolution=0.05)
+
+
+TERRAINS: dict[str, TerrainConfig] = {
+    "slope_up_10deg": _test(SlopePatch(angle_deg=(10.0, 10.0), up=True)),
+    "slope_down_10deg": _test(SlopePatch(angle_deg=(10.0, 10.0), up=False)),
+    "steps_up_6cm": _test(StairsPatch(step_height=(0.06, 0.06), step_depth=0.3, up=True)),
+    "steps_down_6cm": _test(StairsPatch(step_height=(0.06, 0.06), step_depth=0.3, up=False)),
+    "rough_3cm": _test(RoughPatch(amplitude=(0.03, 0.03))),
+    "training": TerrainConfig(
+        patches=(FlatPatch(), SlopePatch(up=True), SlopePatch(up=False), StairsPatch(up=True),
+                 StairsPatch(up=False), RoughPatch()),
+        num_rows=10, patch_length=8.0, patch_width=8.0, border=2.0, run_out=40.0, curriculum=True, max_init_level=2),
+}
+"""Named terrains (``EnvConfig.terrain`` / ``--env terrain=NAME``): the fixed test terrains of
+evaluations (one patch, full difficulty) and the training grid of ``wbc_terrain`` (10 levels:
+slopes 0-10 deg, steps 0-6 cm, rough +-0-3 cm; curriculum on)."""
+TEST_TERRAINS = ("slope_up_10deg", "slope_down_10deg", "steps_up_6cm", "steps_down_6cm", "rough_3cm")
+
+
+def terrain_preset(name: str) -> TerrainConfig:
+    """The terrain of :data:`TERRAINS` called ``name``; one-line ValueError for an unknown name."""
+    if name not in TERRAINS:
+        raise ValueError(f"unknown terrain {name!r}; known: {', '.join(TERRAINS)}")
+    return TERRAINS[name]
+
+
+__all__ = ["FlatPatch", "SlopePatch", "StairsPatch", "RoughPatch", "PATCH_TYPES", "TerrainConfig", "TERRAINS",
+           "TEST_TERRAINS", "terrain_preset", "level_value", "generate_heights", "terrain_height", "initial_levels",
+           "world_columns", "curriculum_levels"]
