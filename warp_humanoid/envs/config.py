@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any, Optional, Union
 
 from warp_humanoid.envs.commands import CommandConfig
 from warp_humanoid.envs.fields import field_names, refuse_unknown_fields
@@ -18,6 +18,7 @@ from warp_humanoid.envs.observation_layout import check_observation
 from warp_humanoid.envs.randomization import RandomizationConfig
 from warp_humanoid.envs.rewards import RewardConfig
 from warp_humanoid.envs.terminations import GEOMETRIES, TerminationLimits
+from warp_humanoid.envs.terrain import TerrainConfig
 
 VARIANTS = ("legs", "wbc")
 SIX_KMH = 6.0 / 3.6  # [m/s]
@@ -106,6 +107,12 @@ class EnvConfig:
     randomization: Optional[RandomizationConfig] = None
     """Domain randomization, sensor noise, latency and pushes (``envs/randomization.py``); None
     (the paper's tasks) runs none of it, and ``to_dict`` then leaves the key out."""
+    terrain: Union[TerrainConfig, str, None] = None
+    """Ground (``envs/terrain.py``): None, the flat plane of the paper (``to_dict`` then leaves
+    the key out); a :class:`TerrainConfig`, or the name of one of ``terrain.TERRAINS`` (resolved
+    here; ``--env terrain=NAME``). On a terrain each world spawns on its patch's centre and the
+    fall limit, ``dz`` and the sole heights are measured from the ground under the pelvis / sole,
+    the |y| corridor from the spawn point."""
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -142,6 +149,10 @@ class EnvConfig:
         if self.commands is not None and not isinstance(self.commands, CommandConfig):
             raise ValueError(f"EnvConfig.commands must be None or a CommandConfig, got {type(self.commands).__name__}")
         self.randomization = RandomizationConfig.of(self.randomization)
+        try:
+            self.terrain = TerrainConfig.of(self.terrain)
+        except ValueError as e:
+            raise ValueError(f"EnvConfig.terrain: {e}") from None
         if self.randomization is not None:
             self.randomization.check_against(self.timestep or 0.001, self.decimation)
         self.command_schedule = _normalise_schedule(self.command_schedule)
@@ -162,11 +173,12 @@ class EnvConfig:
         return int(round(self.episode_length_s / (self.decimation * timestep)))
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain nested dict (the RSL-RL logger stores it with the run); no ``randomization``
-        key when it is None, so the paper's tasks write the keys they always wrote."""
+        """Plain nested dict (the RSL-RL logger stores it with the run); no ``randomization`` or
+        ``terrain`` key when it is None, so the paper's tasks write the keys they always wrote."""
         out = dataclasses.asdict(self)
-        if self.randomization is None:
-            out.pop("randomization")
+        for name in ("randomization", "terrain"):
+            if getattr(self, name) is None:
+                out.pop(name)
         return out
 
 

@@ -12,6 +12,10 @@ to the reward and the terminations; "heading" reports the velocities in the head
 tilt (roll, pitch, 0) of R = Rz(psi) Rx(roll) Ry(pitch) (:func:`heading_tilt`: yaw-free, equal
 to the Cardan roll and pitch when the Cardan yaw is zero) and y = 0 (no corridor).
 
+Terrain (``EnvConfig.terrain``): y is measured from the world's spawn point, dz and the sole
+heights from the ground under the pelvis / sole (``terrain_kernels.ground_height``); without a
+terrain both references are 0 and the values are those of the flat plane.
+
 Frames and units: world x forward, y left, z up (Sect. 2.1); SI units. Pelvis linear velocity is
 in the world frame (free-joint qvel[0:3]); pelvis angular velocity is in the pelvis (body) frame
 (free-joint qvel[3:6], what an IMU gyro measures). mujoco_warp stores quaternions (w, x, y, z).
@@ -27,6 +31,7 @@ import warp as wp
 
 from warp_humanoid.envs.observation_layout import ObservationLayout, critic_layout, policy_layout
 from warp_humanoid.envs.terminations import CAUSES, N_CAUSES, TerminationLimits
+from warp_humanoid.envs.terrain_kernels import TerrainGrid, ground_height
 from warp_humanoid.robot.geometry import cardan_xyz_from_quat, quat_from_wxyz
 
 wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
@@ -225,7 +230,8 @@ def observe_kernel(
     qpos: wp.array2d(dtype=float), qvel: wp.array2d(dtype=float), geom_xpos: wp.array2d(dtype=wp.vec3),
     cvel: wp.array2d(dtype=wp.spatial_vector), subtree_com: wp.array2d(dtype=wp.vec3),
     ep_steps: wp.array(dtype=wp.int32), ep_len_buf: wp.array(dtype=wp.int32), foot_fn: wp.array2d(dtype=float),
-    act: wp.array2d(dtype=float), nonfinite: wp.array(dtype=wp.int32),
+    act: wp.array2d(dtype=float), nonfinite: wp.array(dtype=wp.int32), grid: TerrainGrid,
+    origin: wp.array(dtype=wp.vec3),
     # outputs
     obs_policy: wp.array2d(dtype=float), obs_critic: wp.array2d(dtype=float),
     vx: wp.array(dtype=float), vx_cmd: wp.array(dtype=float), vel_out: wp.array2d(dtype=float),
@@ -247,8 +253,9 @@ def observe_kernel(
         return
     a0 = p.pelvis_qadr
     d0 = p.pelvis_dadr
-    y = qpos[w, a0 + 1]
-    dz = qpos[w, a0 + 2] - p.init_z
+    # on a terrain: y from the spawn point, dz from the ground under the pelvis (flat: both 0)
+    y = qpos[w, a0 + 1] - origin[w][1]
+    dz = qpos[w, a0 + 2] - ground_height(grid, qpos[w, a0], qpos[w, a0 + 1]) - p.init_z
     e = cardan_xyz_from_quat(quat_from_wxyz(qpos[w, a0 + 3], qpos[w, a0 + 4], qpos[w, a0 + 5], qpos[w, a0 + 6]))
     R = pelvis_rotation(qpos[w, a0 + 3], qpos[w, a0 + 4], qpos[w, a0 + 5], qpos[w, a0 + 6])
     h = heading_tilt(R)
@@ -345,7 +352,7 @@ def observe_kernel(
             g = ix.sole_geom[4 * s + j]
             gp = geom_xpos[w, g]
             c = c + gp
-            zmin = wp.min(zmin, gp[2] - ix.sole_radius[4 * s + j])
+            zmin = wp.min(zmin, gp[2] - ix.sole_radius[4 * s + j] - ground_height(grid, gp[0], gp[1]))
         c = c * 0.25
         b = ix.foot_body[s]
         cv = cvel[w, b]

@@ -12,14 +12,16 @@ wp.set_module_options({"enable_backward": False})  # never differentiated: no ad
 def reset_init_kernel(mask: wp.array(dtype=wp.bool), key_qpos: wp.array(dtype=float), key_ctrl: wp.array(dtype=float),
                       hip_qadr: wp.array(dtype=wp.int32), hip_act: wp.array(dtype=wp.int32), noise_hip: float,
                       noise_yaw: float, pelvis_qadr: int, seed: int, rng_counter: wp.array(dtype=wp.int32),
-                      num_schedules: int,
+                      num_schedules: int, origin: wp.array(dtype=wp.vec3),
                       qpos: wp.array2d(dtype=float), ctrl: wp.array2d(dtype=float), act: wp.array2d(dtype=float),
                       act1: wp.array2d(dtype=float), act2: wp.array2d(dtype=float), ep_steps: wp.array(dtype=wp.int32),
                       ep_len_buf: wp.array(dtype=wp.int32), ep_sum: wp.array2d(dtype=float),
                       cmd_choice: wp.array(dtype=wp.int32)):
     """Masked worlds (already cleared by mujoco_warp reset_data): init keyframe qpos and ctrl,
     uniform noise on the hip joints (PD targets follow) and the pelvis heading, zero action
-    history, episode counters and episode reward sums; draw the episode's command schedule."""
+    history, episode counters and episode reward sums; draw the episode's command schedule.
+    The pelvis is moved by the world's spawn point ``origin`` (x, y and the ground height there
+    [m]; zero without a terrain)."""
     w = wp.tid()
     if not mask[w]:
         return
@@ -27,6 +29,8 @@ def reset_init_kernel(mask: wp.array(dtype=wp.bool), key_qpos: wp.array(dtype=fl
     rng = wp.rand_init(seed, rng_counter[0] * nw + w)
     for i in range(qpos.shape[1]):
         qpos[w, i] = key_qpos[i]
+    for i in range(3):
+        qpos[w, pelvis_qadr + i] = key_qpos[pelvis_qadr + i] + origin[w][i]
     for i in range(ctrl.shape[1]):
         ctrl[w, i] = key_ctrl[i]
     for j in range(hip_qadr.shape[0]):

@@ -14,7 +14,7 @@ import numpy as np
 import warp as wp
 
 from warp_humanoid.envs.kernel_pruning import select_kernels
-from warp_humanoid.robot.mjcf import load_model
+from warp_humanoid.envs.terrain_model import task_model
 
 wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
 
@@ -83,10 +83,17 @@ def _rows_per_contact(mjm: mujoco.MjModel, condim: int) -> int:
     return 2 * (condim - 1) if mjm.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL else condim
 
 
+HFIELD_CONTACTS_PER_PAIR = 4
+"""Contacts mujoco_warp 4.0 writes at most for one heightfield-geom pair (``collision_convex``'s
+heightfield kernel: the deepest prism contact and up to three spread around it)."""
+
+
 def _contacts_per_pair(t1: int, t2: int) -> int:
     """Upper bound of contacts MuJoCo generates for one geom pair of these types."""
     G = mujoco.mjtGeom
     types = {t1, t2}
+    if G.mjGEOM_HFIELD in types:
+        return HFIELD_CONTACTS_PER_PAIR
     if G.mjGEOM_SPHERE in types:
         return 1
     if G.mjGEOM_CAPSULE in types and G.mjGEOM_PLANE in types:
@@ -144,14 +151,15 @@ class Simulation:
 
     def __init__(self, variant: str, num_envs: int, device: wp.context.Device, nconmax: Optional[int] = None,
                  njmax: Optional[int] = None, safety: float = 1.5, timestep: Optional[float] = None,
-                 batch_fields: tuple[str, ...] = (), prune_kernels: bool = True) -> None:
-        """``batch_fields``: model fields that get one row per world (``put_model`` batch sizes,
+                 batch_fields: tuple[str, ...] = (), prune_kernels: bool = True, terrain=None) -> None:
+        """``terrain``: ``EnvConfig.terrain`` (None: the flat plane; ``terrain_model.task_model``).
+        ``batch_fields``: model fields that get one row per world (``put_model`` batch sizes,
         the domain randomization's); empty keeps every field shared. ``prune_kernels``:
         ``EnvConfig.prune_kernels`` (:func:`~warp_humanoid.envs.kernel_pruning.select_kernels`)."""
         self.variant = variant
         self.num_envs = int(num_envs)
         self.device = device
-        self.mjm = load_model(variant)
+        self.mjm = task_model(variant, terrain)
         if timestep is not None:
             self.mjm.opt.timestep = float(timestep)
         ncon, nrows = worst_case_sizes(self.mjm)

@@ -49,7 +49,8 @@ from warp_humanoid.envs.commands import command_seed
 from warp_humanoid.envs.config import EnvConfig, segment_command
 from warp_humanoid.envs.sim import ControlStepGraph, Simulation, preload_step_modules
 from warp_humanoid.envs.kernel_pruning import select_kernels
-from warp_humanoid.robot.mjcf import load_model
+from warp_humanoid.envs.terrain_model import task_model
+from warp_humanoid.envs.terrain_kernels import TerrainState
 
 
 class HumanoidVecEnv(VecEnv):
@@ -78,7 +79,7 @@ class HumanoidVecEnv(VecEnv):
             self.build_timing[phase] = round(now - mark[0], 3)
             mark[0] = now
 
-        select_kernels(load_model(cfg.variant), cfg.prune_kernels)  # before any mujoco_warp module loads
+        select_kernels(task_model(cfg.variant, cfg.terrain), cfg.prune_kernels)  # before any mujoco_warp module loads
         preload_step_modules(self.wp_device)   # CPU cold start: the step's modules compiled in parallel (no-op on CUDA)
         lap("step_modules_preload")
         rz_cfg = cfg.randomization
@@ -86,7 +87,8 @@ class HumanoidVecEnv(VecEnv):
             from warp_humanoid.envs.randomization import randomization_columns
             from warp_humanoid.envs.randomizer import BATCH_FIELDS, Randomizer
         self.sim = sim = Simulation(cfg.variant, N, self.wp_device, cfg.nconmax, cfg.njmax, cfg.size_safety_factor,
-                                    cfg.timestep, BATCH_FIELDS if rz_cfg is not None else (), cfg.prune_kernels)
+                                    cfg.timestep, BATCH_FIELDS if rz_cfg is not None else (), cfg.prune_kernels,
+                                    cfg.terrain)
         lap("simulation")  # MJCF -> MjModel, put_model, make_data
         mjm = sim.mjm
         self.motor_names = motor_names(cfg.variant)
@@ -111,6 +113,7 @@ class HumanoidVecEnv(VecEnv):
         with wp.ScopedDevice(self.wp_device):
             self._build_indices()
             self._allocate(N, M)
+            self.terrain = TerrainState(cfg.terrain, N, self.control_dt)
             self.randomizer = None if rz_cfg is None else Randomizer(
                 rz_cfg, sim, self.motor_names, cfg.seed, cfg.decimation, self.control_dt, cfg.reward.period,
                 *randomization_columns(self.obs_layout, rz_cfg))
@@ -255,6 +258,7 @@ class HumanoidVecEnv(VecEnv):
         self._t_euler, self._t_motor_q = t(self._euler), t(self._motor_q)
         self._t_cmd_gen, self._t_cmd_next_t = t(self._ix.cmd_gen), t(self._cmd_next_t)
         self._t_cmd_heading_on = t(self._cmd_heading_on)
+        self._t_terrain_level = t(self.terrain.level) if self.terrain.on else None
         self.reward_terms = {name: self._t_terms[:, k] for k, name in enumerate(TERM_NAMES)}
         t_step_terms = t(self._step_terms)
         self.reward_terms.update({name: t_step_terms[k] for k, name in enumerate(STEP_TERM_NAMES)})
@@ -272,7 +276,8 @@ class HumanoidVecEnv(VecEnv):
                               self._contact_force, self._geom_foot], outputs=[self._foot_fn])
         wp.launch(ob.observe_kernel, self.num_envs,
                   inputs=[self._p, self._ix, mask, 1 if update_done else 0, d.qpos, d.qvel, d.geom_xpos, d.cvel,
-                          d.subtree_com, self._ep_steps, self._ep_len_buf, self._foot_fn, self._act, self._nonfinite],
+                          d.subtree_com, self._ep_steps, self._ep_len_buf, self._foot_fn, self._act, self._nonfinite,
+                          self.terrain.grid, self.terrain.origin],
                   outputs=[self._obs_policy, self._obs_critic, self._vx, self._vx_cmd, self._vel, self._cmd, self._y,
                            self._dz, self._euler,
                            self._motor_q, self._motor_qd, self._foot_vel, self._foot_z, self._foot_contact, self._t,
@@ -289,9 +294,13 @@ class HumanoidVecEnv(VecEnv):
                           self._cmd_next_t, self._cmd_heading_on, self._cmd_heading_target],
                   outputs=[self._ix.cmd_gen])
 
-    def _reset_masked(self) -> None:
-        """Reset the worlds in ``_reset_mask`` (device only, graph-capturable)."""
+    def _reset_masked(self, judge: bool = True) -> None:
+        """Reset the worlds in ``_reset_mask`` (device only, graph-capturable). On a terrain their
+        spawn points follow their patches, after the curriculum's level move where ``judge``
+        (episodes that ran: not a full reset)."""
         sim, cfg = self.sim, self.cfg
+        self.terrain.before_reset(self._reset_mask, judge, sim.d.qpos, self._p.pelvis_qadr, self._done,
+                                  self._time_out)
         mjw.reset_data(sim.m, sim.d, reset=self._reset_mask)
         sim.scrub_nonfinite(self._reset_mask, self._nonfinite)
         if self.randomizer is not None:
@@ -299,7 +308,7 @@ class HumanoidVecEnv(VecEnv):
         wp.launch(rs.reset_init_kernel, self.num_envs,
                   inputs=[self._reset_mask, self._key_qpos, self._key_ctrl, self._hip_qadr, self._hip_act,
                           float(cfg.init_noise_hip), float(cfg.init_noise_yaw), self._p.pelvis_qadr, int(cfg.seed),
-                          self._rng_counter, len(cfg.command_schedules)],
+                          self._rng_counter, len(cfg.command_schedules), self.terrain.origin],
                   outputs=[sim.d.qpos, sim.d.ctrl, self._act, self._act1, self._act2, self._ep_steps,
                            self._ep_len_buf, self._ep_sum, self._ix.cmd_choice])
         wp.launch(rs.advance_rng_kernel, 1, outputs=[self._rng_counter])
@@ -351,6 +360,7 @@ class HumanoidVecEnv(VecEnv):
                                                                            self._nonfinite])
         self._draw_commands(self._all_mask, redraw=False)
         self._observe(self._all_mask, update_done=True)
+        self.terrain.after_step(self._cmd)
         leg_overlap(d.geom_xpos, d.geom_xmat, self._box_ids, sim.m.geom_size, self._overlap)
         self.rewards.compute(self._reward_inputs)
         wp.launch(sk.episode_stats_kernel, N,
@@ -417,7 +427,8 @@ class HumanoidVecEnv(VecEnv):
             self._cmd_draws.zero_()
             self.rewards.total.zero_()
             self.rewards.terms.zero_()
-            self._reset_masked()
+            self.terrain.restart()
+            self._reset_masked(judge=False)
             self._nonfinite.zero_()
             self._reset_mask.fill_(False)
             self.sim.clear_overflow()
@@ -434,7 +445,7 @@ class HumanoidVecEnv(VecEnv):
                              f"{tuple(mask.shape)}")
         wp.to_torch(self._reset_mask).copy_(mask)  # on torch's stream; _run_on_device orders Warp after it
         with wp.ScopedDevice(self.wp_device):
-            self._run_on_device(self._reset_masked)
+            self._run_on_device(lambda: self._reset_masked(judge=False))
         return self.get_observations()
 
     def observe_state(self) -> TensorDict:
@@ -575,6 +586,8 @@ class HumanoidVecEnv(VecEnv):
         log["nonfinite_resets"] = counts[4]
         log["Metrics/leg_overlap_rate"] = self._t_overlap.float().mean()
         log["Metrics/nonfinite_actions"] = self._t_nonfinite_actions[0].float()
+        if self._t_terrain_level is not None:
+            log["Curriculum/terrain_level"] = self._t_terrain_level.float().mean()
         return log
 
     @property

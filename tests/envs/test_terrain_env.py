@@ -1,0 +1,206 @@
+"""The Warp environment on a terrain (Warp CPU device), against NumPy and C MuJoCo references;
+and the flat tasks' observations against a snapshot of the branch point."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+import warp as wp
+
+from warp_humanoid.envs.terrain import (FlatPatch, Ground, RoughPatch, SlopePatch, StairsPatch, TerrainConfig,
+                                        curriculum_levels, generate_heights, terrain_height)
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+# one world per column: a 10 deg ridge (down), 6 cm stairs up, +-3 cm rough ground
+TERRAIN = TerrainConfig(patches=(SlopePatch(angle_deg=(10.0, 10.0), up=False), StairsPatch(step_height=(0.06, 0.06)),
+                                 RoughPatch(amplitude=(0.03, 0.03))),
+                        patch_length=4.0, patch_width=2.0, border=1.0, resolution=0.05)
+SETTLE_STEPS = 16  # control steps (0.4 s) of zero actions
+
+
+@pytest.fixture(scope="session")
+def terrain_env():
+    from warp_humanoid import make_env
+
+    env = make_env("wbc6", 3, "cpu", terrain=TERRAIN)
+    yield env
+    env.close()
+
+
+@pytest.fixture(scope="session")
+def settled(terrain_env):
+    """The terrain env after SETTLE_STEPS zero-action steps at the physics rate: (loop residual
+    (steps, N), contacts per world (steps, N), the last observations)."""
+    env = terrain_env
+    env.set_substep_recording(True)
+    env.reset()
+    res, ncon = [], []
+    for _ in range(SETTLE_STEPS):
+        obs, _, done, _ = env.step(torch.zeros(env.num_envs, env.num_actions))
+        assert not done.any()
+        res.append(env.substep_recorder.loop_residual.numpy().copy())
+        n = int(env.sim.d.nacon.numpy()[0])
+        ncon.append(np.bincount(env.sim.d.contact.worldid.numpy()[:n], minlength=env.num_envs))
+    env.check_overflow()
+    return np.array(res), np.array(ncon), obs
+
+
+def test_warp_ground_height_is_the_numpy_height_query(terrain_env):
+    from warp_humanoid.envs.terrain_kernels import ground_height_kernel
+
+    h = generate_heights(TERRAIN)
+    xy = np.random.default_rng(1).uniform([-8.5, -2.5], [8.5, 2.5], size=(400, 2))
+    xy = np.concatenate([xy, [[-20.0, 0.0], [0.0, 5.0]]])   # outside: the edge's height (0)
+    out = wp.zeros(len(xy), dtype=float, device="cpu")
+    wp.launch(ground_height_kernel, len(xy), inputs=[terrain_env.terrain.grid, wp.array(xy.astype(np.float32),
+                                                                                      dtype=float, device="cpu")],
+              outputs=[out], device="cpu")
+    ref = terrain_height(TERRAIN, h, xy[:, 0].astype(np.float32), xy[:, 1].astype(np.float32))
+    np.testing.assert_allclose(out.numpy(), ref, atol=2e-5)
+    assert out.numpy()[-2:].tolist() == [0.0, 0.0]
+
+
+def test_reset_spawns_on_the_patch_centre_at_the_ground_height(terrain_env):
+    env = terrain_env
+    obs = env.reset()
+    q = env.sim.d.qpos.numpy()
+    key_z = float(env.sim.mjm.key("init").qpos[2])
+    ground = Ground(TERRAIN)
+    for w in range(3):
+        spawn = ground.spawn(w, 3)
+        np.testing.assert_allclose(q[w, :2], TERRAIN.patch_centre(0, w), atol=1e-6)
+        assert q[w, 2] == pytest.approx(key_z + spawn[2], abs=1e-6)
+    assert [round(ground.spawn(w, 3)[2], 6) for w in range(3)] == [round(np.tan(np.radians(10.0)) * 1.5, 6), -0.3, 0.0]
+    lay = env.policy_layout
+    np.testing.assert_allclose(obs["policy"][:, lay["dz"]].numpy(), 0.0, atol=1e-6)  # dz above the local ground
+    np.testing.assert_allclose(obs["policy"][:, lay["y"]].numpy(), 0.0, atol=1e-6)   # y from the spawn point
+
+
+def test_termination_uses_height_above_the_local_ground(terrain_env):
+    """On the ridge (ground 0.26 m above z = 0) a pelvis 0.55 m below its standing height above the
+    ground is a fall, though only 0.29 m below the world-z standing height; in the stairs valley
+    (ground -0.3 m) a pelvis 0.45 m below the world-z standing height stands 0.15 m below its own."""
+    env = terrain_env
+    env.reset()
+    key_z = float(env.sim.mjm.key("init").qpos[2])
+    q = env.sim.d.qpos.numpy()
+    ridge = float(np.tan(np.radians(10.0)) * 1.5)
+    q[0, 2] = ridge + key_z - 0.55
+    q[1, 2] = -0.3 + key_z - 0.15
+    env.sim.d.qpos.assign(q)
+    env.observe_state()
+    fall = env.termination_causes["fall"].numpy()
+    assert fall.tolist() == [1, 0, 0]
+    env.reset()
+
+
+def test_settling_on_slope_stairs_and_rough_keeps_the_loops_closed(settled):
+    res, ncon, obs = settled
+    assert res.max() < 1e-3, res.max(0)                  # loop-closure residual < 1 mm in every world
+    assert ncon.max() <= 32 and ncon.min() >= 4          # 8 sole spheres, up to 4 contacts each on a heightfield
+
+
+def test_c_mujoco_settles_where_warp_does(terrain_env, settled):
+    """Same model, same spawn, same PD targets: the C MuJoCo pelvis height after settling matches Warp's."""
+    from warp_humanoid.deploy.sim2sim import reset_to_init
+    from warp_humanoid.envs.terrain_model import task_model
+    from warp_humanoid.robot.mjcf import connect_gaps
+
+    m = task_model("wbc", TERRAIN)
+    ground = Ground(TERRAIN)
+    q_warp = terrain_env.sim.d.qpos.numpy()
+    mid = m.actuator_ctrlrange.mean(axis=1)
+    for w in range(3):
+        d = mujoco.MjData(m)
+        reset_to_init(m, d, np.random.default_rng(0), origin=ground.spawn(w, 3))
+        d.ctrl[:] = mid           # zero actions: the middle of each motor's range (Eq. 7)
+        gaps = []
+        for _ in range(SETTLE_STEPS * 25):
+            mujoco.mj_step(m, d)
+            gaps.append(np.abs(np.linalg.norm(connect_gaps(m, d), axis=1)).max())
+        assert max(gaps) < 1e-3
+        assert d.qpos[2] == pytest.approx(q_warp[w, 2], abs=3e-3)
+
+
+def test_curriculum_kernel_matches_the_numpy_rule():
+    from warp_humanoid.envs.terrain_kernels import curriculum_kernel
+
+    n = 6
+    levels = np.array([0, 5, 9, 3, 3, 0], np.int32)
+    dist = np.array([5.0, 5.0, 5.0, 1.0, 3.0, 0.0])
+    cmd = np.array([8.0, 8.0, 8.0, 8.0, 4.0, 0.0])
+    fell = np.array([0, 1, 0, 0, 0, 1], bool)
+    qpos = np.zeros((n, 7), np.float32)
+    qpos[:, 0] = 10.0 + dist      # spawned at x = 10
+    origin = np.zeros((n, 3), np.float32)
+    origin[:, 0] = 10.0
+    dev = "cpu"
+    lv = wp.array(levels, dtype=wp.int32, device=dev)
+    wp.launch(curriculum_kernel, n, inputs=[wp.array(np.ones(n, bool), dtype=wp.bool, device=dev), 1,
+                                            wp.array(qpos, dtype=float, device=dev), 0,
+                                            wp.array(np.ones(n, np.int32), dtype=wp.int32, device=dev),
+                                            wp.array((~fell).astype(np.int32), dtype=wp.int32, device=dev),
+                                            wp.array(cmd.astype(np.float32), dtype=float, device=dev), 8.0, 10],
+              outputs=[wp.array(origin, dtype=wp.vec3, device=dev), lv], device=dev)
+    ref = curriculum_levels(levels, dist, cmd, fell, 10, 8.0)
+    assert lv.numpy().tolist() == ref.tolist() == [1, 4, 9, 2, 3, 0]
+
+
+def test_curriculum_moves_levels_at_reset_and_logs_them():
+    from warp_humanoid import make_env
+
+    cfg = TerrainConfig(patches=(FlatPatch(),), num_rows=3, patch_length=2.0, patch_width=2.0, border=1.0,
+                        resolution=0.1, curriculum=True, max_init_level=1)
+    env = make_env("sym6", 2, "cpu", terrain=cfg, episode_length_s=0.05)   # 2 control steps per episode
+    try:
+        env.reset()
+        assert env.terrain.level.numpy().tolist() == [0, 1]
+        q = env.sim.d.qpos.numpy()
+        y_row1 = cfg.patch_centre(1, 0)[1]
+        assert q[1, 1] == pytest.approx(y_row1, abs=1e-6)
+        q[0, 0] += 1.5     # world 0 "walked" 1.5 m > half the patch: one row harder at its time-out
+        env.sim.d.qpos.assign(q)
+        zero = torch.zeros(2, env.num_actions)
+        env.step(zero)
+        _, _, done, extras = env.step(zero)
+        assert done.tolist() == [1, 1] and extras["time_outs"].tolist() == [True, True]
+        # world 0: 1.5 m -> row 1; world 1 stood (0 m of 2 x 25 ms x 1.67 m/s commanded: short) -> row 0
+        assert env.terrain.level.numpy().tolist() == [1, 0]
+        assert env.sim.d.qpos.numpy()[0, 1] == pytest.approx(y_row1, abs=1e-6)
+        assert float(extras["log"]["Curriculum/terrain_level"]) == pytest.approx(0.5)
+    finally:
+        env.close()
+
+
+def _flat_snapshot() -> dict[str, np.ndarray]:
+    """Observations (policy, critic) and rewards of 6 steps of seeded random actions after a
+    reset, 2 worlds of sym6 and of wbc_varying_robust, one row per world. ``tests/data/
+    flat_obs_5b0f173.npz`` holds what this recorded at the terrain branch point (commit 5b0f173)."""
+    from warp_humanoid import make_env
+
+    out = {}
+    for task, n in (("sym6", 2), ("wbc_varying_robust", 2)):
+        env = make_env(task, n, "cpu")
+        obs = env.reset()
+        g = torch.Generator().manual_seed(0)
+        rows = [obs["policy"].numpy().copy(), obs["critic"].numpy().copy()]
+        for _ in range(6):
+            obs, rew, _, _ = env.step(0.3 * torch.randn(n, env.num_actions, generator=g))
+            rows += [obs["policy"].numpy().copy(), obs["critic"].numpy().copy(), rew.numpy().copy()[:, None]]
+        out[task] = np.concatenate([r.reshape(n, -1) for r in rows], axis=1)
+        env.close()
+    return out
+
+
+def test_flat_tasks_step_as_at_the_branch_point():
+    """The flat code path (no terrain) against the branch point's snapshot; bit-identical on the
+    machine that wrote it, 1e-5 allowed for another CPU's floating point."""
+    ref = np.load(DATA / "flat_obs_5b0f173.npz")
+    now = _flat_snapshot()
+    for task in ("sym6", "wbc_varying_robust"):
+        np.testing.assert_allclose(now[task], ref[task], rtol=0, atol=1e-5, err_msg=task)
