@@ -7,7 +7,9 @@ observation is built from the C MuJoCo state as the Warp kernel (``envs/observat
 builds it, in the layout both read (``envs/observation_layout.py``, for the metadata's motor
 names and clock flag), which the ``obs_layout`` stored in the ONNX file must match:
 
-* ``y`` = pelvis world y [m]; ``dz`` = pelvis z minus the init keyframe's pelvis z [m];
+* ``y`` = pelvis world y [m]; ``dz`` = pelvis z minus the init keyframe's pelvis z [m]; on a
+  terrain (``EnvConfig.terrain``, the same heightfield model: ``envs/terrain_model.task_model``)
+  y from the spawn point and dz from the ground under the pelvis, as the Warp env measures them;
 * ``euler`` = Cardan X1Y2Z3 (roll, pitch, yaw) of the free-joint quaternion (w, x, y, z) [rad];
 * ``lin_vel`` = free-joint qvel[0:3], WORLD frame [m/s]; ``ang_vel`` = qvel[3:6], BODY (pelvis)
   frame [rad/s], what an IMU gyro measures;
@@ -42,7 +44,8 @@ from warp_humanoid.deploy.export import META_KEY
 from warp_humanoid.envs.observation_layout import (ENTRY, POLICY_ENTRIES, ObservationLayout, observation_layout,
                                                    observation_of_metadata)
 from warp_humanoid.envs.terminations import TerminationLimits, termination_cause
-from warp_humanoid.robot.mjcf import load_model
+from warp_humanoid.envs.terrain import Ground, TerrainConfig
+from warp_humanoid.envs.terrain_model import task_model
 from warp_humanoid.robot.names import SIDES, bounding_box_names, sole_sphere_names
 
 INIT_KEY = "init"
@@ -311,17 +314,42 @@ class ModelIndex:
                    np.array([m.jnt_dofadr[jid(n)] for n in meta["motor_names"]]), np.array(acts))
 
 
+TASK_TERRAIN = "task"
+"""``terrain`` argument of the rollouts: the terrain of the task's ``EnvConfig``."""
+
+
+def task_ground(task: str, terrain=TASK_TERRAIN) -> Ground:
+    """The ground a C MuJoCo rollout of ``task`` runs on: ``terrain`` None (flat), a
+    ``TerrainConfig``, a preset name of ``envs.terrain.TERRAINS``, or :data:`TASK_TERRAIN` (the
+    task's ``EnvConfig.terrain``)."""
+    if isinstance(terrain, str) and terrain == TASK_TERRAIN:
+        return Ground(task_config(task).terrain)
+    return Ground(TerrainConfig.of(terrain))
+
+
+def pelvis_y_dz(qpos, index: "ModelIndex", ground: Ground, origin) -> tuple[float, float]:
+    """(y [m] from the spawn point ``origin`` (x, y, z), dz [m]: pelvis z minus the ground height
+    under the pelvis minus the init keyframe's pelvis height): what the terminations and the
+    observation read; on the flat plane world y and z minus the keyframe's z."""
+    a = index.pelvis_qadr
+    return (float(qpos[a + 1] - origin[1]),
+            float(qpos[a + 2] - ground.height(qpos[a], qpos[a + 1]) - index.init_z))
+
+
 def observation_from_mujoco(m: mujoco.MjModel, d: mujoco.MjData, prev_actions, t: float, vx_cmd: float,
-                            metadata: dict, index: Optional[ModelIndex] = None, command=None) -> np.ndarray:
+                            metadata: dict, index: Optional[ModelIndex] = None, command=None,
+                            ground: Optional[Ground] = None, origin=None) -> np.ndarray:
     """The Warp env's policy observation computed from a C MuJoCo state (float32 (num_obs,)).
 
     ``prev_actions``: the last clipped actions (zeros at episode start); ``t``: control steps
     since reset x control_dt [s]; ``vx_cmd``: command [m/s]; ``index``: precomputed addresses
-    (computed from ``m`` if None); ``command``: (v_x, v_y, yaw rate) for the "omni" observation.
+    (computed from ``m`` if None); ``command``: (v_x, v_y, yaw rate) for the "omni" observation;
+    ``ground``, ``origin``: the terrain and the spawn point (None: the flat plane, the origin).
     Reads only ``d.qpos`` / ``d.qvel``."""
     ix = index or ModelIndex.from_model(m, metadata)
     a, v = ix.pelvis_qadr, ix.pelvis_dadr
-    return build_observation(metadata, y=d.qpos[a + 1], dz=d.qpos[a + 2] - ix.init_z, quat_wxyz=d.qpos[a + 3:a + 7],
+    y, dz = pelvis_y_dz(d.qpos, ix, ground or Ground(None), np.zeros(3) if origin is None else origin)
+    return build_observation(metadata, y=y, dz=dz, quat_wxyz=d.qpos[a + 3:a + 7],
                              lin_vel_world=d.qvel[v:v + 3], ang_vel_body=d.qvel[v + 3:v + 6],
                              motor_q=d.qpos[ix.motor_qadr], motor_qd=d.qvel[ix.motor_dadr],
                              prev_actions=prev_actions, t=t, vx_cmd=vx_cmd, command=command)
@@ -330,12 +358,16 @@ def observation_from_mujoco(m: mujoco.MjModel, d: mujoco.MjData, prev_actions, t
 # ----------------------------------------------------------------------------- C MuJoCo episode pieces
 
 def reset_to_init(m: mujoco.MjModel, d: mujoco.MjData, rng: np.random.Generator, noise_hip: float = 0.0,
-                  noise_yaw: float = 0.0) -> None:
-    """The Warp env's reset in C MuJoCo: init keyframe (qpos, zero qvel, ctrl), uniform noise of
+                  noise_yaw: float = 0.0, origin=None) -> None:
+    """The Warp env's reset in C MuJoCo: init keyframe (qpos, zero qvel, ctrl), the pelvis moved by
+    the spawn point ``origin`` (x, y, ground height [m]; None: none), uniform noise of
     half-width ``noise_hip`` [rad] on the six hip joints (their PD targets follow) and
     ``noise_yaw`` [rad] on the pelvis heading, then ``mj_forward``. (NumPy's RNG, not Warp's:
     the same distribution, not the same draws.)"""
     mujoco.mj_resetDataKeyframe(m, d, mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, INIT_KEY))
+    if origin is not None:
+        p = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "pelvis")]
+        d.qpos[p:p + 3] += np.asarray(origin, dtype=np.float64)
     for s in SIDES:
         for j in HIP_JOINTS:
             name = f"{s}_{j}"
@@ -403,14 +435,17 @@ def obb_overlap(c1, R1, h1, c2, R2, h2) -> bool:
 class MujocoEpisode:
     """One C MuJoCo instance run by a policy one control step at a time, the command given per
     step (interactive play, the scripted course). ``policy``: ONNX path or a callable with a
-    ``metadata`` attribute; ``limits``: termination limits (None: the metadata task's)."""
+    ``metadata`` attribute; ``limits``: termination limits (None: the metadata task's);
+    ``terrain``: the ground (:func:`task_ground`; the instance spawns where world 0 of one would)."""
 
     def __init__(self, policy, seed: int = 0, noise_hip: float = 0.02, noise_yaw: float = 0.02,
-                 limits: Optional[TerminationLimits] = None):
+                 limits: Optional[TerminationLimits] = None, terrain=TASK_TERRAIN):
         self.policy = OnnxRuntimePolicy(policy) if isinstance(policy, (str, Path)) else policy
         self.meta = check_metadata(self.policy.metadata)
         self.limits = task_config(self.meta["task"]).termination if limits is None else limits
-        self.m = load_model(self.meta["variant"])
+        self.ground = task_ground(self.meta["task"], terrain)
+        self.origin = self.ground.spawn(0, 1)
+        self.m = task_model(self.meta["variant"], self.ground.cfg)
         self.decimation = check_model_matches(self.m, self.meta)
         self.index = ModelIndex.from_model(self.m, self.meta)
         self.feet = FootSensors(self.m)
@@ -420,7 +455,7 @@ class MujocoEpisode:
         self.reset(seed)
 
     def reset(self, seed: int = 0) -> None:
-        reset_to_init(self.m, self.d, np.random.default_rng(seed), *self.noise)
+        reset_to_init(self.m, self.d, np.random.default_rng(seed), *self.noise, origin=self.origin)
         self.prev = np.zeros(int(self.meta["num_actions"]))
         self.steps = 0
 
@@ -433,7 +468,7 @@ class MujocoEpisode:
         """One control step under ``command`` (v_x, v_y [m/s], yaw rate [rad/s])."""
         c = np.asarray(command, dtype=np.float64)
         obs = observation_from_mujoco(self.m, self.d, self.prev, self.time, float(c[0]), self.meta, self.index,
-                                      command=c)
+                                      command=c, ground=self.ground, origin=self.origin)
         self.prev, targets = actions_to_targets(self.policy(obs[None])[0], self.meta)
         self.d.ctrl[self.index.actuator_ids] = targets
         for _ in range(self.decimation):
@@ -465,7 +500,7 @@ class MujocoEpisode:
         if not finite:
             return "nonfinite"
         angles = self.tilt()[:2] if self.limits.yaw_free else cardan_xyz_from_quat_wxyz(q[a + 3:a + 7])
-        return termination_cause(q[a + 1], q[a + 2] - self.index.init_z, angles, finite, self.limits)
+        return termination_cause(*pelvis_y_dz(q, self.index, self.ground, self.origin), angles, finite, self.limits)
 
 
 # ----------------------------------------------------------------------------- rollout
@@ -523,7 +558,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
                    schedule: Optional[Sequence[tuple[float, float]]] = None, seed: int = 0,
                    noise_hip: float = 0.02, noise_yaw: float = 0.02, qpos_frames: Optional[list] = None,
                    task: Optional[str] = None, limits: Optional[TerminationLimits] = None,
-                   physics_rate: bool = False, perturb=None):
+                   physics_rate: bool = False, perturb=None, terrain=TASK_TERRAIN):
     """Run ``policy`` (ONNX path, or a callable obs -> actions with a ``metadata`` dict attribute)
     for ``duration_s`` seconds in ``num_instances`` independent C MuJoCo instances, one after
     the other, and record a ``metrics.Rollout`` (the same arrays ``rollout.record_rollout`` records,
@@ -538,7 +573,10 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     instance 0's qpos every control step. ``physics_rate``: also record every ``mj_step``
     (``physics_rate.MujocoSubstepRecorder``) into ``Rollout.physics``. ``perturb``: a fixed test
     perturbation (``analysis.robustness.MujocoPerturbation``) applied to the model, the targets,
-    the pelvis velocity and the observations as the Warp env applies it."""
+    the pelvis velocity and the observations as the Warp env applies it. ``terrain``: the ground
+    (:func:`task_ground`: by default the task's); instance i spawns where world i of
+    ``num_instances`` Warp worlds would (``Ground.spawn``), and its terminations measure dz
+    from the ground under the pelvis."""
     from warp_humanoid.analysis.metrics import Rollout
     from warp_humanoid.analysis.physics_rate import MujocoSubstepRecorder, PhysicsRateRecord
     from warp_humanoid.robot.spec import default_spec
@@ -559,7 +597,8 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     schedule = tuple((float(t0), float(v)) for t0, v in schedule)
     if not schedule or schedule[0][0] != 0.0:
         raise ValueError(f"schedule must be (start_s, vx) segments, the first starting at 0 s, got {schedule!r}")
-    m = load_model(meta["variant"])
+    ground = task_ground(task or meta["task"], terrain)
+    m = task_model(meta["variant"], ground.cfg)
     if perturb is not None:
         perturb.apply_model(m)
     dec = check_model_matches(m, meta)
@@ -578,12 +617,14 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     a0, v0 = ix.pelvis_qadr, ix.pelvis_dadr
     for w in range(W):
         d = mujoco.MjData(m)
-        reset_to_init(m, d, np.random.default_rng(seed + w), noise_hip, noise_yaw)
+        origin = ground.spawn(w, W)
+        reset_to_init(m, d, np.random.default_rng(seed + w), noise_hip, noise_yaw, origin=origin)
         if perturb is not None:
             perturb.begin(d, ix.actuator_ids, w)
         prev = np.zeros(M)
         for k in range(steps):
-            obs = observation_from_mujoco(m, d, prev, k * dt, command_at(schedule, k * dt), meta, ix)
+            obs = observation_from_mujoco(m, d, prev, k * dt, command_at(schedule, k * dt), meta, ix,
+                                          ground=ground, origin=origin)
             if perturb is not None:
                 obs = perturb.observe(obs)
                 perturb.push(d, k, v0, float(meta["clock_period"]))
@@ -610,7 +651,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
             rec["foot_pos"][k, w] = d.xpos[feet.foot_body]
             rec["overlap"][k, w] = feet.overlap(m, d)
             finite = bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
-            cause = termination_cause(d.qpos[a0 + 1], d.qpos[a0 + 2] - ix.init_z, euler, finite, limits)
+            cause = termination_cause(*pelvis_y_dz(d.qpos, ix, ground, origin), euler, finite, limits)
             rec["alive"][k, w] = cause is None
             if cause is not None:
                 for key in rec:
@@ -632,4 +673,5 @@ __all__ = ["META_KEY", "check_metadata", "layout_of", "open_onnx_session", "read
            "rotation_from_quat_wxyz", "heading_tilt", "heading_velocity", "pelvis_angles_and_vx", "MujocoEpisode",
            "build_observation", "ENTRY_INPUTS", "policy_inputs",
            "ModelIndex", "observation_from_mujoco", "reset_to_init", "termination_cause", "FootSensors", "obb_overlap",
-           "task_config", "check_policy_task", "check_model_matches", "rollout_mujoco"]
+           "task_config", "check_policy_task", "check_model_matches", "rollout_mujoco", "TASK_TERRAIN", "task_ground",
+           "pelvis_y_dz"]

@@ -346,6 +346,27 @@ def curriculum_levels(levels, distance, commanded_distance, fell, num_rows: int,
     return np.clip(levels + up.astype(np.int64) - down.astype(np.int64), 0, num_rows - 1).astype(np.int32)
 
 
+class Ground:
+    """The ground of a task in NumPy (C MuJoCo rollouts, tests): ``height(x, y)`` and the spawn
+    point of a world; ``Ground(None)`` is the flat plane (height 0, spawn at the origin)."""
+
+    def __init__(self, cfg: Optional[TerrainConfig]) -> None:
+        self.cfg = cfg
+        self.heights = None if cfg is None else generate_heights(cfg)
+
+    def height(self, x, y) -> float:
+        """Ground height [m] at world (x, y) (:func:`terrain_height`)."""
+        return 0.0 if self.cfg is None else float(terrain_height(self.cfg, self.heights, x, y))
+
+    def spawn(self, world: int, num_envs: int) -> np.ndarray:
+        """(x, y, ground height) [m] where ``world`` of ``num_envs`` starts: the centre of its patch
+        (``initial_levels``, ``world_columns``), as the Warp environment places it."""
+        if self.cfg is None:
+            return np.zeros(3)
+        x, y = self.cfg.patch_centre(initial_levels(self.cfg, num_envs)[world], world_columns(self.cfg, num_envs)[world])
+        return np.array([x, y, self.height(x, y)])
+
+
 # ------------------------------------------------------------------ presets
 
 def _test(patch: Patch) -> TerrainConfig:
@@ -381,4 +402,4 @@ def terrain_preset(name: str) -> TerrainConfig:
 
 __all__ = ["FlatPatch", "SlopePatch", "StairsPatch", "RoughPatch", "PATCH_TYPES", "TerrainConfig", "TERRAINS",
            "TEST_TERRAINS", "terrain_preset", "level_value", "generate_heights", "terrain_height", "initial_levels",
-           "world_columns", "curriculum_levels"]
+           "world_columns", "curriculum_levels", "Ground"]
