@@ -58,6 +58,8 @@ class Scenario:
     heading frame); v_y and yaw-rate tracking toward the zero command (``STEERING_REWARD``) take
     their place. Trained with the paper geometry, the one ``wbc_varying_robust`` run (H100, 10 M
     steps) ended with 4.7 lateral-corridor terminations to 0.5 falls in its last logged iteration."""
+    terrain: Optional[str] = None
+    """A terrain of ``envs.terrain.TERRAINS`` (``EnvConfig.terrain``); None: the flat plane."""
 
     def env_config(self) -> EnvConfig:
         """A fresh EnvConfig of this row, with ``TERMINATION_REWARD`` under its reward overrides."""
@@ -76,6 +78,8 @@ class Scenario:
 
             steer = {**steer, "randomization": RandomizationConfig(), "observation": "sensor", "geometry": "heading"}
             reward = {**STEERING_REWARD, **reward}
+        if self.terrain is not None:
+            steer = {**steer, "terrain": self.terrain}
         return EnvConfig(variant=self.variant, clock=self.clock, command_schedule=schedule,
                          alt_command_schedules=self.alt_schedules,
                          reward=RewardConfig(tracking=self.tracking, **reward), **steer)
@@ -141,6 +145,16 @@ policy that observes only what an IMU and the joint encoders measure ("sensor" o
 the yaw-free "heading" geometry with v_y / yaw-rate tracking toward zero (``Scenario.robust``)."""
 
 
+TERRAIN_SCENARIOS: tuple[Scenario, ...] = (
+    replace(ROBUST_SCENARIOS[0], name="wbc_terrain", terrain="training",
+            description="wbc_varying_robust on the training terrain grid (slopes, stairs, rough ground) with the "
+                        "level curriculum; blind (sensor-only observation, no height scan)"),
+)
+"""Terrain tasks (Sect. 6, issue 47): a robust task on ``terrain.TERRAINS["training"]``: 10 levels
+of slopes (0-10 deg), stairs (0-6 cm) and rough ground (+-0-3 cm) next to flat patches, one
+row harder / easier per reset by the curriculum."""
+
+
 LIMITS_REWARD = {"w_torque_limit": -1.0, "w_stance_liftoff": -0.1, "w_orientation_speed": -0.05}
 """Weights of the motor-limit terms (beyond the paper) in the ``*_limits`` tasks; chosen, not tuned
 (the fine-tune measured with them is in docs/results.md, "Motor limits and contacts at the physics rate").
@@ -162,9 +176,9 @@ LIMITS_SCENARIOS: tuple[Scenario, ...] = (_limits("sym10"), _limits("wbc10"), _l
 
 
 def register_all() -> None:
-    """Register every scenario of ``SCENARIOS``, ``STEERING_SCENARIOS``, ``ROBUST_SCENARIOS`` and
-    ``LIMITS_SCENARIOS`` (idempotent)."""
+    """Register every scenario of ``SCENARIOS``, ``STEERING_SCENARIOS``, ``ROBUST_SCENARIOS``,
+    ``TERRAIN_SCENARIOS`` and ``LIMITS_SCENARIOS`` (idempotent)."""
     from warp_humanoid.envs.registry import register_task
 
-    for s in SCENARIOS + STEERING_SCENARIOS + ROBUST_SCENARIOS + LIMITS_SCENARIOS:
+    for s in SCENARIOS + STEERING_SCENARIOS + ROBUST_SCENARIOS + TERRAIN_SCENARIOS + LIMITS_SCENARIOS:
         register_task(s.name, s.env_config, f"{s.description} [{s.paper}]", agent=s.agent, overwrite=True)
