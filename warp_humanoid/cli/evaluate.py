@@ -67,6 +67,14 @@ def validate(args) -> None:
     check_policy(args.policy, args.task, "--policy", onnx_only=args.engine == "mujoco")
     check_output_file(args.out, "--out", args.overwrite)
     check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
+    if args.terrain is not None:
+        from warp_humanoid.cli.errors import UserError
+        from warp_humanoid.envs.terrain import terrain_preset
+
+        try:
+            terrain_preset(args.terrain)
+        except ValueError as e:
+            raise UserError(f"--terrain: {e}") from None
 
 
 @tool_main
@@ -85,6 +93,8 @@ def main(argv=None) -> int:
                     "its robustness row")
     ap.add_argument("--robustness", action="store_true", help="run every test perturbation (a table)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the perturbations' draws (pushes, noise)")
+    ap.add_argument("--terrain", metavar="NAME", help="run on a fixed test terrain (envs/terrain.py: slope_up_10deg, "
+                    "slope_down_10deg, steps_up_6cm, steps_down_6cm, rough_3cm): survival, speed, tilt, loop residual")
     args = parse_rollout_command_line(ap, argv)
     validate(args)
 
@@ -102,6 +112,8 @@ def main(argv=None) -> int:
                  f"metrics need one fixed schedule: pass --schedule, one of {', '.join(choices)}")
     if args.perturb is not None or args.robustness:
         return _robustness(ap, args)
+    if args.terrain is not None:
+        return _terrain(ap, args)
     if args.engine == "mujoco":
         from warp_humanoid.deploy.sim2sim import rollout_mujoco
 
@@ -130,6 +142,23 @@ def main(argv=None) -> int:
         from warp_humanoid.analysis.plots import plot_rollout
         for p in plot_rollout(rollout, reward_cfg, args.plots, title=args.task):
             print(f"[evaluate] wrote {p}")
+    return 0
+
+
+def _terrain(ap, args) -> int:
+    """--terrain: the policy on one test terrain, its report as JSON (analysis/terrain_eval.py)."""
+    from warp_humanoid.analysis.metrics import json_clean
+    from warp_humanoid.analysis.terrain_eval import evaluate_terrain
+
+    with Progress("[evaluate]", f"{args.engine} rollout on {args.terrain}"):
+        report = evaluate_terrain(args.task, args.policy, args.terrain, args.engine, args.num_envs, args.duration,
+                                  args.schedule, args.device, args.steady_after)
+    text = json.dumps(json_clean(report), indent=2, allow_nan=False)
+    if args.out:
+        Path(args.out).write_text(text + "\n")
+        print(f"[evaluate] wrote {args.out}")
+    else:
+        print(text)
     return 0
 
 
