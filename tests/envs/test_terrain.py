@@ -120,3 +120,20 @@ def test_worlds_on_patches_and_curriculum_rule():
                             commanded_distance=[8.0, 8.0, 8.0, 8.0, 4.0, 0.0],
                             fell=[False, True, False, False, False, True], num_rows=10, patch_length=8.0)
     assert new.tolist() == [1, 4, 9, 2, 3, 0]
+
+
+def test_env_config_takes_a_terrain_by_name_from_the_command_line():
+    from warp_humanoid.cli.overrides import parse_overrides
+    from warp_humanoid.envs.config import EnvConfig, EnvOverrides
+    from warp_humanoid.envs.registry import make_task_config
+
+    fields = parse_overrides(EnvConfig, ["terrain=rough_3cm"], "--env", "env")
+    cfg = EnvOverrides(fields=fields).apply(make_task_config("sym6"))
+    assert cfg.terrain is TERRAINS["rough_3cm"]
+    assert TerrainConfig.of(cfg.to_dict()["terrain"]) == cfg.terrain      # config.json round trip
+    assert "terrain" not in make_task_config("sym6").to_dict()              # flat tasks write the keys they wrote
+    with pytest.raises(ValueError, match=r"^EnvConfig.terrain: unknown terrain 'moon'; known: "):
+        EnvOverrides(fields=parse_overrides(EnvConfig, ["terrain=moon"], "--env", "env")).apply(cfg)
+    terrain_task = make_task_config("wbc_terrain")
+    assert terrain_task.terrain is TERRAINS["training"] and terrain_task.terrain.curriculum
+    assert terrain_task.observation == "sensor" and terrain_task.randomization is not None
