@@ -145,7 +145,8 @@ class Simulation:
 
     ``nconmax``/``njmax`` default to the model's worst case (see :func:`worst_case_sizes`:
     legs: 8 sole contacts; 18 loop-closure rows + 8 x 4 pyramidal contact rows + 30 joint limits
-    = 80 rows) times ``safety``. Overflow is accumulated on device into a sticky flag by
+    = 80 rows; on a heightfield terrain up to 4 contacts per sole sphere, 32, of which walking on
+    +-3 cm rough ground used at most 10 per world) times ``safety``. Overflow is accumulated on device into a sticky flag by
     :meth:`record_overflow` (graph-capturable, no host sync) and raised by :meth:`check_overflow`.
     """
 

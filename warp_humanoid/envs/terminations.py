@@ -1,7 +1,8 @@
 """Episode terminations (Sect. 3.5): the limits, the cause names and their NumPy reference.
 
 An episode ends when the pelvis leaves the corridor (|y| > 1 m), falls (dz <= -0.5 m, dz = pelvis
-z minus the init keyframe's), tilts (a Cardan angle beyond pi/4 in magnitude), reaches the time
+z minus the init keyframe's; on a terrain, ``EnvConfig.terrain``, y is measured from the world's
+spawn point and dz from the ground under the pelvis), tilts (a Cardan angle beyond pi/4 in magnitude), reaches the time
 limit, or its state turns non-finite (reset on the spot). The Warp kernel
 (``envs/observations.py``) and the C MuJoCo sim-to-sim rollout (``deploy/sim2sim.py``) both read
 these limits from the task's ``EnvConfig`` through :class:`TerminationLimits`. Light: no Warp,

@@ -11,7 +11,9 @@ as a CUDA graph on CUDA, called directly on CPU) and wrap the result buffers as 
 3. overflow state -> sticky flag; episode counters; non-finite state detection;
 4. per-foot contact forces, fused observation / termination kernel, leg-box overlap;
 5. rewards (RewardComputer), reward of non-finite worlds set to 0, episode statistics;
-6. masked reset of ended worlds: ``reset_data(mask)``, init keyframe + noise, reward state,
+6. masked reset of ended worlds: on a terrain first the curriculum's level move and the new
+   spawn points (``envs/terrain_kernels.py``), then ``reset_data(mask)``, init keyframe + noise
+   (moved to the spawn point), reward state,
    kinematics and body velocities of the new states (``mjw.kinematics``, ``com_pos``,
    ``com_vel``: what the observation reads), observations of the reset worlds. No collision or
    constraint solve here (a full ``mjw.forward`` costs about one of the 25 substeps): the next
