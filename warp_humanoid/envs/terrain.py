@@ -77,7 +77,9 @@ class SlopePatch:
 
 @dataclass(frozen=True)
 class StairsPatch:
-    """Stairs along x, as heightfield steps: ``up`` climbs away from the centre platform, else descends."""
+    """Stairs along x, as heightfield steps: ``up`` climbs away from the centre platform, else descends.
+    A riser spans one sample spacing (``TerrainConfig.resolution``: 6 cm over 5 cm by default),
+    not a vertical face: the heightfield has one height per sample."""
 
     step_height: Range = (0.0, 0.06)
     """Riser height [m] at row 0 and at the last row (``level_value``)."""
