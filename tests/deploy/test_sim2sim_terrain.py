@@ -7,7 +7,6 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-import pytest
 
 from warp_humanoid.envs.terrain import Ground, SlopePatch, StairsPatch, TerrainConfig
 
