@@ -11,7 +11,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "warp_humanoid"
-ROLES = ("robot", "envs", "rl", "deploy", "analysis", "cli")
+ROLES = ("robot", "envs", "rl", "deploy", "analysis", "sweep", "cli")
 
 
 def module_name(path: Path) -> str:

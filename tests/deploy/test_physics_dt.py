@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from warp_humanoid.deploy import sim2sim as s2
+from warp_humanoid.robot.mjcf import load_model
 
 ROOT = Path(__file__).resolve().parents[2]
 SYM6_ONNX = ROOT / "policies/sym6/policy.onnx"
@@ -44,7 +45,7 @@ def test_c_mujoco_at_2_5_ms_runs_10_substeps_as_a_plain_mujoco_loop():
     r = s2.rollout_mujoco(pol, 0.25, 1, seed=3, qpos_frames=frames, physics_rate=True, physics_dt=0.0025)
     assert r.physics.physics_dt == 0.0025 and r.physics.substeps == 10 and r.num_steps == 10
 
-    m = s2.load_model(meta["variant"])
+    m = load_model(meta["variant"])
     assert m.opt.timestep == pytest.approx(0.001)   # the model's own step: the override is the rollout's
     m.opt.timestep = 0.0025
     d = mujoco.MjData(m)
@@ -59,7 +60,7 @@ def test_c_mujoco_at_2_5_ms_runs_10_substeps_as_a_plain_mujoco_loop():
         np.testing.assert_array_equal(frames[k], d.qpos, err_msg=f"control step {k}")
     assert d.time == pytest.approx(0.25)
 
-    eleven = s2.load_model(meta["variant"])
+    eleven = load_model(meta["variant"])
     eleven.opt.timestep = 0.003
     with pytest.raises(ValueError, match="must divide the control period"):
         s2.check_model_matches(eleven, meta)

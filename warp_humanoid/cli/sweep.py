@@ -43,6 +43,8 @@ steps/s together against 155 k for one alone (docs/performance.md), so side by s
 throughput and overlaps each run's start-up and evaluation with the others' training."""
 DEFAULT_TIMESTEPS = 30_000_000
 """The hard tasks (robust, 10 km/h, steering) needed about 30 M steps, not 10 M (docs/results.md)."""
+DEFAULT_EVAL_DTS = "0.001,training"
+"""The evaluation step and the run's training step (``sweep/evaluation.py``)."""
 SWEEP_FILE = "sweep.json"
 
 
@@ -75,9 +77,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--promote-dir", default="policies", help="where --promote writes (default policies/)")
     ap.add_argument("--eval-envs", type=int, default=16, help="C MuJoCo instances per evaluation (default 16)")
     ap.add_argument("--eval-duration", type=float, default=20.0, help="simulated seconds per schedule evaluation")
-    ap.add_argument("--eval-dts", default="0.001,training",
-                    help="physics steps of the evaluation, comma-separated seconds or 'training' (default "
-                         "0.001,training)")
+    ap.add_argument("--eval-dts",
+                    help=f"physics steps of the evaluation, comma-separated seconds or 'training' (default "
+                         f"{DEFAULT_EVAL_DTS}; --resume: the sweep's own)")
     ap.add_argument("--eval-workers", type=int, default=os.cpu_count() or 1,
                     help="evaluation processes at a time (default: the CPU count)")
     add_debug_option(ap)
@@ -141,7 +143,7 @@ def validate(args) -> dict:
     check_positive(args.eval_duration, "--eval-duration")
     if args.deadline_s is not None:
         check_positive(args.deadline_s, "--deadline-s")
-    dts = tuple(d.strip() for d in args.eval_dts.split(","))
+    dts = tuple(d.strip() for d in (args.eval_dts or DEFAULT_EVAL_DTS).split(","))
     for d in dts:
         if d != TRAINING_STEP:
             try:
@@ -160,7 +162,8 @@ def validate(args) -> dict:
         if not path.is_file():
             raise UserError(f"--resume {args.resume!r} holds no {SWEEP_FILE}; give a sweep directory")
         desc = json.loads(path.read_text())
-        desc["eval_dts"] = list(dts)
+        if args.eval_dts:
+            desc["eval_dts"] = list(dts)
         return desc
     if not args.task:
         raise UserError("--task is required (or --resume DIR)")

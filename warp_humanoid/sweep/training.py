@@ -104,12 +104,12 @@ def start_argv(run: RunSpec, run_dir: Path, state: RunState) -> Optional[list[st
 
 
 class _Active:
-    def __init__(self, run: RunSpec, run_dir: Path, argv: list[str], stop_at: float, python: str):
+    def __init__(self, run: RunSpec, run_dir: Path, argv: list[str], stop_at: float, python: str, module: str):
         self.run, self.run_dir, self.argv, self.stop_at = run, run_dir, argv, stop_at
         self.t0 = time.monotonic()
         run_dir.mkdir(parents=True, exist_ok=True)
         self.log = open(run_dir / "train.log", "a")
-        self.proc = subprocess.Popen([python, "-m", "warp_humanoid.cli.train", *argv], stdout=self.log,
+        self.proc = subprocess.Popen([python, "-m", module, *argv], stdout=self.log,
                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         self.interrupted_at: Optional[float] = None
 
@@ -123,10 +123,12 @@ class _Active:
 
 def train_runs(runs: list[RunSpec], run_dirs: dict[str, Path], concurrent: int, deadline: Optional[float],
                log: Callable[[str], None] = print, python: str = sys.executable,
-               on_finished: Optional[Callable[[RunSpec], None]] = None) -> dict[str, RunState]:
+               on_finished: Optional[Callable[[RunSpec], None]] = None,
+               module: str = "warp_humanoid.cli.train") -> dict[str, RunState]:
     """Train every run of ``runs`` that is not ``trained`` yet, ``concurrent`` at a time, until
     each is trained or ``deadline`` (``time.monotonic()`` seconds; None: none) stops it. Returns
-    the final state of every run. ``on_finished(run)`` is called as each training process ends."""
+    the final state of every run. ``on_finished(run)`` is called as each training process ends;
+    ``module`` is the training program (``python -m module ARGS``, ``train``'s command line)."""
     states = {r.name: RunState.load(run_dirs[r.name]) for r in runs}
     queue = [r for r in runs if states[r.name].status != "trained"]
     active: list[_Active] = []
@@ -149,7 +151,7 @@ def train_runs(runs: list[RunSpec], run_dirs: dict[str, Path], concurrent: int, 
                     state.save(run_dirs[run.name])
                     continue
                 stop_at = float("inf") if share is None else now + share
-                active.append(_Active(run, run_dirs[run.name], argv, stop_at, python))
+                active.append(_Active(run, run_dirs[run.name], argv, stop_at, python, module))
                 log(f"[sweep] start {run.name}" + ("" if share is None else f" (stops within {share:.0f} s)"))
             time.sleep(0.5)
             now = time.monotonic()

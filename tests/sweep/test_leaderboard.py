@@ -1,0 +1,84 @@
+"""Ranking and promotion rules of the sweep (warp_humanoid/sweep/leaderboard.py, promote.py) and the
+gathering of evaluation JSONs into a row's targets."""
+
+from __future__ import annotations
+
+import json
+
+from warp_humanoid.analysis.targets import Check, GaitTargets, gait_checks
+from warp_humanoid.sweep.evaluation import eval_jobs, resolve_dts
+from warp_humanoid.sweep.leaderboard import Row, gathered_checks, rank, to_markdown, write_leaderboard
+from warp_humanoid.sweep.promote import decide
+
+
+def _row(run, met: int, missed: int, ratio=0.5, task="sym6", source="sweep") -> Row:
+    checks = {f"t{i}@1ms": Check(ratio, 1.0) for i in range(met)}
+    checks.update({f"m{i}@1ms": Check(2.0, 1.0) for i in range(missed)})
+    return Row(run, task, 0, {}, 10, 1.0, "card", "abc", "trained", checks, source)
+
+
+def test_check_ratio_and_met():
+    assert Check(0.05, 0.1).met and Check(0.05, 0.1).ratio == 0.5
+    assert not Check(0.2, 0.1).met and Check(0.2, 0.1).ratio == 2.0
+    assert Check(0.9, 0.85, ">=").met and abs(Check(0.85, 0.85, ">=").ratio - 1.0) < 1e-9
+    assert not Check(0.75, 1.0, ">=").met and Check(0.75, 1.0, ">=").ratio > 1.0
+    assert not Check(None, 1.0).met and Check(None, 1.0).ratio == 10.0
+
+
+def test_rank_by_targets_met_then_score_then_name():
+    rows = [_row("b", 3, 1, 0.5), _row("a", 3, 1, 0.5), _row("c", 4, 0, 0.9), _row("d", 3, 1, 0.1),
+            _row("x", 1, 0, task="wbc6")]
+    ranked = rank(rows)
+    assert [r.run for r in ranked if r.task == "sym6"] == ["c", "d", "a", "b"]
+    assert [r.rank for r in ranked if r.task == "sym6"] == [1, 2, 3, 4]
+    assert next(r for r in ranked if r.task == "wbc6").rank == 1
+    md = to_markdown(ranked)
+    assert "## sym6" in md and "## wbc6" in md and "| 1 | c |" in md
+
+
+def test_promotion_never_loses_a_target_the_committed_policy_meets():
+    committed = _row("committed_sym6", 2, 1, 0.9, source="committed")
+    committed.checks["only_committed@1ms"] = Check(0.1, 1.0)
+    better = _row("s0", 4, 0, 0.2)      # more targets met, but misses the committed one's extra target
+    [dec] = decide(rank([committed, better]))
+    assert dec.row is None and "only_committed@1ms" in dec.reason
+    better.checks["only_committed@1ms"] = Check(0.5, 1.0)
+    [dec] = decide(rank([committed, better]))
+    assert dec.row is better
+    [dec] = decide(rank([_row("committed_sym6", 9, 0, 0.1, source="committed"), _row("s1", 2, 5)]))
+    assert dec.row is None and "committed policy ranks first" in dec.reason
+
+
+def test_gathered_checks_read_each_jobs_json(tmp_path):
+    """sym6's jobs at 1 ms and 2.5 ms: segments@<dt> is the worst segment of that step; a job that
+    wrote nothing misses its targets."""
+    jobs = eval_jobs("sym6", tmp_path / "p.onnx", tmp_path, resolve_dts(("0.001", "training"), 0.0025), 1, 2.0)
+    assert [j.name for j in jobs] == ["gait_sym6_1ms", "gait_sym6_2.5ms"]
+    metrics = {"survival": 1.0, "velocity": {"segments": [{"cmd": 1.667, "mean_vx": 1.60}]},
+               "gait": {"frequency_hz": {"left": 2.0, "right": 2.05}, "clock_agreement": {"left": 0.9, "right": 0.95}},
+               "pelvis": {"roll_rms_deg": 1.0, "pitch_rms_deg": 0.5, "yaw_rms_deg": 2.5}, "overlap_events": 0,
+               "symmetry": {"hip_pitch": {"mean_abs_dmu": 0.01, "mean_abs_dsigma": 0.02}}}
+    (tmp_path / "gait_sym6_1ms.json").write_text(json.dumps(metrics))
+    checks = gathered_checks("sym6", jobs)
+    assert checks["segments@1ms"].met and abs(checks["segments@1ms"].value - 0.067) < 1e-9
+    assert not checks["pelvis@1ms"].met          # yaw 2.5 deg RMS: sym6 bounds roll, pitch and yaw at 2 deg
+    assert checks["symmetry@1ms"].met and checks["clock_agreement@1ms"].value == 0.9
+    assert not any(c.met for k, c in checks.items() if k.endswith("@2.5ms"))
+    assert set(gait_checks(metrics, GaitTargets(limit_step_fraction=0.01))) >= {"limit_hits", "segment_0"}
+
+
+def test_robust_and_steering_jobs_follow_the_task_targets(tmp_path):
+    robust = eval_jobs("wbc_varying_robust", tmp_path / "p.onnx", tmp_path, (0.001, 0.0025), 1, 2.0)
+    gait = [j for j in robust if j.kind == "gait"]
+    assert {j.schedule for j in gait} == {f"wbc_varying_{x}" for x in "abcd"} and len(gait) == 8
+    rob = [j for j in robust if j.kind == "robustness"]
+    assert {j.schedule for j in rob} == {"wbc_varying_a", "wbc_varying_b"} and all(j.physics_dt == 0.001 for j in rob)
+    steer = eval_jobs("wbc_omni", tmp_path / "p.onnx", tmp_path, (0.001,), 1, 2.0)
+    assert [j.course for j in steer] == ["scripted", "combined", "random"]
+
+
+def test_leaderboard_files(tmp_path):
+    j, m = write_leaderboard([_row("a", 1, 1), _row("b", 2, 0)], tmp_path)
+    data = json.loads(j.read_text())["rows"]
+    assert [r["run"] for r in data] == ["b", "a"] and data[0]["targets_met"] == 2
+    assert "MISS" in m.read_text()

@@ -1,0 +1,66 @@
+"""Sweep plans (warp_humanoid/sweep/plan.py) and the sweep tool's refusals, before anything starts."""
+
+from __future__ import annotations
+
+import pytest
+
+from warp_humanoid.sweep.plan import RunSpec, SweepPlan, expand, parse_grid, parse_seeds
+
+
+def test_seeds():
+    assert parse_seeds("0-3") == (0, 1, 2, 3)
+    assert parse_seeds("0,2,5") == (0, 2, 5)
+    assert parse_seeds("0-1,7") == (0, 1, 7)
+    for bad in ("3-1", "a", "-1", "0,0", "1-"):
+        with pytest.raises(ValueError, match="--seeds"):
+            parse_seeds(bad)
+
+
+def test_grid_keys_and_values():
+    assert parse_grid(["reward.w_torque_limit=-0.3,-1", "timestep=0.001"]) == (
+        ("reward.w_torque_limit", ("-0.3", "-1")), ("timestep", ("0.001",)))
+    for bad, what in (("foo=1", "a key is"), ("reward=1", "a key is"), ("reward.w_power", "expected KEY="),
+                      ("reward.w_power=1,1", "distinct"), ("timestep.x=1", "a key is")):
+        with pytest.raises(ValueError, match=what):
+            parse_grid([bad])
+    with pytest.raises(ValueError, match="given twice"):
+        parse_grid(["env.seed=1", "env.seed=2"])
+
+
+def test_expand_names_every_combination_and_maps_keys_to_train_flags():
+    plan = SweepPlan(("sym6", "wbc6"), (0, 1), 1000, parse_grid(["reward.w_power=-1,-2", "timestep=0.0025"]))
+    runs = expand(plan)
+    assert len(runs) == 2 * 2 * 2 and len({r.name for r in runs}) == 8
+    r = next(r for r in runs if r.task == "wbc6" and r.seed == 1 and dict(r.overrides)["reward.w_power"] == "-2")
+    assert r.name == "wbc6_s1_w_power-2_timestep0.0025"
+    argv = r.train_argv("D")
+    assert argv[:8] == ["--task", "wbc6", "--seed", "1", "--timesteps", "1000", "--log-dir", "D"]
+    assert argv[argv.index("--timestep") + 1] == "0.0025"
+    assert argv[argv.index("--reward") + 1] == "w_power=-2"
+    assert RunSpec.from_dict(r.to_dict()) == r
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--task", "sym7"], "not a registered task"),
+    (["--task", "sym6", "--seeds", "2-0"], "runs backwards"),
+    (["--task", "sym6", "--grid", "reward.w_nope=1,2", "--device", "cpu"], "'w_nope' is not a reward field"),
+    (["--task", "sym6", "--grid", "env.init_noise_hip=abc", "--device", "cpu"], "is not a float"),
+    (["--task", "sym6", "--grid", "timestep=0.003", "--device", "cpu"], "must divide the control period"),
+    (["--task", "sym6", "--eval-dts", "0.003"], "divide the 25 ms"),
+    (["--task", "sym6", "--concurrent", "0"], "--concurrent"),
+    (["--task", "sym6", "--timesteps", "0"], "trains nothing"),
+    (["--task", "sym6", "wbc6", "--baseline", "x.pt"], "name its task"),
+])
+def test_refusals_are_one_line_before_anything_starts(script_error, tmp_path, argv, message):
+    out = tmp_path / "sweep"
+    err = script_error("sweep", *argv, "--out", out)
+    assert message in err and err.count("\n") == 1, err
+    assert not out.exists()
+
+
+def test_resume_refusals(script_error, tmp_path):
+    err = script_error("sweep", "--resume", tmp_path)
+    assert "holds no sweep.json" in err and err.count("\n") == 1
+    (tmp_path / "sweep.json").write_text("{}")
+    err = script_error("sweep", "--resume", tmp_path, "--task", "sym6")
+    assert "drop --task" in err

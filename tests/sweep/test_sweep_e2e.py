@@ -1,0 +1,40 @@
+"""A two-run sweep with a tiny budget, end to end on the CPU: train, export, C MuJoCo evaluation at
+two physics steps, leaderboard, promotion into a temporary folder, and a resume that redoes nothing."""
+
+from __future__ import annotations
+
+import json
+import time
+
+
+def test_two_run_sweep_end_to_end(script, tmp_path, capsys):
+    out, dest = tmp_path / "sweep", tmp_path / "policies"
+    argv = ["--task", "sym6", "--seeds", "0-1", "--timesteps", "100", "--num-envs", "4", "--device", "cpu",
+            "--concurrent", "2", "--eval-envs", "1", "--eval-duration", "1", "--eval-dts", "0.001,0.0025",
+            "--eval-workers", "2", "--out", str(out), "--promote", "--promote-dir", str(dest)]
+    assert script("sweep").main(argv) == 0
+    printed = capsys.readouterr().out
+    board = json.loads((out / "leaderboard.json").read_text())["rows"]
+    assert [r["rank"] for r in board] == [1, 2] and {r["run"] for r in board} == {"sym6_s0", "sym6_s1"}
+    for r in board:
+        assert r["status"] == "trained" and r["steps"] > 0 and r["commit"] and r["card"].startswith("CPU")
+        assert {"segments@1ms", "segments@2.5ms", "survival@1ms", "survival@2.5ms"} <= set(r["targets"])
+    for run in ("sym6_s0", "sym6_s1"):
+        d = out / "runs" / run
+        assert (d / "export" / "policy.onnx").is_file() and (d / "export" / "policy.pt").is_file()
+        assert json.loads((d / "eval" / "gait_sym6_2.5ms.json").read_text())["physics_dt"] == 0.0025
+        assert json.loads((d / "eval" / "gait_sym6_1ms.json").read_text())["physics_dt"] == 0.001
+    assert "## sym6" in (out / "leaderboard.md").read_text()
+    best = board[0]["run"]
+    promoted = dest / "sym6"
+    for name in ("policy.onnx", "policy.pt", "checkpoint.pt", "config.json", "README.md",
+                 "mujoco_gait_sym6_1ms.json", "mujoco_gait_sym6_2.5ms.json", "warp_gait_sym6_1ms.json"):
+        assert (promoted / name).is_file(), name
+    readme = (promoted / "README.md").read_text()
+    assert best in readme and "python scripts/train.py --task sym6" in readme and f"| 1 | {best} |" in readme
+    assert f"promoted {best}" in printed and "[sweep] sym6" in printed
+
+    t0 = time.monotonic()   # resume: every run trained, every evaluation written: nothing is redone
+    assert script("sweep").main(["--resume", str(out), "--eval-workers", "2"]) == 0
+    assert "evaluated" not in capsys.readouterr().out and time.monotonic() - t0 < 60
+    assert json.loads((out / "leaderboard.json").read_text())["rows"] == board
