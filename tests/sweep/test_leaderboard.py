@@ -82,3 +82,20 @@ def test_leaderboard_files(tmp_path):
     data = json.loads(j.read_text())["rows"]
     assert [r["run"] for r in data] == ["b", "a"] and data[0]["targets_met"] == 2
     assert "MISS" in m.read_text()
+
+
+def test_committed_names_are_the_ones_the_repository_reads(tmp_path):
+    from warp_humanoid.sweep.promote import committed_name
+
+    jobs = {j.name: j for j in eval_jobs("wbc_varying_robust", tmp_path / "p.onnx", tmp_path, (0.001, 0.0025), 1, 2.0)}
+    assert committed_name(jobs["gait_wbc_varying_a_1ms"], "wbc_varying_robust", "mujoco") == \
+        "metrics_mujoco_wbc_varying_a.json"
+    assert committed_name(jobs["gait_wbc_varying_a_2.5ms"], "wbc_varying_robust", "warp") == \
+        "metrics_wbc_varying_a_2.5ms.json"
+    assert committed_name(jobs["robust_wbc_varying_b_kp_-30_1ms"], "wbc_varying_robust", "mujoco") == \
+        "robustness_mujoco_wbc_varying_b.json"
+    steer = {j.course: j for j in eval_jobs("wbc_omni", tmp_path / "p.onnx", tmp_path, (0.001,), 1, 2.0)}
+    assert committed_name(steer["scripted"], "wbc_omni", "mujoco") == "course_mujoco.json"
+    assert committed_name(steer["combined"], "wbc_omni", "warp") == "course_combined_warp.json"
+    [sym6] = eval_jobs("sym6", tmp_path / "p.onnx", tmp_path, (0.001,), 1, 2.0)
+    assert committed_name(sym6, "sym6", "mujoco") == "metrics_mujoco.json"

@@ -28,7 +28,7 @@ def test_two_run_sweep_end_to_end(script, tmp_path, capsys):
     best = board[0]["run"]
     promoted = dest / "sym6"
     for name in ("policy.onnx", "policy.pt", "checkpoint.pt", "config.json", "README.md",
-                 "mujoco_gait_sym6_1ms.json", "mujoco_gait_sym6_2.5ms.json", "warp_gait_sym6_1ms.json"):
+                 "metrics_mujoco.json", "metrics_mujoco_2.5ms.json", "metrics.json"):
         assert (promoted / name).is_file(), name
     readme = (promoted / "README.md").read_text()
     assert best in readme and "python scripts/train.py --task sym6" in readme and f"| 1 | {best} |" in readme

@@ -4,9 +4,11 @@ The best run is rank 1 of its task (``leaderboard.rank``). It is promoted only i
 target that the committed policy of the task meets (the sweep evaluates the committed policy as a
 row of its own, ``source="committed"``); if the committed policy ranks first, it stays. A promoted
 directory holds the policy (``policy.onnx``, ``policy.pt``), its checkpoint and run
-``config.json``, every C MuJoCo evaluation of the sweep (``mujoco_<job>.json``), the MuJoCo-Warp
-evaluations at 1 ms of its schedules or course (``warp_<job>.json``), and a README with the recipe
-(the training commands) and its leaderboard row.
+``config.json``, every C MuJoCo evaluation of the sweep and the MuJoCo-Warp evaluations at 1 ms of
+its schedules or courses, under the names the rest of the repository reads (:func:`committed_name`:
+``metrics_mujoco.json``, ``metrics_<schedule>.json``, ``course_combined_warp.json``,
+``robustness_mujoco_<schedule>.json``, ...), and a README with the recipe (the training commands)
+and its leaderboard row.
 """
 
 from __future__ import annotations
@@ -18,8 +20,39 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
 
-from warp_humanoid.sweep.evaluation import EVAL_STEP, EvalJob, run_tool
+from warp_humanoid.sweep.evaluation import EVAL_STEP, EvalJob, dt_label, run_tool
 from warp_humanoid.sweep.leaderboard import Row, to_markdown
+
+
+def committed_name(job: EvalJob, task: str, engine: str) -> str:
+    """The file name of a job's evaluation in ``policies/<task>/``: ``metrics[_mujoco][_<schedule>]``
+    for a schedule (no schedule part for the task's own), ``course[_<course>]_<engine>`` for a
+    course (no course part for the scripted one), ``robustness_<engine>_<schedule>`` for the rows
+    of the robustness set; a step other than the 1 ms evaluation step adds ``_<step>``
+    (``metrics_mujoco_2.5ms.json``)."""
+    at = "" if abs(job.physics_dt - EVAL_STEP) < 1e-12 else f"_{dt_label(job.physics_dt)}"
+    if job.kind == "gait":
+        parts = ["metrics"] + (["mujoco"] if engine == "mujoco" else []) + ([job.schedule] if job.schedule != task else [])
+    elif job.kind == "course":
+        parts = ["course"] + ([job.course] if job.course != "scripted" else []) + [engine]
+    else:
+        parts = ["robustness", engine, job.schedule]
+    return "_".join(parts) + at + ".json"
+
+
+def write_robustness(jobs: list[EvalJob], task: str, dest: Path) -> None:
+    """Merge the one-row robustness tables of ``jobs`` into one table per schedule (``committed_name``)."""
+    tables: dict[str, dict] = {}
+    for job in jobs:
+        out = Path(job.argv[job.argv.index("--out") + 1])
+        if job.kind != "robustness" or not out.exists():
+            continue
+        t = json.loads(out.read_text())
+        name = committed_name(job, task, "mujoco")
+        merged = tables.setdefault(name, {**{k: v for k, v in t.items() if k != "rows"}, "rows": {}})
+        merged["rows"].update(t["rows"])
+    for name, t in tables.items():
+        (dest / name).write_text(json.dumps(t, indent=2) + "\n")
 
 
 @dataclass(frozen=True)
@@ -91,15 +124,16 @@ def promote(decision: Decision, run_dir: Path, checkpoint: Path, policy_dir: Pat
         shutil.copy2(run_dir / "config.json", tmp / "config.json")
     for job in jobs:
         out = Path(job.argv[job.argv.index("--out") + 1])
-        if out.exists():
-            shutil.copy2(out, tmp / f"mujoco_{job.name}.json")
+        if out.exists() and job.kind != "robustness":
+            shutil.copy2(out, tmp / committed_name(job, task, "mujoco"))
+    write_robustness(jobs, task, tmp)
     for job in jobs:  # the same schedules / course in MuJoCo-Warp, at the evaluation step
         if job.kind in ("gait", "course") and abs(job.physics_dt - EVAL_STEP) < 1e-12:
             argv = list(job.argv)
             i = argv.index("--engine")
             argv[i + 1] = "warp"
             argv[argv.index("--policy") + 1] = str(tmp / "policy.onnx")
-            argv[argv.index("--out") + 1] = str(tmp / f"warp_{job.name}.json")
+            argv[argv.index("--out") + 1] = str(tmp / committed_name(job, task, "warp"))
             argv += ["--device", device]
             code = run_tool("evaluate", argv, run_dir / "eval" / "evaluate_warp.log")
             log(f"[sweep] promote {task}: MuJoCo-Warp {job.name}" + ("" if code == 0 else f" FAILED (exit {code})"))
@@ -122,4 +156,4 @@ def promote(decision: Decision, run_dir: Path, checkpoint: Path, policy_dir: Pat
     return dest
 
 
-__all__ = ["Decision", "decide", "recipe_lines", "promote"]
+__all__ = ["committed_name", "write_robustness", "Decision", "decide", "recipe_lines", "promote"]
