@@ -656,6 +656,29 @@ def table_omni_schedules(d: _Data) -> str:
     return _table(SCHEDULE_HEAD, rows)
 
 
+SWEEPS_DIR = "docs/data/sweeps"
+"""Committed copies of the leaderboards (``sweep``'s ``leaderboard.json``) the policies came from."""
+
+
+def table_sweeps(d: _Data) -> str:
+    """Every committed leaderboard (``docs/data/sweeps/<name>.json``): per task and row, its rank,
+    source, steps, targets met and score, the missed targets, and whether ``policies/<task>/``
+    holds that row's policy (its README names the run)."""
+    rows = []
+    for f in sorted((d.root / SWEEPS_DIR).glob("*.json")):
+        rel = f"{SWEEPS_DIR}/{f.name}"
+        for r in d.get(rel, "rows"):
+            readme = d.root / "policies" / r["task"] / "README.md"
+            committed = readme.is_file() and f"`{r['run']}`" in readme.read_text()
+            missed = [k for k, c in sorted(r["targets"].items()) if not c["met"]]
+            steps = "-" if r["steps"] is None else f"{r['steps'] / 1e6:.1f}"
+            rows.append([f"`{f.stem}`", r["task"], str(r["rank"]), f"`{r['run']}`", r["source"], steps,
+                         f"{r['targets_met']}/{r['targets_total']}", _f(r["score"]),
+                         ", ".join(f"`{m}`" for m in missed) or "-", _yes(committed)])
+    return _table(["leaderboard", "task", "rank", "run", "source", "M steps", "met", "score", "missed", "committed"],
+                  rows)
+
+
 TABLES: dict[str, Callable[[_Data], str]] = {
     "table4": table_table4,
     "gait_targets": table_gait_targets,
@@ -681,6 +704,7 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "course_combined_segments": table_course_combined_segments,
     "course_random": table_course_random,
     "omni_schedules": table_omni_schedules,
+    "sweeps": table_sweeps,
 }
 
 _PLACEHOLDER = re.compile(r"\{\{(\w+)\}\}")

@@ -262,12 +262,11 @@ class Sweep:
         if not (stamp.exists() and stamp.read_text().strip() == str(ckpt) and (out / "policy.onnx").exists()):
             shutil.rmtree(out, ignore_errors=True)
             argv = export_argv(task, ckpt, out, self.eval_device)
-            if meta is None and (d / "config.json").exists():
-                pass  # export reads the run's training step from config.json beside the checkpoint
-            elif (d / "config.json").exists():
+            if meta is not None and (d / "config.json").exists():  # a baseline's run config, copied beside its row
                 dt = json.loads((d / "config.json").read_text()).get("env_cfg", {}).get("timestep")
                 if dt:
                     argv += ["--training-physics-dt", str(dt)]
+            # a run of this sweep: export reads its training step from the config.json beside the checkpoint
             code = run_tool("play", argv, d / "export.log")
             if code != 0 or not (out / "policy.onnx").exists():
                 self.log(f"[sweep] export of {name} FAILED (exit {code}, see {d / 'export.log'})")
