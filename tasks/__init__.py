@@ -16,10 +16,18 @@ segments of a few seconds:
   yaw rate) commands on the device and resamples them during the episode (``envs/commands.py``)
 * ``wbc_varying_robust``, ``sym6_robust`` (beyond the paper, Sect. 6): the nominal task plus domain
   randomization, noise, latency and pushes, with a policy observing only IMU and encoders
+* ``wbc_deploy`` (beyond the paper, Sect. 6): ``wbc_omni`` composed with the robust, motor-limit
+  and 1 ms capabilities (``scenarios.Capability``): the policy to deploy
+
+A task beyond the paper is a row plus capabilities (``STEERING``, ``ROBUST``, ``LIMITS``,
+``MODEL_STEP``), each one definition of the fields, reward weights and recipe changes it adds.
 """
 
 from __future__ import annotations
 
-from .scenarios import ROBUST_SCENARIOS, SCENARIOS, STEERING_SCENARIOS, TERMINATION_REWARD, Scenario, register_all
+from .scenarios import (DEPLOY_SCENARIOS, LIMITS, LIMITS_SCENARIOS, MODEL_STEP, ROBUST, ROBUST_SCENARIOS, SCENARIOS,
+                        STEERING, STEERING_SCENARIOS, TERMINATION_REWARD, Capability, Scenario, compose, register_all)
 
-__all__ = ["SCENARIOS", "STEERING_SCENARIOS", "ROBUST_SCENARIOS", "TERMINATION_REWARD", "Scenario", "register_all"]
+__all__ = ["SCENARIOS", "STEERING_SCENARIOS", "ROBUST_SCENARIOS", "LIMITS_SCENARIOS", "DEPLOY_SCENARIOS",
+           "TERMINATION_REWARD", "Capability", "Scenario", "STEERING", "ROBUST", "LIMITS", "MODEL_STEP", "compose",
+           "register_all"]

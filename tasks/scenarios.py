@@ -48,8 +48,95 @@ SCHEDULE_D = kmh_schedule((0, 4, 8, 12, 16), (0, -2, -4, -2, 0))
 
 
 @dataclass(frozen=True)
+class Capability:
+    """One capability a task composes (Sect. 6): the EnvConfig fields it sets, the reward weights
+    it adds and the change it makes to the training recipes. A task lists its capabilities in
+    ``Scenario.capabilities``; they apply in that order, each seeing the fields of those before it."""
+
+    name: str
+    description: str
+    env: Optional[Callable[[dict], dict]] = None
+    """EnvConfig keyword arguments so far (``variant``, ``clock``, ``command_schedule``, ...,
+    ``observation``) -> the ones this capability sets (fresh objects on every call); None: none."""
+    reward: dict = field(default_factory=dict)
+    """Reward weights added under the task's own ``reward_overrides`` (which win on the same key)."""
+    recipes: Optional[Callable[[dict], dict]] = None
+    """Training recipes by preset name -> this capability's version of them; None: unchanged."""
+
+
+def _steering_env(fields: dict) -> dict:
+    from warp_humanoid.envs.commands import CommandConfig, course_schedule
+
+    return {"commands": CommandConfig(), "observation": "omni", "geometry": "heading",
+            "command_schedule": fields["command_schedule"] or course_schedule()}
+
+
+def _robust_env(fields: dict) -> dict:
+    from warp_humanoid.envs.observation_layout import sensor_only
+    from warp_humanoid.envs.randomization import RandomizationConfig
+
+    return {"randomization": RandomizationConfig(), "observation": sensor_only(fields.get("observation", "paper")),
+            "geometry": "heading"}
+
+
+def _recipes_at_model_step(recipes: dict) -> dict:
+    import dataclasses
+
+    return {name: dataclasses.replace(r, env=dataclasses.replace(r.env, timestep=None)) for name, r in recipes.items()}
+
+
+def _default_recipes() -> dict:
+    from warp_humanoid.envs.registry import default_recipes
+
+    return default_recipes()
+
+
+STEERING_REWARD = {"w_vy_tracking": 0.25, "w_yaw_rate_tracking": 0.25}
+"""Weights of the v_y and yaw-rate tracking terms in the steering tasks: those of Table 2's v_x
+tracking (0.25), so each commanded axis counts alike."""
+
+LIMITS_REWARD = {"w_torque_limit": -1.0, "w_stance_liftoff": -0.1, "w_orientation_speed": -0.05}
+"""Weights of the motor-limit terms (beyond the paper) in the ``*_limits`` tasks; chosen, not tuned
+(the fine-tune measured with them is in docs/results.md, "Motor limits and contacts at the physics rate").
+torque_limit: one motor 20 % past its limit at any physics substep of a control step costs 0.09 per
+step, twice the power term at 2 kW;
+stance_liftoff: 0.1 per foot and step without contact in full stance;
+orientation_speed: the orientation weight grows from -0.07 to -0.21 at 10 km/h."""
+
+STEERING = Capability(
+    "steering", "the (v_x, v_y, yaw rate) command generator (envs/commands.py, default ranges, with standing), "
+    "the 3-axis command in the observation, the yaw-free heading geometry, v_y / yaw-rate tracking "
+    "(STEERING_REWARD); an empty schedule becomes the scripted course (evaluations' default)",
+    env=_steering_env, reward=STEERING_REWARD)
+"""Omnidirectional walking: ``schedule`` is then only the default of evaluations (empty: the
+scripted course, ``commands.COURSE``)."""
+
+ROBUST = Capability(
+    "robust", "domain randomization, sensor noise, latency and pushes at the training ranges "
+    "(RandomizationConfig()), the sensor-only counterpart of the observation, the yaw-free heading geometry, "
+    "v_y / yaw-rate tracking toward the command (STEERING_REWARD)",
+    env=_robust_env, reward=STEERING_REWARD)
+"""A policy that observes neither its world position nor its heading is not asked to hold them (no
+|y| corridor or yaw limit, no y or yaw penalty; v_x tracked in the heading frame); v_y and yaw-rate
+tracking toward the command (zero without ``STEERING``) take their place. Trained with the paper
+geometry, the one ``wbc_varying_robust`` run (H100, 10 M steps) ended with 4.7 lateral-corridor
+terminations to 0.5 falls in its last logged iteration."""
+
+LIMITS = Capability("limits", "the torque-limit (per physics substep), stance lift-off and speed-scaled "
+                    "orientation terms (LIMITS_REWARD)", reward=LIMITS_REWARD)
+
+MODEL_STEP = Capability(
+    "model_step", "every training recipe at the model's 1 ms physics step (the evaluation step): the fast "
+    "recipe's 2.5 ms is dropped", recipes=_recipes_at_model_step)
+"""At 2.5 ms the explicit Euler damping of the ankle servos rings (kd dt / I about 1.9,
+docs/performance.md), and policies trained only there can fall at 1 ms (a 2.5 ms-trained
+``wbc_varying_limits`` policy did; 5 M steps of fine-tuning at 1 ms fixed it). The other lever, a
+2.5 ms run fine-tuned at 1 ms, is ``train --timestep 0.0025`` then ``--init-from CKPT``."""
+
+
+@dataclass(frozen=True)
 class Scenario:
-    """One row of the task table: the environment (``env_config``) and the agent (``agent``)."""
+    """One row of the task table: the environment (``env_config``) and the agent (``recipes``)."""
 
     name: str
     paper: str
@@ -66,43 +153,43 @@ class Scenario:
     targets: TaskTargets = TaskTargets()
     """The bar its policies are judged by (``analysis/targets.py``): every segment within 0.15 m/s,
     2 Hz with clock agreement >= 85 %, survival, unless the row says otherwise."""
-    steering: bool = False
-    """Omnidirectional: the command generator (``envs/commands.py``, default ranges), the "omni"
-    observation and the yaw-free "heading" geometry; ``schedule`` is then only the default of
-    evaluations (empty: the scripted course, ``commands.COURSE``)."""
-    robust: bool = False
-    """Domain randomization, sensor noise, latency and pushes at the training ranges
-    (``envs/randomization.RandomizationConfig()``), the "sensor" observation and the yaw-free
-    "heading" geometry: a policy that observes neither its world position nor its heading is not
-    asked to hold them (no |y| corridor or yaw limit, no y or yaw penalty; v_x tracked in the
-    heading frame); v_y and yaw-rate tracking toward the zero command (``STEERING_REWARD``) take
-    their place. Trained with the paper geometry, the one ``wbc_varying_robust`` run (H100, 10 M
-    steps) ended with 4.7 lateral-corridor terminations to 0.5 falls in its last logged iteration."""
+    capabilities: tuple[Capability, ...] = ()
+    """What the task adds to its row, in order (``STEERING``, ``ROBUST``, ``LIMITS``, ``MODEL_STEP``)."""
     terrain: Optional[str] = None
     """A terrain of ``envs.terrain.TERRAINS`` (``EnvConfig.terrain``); None: the flat plane."""
 
     def env_config(self) -> EnvConfig:
-        """A fresh EnvConfig of this row, with ``TERMINATION_REWARD`` under its reward overrides."""
+        """A fresh EnvConfig of this row: its fields, each capability's in order, then the reward of
+        ``TERMINATION_REWARD``, the capabilities' weights and the row's ``reward_overrides`` (last wins)."""
         from warp_humanoid.envs.config import EnvConfig
         from warp_humanoid.envs.rewards import RewardConfig
 
-        reward = {"w_termination": TERMINATION_REWARD, **self.reward_overrides}
-        steer, schedule = {}, self.schedule
-        if self.steering:
-            from warp_humanoid.envs.commands import CommandConfig, course_schedule
-
-            steer = {"commands": CommandConfig(), "observation": "omni", "geometry": "heading"}
-            schedule = schedule or course_schedule()
-        if self.robust:
-            from warp_humanoid.envs.randomization import RandomizationConfig
-
-            steer = {**steer, "randomization": RandomizationConfig(), "observation": "sensor", "geometry": "heading"}
-            reward = {**STEERING_REWARD, **reward}
+        fields = {"variant": self.variant, "clock": self.clock, "command_schedule": self.schedule,
+                  "alt_command_schedules": self.alt_schedules}
+        reward = {"w_termination": TERMINATION_REWARD}
+        for c in self.capabilities:
+            fields.update(c.env(dict(fields)) if c.env is not None else {})
+            reward.update(c.reward)
+        reward.update(self.reward_overrides)
         if self.terrain is not None:
-            steer = {**steer, "terrain": self.terrain}
-        return EnvConfig(variant=self.variant, clock=self.clock, command_schedule=schedule,
-                         alt_command_schedules=self.alt_schedules,
-                         reward=RewardConfig(tracking=self.tracking, **reward), **steer)
+            fields["terrain"] = self.terrain
+        return EnvConfig(reward=RewardConfig(tracking=self.tracking, **reward), **fields)
+
+    def recipes(self) -> dict:
+        """The training recipes of this row by preset name: ``agent``'s (or the shared ones),
+        changed by each capability in order."""
+        out = self.agent() if self.agent is not None else _default_recipes()
+        for c in self.capabilities:
+            out = out if c.recipes is None else c.recipes(out)
+        return out
+
+    @property
+    def agent_factory(self) -> Optional[Callable[[], dict]]:
+        """What the registry stores as the task's agent: None (the shared recipes) when neither
+        ``agent`` nor a capability changes them."""
+        if self.agent is None and all(c.recipes is None for c in self.capabilities):
+            return None
+        return self.recipes
 
 
 SCENARIOS: tuple[Scenario, ...] = (
@@ -137,16 +224,21 @@ SCENARIOS: tuple[Scenario, ...] = (
 )
 
 
-STEERING_REWARD = {"w_vy_tracking": 0.25, "w_yaw_rate_tracking": 0.25}
-"""Weights of the v_y and yaw-rate tracking terms in the steering tasks: those of Table 2's v_x
-tracking (0.25), so each commanded axis counts alike."""
+def compose(base: str, name: str, paper: str, description: str, *capabilities: Capability,
+            targets: Optional[TaskTargets] = None) -> Scenario:
+    """The row ``base`` (of ``SCENARIOS`` or ``STEERING_SCENARIOS``) under ``name`` with
+    ``capabilities`` added after its own, judged by ``targets`` (None: the base row's)."""
+    row = next(s for s in SCENARIOS + STEERING_SCENARIOS if s.name == base)
+    return replace(row, name=name, paper=paper, description=description,
+                   capabilities=row.capabilities + capabilities, targets=row.targets if targets is None else targets)
+
 
 STEERING_SCENARIOS: tuple[Scenario, ...] = (
-    Scenario("wbc_omni", "beyond the paper (Sect. 6 future work)", "wbc", (), tracking="absmod", steering=True,
-             reward_overrides=STEERING_REWARD, targets=STEERING_TARGETS,
+    Scenario("wbc_omni", "beyond the paper (Sect. 6 future work)", "wbc", (), tracking="absmod",
+             capabilities=(STEERING,), targets=STEERING_TARGETS,
              description="wbc, steerable: v_x -1.1..2.8 m/s, v_y +-0.5 m/s, yaw rate +-1 rad/s, resampled"),
-    Scenario("legs_omni", "beyond the paper (Sect. 6 future work)", "legs", (), tracking="absmod", steering=True,
-             reward_overrides=STEERING_REWARD, targets=STEERING_TARGETS,
+    Scenario("legs_omni", "beyond the paper (Sect. 6 future work)", "legs", (), tracking="absmod",
+             capabilities=(STEERING,), targets=STEERING_TARGETS,
              description="legs, steerable: v_x -1.1..2.8 m/s, v_y +-0.5 m/s, yaw rate +-1 rad/s, resampled"),
 )
 """Omnidirectional tasks (Sect. 6): the paper's gait structure (2 Hz clock, foot cycle, symmetry)
@@ -155,10 +247,9 @@ range reaches 10 km/h, Sect. 5.3), v_y and the yaw rate with exp(-2 e^2)."""
 
 
 def _robust(name: str, targets: TaskTargets) -> Scenario:
-    base = next(s for s in SCENARIOS if s.name == name)
-    return replace(base, name=f"{name}_robust", paper="beyond the paper (Sect. 6 future work)", robust=True,
-                   targets=targets,
-                   description=f"{name} with domain randomization, noise, latency, pushes; sensor-only observation")
+    return compose(name, f"{name}_robust", "beyond the paper (Sect. 6 future work)",
+                   f"{name} with domain randomization, noise, latency, pushes; sensor-only observation", ROBUST,
+                   targets=targets)
 
 
 ROBUST_SCENARIOS: tuple[Scenario, ...] = (
@@ -170,7 +261,7 @@ ROBUST_SCENARIOS: tuple[Scenario, ...] = (
 friction, masses, pelvis COM, armature, damping, PD gains, torque limits, encoder offsets,
 0-20 ms actuation latency, pelvis pushes and sensor noise (``envs/randomization.py``), a
 policy that observes only what an IMU and the joint encoders measure ("sensor" observation), and
-the yaw-free "heading" geometry with v_y / yaw-rate tracking toward zero (``Scenario.robust``)."""
+the yaw-free "heading" geometry with v_y / yaw-rate tracking toward zero (``ROBUST``)."""
 
 
 TERRAIN_SCENARIOS: tuple[Scenario, ...] = (
@@ -183,31 +274,37 @@ of slopes (0-10 deg), stairs (0-6 cm) and rough ground (+-0-3 cm) next to flat p
 row harder / easier per reset by the curriculum."""
 
 
-LIMITS_REWARD = {"w_torque_limit": -1.0, "w_stance_liftoff": -0.1, "w_orientation_speed": -0.05}
-"""Weights of the motor-limit terms (beyond the paper) in the ``*_limits`` tasks; chosen, not tuned
-(the fine-tune measured with them is in docs/results.md, "Motor limits and contacts at the physics rate").
-torque_limit: one motor 20 % past its limit at any physics substep of a control step costs 0.09 per
-step, twice the power term at 2 kW;
-stance_liftoff: 0.1 per foot and step without contact in full stance;
-orientation_speed: the orientation weight grows from -0.07 to -0.21 at 10 km/h."""
-
-
 def _limits(name: str) -> Scenario:
-    base = next(s for s in SCENARIOS if s.name == name)
-    return replace(base, name=f"{name}_limits", paper="beyond the paper (issue: motor limits)",
-                   reward_overrides={**base.reward_overrides, **LIMITS_REWARD},
-                   description=f"{name} with the torque-limit, stance lift-off and speed-scaled orientation terms")
+    return compose(name, f"{name}_limits", "beyond the paper (issue: motor limits)",
+                   f"{name} with the torque-limit, stance lift-off and speed-scaled orientation terms", LIMITS)
 
 
 LIMITS_SCENARIOS: tuple[Scenario, ...] = (_limits("sym10"), _limits("wbc10"), _limits("wbc_varying"))
 """Tasks with the motor-limit levers: their nominal task plus ``LIMITS_REWARD``."""
 
+DEPLOY_TARGETS = TaskTargets(GaitTargets(segment_tol=0.15, pelvis_rms_deg=2.5, limit_step_fraction=0.01),
+                             course=CourseTargets(), robustness=RobustnessTargets(schedules=("wbc_varying_b",)))
+"""The deployment bar: schedules a-d within 0.15 m/s per segment, a motor at its limit in <= 1 % of
+control steps, pelvis < 2.5 deg RMS; the steering course per axis within 0.15 m/s and 0.2 rad/s;
+each test perturbation survived with segments within 0.2 m/s (on schedule b: standing, 2-6 km/h)."""
+
+DEPLOY_SCENARIOS: tuple[Scenario, ...] = (
+    compose("wbc_omni", "wbc_deploy", "beyond the paper (Sect. 6; issue: one policy to deploy)",
+            "wbc, steerable (wbc_omni) + robust, sensor-only with the 3-axis command + motor-limit terms, "
+            "trained at 1 ms", ROBUST, LIMITS, MODEL_STEP, targets=DEPLOY_TARGETS),
+)
+"""The policy to deploy: ``wbc_omni``'s command generator over its full ranges with standing, the
+robust tasks' randomization, noise, latency and pushes with the "sensor_omni" observation (IMU,
+encoders, previous actions, clock, (v_x, v_y, yaw rate) command), ``LIMITS_REWARD`` and every
+recipe at the 1 ms evaluation step (``MODEL_STEP``)."""
+
 
 def register_all() -> None:
     """Register every scenario of ``SCENARIOS``, ``STEERING_SCENARIOS``, ``ROBUST_SCENARIOS``,
-    ``TERRAIN_SCENARIOS`` and ``LIMITS_SCENARIOS`` (idempotent)."""
+    ``TERRAIN_SCENARIOS``, ``LIMITS_SCENARIOS`` and ``DEPLOY_SCENARIOS`` (idempotent)."""
     from warp_humanoid.envs.registry import register_task
 
-    for s in SCENARIOS + STEERING_SCENARIOS + ROBUST_SCENARIOS + TERRAIN_SCENARIOS + LIMITS_SCENARIOS:
-        register_task(s.name, s.env_config, f"{s.description} [{s.paper}]", agent=s.agent, targets=s.targets,
+    for s in (SCENARIOS + STEERING_SCENARIOS + ROBUST_SCENARIOS + TERRAIN_SCENARIOS + LIMITS_SCENARIOS
+              + DEPLOY_SCENARIOS):
+        register_task(s.name, s.env_config, f"{s.description} [{s.paper}]", agent=s.agent_factory, targets=s.targets,
                       overwrite=True)

@@ -44,9 +44,9 @@ class EnvConfig:
     """Include the clock phases cos(2 pi t/T), sin(2 pi t/T) in the observation (T = reward.period)."""
     observation: str = "paper"
     """Policy observation entries (``observation_layout.OBSERVATIONS``): "paper" (Table 1),
-    "omni" (projected gravity, heading-frame velocity, the (v_x, v_y, yaw rate) command) or
+    "omni" (projected gravity, heading-frame velocity, the (v_x, v_y, yaw rate) command),
     "sensor" (IMU and encoders only; the critic gets the true pelvis state and the drawn
-    randomization parameters)."""
+    randomization parameters) or "sensor_omni" ("sensor" with the 3-axis command)."""
     geometry: str = "paper"
     """"paper": world-frame v_x, Cardan X1Y2Z3 angles and the |y| corridor (Sects. 3.4-3.5).
     "heading" (yaw-free, for steering): velocities in the heading frame, tilt = roll / pitch of

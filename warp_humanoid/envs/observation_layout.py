@@ -151,22 +151,34 @@ OBSERVATIONS: dict[str, tuple[str, ...]] = {
     "paper": ("y", "dz", "euler", "lin_vel", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd"),
     "omni": ("gravity", "lin_vel_heading", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "command"),
     "sensor": ("gravity", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd"),
+    "sensor_omni": ("gravity", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "command"),
 }
 """Policy entries of each named observation (``EnvConfig.observation``), placed in ``ENTRIES`` order.
 ``paper``: Table 1. ``omni``: heading-free, for steering: the tilt as projected gravity, the
 velocity in the heading frame and the (v_x, v_y, yaw rate) command; no world y, dz or yaw.
 ``sensor``: what an IMU (projected gravity, gyro) and the motor encoders measure, the previous
 actions, the clock and the v_x command; no world y, dz, linear velocity or Euler angles (Sect. 6:
-observations a real robot can measure)."""
+observations a real robot can measure). ``sensor_omni``: the same measurements with the
+(v_x, v_y, yaw rate) command of ``omni`` instead of v_x alone (a steerable sensor-only policy)."""
 CRITIC_EXTRAS: dict[str, tuple[str, ...]] = {
     "paper": (),
     "omni": (),
     "sensor": ("true_y", "true_dz", "true_euler", "true_lin_vel", "randomization"),
+    "sensor_omni": ("true_y", "true_dz", "true_euler", "true_lin_vel", "randomization"),
 }
-"""Optional critic-only entries of each named observation: the sensor observation's critic gets
+"""Optional critic-only entries of each named observation: the sensor observations' critic gets
 the true pelvis state its policy lacks and the drawn model parameters."""
+SENSOR_ONLY: dict[str, str] = {"paper": "sensor", "omni": "sensor_omni", "sensor": "sensor",
+                               "sensor_omni": "sensor_omni"}
+"""The sensor-only counterpart of each named observation: the same command entry (v_x alone or
+the 3-axis command), the pelvis state reduced to what an IMU and the encoders measure."""
 CRITIC_COPY = "policy"
 """Name of the critic row's leading block, a copy of the policy observation."""
+
+
+def sensor_only(observation: str) -> str:
+    """The sensor-only counterpart of ``observation`` (:data:`SENSOR_ONLY`)."""
+    return SENSOR_ONLY[check_observation(observation)]
 
 
 def twin(name: str) -> str:
@@ -344,5 +356,5 @@ def _placeholder_motors(num_motors: int) -> tuple[str, ...]:
 
 
 __all__ = ["PER_MOTOR", "Mirror", "ObsEntry", "ENTRIES", "ENTRY", "POLICY_ENTRIES", "OBSERVATIONS", "CRITIC_EXTRAS",
-           "Block",
+           "SENSOR_ONLY", "Block", "sensor_only",
            "ObservationLayout", "check_observation", "observation_layout", "observation_of_metadata", "policy_layout", "critic_layout", "twin"]
