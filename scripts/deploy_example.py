@@ -2,11 +2,17 @@
 
     python scripts/deploy_example.py --policy policies/sym6/policy.onnx --steps 400 --vx 1.667
 
+A steerable policy (``wbc_deploy``, ``wbc_omni``: its observation holds the ``command`` entry) also
+takes ``--vy`` [m/s, left positive, heading frame] and ``--yaw-rate`` [rad/s about world z,
+counter-clockwise positive]; a command outside the metadata's ``command_ranges`` (what the policy
+was trained on) is refused, as are ``--vy`` / ``--yaw-rate`` for a policy that observes v_x alone.
+
 Every control period (T_s from the ONNX metadata, 25 ms):
 
 1. read the motor encoders (angles, velocities) and the pelvis state (IMU quaternion and gyro; the
    world-frame linear velocity, lateral position and height change from a state estimator only if
-   the policy's observation holds them, ``sim2sim.policy_inputs``: the "sensor" policies need none);
+   the policy's observation holds them, ``sim2sim.policy_inputs``: the "sensor" and "sensor_omni"
+   policies need none);
 2. build the observation in the layout the policy was trained on (``envs/observation_layout.py``,
    which the metadata's ``obs_layout`` must match; ``warp_humanoid.deploy.sim2sim.build_observation``,
    the same code the sim-to-sim check uses);
@@ -33,8 +39,8 @@ import numpy as np
 
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
 from warp_humanoid.deploy.sim2sim import (ModelIndex, actions_to_targets, build_observation, check_model_matches,
-                                          metadata_from_session, open_onnx_session, policy_inputs,
-                                          reset_to_init)
+                                          heading_velocity, layout_of, metadata_from_session, open_onnx_session,
+                                          policy_inputs, reset_to_init, rotation_from_quat_wxyz)
 from warp_humanoid.robot.kinematics import LegKinematics
 from warp_humanoid.robot.mjcf import load_model
 from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES
@@ -74,12 +80,33 @@ class SimulatedRobot:
         return self.d.qpos[self.passive_qadr[side]].copy()
 
 
+def check_command(meta: dict, command: tuple[float, float, float]) -> tuple[float, float, float]:
+    """The command (v_x, v_y, yaw rate) if the policy of ``meta`` can take it: a policy observing
+    v_x alone takes no v_y or yaw rate, and none outside the metadata's ``command_ranges`` (absent
+    in files exported before they were recorded: unchecked). UserError otherwise."""
+    names = ("--vx", "--vy", "--yaw-rate")
+    if not all(np.isfinite(command)):
+        raise UserError(f"the command {command} must be finite")
+    if "command" not in [b.name for b in layout_of(meta).policy] and any(command[1:]):
+        raise UserError(f"the policy of task {meta['task']!r} observes v_x alone: --vy and --yaw-rate must be 0")
+    for name, axis, value in zip(names, ("vx", "vy", "yaw_rate"), command):
+        lo, hi = (meta.get("command_ranges") or {}).get(axis, (-np.inf, np.inf))
+        if not lo - 1e-9 <= value <= hi + 1e-9:
+            raise UserError(f"{name} {value:g} is outside the range [{lo:g}, {hi:g}] the policy of task "
+                            f"{meta['task']!r} was trained on (metadata command_ranges)")
+    return tuple(float(c) for c in command)
+
+
 @tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", required=True, help="ONNX file exported by warp_humanoid")
     ap.add_argument("--steps", type=int, default=200, help="control periods to run")
-    ap.add_argument("--vx", type=float, default=6.0 / 3.6, help="forward velocity command [m/s]")
+    ap.add_argument("--vx", type=float, default=6.0 / 3.6, help="forward velocity command [m/s], heading frame")
+    ap.add_argument("--vy", type=float, default=0.0, help="lateral velocity command [m/s], left positive "
+                    "(steerable policies only)")
+    ap.add_argument("--yaw-rate", type=float, default=0.0, help="yaw-rate command [rad/s] about world z, "
+                    "counter-clockwise positive (steerable policies only)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the simulated robot's initial pose noise")
     ap.add_argument("--print-every", type=int, default=40)
     ap.add_argument("--check-imports", action="store_true", help="fail if warp or torch got imported")
@@ -96,6 +123,7 @@ def main(argv=None) -> int:
         session = open_onnx_session(args.policy)
     with user_input(f"--policy {args.policy!r}: "):
         meta = metadata_from_session(session)
+    command = check_command(meta, (args.vx, args.vy, args.yaw_rate))
     input_name = session.get_inputs()[0].name
     robot = SimulatedRobot(meta, args.seed)
     names = meta["motor_names"]
@@ -104,12 +132,19 @@ def main(argv=None) -> int:
     prev = np.zeros(int(meta["num_actions"]))
     fk_err = 0.0
     print(f"[deploy] {meta['task']} ({meta['variant']}): {meta['num_obs']} observations, {len(names)} motors, "
-          f"T_s = {dt * 1e3:.0f} ms, vx_cmd = {args.vx:.3f} m/s")
+          f"T_s = {dt * 1e3:.0f} ms, command (vx, vy, yaw rate) = ({command[0]:.3f}, {command[1]:.3f}, "
+          f"{command[2]:.3f}) (m/s, m/s, rad/s)")
     measured = [key for key in policy_inputs(meta) if key in robot.read_sensors()]   # only what the policy reads
     print(f"[deploy] the policy reads: {', '.join(measured)}")
+    if meta.get("randomization"):
+        r = meta["randomization"]
+        observed = [b.name for b in layout_of(meta).policy]
+        noise = ", ".join(f"{k} +-{v:g}" for k, v in r["obs_noise"].items() if k in observed)
+        print(f"[deploy] trained with actuation latency {r['latency_s'][0] * 1e3:g}-{r['latency_s'][1] * 1e3:g} ms, "
+              f"encoder offsets +-{r['encoder_offset']:g} rad, sensor noise (uniform) {noise or 'none'}")
     for k in range(args.steps):
         s = robot.read_sensors()
-        obs = build_observation(meta, prev_actions=prev, t=k * dt, vx_cmd=args.vx,
+        obs = build_observation(meta, prev_actions=prev, t=k * dt, vx_cmd=command[0], command=command,
                                 **{key: s[key] for key in measured})
         raw = session.run(None, {input_name: obs[None]})[0][0]
         prev, targets = actions_to_targets(raw, meta)
@@ -120,8 +155,10 @@ def main(argv=None) -> int:
         if k % args.print_every == 0 or k == args.steps - 1:
             j = " ".join(f"{side}: knee {joints[side][0]:+.3f} ankle {joints[side][1]:+.3f}/{joints[side][2]:+.3f}"
                          for side in SIDES)
-            print(f"[deploy] t={(k + 1) * dt:6.3f} s  vx={s['lin_vel_world'][0]:+.3f} m/s  dz={s['dz']:+.3f} m  "
-                  f"{j} rad")
+            s = robot.read_sensors()   # simulation truth, for the printout only
+            v = heading_velocity(rotation_from_quat_wxyz(s["quat_wxyz"]), s["lin_vel_world"], s["ang_vel_body"])
+            print(f"[deploy] t={(k + 1) * dt:6.3f} s  v (heading) = ({v[0]:+.3f}, {v[1]:+.3f}) m/s, "
+                  f"yaw rate {v[2]:+.3f} rad/s  dz={s['dz']:+.3f} m  {j} rad")
     print(f"[deploy] max |FK(motor) - simulated joint| = {fk_err:.2e} rad over {args.steps} steps")
     heavy = sorted(m for m in ("warp", "torch") if m in sys.modules)
     print(f"[deploy] heavy modules imported: {heavy or 'none'}")

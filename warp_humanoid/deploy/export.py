@@ -3,9 +3,11 @@ metadata) and TorchScript, and read the metadata back.
 
 The metadata is what a robot controller needs besides the network (see
 ``scripts/deploy_example.py``): observation layout, action scaling of Eq. (7), motor names and
-limits, PD gains of Eq. (8), control period and clock period. The robot quantities are read from
-the compiled MJCF and the observation layout from ``envs/observation_layout.py`` (each the single
-source of truth), never typed here. torch is imported only by the export functions,
+limits, PD gains of Eq. (8), control period, clock period, the command ranges and the
+randomization (sensor noise, latency, model ranges) the policy was trained with. The robot
+quantities are read from the compiled MJCF, the observation layout from
+``envs/observation_layout.py`` and the command ranges and randomization from the task's EnvConfig
+(each the single source of truth), never typed here. torch is imported only by the export functions,
 so the C MuJoCo side (``sim2sim``, the deployment example) can share ``META_KEY`` without it.
 """
 
@@ -18,6 +20,7 @@ import mujoco
 import numpy as np
 
 from warp_humanoid.envs.observation_layout import observation_layout
+from warp_humanoid.envs.randomization import RandomizationConfig
 from warp_humanoid.robot.mjcf import load_model
 from warp_humanoid.robot.names import motor_names
 
@@ -25,7 +28,8 @@ META_KEY = "warp_humanoid"
 
 
 def deployment_metadata(task: str, variant: str, control_dt: float, clock_period: float, clock: bool,
-                        observation: str = "paper", training_physics_dt: float | None = None) -> dict:
+                        observation: str = "paper", training_physics_dt: float | None = None,
+                        command_ranges: dict | None = None, randomization: RandomizationConfig | None = None) -> dict:
     """Everything besides the weights that a controller needs to run the policy of ``task``
     (model ``variant``, control period [s], gait clock period T [s], clock observed or not).
     ``obs_layout`` lists the policy entries of the observation layout as [name, start, stop]:
@@ -34,7 +38,12 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
     ``physics_dt`` is the model's step (1 ms), the default step of a simulated evaluation;
     ``training_physics_dt`` the step the policy was trained at [s] (None: unknown). They may differ
     (the ``fast`` recipe trains at 2.5 ms), and a policy can depend on its training step, so an
-    evaluation names the step it ran at (``evaluate --physics-dt``)."""
+    evaluation names the step it ran at (``evaluate --physics-dt``).
+    ``command_ranges``: (low, high) per command axis the policy was trained on
+    (``EnvConfig.command_ranges``: v_x, v_y [m/s] heading frame, yaw rate [rad/s] about world z,
+    counter-clockwise positive); ``randomization``: what it was trained to tolerate (sensor noise
+    half-widths ``obs_noise`` per observation entry, actuation ``latency_s`` range, encoder offsets,
+    model and gain ranges; ``envs/randomization.py``); None where unknown or absent."""
     m = load_model(variant)
     names = motor_names(variant)
     layout = observation_layout(names, clock, observation)
@@ -53,8 +62,13 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
         "clock_period": clock_period, "clock": clock,
         "observation": observation, "obs_layout": layout.metadata(), "num_obs": layout.num_policy,
         "num_actions": len(names),
+        "command_ranges": None if command_ranges is None else {k: [float(lo), float(hi)]
+                                                               for k, (lo, hi) in command_ranges.items()},
+        "randomization": None if randomization is None else randomization.to_dict(),
         "notes": "target = action_offset + action_scale * clip(a, -1, 1) (Eq. 7); "
-                 "tau = kp (target - q) - kd qdot, limited to +-torque_limit (Eq. 8)",
+                 "tau = kp (target - q) - kd qdot, limited to +-torque_limit (Eq. 8); "
+                 "command: vx, vy [m/s] in the heading frame, yaw_rate [rad/s] about world z, counter-clockwise "
+                 "positive; obs_noise: uniform half-widths in the entry's unit; latency_s: actuation delay [s]",
     }
 
 

@@ -80,15 +80,19 @@ def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol
     ``check_tol`` times the largest action magnitude (at least 1): float32 rounding of the
     different matrix kernels scales with the outputs (an unseeded draw once gave 1.05e-5 absolute).
     ``training_physics_dt`` [s]: the step the checkpoint was trained at, for the metadata
-    (``rl.checkpoint.run_physics_dt``; None: unknown)."""
+    (``rl.checkpoint.run_physics_dt``; None: unknown). The metadata's command ranges and
+    randomization are those of the registered task ``task`` (its training configuration)."""
     from tensordict import TensorDict
 
     from warp_humanoid.deploy.export import OnnxPolicy
 
+    from warp_humanoid.envs.registry import make_task_config
+
     out_dir = Path(out_dir)
     policy = runner.get_inference_policy("cpu")
+    trained = make_task_config(task)   # the task as it trains (env may be an evaluation's: nominal model, one schedule)
     meta = deployment_metadata(task, env.cfg.variant, env.control_dt, env.cfg.reward.period, env.cfg.clock,
-                               env.cfg.observation, training_physics_dt)
+                               env.cfg.observation, training_physics_dt, trained.command_ranges, trained.randomization)
     onnx_path = export_onnx(policy, out_dir / "policy.onnx", meta)
     jit_path = export_torchscript(policy, out_dir / "policy.pt")
     obs = torch.randn(64, env.num_obs, generator=torch.Generator().manual_seed(0)) * 2.0

@@ -168,6 +168,19 @@ class EnvConfig:
         """All schedules an episode can draw from (the first is ``command_schedule``)."""
         return (self.command_schedule, *self.alt_command_schedules)
 
+    @property
+    def command_ranges(self) -> dict[str, tuple[float, float]]:
+        """(low, high) of each command axis (``commands.COMMAND_AXES``: v_x, v_y [m/s] in the heading
+        frame, yaw rate [rad/s] about world z) that this task commands: the generator's ranges, or
+        the span of the schedules' segments without a generator."""
+        from warp_humanoid.envs.commands import COMMAND_AXES
+
+        if self.commands is not None:
+            c = self.commands
+            return dict(zip(COMMAND_AXES, (c.vx_range, c.vy_range, c.yaw_rate_range)))
+        cmds = [segment_command(seg) for sched in self.command_schedules for seg in sched]
+        return {a: (min(c[i] for c in cmds), max(c[i] for c in cmds)) for i, a in enumerate(COMMAND_AXES)}
+
     def max_episode_length(self, timestep: float) -> int:
         """Episode limit in control steps for a physics ``timestep`` [s]."""
         return int(round(self.episode_length_s / (self.decimation * timestep)))
