@@ -7,6 +7,7 @@
     python scripts/evaluate.py --task sym10_limits --policy /tmp/x/policy.onnx --engine mujoco --physics-dt training
     python scripts/evaluate.py --task wbc_omni --policy policies/wbc_omni/policy.onnx --course combined --engine mujoco
     python scripts/evaluate.py --task wbc_omni --policy policies/wbc_omni/policy.onnx --course random --draws 8
+    python scripts/evaluate.py --task wbc_deploy --policy /tmp/wbc_deploy/policy.onnx --report /tmp/wbc_deploy_report
 
 Runs the policy deterministically (mean actions) for ``--duration`` simulated seconds (>= 20 s by
 default) in ``--num-envs`` worlds; metrics are computed in steady state (after 3 s), see
@@ -26,6 +27,11 @@ A steering task (a command generator) runs a course instead (``analysis/course.p
 engine: ``--course`` (or none) the scripted 30 s one, ``--course combined`` the 33 s one of combined
 commands with a heading segment, ``--course random`` ``--draws`` commands per world drawn from the
 task's ranges (seed ``--seed``; the same draws in both engines), 4 s each.
+``--report DIR`` writes the sign-off page ``DIR/report.md`` with its figures and JSONs
+(``analysis/report.py``): schedules a-d, the scripted, combined and random courses (a steering
+task) and the robustness set (``--perturb`` keeps one), judged by the task's targets, at 1 ms and
+the training step, in both engines for an ONNX policy (Warp for a checkpoint); ``--num-envs`` and
+``--duration`` size every item (default: each its own length), ``--draws`` the random course.
 Every input is checked before the environment is built; an existing ``--out`` file or PNGs in
 ``--plots`` are replaced only with ``--overwrite``; a refusal is one line and exit status 2.
 """
@@ -37,12 +43,15 @@ import json
 import sys
 from pathlib import Path
 
-from warp_humanoid.cli.errors import tool_main
+from warp_humanoid.cli.errors import UserError, tool_main
 from warp_humanoid.cli.output import Progress, rollout_progress
 from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_rollout_arguments,
                                                parse_rollout_command_line)
 
 
+
+DEFAULT_DURATION = 20.0
+"""Simulated seconds of a rollout without ``--duration`` (a report's items: each its own length)."""
 
 DEFAULT_DRAWS = 8
 """``--draws`` of ``--course random`` when not given."""
@@ -137,6 +146,14 @@ def validate(args) -> None:
     args.physics_dt = check_physics_dt(args.physics_dt, policy, args.task)
     check_output_file(args.out, "--out", args.overwrite)
     check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
+    check_output_dir(args.report, "--report", args.overwrite, writes=("report.md", "*.png", "*.json"))
+    clash = [f for f, v in (("--physics-dt", args.physics_dt), ("--schedule", args.schedule), ("--out", args.out),
+                            ("--plots", args.plots), ("--course", args.course), ("--terrain", args.terrain),
+                            ("--robustness", args.robustness or None),
+                            ("--engine mujoco", args.engine == "mujoco" or None)) if v is not None]
+    if args.report and clash:
+        raise UserError(f"--report runs its own schedules, courses, robustness set, physics steps and engines; drop "
+                        f"{', '.join(clash)}")
     if args.terrain is not None:
         from warp_humanoid.cli.errors import UserError
         from warp_humanoid.envs.terrain import terrain_preset
@@ -150,7 +167,7 @@ def validate(args) -> None:
 @tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_rollout_arguments(ap, "--policy", "model_*.pt checkpoint or exported .onnx", num_envs=16, duration=20.0)
+    add_rollout_arguments(ap, "--policy", "model_*.pt checkpoint or exported .onnx", num_envs=16, duration=None)
     ap.add_argument("--steady-after", type=float, default=3.0, help="start of the steady-state window [s]")
     ap.add_argument("--course", nargs="?", const="scripted", metavar="{scripted,combined,random}",
                     help="run a steering course (envs/commands.py; the scripted 30 s one, the default of tasks with "
@@ -173,8 +190,12 @@ def main(argv=None) -> int:
                     "--course random's commands")
     ap.add_argument("--terrain", metavar="NAME", help="run on a fixed test terrain (envs/terrain.py: slope_up_10deg, "
                     "slope_down_10deg, steps_up_6cm, steps_down_6cm, rough_3cm): survival, speed, tilt, loop residual")
+    ap.add_argument("--report", metavar="DIR", help="write the sign-off page DIR/report.md (analysis/report.py)")
     args = parse_rollout_command_line(ap, argv)
     validate(args)
+    if args.report:
+        return _report(ap, args)
+    args.duration = DEFAULT_DURATION if args.duration is None else args.duration
 
     from warp_humanoid.analysis.metrics import gait_metrics, json_clean, segment_targets, targets_sym6
     from warp_humanoid.analysis.targets import gait_checks, task_targets
@@ -243,6 +264,22 @@ def _terrain(ap, args) -> int:
         print(f"[evaluate] wrote {args.out}")
     else:
         print(text)
+    return 0
+
+
+def _report(ap, args) -> int:
+    """--report DIR: the sign-off page (analysis/report.py)."""
+    from warp_humanoid.analysis.report import ReportConfig, build_report, report_steps, training_step
+    from warp_humanoid.analysis.robustness import PERTURBATION, PERTURBATIONS
+
+    if args.perturb is not None and args.perturb not in PERTURBATION:
+        ap.error(f"unknown perturbation {args.perturb!r}; known: {', '.join(PERTURBATION)}")
+    onnx = str(args.policy).endswith(".onnx")
+    cfg = ReportConfig(args.task, str(args.policy), ("warp", "mujoco") if onnx else ("warp",),
+                       report_steps(training_step(args.policy)), args.num_envs, args.duration, args.steady_after,
+                       perturbations=(args.perturb,) if args.perturb else tuple(p.name for p in PERTURBATIONS),
+                       device=args.device, seed=args.seed)
+    build_report(cfg, args.report)
     return 0
 
 
