@@ -63,6 +63,9 @@ def test_evaluate_report_writes_the_page_its_figures_and_jsons(onnx_path, tmp_pa
         schedules = json.loads((out / f"{engine}_1ms_schedules.json").read_text())
         assert list(schedules) == ["wbc_varying_a", "wbc_varying_b", "wbc_varying_c", "wbc_varying_d"]
         assert schedules["wbc_varying_a"]["physics_rate"]["physics_dt"] == 0.001
+        for m in schedules.values():
+            fracs = m["limit_step_fraction_per_segment"]
+            assert len(fracs) == len(m["velocity"]["segments"]) and all(0.0 <= f <= 1.0 for f in fracs)
         course = json.loads((out / f"{engine}_1ms_course.json").read_text())
         assert course["duration_s"] == 1.0 and course["engine"] == engine
         robust = json.loads((out / f"{engine}_1ms_robustness.json").read_text())

@@ -4,8 +4,8 @@ For every engine (the batched Warp env, C MuJoCo) and every physics step (1 ms, 
 step, and the step the policy was trained at, where known and different) it runs:
 
 * the paper's velocity schedules a-d (``wbc_varying_a``..``d``): per-segment v_x tracking, pelvis
-  tilt and, at the physics rate, the fraction of control steps with a motor at its force limit
-  (``analysis/physics_rate.py``);
+  tilt and, at the physics rate, the fraction of each segment's control steps with a motor at
+  its force limit (``analysis/physics_rate.py``);
 * the scripted steering course (``envs/commands.COURSE``, ``analysis/course.py``): per-axis
   tracking of (v_x, v_y, yaw rate), survival, tilt;
 * the robustness set (``analysis/robustness.py``) on one schedule: survival and per-segment error
@@ -143,7 +143,21 @@ def run_schedule(cfg: ReportConfig, engine: str, schedule: str, physics_dt: floa
         env.close()
     metrics = gait_metrics(rollout, reward_cfg, steady_after=cfg.steady_after)
     metrics["targets"] = {f"segments_{SCHEDULE_TOL}": segment_targets(metrics, SCHEDULE_TOL)}
+    metrics["limit_step_fraction_per_segment"] = limit_fraction_per_segment(rollout, metrics)
     return rollout, metrics
+
+
+def limit_fraction_per_segment(rollout: Rollout, metrics: dict) -> list[Optional[float]]:
+    """Per command segment of ``metrics`` (times [start, end)): the fraction of its live control
+    steps, transients included, in which any motor was at its force limit at any physics substep
+    (None: no live step)."""
+    hit = rollout.physics.clamped.any(axis=-1)                       # (K, W)
+    out = []
+    for seg in (metrics.get("velocity") or {}).get("segments") or []:
+        rows = (rollout.t >= seg["start"] - 1e-9) & (rollout.t < seg["end"] - 1e-9)
+        sel = rollout.alive[rows]
+        out.append(float(hit[rows][sel].mean()) if sel.any() else None)
+    return out
 
 
 def run_course(cfg: ReportConfig, engine: str, physics_dt: float) -> tuple[CourseRecord, dict]:
@@ -178,10 +192,15 @@ def run_robustness(cfg: ReportConfig, engine: str, physics_dt: float, log: Calla
 # ----------------------------------------------------------------------------- targets
 
 
+def worst_limit_fraction(metrics: dict) -> Optional[float]:
+    """The largest per-segment fraction of control steps with a motor at its limit (None: none known)."""
+    fracs = [f for f in metrics.get("limit_step_fraction_per_segment") or [] if f is not None]
+    return max(fracs) if fracs else None
+
+
 def schedule_checks(metrics: dict) -> dict[str, Optional[bool]]:
     """The issue's targets of one schedule run (None: no steady samples to judge)."""
-    pr = (metrics.get("physics_rate") or {}).get("torque") or {}
-    frac = pr.get("limit_step_fraction")
+    frac = worst_limit_fraction(metrics)
     pel = metrics.get("pelvis") or {}
     tilt = [pel.get("roll_rms_deg"), pel.get("pitch_rms_deg")]
     return {"segments": metrics["targets"][f"segments_{SCHEDULE_TOL}"]["all"],
@@ -302,13 +321,13 @@ def _f(x, nd: int = 3) -> str:
 def _block_markdown(b: _Block) -> list[str]:
     lines = [f"## {b.engine}, physics step {b.physics_dt * 1e3:g} ms", "",
              "### Velocity schedules a-d", "",
-             "| schedule | segments: command / mean v_x [m/s] | survival | motor at limit [% steps] | "
+             "| schedule | segments: command / mean v_x [m/s] | survival | motor at limit [% steps, worst segment] | "
              "peak torque / limit | roll / pitch RMS [deg] | segments | limits | pelvis |", "|---|---|---|---|---|---|---|---|---|"]
     for name, m in b.schedules.items():
         segs = (m.get("velocity") or {}).get("segments") or []
         cells = ", ".join(f"{s['cmd']:.2f} / {_f(s.get('mean_vx'), 2)}" for s in segs)
         tq = (m.get("physics_rate") or {}).get("torque") or {}
-        frac = tq.get("limit_step_fraction")
+        frac = worst_limit_fraction(m)
         pel = m.get("pelvis") or {}
         c = schedule_checks(m)
         lines.append(f"| {name} | {cells} | {_f(m.get('survival'), 2)} | {_f(None if frac is None else 100 * frac, 1)} "
@@ -408,5 +427,6 @@ def _train_step_text(policy: str) -> str:
 
 
 __all__ = ["ReportConfig", "EVALUATION_STEP", "SCHEDULES", "ENGINES", "report_steps", "training_step",
-           "course_prefix", "run_schedule", "run_course", "run_robustness", "schedule_checks", "course_checks",
-           "robustness_checks", "plot_velocity", "plot_torque_limits", "plot_contacts", "build_report"]
+           "course_prefix", "run_schedule", "limit_fraction_per_segment", "run_course", "run_robustness",
+           "worst_limit_fraction", "schedule_checks", "course_checks", "robustness_checks", "plot_velocity",
+           "plot_torque_limits", "plot_contacts", "build_report"]
