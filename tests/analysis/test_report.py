@@ -53,6 +53,7 @@ def test_evaluate_report_writes_the_page_its_figures_and_jsons(onnx_path, tmp_pa
     args = ["--task", "wbc_deploy", "--policy", str(onnx_path), "--report", str(out), "--num-envs", "1",
             "--duration", "1", "--steady-after", "0", "--perturb", "friction_0.3", "--device", "cpu"]
     assert "drop --physics-dt" in script_error("evaluate", *args, "--physics-dt", "0.001")
+    assert "drop --engine mujoco" in script_error("evaluate", *args, "--engine", "mujoco")
     assert not out.exists()
     assert script("evaluate").main(args) == 0
     page = (out / "report.md").read_text()
