@@ -31,3 +31,7 @@ from .scenarios import (DEPLOY_SCENARIOS, LIMITS, LIMITS_SCENARIOS, MODEL_STEP, 
 __all__ = ["SCENARIOS", "STEERING_SCENARIOS", "ROBUST_SCENARIOS", "LIMITS_SCENARIOS", "DEPLOY_SCENARIOS",
            "TERMINATION_REWARD", "Capability", "Scenario", "STEERING", "ROBUST", "LIMITS", "MODEL_STEP", "compose",
            "register_all"]
+
+from warp_humanoid.registration import register_builtin_tasks as _register_builtin_tasks  # noqa: E402
+
+_register_builtin_tasks()  # idempotent; registers the table where ``import tasks`` comes before ``import warp_humanoid``

@@ -9,6 +9,8 @@ def register_builtin_tasks() -> tuple[str, ...]:
     import tasks
 
     if not hasattr(tasks, "register_all"):
+        if getattr(getattr(tasks, "__spec__", None), "_initializing", False):
+            return ()  # ``import tasks`` came first and is importing warp_humanoid: tasks/__init__ calls this once loaded
         where = getattr(tasks, "__file__", None) or list(getattr(tasks, "__path__", []))
         raise ImportError(f"the module 'tasks' found at {where} is not warp_humanoid's task table (a folder named "
                           "'tasks' on sys.path shadows it); install the project with `pip install -e .`")
