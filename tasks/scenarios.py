@@ -282,7 +282,9 @@ def _limits(name: str) -> Scenario:
 LIMITS_SCENARIOS: tuple[Scenario, ...] = (_limits("sym10"), _limits("wbc10"), _limits("wbc_varying"))
 """Tasks with the motor-limit levers: their nominal task plus ``LIMITS_REWARD``."""
 
-DEPLOY_TARGETS = TaskTargets(GaitTargets(segment_tol=0.15, pelvis_rms_deg=2.5, limit_step_fraction=0.01),
+DEPLOY_TARGETS = TaskTargets(GaitTargets(segment_tol=0.15, pelvis_rms_deg=2.5, limit_step_fraction=0.01,
+                                         schedules=("wbc_varying_a", "wbc_varying_b", "wbc_varying_c",
+                                                    "wbc_varying_d")),
                              course=CourseTargets(), robustness=RobustnessTargets(schedules=("wbc_varying_b",)))
 """The deployment bar: schedules a-d within 0.15 m/s per segment, a motor at its limit in <= 1 % of
 control steps, pelvis < 2.5 deg RMS; the steering course per axis within 0.15 m/s and 0.2 rad/s;

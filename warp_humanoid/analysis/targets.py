@@ -90,6 +90,9 @@ class GaitTargets:
     limit_step_fraction: Optional[float] = None
     """Share of control steps in which a motor's unclamped PD torque reaches its force limit at some
     physics substep (``physics_rate.torque.limit_step_fraction``); None: not a target."""
+    schedules: tuple[str, ...] = ()
+    """Tasks whose schedule the gait evaluation runs on (empty: the task's own, or each one it draws
+    from); how a steering task's policy is judged on fixed schedules."""
 
 
 @dataclass(frozen=True)

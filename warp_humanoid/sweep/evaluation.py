@@ -1,7 +1,8 @@
 """Export a sweep's runs and evaluate each with its task's own evaluation, in parallel processes.
 
 The evaluation of a task follows from its targets (``analysis/targets.py``) and its config: a
-schedule evaluation per command schedule it is judged on (each of ``wbc_varying``'s a-d), the
+schedule evaluation per command schedule it is judged on (each of ``wbc_varying``'s a-d, or those
+its gait targets name, as a steering task's), the
 scripted, combined and random steering courses for a task with a command generator, and one robustness row per test perturbation
 of ``analysis/robustness.py`` on the schedules its robustness targets name. Schedule and course
 evaluations run at every physics step of ``physics_dts`` (default: the 1 ms evaluation step and
@@ -85,8 +86,8 @@ def eval_jobs(task: str, policy: Path, out_dir: Path, physics_dts: tuple[float, 
         jobs.append(EvalJob(name, kind, dt, (*base, "--physics-dt", f"{dt:g}", "--out", str(out), *extra), **kw))
 
     for dt in physics_dts:
-        if targets.gait is not None and not steering:
-            for sched in schedule_tasks(task) or (task,):
+        if targets.gait is not None and (targets.gait.schedules or not steering):
+            for sched in targets.gait.schedules or schedule_tasks(task) or (task,):
                 extra = () if sched == task else ("--schedule", sched)
                 job(f"gait_{sched}_{dt_label(dt)}", "gait", dt, extra, schedule=sched)
         if targets.course is not None:
