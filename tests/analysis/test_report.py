@@ -8,9 +8,10 @@ import json
 import pytest
 
 from deploy_policy import export_wbc_deploy
-from warp_humanoid.analysis.report import (EVALUATION_STEP, ReportConfig, course_checks, course_prefix,
-                                           report_steps, robustness_checks)
-from warp_humanoid.envs.commands import COURSE
+from warp_humanoid.analysis.report import EVALUATION_STEP, ReportConfig, course_prefix, report_steps, verdict
+from warp_humanoid.analysis.targets import Check, task_targets
+from warp_humanoid.envs.commands import COURSE, random_courses
+from warp_humanoid.envs.registry import make_task_config
 
 
 def test_the_report_runs_at_1_ms_and_at_a_different_training_step():
@@ -22,18 +23,35 @@ def test_a_short_report_cuts_the_course():
     cut = course_prefix(5.0)
     assert [s.name for s in cut] == [s.name for s in COURSE[:2]] and sum(s.duration for s in cut) == 5.0
     assert course_prefix(None) == COURSE
+    per_world = course_prefix(6.0, random_courses(make_task_config("wbc_deploy").commands, 2, 3))
+    assert [[s.duration for s in c] for c in per_world] == [[4.0, 2.0], [4.0, 2.0]]
 
 
-def test_checks_fail_on_a_miss_and_say_nothing_without_samples():
-    course = {"survival": 1.0, "tilt_rms_deg": 1.0, "segments": [
-        {"mean_error_vx": 0.1, "mean_error_vy": 0.3, "mean_error_yaw_rate": 0.1},
-        {"mean_error_vx": None, "mean_error_vy": None, "mean_error_yaw_rate": None}]}
-    assert course_checks(course) == {"survival": True, "tracking": False, "pelvis": True}
-    course["segments"] = course["segments"][1:]
-    assert course_checks(course)["tracking"] is None
-    assert robustness_checks({"survival": 0.5, "segment_abs_error": [0.1, 0.25]}) == {"survival": False,
-                                                                                      "segments": False}
-    assert robustness_checks({"survival": 1.0, "segment_abs_error": [None]})["segments"] is None
+def test_a_missed_check_names_its_value_and_bound():
+    checks = {"survival": Check(1.0, 1.0, ">=").to_dict(), "segment_0": Check(0.3, 0.15).to_dict(),
+              "pelvis": Check(None, 2.5).to_dict()}
+    assert verdict(checks) == "**FAIL**: segment_0 0.300 (<= 0.15), pelvis - (<= 2.5)"
+    assert verdict({"survival": Check(1.0, 1.0, ">=").to_dict()}) == "pass"
+
+
+def test_wbc_deploy_is_judged_by_the_deployment_bar():
+    t = task_targets("wbc_deploy")
+    assert (t.gait.segment_tol, t.gait.pelvis_rms_deg, t.gait.limit_step_fraction) == (0.15, 2.5, 0.01)
+    assert (t.course.velocity_tol, t.course.yaw_rate_tol) == (0.15, 0.2)
+    assert (t.robustness.segment_tol, t.robustness.schedules) == (0.2, ("wbc_varying_b",))
+    assert t.gait.schedules == ("wbc_varying_a", "wbc_varying_b", "wbc_varying_c", "wbc_varying_d")
+
+
+def test_a_sweep_judges_wbc_deploy_on_the_schedules_courses_and_perturbations():
+    from pathlib import Path
+
+    from warp_humanoid.sweep.evaluation import eval_jobs
+
+    jobs = eval_jobs("wbc_deploy", Path("p.onnx"), Path("eval"), (0.001,), 16, 20.0)
+    assert [j.schedule for j in jobs if j.kind == "gait"] == list(task_targets("wbc_deploy").gait.schedules)
+    assert [j.course for j in jobs if j.kind == "course"] == ["scripted", "combined", "random"]
+    assert {j.schedule for j in jobs if j.kind == "robustness"} == {"wbc_varying_b"}
+    assert not [j for j in eval_jobs("wbc_omni", Path("p.onnx"), Path("eval"), (0.001,), 16, 20.0) if j.kind == "gait"]
 
 
 def test_report_config_refuses_what_it_cannot_run():
@@ -67,9 +85,12 @@ def test_evaluate_report_writes_the_page_its_figures_and_jsons(onnx_path, tmp_pa
         for m in schedules.values():
             fracs = m["limit_step_fraction_per_segment"]
             assert len(fracs) == len(m["velocity"]["segments"]) and all(0.0 <= f <= 1.0 for f in fracs)
-        course = json.loads((out / f"{engine}_1ms_course.json").read_text())
-        assert course["duration_s"] == 1.0 and course["engine"] == engine
+        courses = json.loads((out / f"{engine}_1ms_courses.json").read_text())
+        assert list(courses) == ["scripted", "combined", "random"]
+        assert all(c["duration_s"] == 1.0 and c["engine"] == engine for c in courses.values())
         robust = json.loads((out / f"{engine}_1ms_robustness.json").read_text())
         assert list(robust["rows"]) == ["friction_0.3"] and robust["schedule"] == "wbc_varying_b"
-    assert "| wbc_varying_d |" in page and "| friction_0.3 |" in page and "training step 1 ms" in page
+        assert set(robust["rows"]["friction_0.3"]["targets"]) == {"survival", "segments"}
+    assert "| wbc_varying_d |" in page and "| friction_0.3 |" in page and "| random |" in page
+    assert "training step 1 ms" in page and "segment_0" in page    # a 1 s rollout has no steady samples: missed
     assert "already holds" in script_error("evaluate", *args)

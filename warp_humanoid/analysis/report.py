@@ -4,23 +4,24 @@ For every engine (the batched Warp env, C MuJoCo) and every physics step (1 ms, 
 step, and the step the policy was trained at, where known and different) it runs:
 
 * the paper's velocity schedules a-d (``wbc_varying_a``..``d``): per-segment v_x tracking, pelvis
-  tilt and, at the physics rate, the fraction of each segment's control steps with a motor at
-  its force limit (``analysis/physics_rate.py``);
-* the scripted steering course (``envs/commands.COURSE``, ``analysis/course.py``): per-axis
-  tracking of (v_x, v_y, yaw rate), survival, tilt;
+  tilt and, at the physics rate, the share of control steps with a motor at its force limit
+  (``analysis/physics_rate.py``; also per command segment, transients included);
+* for a steering task (a command generator), the scripted, combined and random courses
+  (``envs/commands.py``, ``analysis/course.py``): per-axis tracking of (v_x, v_y, yaw rate),
+  survival, tilt;
 * the robustness set (``analysis/robustness.py``) on one schedule: survival and per-segment error
   under each fixed perturbation.
 
-and checks the targets of the deployment issue: schedule segments within 0.15 m/s, course
-survival 100 % with per-axis errors <= 0.15 m/s / 0.2 rad/s, each perturbation survival 100 % with
-segments within 0.2 m/s, a motor at its limit in <= 1 % of control steps, pelvis < 2.5 deg RMS.
-Files in DIR: ``report.md``, ``<engine>_<step>ms_{schedules,course,robustness}.json`` and
+Each item is judged by the task's targets (``analysis/targets.py``, its row of the task table); a
+missing measurement (a rollout too short for the steady-state window) is a missed target.
+Files in DIR: ``report.md``, ``<engine>_<step>ms_{schedules,courses,robustness}.json`` and
 ``<engine>_<step>ms_{velocity,torque_limits,contacts}.png``. Velocities: v_x, v_y [m/s] in the
 heading frame, yaw rate [rad/s] about world z; torque ratios: |unclamped PD torque| / limit.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -32,18 +33,20 @@ import numpy as np
 from warp_humanoid.analysis.course import CourseRecord
 from warp_humanoid.analysis.metrics import Rollout
 from warp_humanoid.analysis.robustness import PERTURBATION, PERTURBATIONS
-from warp_humanoid.envs.commands import COURSE, CourseSegment
+from warp_humanoid.analysis.targets import (CourseTargets, GaitTargets, RobustnessTargets, course_checks, gait_checks,
+                                            robustness_checks, task_targets)
+from warp_humanoid.envs.commands import COMBINED_COURSE, COURSE, Course, CourseSegment
 
 EVALUATION_STEP = 0.001
 """The physics step [s] every policy is signed off at (the model's, Sect. 3.1)."""
 SCHEDULES = ("wbc_varying_a", "wbc_varying_b", "wbc_varying_c", "wbc_varying_d")
 """The paper's time-varying schedules (Fig. 21), by the task that holds each."""
 ENGINES = ("warp", "mujoco")
-SCHEDULE_TOL = 0.15     # [m/s] per segment
-COURSE_TOL = (0.15, 0.15, 0.2)   # v_x, v_y [m/s], yaw rate [rad/s]
-ROBUST_TOL = 0.2        # [m/s] per segment under a perturbation
-LIMIT_FRACTION = 0.01   # control steps with a motor at its force limit
-TILT_RMS_DEG = 2.5      # pelvis roll / pitch RMS
+COURSES = ("scripted", "combined", "random")
+"""The courses of a steering task: ``commands.COURSE``, ``commands.COMBINED_COURSE`` and
+``ReportConfig.draws`` random commands per world (``commands.random_courses``)."""
+ROBUSTNESS_SCHEDULE = "wbc_varying_b"
+"""The schedule the perturbations run on where the task's targets name none (0 / 2 / 4 / 6 km/h)."""
 
 
 @dataclass(frozen=True)
@@ -58,13 +61,13 @@ class ReportConfig:
     """Physics steps [s] (``report_steps``), each dividing the 25 ms control period."""
     num_envs: int = 16
     duration_s: Optional[float] = None
-    """Simulated seconds of every item; None: each item's own (20 s a schedule, the 30 s course)."""
+    """Simulated seconds of every item; None: each item's own (20 s a schedule, 30-33 s a course)."""
     steady_after: float = 3.0
     """Start of the steady-state window of the schedule metrics [s]."""
     schedules: tuple[str, ...] = SCHEDULES
     perturbations: tuple[str, ...] = tuple(p.name for p in PERTURBATIONS)
-    robustness_schedule: str = "wbc_varying_b"
-    """The schedule the perturbations run on (0 / 2 / 4 / 6 km/h: standing, then walking)."""
+    draws: int = 8
+    """Commands per world of the random course (``commands.RANDOM_SEGMENT_S`` each)."""
     device: Optional[str] = None
     seed: int = 0
 
@@ -77,8 +80,9 @@ class ReportConfig:
         bad = [p for p in self.perturbations if p not in PERTURBATION]
         if bad:
             raise ValueError(f"unknown perturbation(s) {', '.join(bad)}; known: {', '.join(PERTURBATION)}")
-        if self.num_envs < 1 or (self.duration_s is not None and not self.duration_s > 0):
-            raise ValueError(f"num_envs must be >= 1 and duration_s > 0, got {self.num_envs}, {self.duration_s}")
+        if self.num_envs < 1 or self.draws < 1 or (self.duration_s is not None and not self.duration_s > 0):
+            raise ValueError(f"num_envs and draws must be >= 1 and duration_s > 0, got {self.num_envs}, "
+                             f"{self.draws}, {self.duration_s}")
         if not self.physics_dts or any(not (0 < dt <= 0.01) for dt in self.physics_dts):
             raise ValueError(f"physics_dts must be steps in (0, 0.01] s, got {self.physics_dts}")
 
@@ -102,16 +106,19 @@ def training_step(policy: str) -> Optional[float]:
     return run_physics_dt(policy)
 
 
-def course_prefix(duration_s: Optional[float], course: tuple[CourseSegment, ...] = COURSE) -> tuple[CourseSegment, ...]:
-    """The first ``duration_s`` seconds of ``course`` (the last segment cut short); None: all of it."""
+def course_prefix(duration_s: Optional[float], course: Course | tuple[Course, ...] = COURSE):
+    """The first ``duration_s`` seconds of ``course`` (or of each per-world course), the last
+    segment cut short; None: all of it."""
     if duration_s is None:
         return course
+    if course and not isinstance(course[0], CourseSegment):
+        return tuple(course_prefix(duration_s, c) for c in course)
     out, t = [], 0.0
-    for s in course:
+    for seg in course:
         if t >= duration_s - 1e-9:
             break
-        out.append(CourseSegment(s.name, s.vx, s.vy, s.yaw_rate, min(s.duration, duration_s - t)))
-        t += s.duration
+        out.append(dataclasses.replace(seg, duration=min(seg.duration, duration_s - t)))
+        t += seg.duration
     return tuple(out)
 
 
@@ -119,8 +126,9 @@ def course_prefix(duration_s: Optional[float], course: tuple[CourseSegment, ...]
 
 
 def run_schedule(cfg: ReportConfig, engine: str, schedule: str, physics_dt: float) -> tuple[Rollout, dict]:
-    """(rollout, gait metrics) of ``cfg.policy`` on the command schedule of task ``schedule``."""
-    from warp_humanoid.analysis.metrics import gait_metrics, segment_targets
+    """(rollout, gait metrics with the task's gait checks) of ``cfg.policy`` on the command
+    schedule of task ``schedule``."""
+    from warp_humanoid.analysis.metrics import gait_metrics
     from warp_humanoid.envs.registry import make_task_config, schedule_overrides
 
     duration = cfg.duration_s or make_task_config(schedule).episode_length_s
@@ -142,7 +150,8 @@ def run_schedule(cfg: ReportConfig, engine: str, schedule: str, physics_dt: floa
         reward_cfg = env.cfg.reward
         env.close()
     metrics = gait_metrics(rollout, reward_cfg, steady_after=cfg.steady_after)
-    metrics["targets"] = {f"segments_{SCHEDULE_TOL}": segment_targets(metrics, SCHEDULE_TOL)}
+    checks = gait_checks(metrics, task_targets(cfg.task).gait or GaitTargets())
+    metrics["targets"] = {"task": {k: c.to_dict() for k, c in checks.items()}}
     metrics["limit_step_fraction_per_segment"] = limit_fraction_per_segment(rollout, metrics)
     return rollout, metrics
 
@@ -160,11 +169,24 @@ def limit_fraction_per_segment(rollout: Rollout, metrics: dict) -> list[Optional
     return out
 
 
-def run_course(cfg: ReportConfig, engine: str, physics_dt: float) -> tuple[CourseRecord, dict]:
-    """(record, ``course_report``) of the scripted course (cut to ``cfg.duration_s``)."""
-    from warp_humanoid.analysis.course import course_report, run_course_mujoco, run_course_warp
+def report_course(cfg: ReportConfig, name: str):
+    """The course ``name`` (of :data:`COURSES`) of ``cfg``, cut to ``cfg.duration_s``."""
+    from warp_humanoid.envs.commands import random_courses
+    from warp_humanoid.envs.registry import make_task_config
 
-    course = course_prefix(cfg.duration_s)
+    if name == "random":
+        course = random_courses(make_task_config(cfg.task).commands, cfg.num_envs, cfg.draws, cfg.seed)
+    else:
+        course = COMBINED_COURSE if name == "combined" else COURSE
+    return course_prefix(cfg.duration_s, course)
+
+
+def run_course(cfg: ReportConfig, engine: str, physics_dt: float, name: str) -> tuple[CourseRecord, dict]:
+    """(record, ``course_report``: metrics judged by the task's course targets) of course ``name``."""
+    from warp_humanoid.analysis.course import course_report, run_course_mujoco, run_course_warp
+    from warp_humanoid.envs.commands import course_duration
+
+    course = report_course(cfg, name)
     if engine == "mujoco":
         rec = run_course_mujoco(cfg.policy, cfg.num_envs, cfg.seed, course, physics_dt=physics_dt)
     else:
@@ -172,56 +194,35 @@ def run_course(cfg: ReportConfig, engine: str, physics_dt: float) -> tuple[Cours
         from warp_humanoid.envs.commands import course_overrides
         from warp_humanoid.envs.config import timestep_overrides
 
-        env, act, _ = policy_env(cfg.task, cfg.policy, cfg.num_envs, sum(s.duration for s in course), cfg.device,
+        env, act, _ = policy_env(cfg.task, cfg.policy, cfg.num_envs, course_duration(course), cfg.device,
                                  overrides={**course_overrides(course), **timestep_overrides(physics_dt)})
         rec = run_course_warp(env, act, course)
         env.close()
-    return rec, course_report(rec, cfg.task, engine, course)
+    metrics = course_report(rec, cfg.task, engine, course, name)
+    checks = course_checks(metrics, task_targets(cfg.task).course or CourseTargets())
+    metrics["target_checks"] = {k: c.to_dict() for k, c in checks.items()}   # the same checks, with values
+    return rec, metrics
+
+
+def robustness_targets(task: str) -> RobustnessTargets:
+    """The task's robustness targets (``RobustnessTargets()`` where its row declares none)."""
+    return task_targets(task).robustness or RobustnessTargets()
 
 
 def run_robustness(cfg: ReportConfig, engine: str, physics_dt: float, log: Callable[[str], None]) -> dict:
-    """The robustness table of ``cfg.perturbations`` on ``cfg.robustness_schedule``."""
+    """The robustness table of ``cfg.perturbations`` on the first schedule of the task's robustness
+    targets (else :data:`ROBUSTNESS_SCHEDULE`), each row with its ``targets``."""
     from warp_humanoid.analysis.robustness import robustness_table
     from warp_humanoid.envs.registry import make_task_config
 
-    duration = cfg.duration_s or make_task_config(cfg.robustness_schedule).episode_length_s
-    return robustness_table(cfg.task, cfg.policy, cfg.perturbations, engine, cfg.num_envs, duration,
-                            cfg.robustness_schedule, cfg.device, cfg.seed, log=log, physics_dt=physics_dt)
-
-
-# ----------------------------------------------------------------------------- targets
-
-
-def worst_limit_fraction(metrics: dict) -> Optional[float]:
-    """The largest per-segment fraction of control steps with a motor at its limit (None: none known)."""
-    fracs = [f for f in metrics.get("limit_step_fraction_per_segment") or [] if f is not None]
-    return max(fracs) if fracs else None
-
-
-def schedule_checks(metrics: dict) -> dict[str, Optional[bool]]:
-    """The issue's targets of one schedule run (None: no steady samples to judge)."""
-    frac = worst_limit_fraction(metrics)
-    pel = metrics.get("pelvis") or {}
-    tilt = [pel.get("roll_rms_deg"), pel.get("pitch_rms_deg")]
-    return {"segments": metrics["targets"][f"segments_{SCHEDULE_TOL}"]["all"],
-            "survival": metrics.get("survival") == 1.0,
-            "motor_limits": None if frac is None else frac <= LIMIT_FRACTION,
-            "pelvis": None if None in tilt else max(tilt) < TILT_RMS_DEG}
-
-
-def course_checks(metrics: dict) -> dict[str, Optional[bool]]:
-    """The issue's targets of one course run (tracking None: no segment has settled samples)."""
-    errs = [[s[f"mean_error_{a}"] for s in metrics["segments"] if s[f"mean_error_{a}"] is not None]
-            for a in ("vx", "vy", "yaw_rate")]
-    return {"survival": metrics["survival"] >= 1.0,
-            "tracking": None if not any(errs) else all(max(e) <= tol for e, tol in zip(errs, COURSE_TOL) if e),
-            "pelvis": None if metrics["tilt_rms_deg"] is None else metrics["tilt_rms_deg"] < TILT_RMS_DEG}
-
-
-def robustness_checks(row: dict) -> dict[str, Optional[bool]]:
-    """The issue's targets of one perturbation row (segments None: no steady samples)."""
-    errs = [e for e in row["segment_abs_error"] if e is not None]
-    return {"survival": row["survival"] == 1.0, "segments": (max(errs) <= ROBUST_TOL) if errs else None}
+    targets = robustness_targets(cfg.task)
+    schedule = (targets.schedules or (ROBUSTNESS_SCHEDULE,))[0]
+    duration = cfg.duration_s or make_task_config(schedule).episode_length_s
+    table = robustness_table(cfg.task, cfg.policy, cfg.perturbations, engine, cfg.num_envs, duration, schedule,
+                             cfg.device, cfg.seed, log=log, physics_dt=physics_dt)
+    for row in table["rows"].values():
+        row["targets"] = {k: c.to_dict() for k, c in robustness_checks(row, targets).items()}
+    return table
 
 
 # ----------------------------------------------------------------------------- figures
@@ -244,15 +245,16 @@ def _save(plt, fig, path: Path) -> Path:
     return path
 
 
-def plot_velocity(runs: dict[str, Rollout], course: CourseRecord, path: Path) -> Path:
-    """World 0's v_x against the command on each schedule, and the course's three axes."""
-    plt, fig, ax = _fig(len(runs) + 3)
+def plot_velocity(runs: dict[str, Rollout], course: Optional[CourseRecord], path: Path) -> Path:
+    """World 0's v_x against the command on each schedule, and the scripted course's three axes."""
+    plt, fig, ax = _fig(len(runs) + (3 if course is not None else 0))
     for a, (name, r) in zip(ax, runs.items()):
         live = r.alive[:, 0]
         a.plot(r.t[live], r.vx[live, 0], label="$v_x$")
         a.plot(r.t, r.vx_cmd[:, 0], "k--", lw=0.8, label="command")
         a.set(ylabel="[m/s]", title=name)
-    for i, (a, label) in enumerate(zip(ax[len(runs):], ("$v_x$ [m/s]", "$v_y$ [m/s]", "yaw rate [rad/s]"))):
+    for i, (a, label) in enumerate(zip(ax[len(runs):] if course is not None else (),
+                                       ("$v_x$ [m/s]", "$v_y$ [m/s]", "yaw rate [rad/s]"))):
         live = course.alive[:, 0]
         a.plot(course.t[live], course.velocity[live, 0, i], label="measured")
         a.plot(course.t, course.command[:, 0, i], "k--", lw=0.8, label="command")
@@ -301,7 +303,7 @@ class _Block:
     engine: str
     physics_dt: float
     schedules: dict = field(default_factory=dict)
-    course: dict = field(default_factory=dict)
+    courses: dict = field(default_factory=dict)
     robustness: dict = field(default_factory=dict)
     figures: list = field(default_factory=list)
 
@@ -310,109 +312,104 @@ class _Block:
         return f"{self.engine}_{self.physics_dt * 1e3:g}ms"
 
 
-def _mark(ok: Optional[bool]) -> str:
-    return "n/a" if ok is None else ("pass" if ok else "**FAIL**")
-
-
 def _f(x, nd: int = 3) -> str:
     return "-" if x is None else f"{x:.{nd}f}"
 
 
+def verdict(checks: dict) -> str:
+    """"pass", or the missed checks of a ``{name: Check.to_dict()}`` block with value and bound."""
+    bad = [f"{k} {_f(c['value'])} ({c['sense']} {c['bound']:g})" for k, c in checks.items() if not c["met"]]
+    return "pass" if not bad else "**FAIL**: " + ", ".join(bad)
+
+
+def _met(blocks: list[dict], key: Optional[str] = None) -> str:
+    """pass / FAIL over several check blocks (only the checks named ``key`` or ``key_<i>``); "-": none."""
+    got = [c["met"] for b in blocks for k, c in b.items() if key is None or k == key or k.startswith(f"{key}_")]
+    return "-" if not got else ("pass" if all(got) else "**FAIL**")
+
+
 def _block_markdown(b: _Block) -> list[str]:
-    lines = [f"## {b.engine}, physics step {b.physics_dt * 1e3:g} ms", "",
-             "### Velocity schedules a-d", "",
+    lines = [f"## {b.engine}, physics step {b.physics_dt * 1e3:g} ms", "", "### Velocity schedules a-d", "",
              "| schedule | segments: command / mean v_x [m/s] | survival | motor at limit [% steps, worst segment] | "
-             "peak torque / limit | roll / pitch RMS [deg] | segments | limits | pelvis |", "|---|---|---|---|---|---|---|---|---|"]
+             "peak torque / limit | roll / pitch RMS [deg] | targets |", "|---|---|---|---|---|---|---|"]
     for name, m in b.schedules.items():
         segs = (m.get("velocity") or {}).get("segments") or []
         cells = ", ".join(f"{s['cmd']:.2f} / {_f(s.get('mean_vx'), 2)}" for s in segs)
+        fracs = [f for f in m["limit_step_fraction_per_segment"] if f is not None]
         tq = (m.get("physics_rate") or {}).get("torque") or {}
-        frac = worst_limit_fraction(m)
         pel = m.get("pelvis") or {}
-        c = schedule_checks(m)
-        lines.append(f"| {name} | {cells} | {_f(m.get('survival'), 2)} | {_f(None if frac is None else 100 * frac, 1)} "
+        lines.append(f"| {name} | {cells} | {_f(m.get('survival'), 2)} | {_f(100 * max(fracs) if fracs else None, 1)} "
                      f"| {_f(tq.get('max_peak_ratio'), 2)} | {_f(pel.get('roll_rms_deg'), 2)} / "
-                     f"{_f(pel.get('pitch_rms_deg'), 2)} | {_mark(c['segments'])} | {_mark(c['motor_limits'])} | "
-                     f"{_mark(c['pelvis'])} |")
-    m = b.course
-    lines += ["", f"### Steering course ({m['duration_s']:g} s)", "",
-              "| segment | command (v_x, v_y, yaw rate) | mean error v_x / v_y [m/s] | yaw rate [rad/s] |",
-              "|---|---|---|---|"]
-    for s in m["segments"]:
-        lines.append(f"| {s['name']} | {', '.join(f'{c:g}' for c in s['command'])} | {_f(s['mean_error_vx'])} / "
-                     f"{_f(s['mean_error_vy'])} | {_f(s['mean_error_yaw_rate'])} |")
-    c = course_checks(m)
-    lines += ["", f"Survival {m['survival']:.2f} ({_mark(c['survival'])}), tracking {_mark(c['tracking'])}, "
-              f"tilt RMS {_f(m['tilt_rms_deg'], 2)} deg ({_mark(c['pelvis'])}).", "",
-              f"### Robustness (on {b.robustness.get('schedule')})", "",
-              "| perturbation | survival | falls | max segment error [m/s] | roll / pitch RMS [deg] | survival | "
-              "segments |", "|---|---|---|---|---|---|---|"]
+                     f"{_f(pel.get('pitch_rms_deg'), 2)} | {verdict(m['targets']['task'])} |")
+    if b.courses:
+        lines += ["", "### Steering courses", "", "| course | duration [s] | survival | falls | max mean error v_x / "
+                  "v_y [m/s] | yaw rate [rad/s] | tilt RMS [deg] | targets |", "|---|---|---|---|---|---|---|---|"]
+        for name, m in b.courses.items():
+            e = m["max_mean_error"]
+            lines.append(f"| {name} | {m['duration_s']:g} | {_f(m['survival'], 2)} | {m['falls']} | {_f(e['vx'])} / "
+                         f"{_f(e['vy'])} | {_f(e['yaw_rate'])} | {_f(m['tilt_rms_deg'], 2)} | "
+                         f"{verdict(m['target_checks'])} |")
+    lines += ["", f"### Robustness (on {b.robustness.get('schedule')})", "",
+              "| perturbation | survival | falls | max segment error [m/s] | roll / pitch RMS [deg] | targets |",
+              "|---|---|---|---|---|---|"]
     for name, r in b.robustness.get("rows", {}).items():
         errs = [e for e in r["segment_abs_error"] if e is not None]
-        c = robustness_checks(r)
         lines.append(f"| {name} | {_f(r['survival'], 2)} | {r['falls']} | {_f(max(errs) if errs else None)} | "
-                     f"{_f(r['roll_rms_deg'], 2)} / {_f(r['pitch_rms_deg'], 2)} | {_mark(c['survival'])} | "
-                     f"{_mark(c['segments'])} |")
+                     f"{_f(r['roll_rms_deg'], 2)} / {_f(r['pitch_rms_deg'], 2)} | {verdict(r['targets'])} |")
     lines += [""] + [f"![{p.stem}]({p.name})" for p in b.figures] + [""]
     return lines
 
 
 def _summary(blocks: list[_Block]) -> list[str]:
-    lines = ["| engine, step | schedules within 0.15 m/s | motor at limit <= 1 % | pelvis < 2.5 deg | "
-             "course | perturbations |", "|---|---|---|---|---|---|"]
+    lines = ["| engine, step | schedule segments | motor at limit | pelvis | schedules (all targets) | courses | "
+             "perturbations |", "|---|---|---|---|---|---|---|"]
     for b in blocks:
-        checks = [schedule_checks(m) for m in b.schedules.values()]
-        agg = lambda key: _all([c[key] for c in checks])
-        rob = _all([v for r in b.robustness.get("rows", {}).values() for v in robustness_checks(r).values()])
-        course = _all(list(course_checks(b.course).values()))
-        lines.append(f"| {b.engine}, {b.physics_dt * 1e3:g} ms | {_mark(agg('segments'))} | "
-                     f"{_mark(agg('motor_limits'))} | {_mark(_all([agg('pelvis'), course_checks(b.course)['pelvis']]))} "
-                     f"| {_mark(course)} | {_mark(rob)} |")
+        sched = [m["targets"]["task"] for m in b.schedules.values()]
+        courses = [m["target_checks"] for m in b.courses.values()]
+        robust = [r["targets"] for r in b.robustness.get("rows", {}).values()]
+        lines.append(f"| {b.engine}, {b.physics_dt * 1e3:g} ms | {_met(sched, 'segment')} | {_met(sched, 'limit_hits')} "
+                     f"| {_met(sched, 'pelvis')} | {_met(sched)} | {_met(courses)} | {_met(robust)} |")
     return lines
-
-
-def _all(values: list[Optional[bool]]) -> Optional[bool]:
-    """False if any is False, None if none is known, else True."""
-    known = [v for v in values if v is not None]
-    return None if not known else all(known)
 
 
 def build_report(cfg: ReportConfig, out_dir: str | Path, log: Callable[[str], None] = print) -> Path:
     """Run every item of ``cfg`` and write ``out_dir/report.md`` with its figures and JSONs; returns the page."""
     from warp_humanoid.analysis.metrics import json_clean
-    from warp_humanoid.robot.names import motor_names
     from warp_humanoid.envs.registry import make_task_config
+    from warp_humanoid.robot.names import motor_names
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    motors = list(motor_names(make_task_config(cfg.task).variant))
+    task_cfg = make_task_config(cfg.task)
+    motors = list(motor_names(task_cfg.variant))
+    courses = COURSES if task_cfg.commands is not None else ()
     blocks = []
     for engine in cfg.engines:
         for dt in cfg.physics_dts:
-            b = _Block(engine, dt)
-            runs = {}
+            b, runs, scripted = _Block(engine, dt), {}, None
             for name in cfg.schedules:
                 log(f"[report] {engine} {dt * 1e3:g} ms: schedule {name}")
                 runs[name], b.schedules[name] = run_schedule(cfg, engine, name, dt)
-            log(f"[report] {engine} {dt * 1e3:g} ms: steering course")
-            rec, b.course = run_course(cfg, engine, dt)
+            for name in courses:
+                log(f"[report] {engine} {dt * 1e3:g} ms: {name} course")
+                rec, b.courses[name] = run_course(cfg, engine, dt, name)
+                scripted = rec if name == "scripted" else scripted
             b.robustness = run_robustness(cfg, engine, dt, log)
-            for kind, data in (("schedules", b.schedules), ("course", b.course), ("robustness", b.robustness)):
+            for kind, data in (("schedules", b.schedules), ("courses", b.courses), ("robustness", b.robustness)):
                 (out / f"{b.tag}_{kind}.json").write_text(json.dumps(json_clean(data), indent=2, allow_nan=False) + "\n")
-            b.figures = [plot_velocity(runs, rec, out / f"{b.tag}_velocity.png"),
+            b.figures = [plot_velocity(runs, scripted, out / f"{b.tag}_velocity.png"),
                          plot_torque_limits(runs, motors, out / f"{b.tag}_torque_limits.png"),
                          plot_contacts(runs, out / f"{b.tag}_contacts.png")]
             blocks.append(b)
     steps = ", ".join(f"{dt * 1e3:g} ms" for dt in cfg.physics_dts)
+    train = training_step(cfg.policy)
     lines = [f"# Sign-off report: `{cfg.task}`", "",
              f"Policy `{Path(cfg.policy).name}`; engines {', '.join(cfg.engines)}; physics steps {steps} (training "
-             f"step {_train_step_text(cfg.policy)}); {cfg.num_envs} world(s); "
+             f"step {'unknown' if train is None else f'{train * 1e3:g} ms'}); {cfg.num_envs} world(s); "
              f"{'each item its full length' if cfg.duration_s is None else f'{cfg.duration_s:g} s per item'}; "
-             f"seed {cfg.seed}. Targets: schedule segments within {SCHEDULE_TOL} m/s; course survival 100 %, "
-             f"errors <= {COURSE_TOL[0]} m/s, {COURSE_TOL[2]} rad/s; each perturbation survival 100 %, segments "
-             f"within {ROBUST_TOL} m/s; a motor at its limit in <= {100 * LIMIT_FRACTION:g} % of control steps; "
-             f"pelvis < {TILT_RMS_DEG} deg RMS. n/a: no steady samples to judge (a rollout shorter than the "
-             "settling windows).", "", "## Summary", "", *_summary(blocks), ""]
+             f"seed {cfg.seed}. Each item is judged by the targets of task `{cfg.task}` (analysis/targets.py); a "
+             "missing measurement (a rollout shorter than the steady-state window) is a missed target.", "",
+             "## Summary", "", *_summary(blocks), ""]
     for b in blocks:
         lines += _block_markdown(b)
     page = out / "report.md"
@@ -421,12 +418,7 @@ def build_report(cfg: ReportConfig, out_dir: str | Path, log: Callable[[str], No
     return page
 
 
-def _train_step_text(policy: str) -> str:
-    dt = training_step(policy)
-    return "unknown" if dt is None else f"{dt * 1e3:g} ms"
-
-
-__all__ = ["ReportConfig", "EVALUATION_STEP", "SCHEDULES", "ENGINES", "report_steps", "training_step",
-           "course_prefix", "run_schedule", "limit_fraction_per_segment", "run_course", "run_robustness",
-           "worst_limit_fraction", "schedule_checks", "course_checks", "robustness_checks", "plot_velocity",
+__all__ = ["ReportConfig", "EVALUATION_STEP", "SCHEDULES", "ENGINES", "COURSES", "ROBUSTNESS_SCHEDULE",
+           "report_steps", "training_step", "course_prefix", "run_schedule", "limit_fraction_per_segment",
+           "report_course", "run_course", "robustness_targets", "run_robustness", "verdict", "plot_velocity",
            "plot_torque_limits", "plot_contacts", "build_report"]

@@ -31,7 +31,7 @@ task's ranges (seed ``--seed``; the same draws in both engines), 4 s each.
 (``analysis/report.py``): schedules a-d, the scripted, combined and random courses (a steering
 task) and the robustness set (``--perturb`` keeps one), judged by the task's targets, at 1 ms and
 the training step, in both engines for an ONNX policy (Warp for a checkpoint); ``--num-envs`` and
-``--duration`` size every item (default: each its own length), ``--draws`` the random course.
+``--duration`` size every item (default: each its own length; the random course draws 8 commands).
 Every input is checked before the environment is built; an existing ``--out`` file or PNGs in
 ``--plots`` are replaced only with ``--overwrite``; a refusal is one line and exit status 2.
 """
@@ -43,7 +43,7 @@ import json
 import sys
 from pathlib import Path
 
-from warp_humanoid.cli.errors import UserError, tool_main
+from warp_humanoid.cli.errors import tool_main
 from warp_humanoid.cli.output import Progress, rollout_progress
 from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_rollout_arguments,
                                                parse_rollout_command_line)
@@ -152,6 +152,8 @@ def validate(args) -> None:
                             ("--robustness", args.robustness or None),
                             ("--engine mujoco", args.engine == "mujoco" or None)) if v is not None]
     if args.report and clash:
+        from warp_humanoid.cli.errors import UserError
+
         raise UserError(f"--report runs its own schedules, courses, robustness set, physics steps and engines; drop "
                         f"{', '.join(clash)}")
     if args.terrain is not None:
@@ -278,7 +280,7 @@ def _report(ap, args) -> int:
     cfg = ReportConfig(args.task, str(args.policy), ("warp", "mujoco") if onnx else ("warp",),
                        report_steps(training_step(args.policy)), args.num_envs, args.duration, args.steady_after,
                        perturbations=(args.perturb,) if args.perturb else tuple(p.name for p in PERTURBATIONS),
-                       device=args.device, seed=args.seed)
+                       draws=DEFAULT_DRAWS, device=args.device, seed=args.seed)
     build_report(cfg, args.report)
     return 0
 
