@@ -88,6 +88,8 @@ def test_evaluate_report_writes_the_page_its_figures_and_jsons(onnx_path, tmp_pa
         courses = json.loads((out / f"{engine}_1ms_courses.json").read_text())
         assert list(courses) == ["scripted", "combined", "random"]
         assert all(c["duration_s"] == 1.0 and c["engine"] == engine for c in courses.values())
+        assert courses["scripted"]["max_mean_error"]["vx"] is None      # 1 s: no sample after the 1 s settling
+        assert courses["scripted"]["target_checks"]["vx"]["met"] is False
         robust = json.loads((out / f"{engine}_1ms_robustness.json").read_text())
         assert list(robust["rows"]) == ["friction_0.3"] and robust["schedule"] == "wbc_varying_b"
         assert set(robust["rows"]["friction_0.3"]["targets"]) == {"survival", "segments"}

@@ -170,7 +170,8 @@ def course_metrics(rec: CourseRecord, period: float = 0.5, settle_s: float = 1.0
     return {
         "duration_s": course_duration(course), "num_worlds": int(W),
         "survival": float(live[-1].mean()), "falls": int((~live[-1]).sum()), "segments": segments,
-        "max_mean_error": {axis: max((r[f"mean_error_{axis}"] or 0.0) for r in segments) for axis in COMMAND_AXES},
+        "max_mean_error": {axis: max((r[f"mean_error_{axis}"] for r in segments if r[f"mean_error_{axis}"] is not None),
+                                     default=None) for axis in COMMAND_AXES},   # None: no settled sample
         "tilt_rms_deg": float(np.sqrt(np.mean(tilt ** 2))) if tilt.size else None,
         "gait_frequency_hz": (n_td / live_time).tolist() if live_time > 0 else None,
         "clock_agreement": agree,
