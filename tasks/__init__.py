@@ -32,6 +32,9 @@ __all__ = ["SCENARIOS", "STEERING_SCENARIOS", "ROBUST_SCENARIOS", "LIMITS_SCENAR
            "TERMINATION_REWARD", "Capability", "Scenario", "STEERING", "ROBUST", "LIMITS", "MODEL_STEP", "compose",
            "register_all"]
 
-from warp_humanoid.registration import register_builtin_tasks as _register_builtin_tasks  # noqa: E402
+# ``import tasks`` before ``import warp_humanoid``: the registration that importing warp_humanoid runs
+# found this package still loading and left it here (idempotent otherwise)
+register_all()
+from warp_humanoid.envs.gym_registration import register_gymnasium_envs  # noqa: E402
 
-_register_builtin_tasks()  # idempotent; registers the table where ``import tasks`` comes before ``import warp_humanoid``
+register_gymnasium_envs()

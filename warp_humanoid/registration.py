@@ -10,7 +10,7 @@ def register_builtin_tasks() -> tuple[str, ...]:
 
     if not hasattr(tasks, "register_all"):
         if getattr(getattr(tasks, "__spec__", None), "_initializing", False):
-            return ()  # ``import tasks`` came first and is importing warp_humanoid: tasks/__init__ calls this once loaded
+            return ()  # ``import tasks`` came first and is importing warp_humanoid: tasks/__init__ registers once loaded
         where = getattr(tasks, "__file__", None) or list(getattr(tasks, "__path__", []))
         raise ImportError(f"the module 'tasks' found at {where} is not warp_humanoid's task table (a folder named "
                           "'tasks' on sys.path shadows it); install the project with `pip install -e .`")
