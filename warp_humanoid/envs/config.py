@@ -44,9 +44,9 @@ class EnvConfig:
     """Include the clock phases cos(2 pi t/T), sin(2 pi t/T) in the observation (T = reward.period)."""
     observation: str = "paper"
     """Policy observation entries (``observation_layout.OBSERVATIONS``): "paper" (Table 1),
-    "omni" (projected gravity, heading-frame velocity, the (v_x, v_y, yaw rate) command) or
+    "omni" (projected gravity, heading-frame velocity, the (v_x, v_y, yaw rate) command),
     "sensor" (IMU and encoders only; the critic gets the true pelvis state and the drawn
-    randomization parameters)."""
+    randomization parameters) or "sensor_omni" ("sensor" with the 3-axis command)."""
     geometry: str = "paper"
     """"paper": world-frame v_x, Cardan X1Y2Z3 angles and the |y| corridor (Sects. 3.4-3.5).
     "heading" (yaw-free, for steering): velocities in the heading frame, tilt = roll / pitch of
@@ -167,6 +167,19 @@ class EnvConfig:
     def command_schedules(self) -> tuple[tuple[tuple[float, float], ...], ...]:
         """All schedules an episode can draw from (the first is ``command_schedule``)."""
         return (self.command_schedule, *self.alt_command_schedules)
+
+    @property
+    def command_ranges(self) -> dict[str, tuple[float, float]]:
+        """(low, high) of each command axis (``commands.COMMAND_AXES``: v_x, v_y [m/s] in the heading
+        frame, yaw rate [rad/s] about world z) that this task commands: the generator's ranges, or
+        the span of the schedules' segments without a generator."""
+        from warp_humanoid.envs.commands import COMMAND_AXES
+
+        if self.commands is not None:
+            c = self.commands
+            return dict(zip(COMMAND_AXES, (c.vx_range, c.vy_range, c.yaw_rate_range)))
+        cmds = [segment_command(seg) for sched in self.command_schedules for seg in sched]
+        return {a: (min(c[i] for c in cmds), max(c[i] for c in cmds)) for i, a in enumerate(COMMAND_AXES)}
 
     def max_episode_length(self, timestep: float) -> int:
         """Episode limit in control steps for a physics ``timestep`` [s]."""
