@@ -5,8 +5,8 @@ promote the best.
         --deadline-s 420
     python scripts/sweep.py --task sym10_limits --seeds 0-1 --grid reward.w_torque_limit=-0.3,-1 timestep=0.001 \\
         --out sweeps/limits
-    python scripts/sweep.py --resume sweeps/robust --promote         # finish what the deadline stopped, promote
-    python scripts/sweep.py --task sym6_robust --baseline ckpts/sym6_robust_25M.pt --timesteps 0 --out sweeps/b
+    python scripts/sweep.py --resume DIR --promote           # a sweep's --out: finish what the deadline stopped, promote
+    python scripts/sweep.py --task wbc_omni --baseline policies/wbc_omni/checkpoint.pt --timesteps 0 --out sweeps/b
 
 Each run is an ordinary ``train`` run directory ``OUT/runs/<task>_s<seed>[_<field><value>...]``
 (``warp_humanoid/sweep/plan.py``); ``--concurrent`` of them train side by side on the device, and
