@@ -30,9 +30,11 @@ SYM6_TARGETS = TaskTargets(GaitTargets(segment_tol=0.1, pelvis_rms_deg=2.0, pelv
                                         no_overlap=True))
 """The sym6 bar of Sect. 5.2 at 6 km/h: v_x within 0.1 m/s, 2 Hz with clock agreement >= 85 %,
 mirror symmetry <= 0.05 rad, pelvis roll / pitch / yaw < 2 deg RMS, no leg overlap, survival."""
-SPEED10_TARGETS = TaskTargets(GaitTargets(segment_tol=0.15, pelvis_rms_deg=3.0, limit_step_fraction=0.01))
+SPEED10_TARGETS = TaskTargets(GaitTargets(segment_tol=0.15, pelvis_rms_deg=3.0, limit_step_fraction=0.01,
+                                          aerial_phase=True, no_stance_touchdown=True))
 """10 km/h (Sect. 5.3, Fig. 17): within 0.15 m/s of 2.78 m/s, a motor at its force limit in <= 1 %
-of control steps, pelvis roll / pitch <= 3 deg RMS, 2 Hz, survival."""
+of control steps, pelvis roll / pitch <= 3 deg RMS, 2 Hz with an aerial phase and no touchdown
+inside stance, survival."""
 VARYING_TARGETS = TaskTargets(GaitTargets(segment_tol=0.15, top_speed_tol=0.10, standing_tol=0.03,
                                           limit_step_fraction=0.01))
 """One policy for schedules a-d: every segment within 0.15 m/s (10 km/h within 0.10), standing

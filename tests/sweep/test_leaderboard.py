@@ -99,3 +99,14 @@ def test_committed_names_are_the_ones_the_repository_reads(tmp_path):
     assert committed_name(steer["combined"], "wbc_omni", "warp") == "course_combined_warp.json"
     [sym6] = eval_jobs("sym6", tmp_path / "p.onnx", tmp_path, (0.001,), 1, 2.0)
     assert committed_name(sym6, "sym6", "mujoco") == "metrics_mujoco.json"
+
+
+def test_running_targets_need_an_aerial_phase_and_no_stance_touchdown():
+    t = GaitTargets(aerial_phase=True, no_stance_touchdown=True)
+    walk = {"gait": {"aerial_fraction": 0.006},
+            "physics_rate": {"contact": {"stance_touchdowns": {"left": 0, "right": 0}}}}
+    run = {"gait": {"aerial_fraction": 0.12},
+           "physics_rate": {"contact": {"stance_touchdowns": {"left": 0, "right": 2}}}}
+    cw, cr = gait_checks(walk, t), gait_checks(run, t)
+    assert not cw["aerial_phase"].met and cw["no_stance_touchdown"].met
+    assert cr["aerial_phase"].met and not cr["no_stance_touchdown"].met and cr["no_stance_touchdown"].value == 2

@@ -28,6 +28,9 @@ TOP_SPEED_MIN = 2.7
 ``GaitTargets.top_speed_tol`` bounds."""
 STANDING_MAX = 1e-6
 """[m/s] Segments commanded at or below this |v_x| are standing (0 km/h, stepping in place)."""
+AERIAL_MIN = 0.02
+"""Share of steady samples with both feet off the ground that makes an aerial phase (as
+``analysis/metrics.AERIAL_THRESHOLD``)."""
 GAIT_HZ_TOL = 0.15
 """[Hz] A touchdown frequency within this of ``GaitTargets.gait_hz`` is the commanded gait."""
 
@@ -90,6 +93,11 @@ class GaitTargets:
     limit_step_fraction: Optional[float] = None
     """Share of control steps in which a motor's unclamped PD torque reaches its force limit at some
     physics substep (``physics_rate.torque.limit_step_fraction``); None: not a target."""
+    aerial_phase: bool = False
+    """Running (Sect. 5.3): at least ``AERIAL_MIN`` of the steady samples with no foot down."""
+    no_stance_touchdown: bool = False
+    """No debounced touchdown inside a foot's stance phase of the clock, at any physics substep
+    (``physics_rate.contact.stance_touchdowns``)."""
     schedules: tuple[str, ...] = ()
     """Tasks whose schedule the gait evaluation runs on (empty: the task's own, or each one it draws
     from); how a steering task's policy is judged on fixed schedules."""
@@ -175,6 +183,11 @@ def gait_checks(metrics: dict, t: GaitTargets) -> dict[str, Check]:
     if t.limit_step_fraction is not None:
         out["limit_hits"] = Check(_get(metrics, "physics_rate", "torque", "limit_step_fraction"),
                                   t.limit_step_fraction)
+    if t.aerial_phase:
+        out["aerial_phase"] = Check(_get(metrics, "gait", "aerial_fraction"), AERIAL_MIN, ">=")
+    if t.no_stance_touchdown:
+        td = _get(metrics, "physics_rate", "contact", "stance_touchdowns") or {}
+        out["no_stance_touchdown"] = Check(sum(td.values()) if len(td) == 2 else None, 0.0)
     return out
 
 
@@ -200,7 +213,7 @@ def all_met(checks: dict[str, Check]) -> bool:
     return bool(checks) and all(c.met for c in checks.values())
 
 
-__all__ = ["TOP_SPEED_MIN", "STANDING_MAX", "GAIT_HZ_TOL", "Check", "GaitTargets", "CourseTargets",
+__all__ = ["TOP_SPEED_MIN", "STANDING_MAX", "AERIAL_MIN", "GAIT_HZ_TOL", "Check", "GaitTargets", "CourseTargets",
            "RobustnessTargets", "TaskTargets", "gait_checks", "course_checks", "robustness_checks", "all_met",
            "task_targets"]
 
