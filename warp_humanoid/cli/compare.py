@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 from warp_humanoid.cli.errors import UserError, tool_main, user_input
+from warp_humanoid.cli.validate import add_output_argument
 from warp_humanoid.cli.output import Progress
 from warp_humanoid.cli.rollout_options import parse_rollout_command_line
 
@@ -47,7 +48,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--run", action="append", required=True, metavar="LABEL=TASK:POLICY[@SCHEDULE]")
     ap.add_argument("--figure", choices=sorted(FIGURES), required=True)
-    ap.add_argument("--out", required=True, help="output PNG")
+    add_output_argument(ap, "--out", "file", required=True, help="output PNG")
     ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds per run")
     ap.add_argument("--num-envs", type=int, default=2, help="worlds per run (the longest-lived is drawn)")
     ap.add_argument("--device", default=None)

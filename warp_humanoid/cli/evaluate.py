@@ -44,6 +44,7 @@ import sys
 from pathlib import Path
 
 from warp_humanoid.cli.errors import tool_main
+from warp_humanoid.cli.validate import add_output_argument
 from warp_humanoid.cli.output import Progress, rollout_progress
 from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_rollout_arguments,
                                                parse_rollout_command_line)
@@ -182,8 +183,8 @@ def main(argv=None) -> int:
     ap.add_argument("--physics-dt", metavar="DT", help="physics step [s] in either engine, dividing the 25 ms "
                     "control period (e.g. 0.0005, 0.001, 0.0025), or 'training': the policy's training step "
                     "(default: the model's, 1 ms)")
-    ap.add_argument("--out", help="metrics JSON (default: print it)")
-    ap.add_argument("--plots", metavar="DIR", help="write the figures (PNG)")
+    add_output_argument(ap, "--out", "file", help="metrics JSON (default: print it)")
+    add_output_argument(ap, "--plots", "dir", metavar="DIR", help="write the figures (PNG)")
     ap.add_argument("--perturb", metavar="NAME", help="run one fixed test perturbation "
                     "(analysis/robustness.py: friction_0.3, mass_-20, latency_30ms, push_lateral_0.8, ...) and write "
                     "its robustness row")

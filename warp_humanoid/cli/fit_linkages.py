@@ -22,6 +22,7 @@ import numpy as np
 import warp as wp
 
 from warp_humanoid.cli.errors import add_debug_option, tool_main
+from warp_humanoid.cli.validate import add_output_argument
 
 from warp_humanoid.robot.kinematics_warp import wp_ankle_cos_npq, wp_ankle_motor_angle, wp_knee_motor_angle
 from warp_humanoid.robot.spec import LINKAGE_FIT_FILE, table4
@@ -169,7 +170,7 @@ def to_geometry(x: np.ndarray) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--check", action="store_true", help="report the committed fit; fail if refitting changes it")
-    ap.add_argument("--out", type=Path, help="fit file to write (default: the committed one, rewritten); an "
+    add_output_argument(ap, "--out", "file", type=Path, help="fit file to write (default: the committed one, rewritten); an "
                     "existing other file is replaced only with --overwrite")
     ap.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     add_debug_option(ap)

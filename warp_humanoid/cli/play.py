@@ -28,6 +28,7 @@ import sys
 from pathlib import Path
 
 from warp_humanoid.cli.errors import UserError, tool_main
+from warp_humanoid.cli.validate import add_output_argument
 from warp_humanoid.cli.output import Progress, rollout_progress
 from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_rollout_arguments,
                                                parse_rollout_command_line)
@@ -108,13 +109,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_rollout_arguments(ap, "--checkpoint", "model_*.pt from train.py, or an exported .onnx", num_envs=4,
                           duration=DURATION)
-    ap.add_argument("--export", metavar="DIR", help="write DIR/policy.onnx and DIR/policy.pt (needs a .pt checkpoint)")
+    add_output_argument(ap, "--export", "dir", metavar="DIR", help="write DIR/policy.onnx and DIR/policy.pt (needs a .pt checkpoint)")
     ap.add_argument("--training-physics-dt", type=float, metavar="DT", help="with --export: the physics step [s] "
                     "the checkpoint was trained at, for a checkpoint without its run's config.json (default: read "
                     "from that file; unknown without it)")
-    ap.add_argument("--json", metavar="FILE", help="write the full gait metrics as JSON")
-    ap.add_argument("--plots", metavar="DIR", help="write the gait figures (PNG)")
-    ap.add_argument("--video", metavar="FILE.mp4", help="record world 0 with MuJoCo's offscreen renderer")
+    add_output_argument(ap, "--json", "file", metavar="FILE", help="write the full gait metrics as JSON")
+    add_output_argument(ap, "--plots", "dir", metavar="DIR", help="write the gait figures (PNG)")
+    add_output_argument(ap, "--video", "file", metavar="FILE.mp4", help="record world 0 with MuJoCo's offscreen renderer")
     ap.add_argument("--viewer", action="store_true", help="replay world 0 in the interactive MuJoCo viewer")
     ap.add_argument("--drive", choices=("keyboard", "course"), help="steering tasks, .onnx in C MuJoCo: drive "
                     "in real time by arrow keys / WASD (cli/drive.py), or run the scripted 30 s course")

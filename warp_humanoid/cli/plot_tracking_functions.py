@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from warp_humanoid.cli.errors import add_debug_option, tool_main
+from warp_humanoid.cli.validate import add_output_argument
 from warp_humanoid.cli.output import add_verbose_option, configure_warp_output
 from warp_humanoid.cli.validate import add_overwrite_option
 
@@ -23,7 +24,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--cmd-kmh", type=float, default=10.0, help="forward command [km/h] (> 0)")
     ap.add_argument("--vx-max", type=float, help="right end of the v_x axis [m/s] (default 1.25 x command)")
-    ap.add_argument("--out", required=True, help="output PNG")
+    add_output_argument(ap, "--out", "file", required=True, help="output PNG")
     add_overwrite_option(ap)
     add_verbose_option(ap)
     add_debug_option(ap)

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
+from warp_humanoid.cli.validate import add_output_argument
 from warp_humanoid.cli.validate import add_overwrite_option
 
 
@@ -27,7 +28,7 @@ def main(argv=None) -> int:
     ap.add_argument("--run", action="append", required=True, metavar="[LABEL=]DIR[,DIR2...]",
                     help="run directory (repeatable); DIR,DIR2: one run resumed in a second directory")
     ap.add_argument("--tag", action="append", help=f"scalar tag (repeatable; default: {', '.join(DEFAULT_TAGS)})")
-    ap.add_argument("--out", help="output PNG")
+    add_output_argument(ap, "--out", "file", help="output PNG")
     ap.add_argument("--title", default="")
     ap.add_argument("--smooth", type=int, default=1, help="moving-average window in iterations")
     ap.add_argument("--list-tags", action="store_true", help="print the scalar tags of the first run and exit")

@@ -22,6 +22,7 @@ import tempfile
 from pathlib import Path
 
 from warp_humanoid.cli.errors import add_debug_option, tool_main
+from warp_humanoid.cli.validate import add_output_argument
 from warp_humanoid.cli.output import add_verbose_option
 
 
@@ -36,7 +37,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="compile every kernel of mujoco_warp's modules (EnvConfig.prune_kernels = False)")
     ap.add_argument("--cache", metavar="DIR",
                     help="Warp kernel cache to use and keep (default: a fresh temporary one, i.e. a cold start)")
-    ap.add_argument("--json", metavar="PATH", help="write the whole profile (modules, kernels, loads) as JSON")
+    add_output_argument(ap, "--json", "file", metavar="PATH", help="write the whole profile (modules, kernels, loads) as JSON")
     ap.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
     ap.add_argument("--rows", type=int, default=0, help="print only the first ROWS modules (0: all)")
     add_verbose_option(ap)

@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main
+from warp_humanoid.cli.validate import add_output_argument
 from warp_humanoid.cli.validate import newest_checkpoint
 
 
@@ -51,8 +52,8 @@ def main(argv=None) -> int:
     budget = ap.add_mutually_exclusive_group()
     budget.add_argument("--minutes", type=float, default=9.0, help="wall-clock budget of the training part")
     budget.add_argument("--max-iterations", type=int, help="train this many iterations instead of a time budget")
-    ap.add_argument("--run-dir", help="training run directory (default: logs/<task>/reproduce)")
-    ap.add_argument("--out", help="export and evaluation directory (default: policies/<task>)")
+    add_output_argument(ap, "--run-dir", "dir", help="training run directory (default: logs/<task>/reproduce)")
+    add_output_argument(ap, "--out", "dir", help="export and evaluation directory (default: policies/<task>)")
     ap.add_argument("--device", help="training/evaluation device (default: CUDA if available)")
     ap.add_argument("--num-envs", type=int, help="training worlds (default: the preset's)")
     ap.add_argument("--timestep", type=float, help="training physics timestep [s] (train.py --timestep)")

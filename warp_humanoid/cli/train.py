@@ -42,6 +42,7 @@ from pathlib import Path
 T_START = time.monotonic()  # before any heavy import, so the phases below add up to the process's wall clock
 
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
+from warp_humanoid.cli.validate import add_output_argument
 from warp_humanoid.cli.output import Progress, StepCounter, add_verbose_option, configure_warp_output
 from warp_humanoid.rl.presets import PRESETS
 
@@ -126,7 +127,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     grp.add_argument("--timesteps", type=int, help="environment steps (default: the preset's, 10 M)")
     ap.add_argument("--device", help="'cpu', 'cuda' or 'cuda:N' (default: CUDA if available)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--log-dir", help="run directory (default: logs/<task>/<timestamp>)")
+    add_output_argument(ap, "--log-dir", "dir", help="run directory (default: logs/<task>/<timestamp>)")
     ap.add_argument("--overwrite", action="store_true",
                     help="write into an existing --log-dir that holds checkpoints or a config.json")
     start = ap.add_mutually_exclusive_group()

@@ -21,6 +21,7 @@ from pathlib import Path
 import torch
 
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
+from warp_humanoid.cli.validate import add_output_argument
 from warp_humanoid.cli.validate import add_overwrite_option
 
 
@@ -31,7 +32,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--to-legs", action="store_true", help="narrow a wbc checkpoint to the legs task instead")
     ap.add_argument("--legs-task", default="sym6", help="task the checkpoint was trained on (default: sym6)")
     ap.add_argument("--wbc-task", default="wbc_varying", help="wbc task to warm-start (default: wbc_varying)")
-    ap.add_argument("--out", required=True, help="output checkpoint path")
+    add_output_argument(ap, "--out", "file", required=True, help="output checkpoint path")
     add_overwrite_option(ap)
     add_debug_option(ap)
     return ap.parse_args(argv)

@@ -1,10 +1,13 @@
 """Checks of a tool's command line that run before any environment is built or rollout runs.
 
 Each check raises :class:`~warp_humanoid.cli.errors.UserError` with a one-line message naming
-the argument and the file. Output rule (every tool): an output path must be creatable (its first
-existing ancestor a writable directory) and must not be an existing path of the other kind (a
-directory given as a file, or the reverse); an existing output file, or an output directory that
-already holds the files the tool writes there, is refused unless ``--overwrite`` is given.
+the argument and the file. Output rule (every output flag of every tool, declared with
+:func:`add_output_argument`): the check creates the missing parent directories of an output path
+(as ``mkdir -p`` would), so the tool's write after its work cannot fail on them, and refuses the path
+before any work when they cannot be created (a file in the way, no permission); an output path must
+not be an existing path of the other kind (a directory given as a file, or the reverse); an existing
+output file, or an output directory that already holds the files the tool writes there, is refused
+unless ``--overwrite`` is given.
 """
 
 from __future__ import annotations
@@ -217,20 +220,41 @@ def resolve_checkpoint(path: str | os.PathLike, flag: str) -> Path:
     return check_readable_file(p, flag, "checkpoint")
 
 
-def _check_creatable(p: Path, flag: str) -> None:
-    """The first existing ancestor of ``p`` is a writable directory."""
+OUTPUT_KINDS = ("file", "dir")
+"""What an output flag names (``add_output_argument``)."""
+
+
+def add_output_argument(ap, flag: str, kind: str, **kwargs):
+    """``ap.add_argument(flag, **kwargs)`` for an output path; ``kind`` ('file' or 'dir') is kept on
+    the action as ``output_kind``, so the output rule can be tested over every tool's parser."""
+    if kind not in OUTPUT_KINDS:
+        raise ValueError(f"output kind {kind!r} is not one of {OUTPUT_KINDS}")
+    action = ap.add_argument(flag, **kwargs)
+    action.output_kind = kind
+    return action
+
+
+def _make_parents(p: Path, flag: str) -> None:
+    """Create the missing parent directories of ``p``; UserError if a file is in the way or a
+    parent is not writable."""
     parent = p.absolute().parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UserError(f"{flag} {str(p)!r} cannot be created: {str(parent)!r} is a file; choose another path")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"{flag} {str(p)!r} cannot be created: {str(parent)!r} is not writable; "
+    ancestor = parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise UserError(f"{flag} {str(p)!r} cannot be created: {str(ancestor)!r} is a file; choose another path")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {str(p)!r} cannot be created: {str(ancestor)!r} is not writable; "
                         "choose a writable location")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UserError(f"{flag} {str(p)!r}: cannot create {str(parent)!r} ({e.strerror}); "
+                        "choose a writable location") from None
 
 
 def check_output_file(path: Optional[str | os.PathLike], flag: str, overwrite: bool = False) -> None:
-    """An output file: creatable, not a directory, not an existing file unless ``overwrite``."""
+    """An output file: its parents created, not a directory, not an existing file unless ``overwrite``."""
     if path is None:
         return
     p = Path(path)
@@ -243,12 +267,12 @@ def check_output_file(path: Optional[str | os.PathLike], flag: str, overwrite: b
         if not os.access(p, os.W_OK):
             raise UserError(f"{flag} {str(p)!r} is not writable; check its permissions")
         return
-    _check_creatable(p, flag)
+    _make_parents(p, flag)
 
 
 def check_output_dir(path: Optional[str | os.PathLike], flag: str, overwrite: bool = False,
                      writes: Iterable[str] = ()) -> None:
-    """An output directory: creatable, not an existing file; if it exists, none of the names
+    """An output directory: its parents created, not an existing file; if it exists, none of the names
     (glob patterns) in ``writes`` may exist in it unless ``overwrite``."""
     if path is None:
         return
@@ -256,7 +280,7 @@ def check_output_dir(path: Optional[str | os.PathLike], flag: str, overwrite: bo
     if p.exists() and not p.is_dir():
         raise UserError(f"{flag} {str(p)!r} is an existing file; give a directory")
     if not p.exists():
-        _check_creatable(p, flag)
+        _make_parents(p, flag)
         return
     if not os.access(p, os.W_OK | os.X_OK):
         raise UserError(f"{flag} {str(p)!r} is not writable; choose a writable directory")
@@ -274,5 +298,5 @@ def add_overwrite_option(ap) -> None:
 
 __all__ = ["check_task", "check_schedule", "check_at_least", "check_positive", "check_device", "config_dims", "task_dims",
            "check_readable_file", "onnx_metadata", "PolicyFile", "check_policy", "TRAINING_STEP",
-           "check_physics_step", "check_physics_dt", "newest_checkpoint",
-           "resolve_checkpoint", "check_output_file", "check_output_dir", "add_overwrite_option"]
+           "check_physics_step", "check_physics_dt", "newest_checkpoint", "resolve_checkpoint", "OUTPUT_KINDS",
+           "add_output_argument", "check_output_file", "check_output_dir", "add_overwrite_option"]
