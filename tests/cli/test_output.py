@@ -32,7 +32,7 @@ def test_a_cpu_training_shows_progress_within_10_s_and_no_module_load_lines(tmp_
     assert "building the environment" in text and "first collection" in text
     assert MODULE_LOAD not in text, text
     assert "Could not find git repository" not in text
-    assert "Learning iteration" in text  # rsl_rl's per-iteration block stays
+    assert "[train] it 0/0 | 16 steps | " in text and "Learning iteration" not in text  # one line, not rsl_rl's block
 
 
 def test_verbose_shows_the_module_load_lines(tmp_path):

@@ -19,9 +19,10 @@ PROGRESS_PERIOD_S = 5.0
 """Seconds between two progress lines of a running phase."""
 
 
-def add_verbose_option(ap: argparse.ArgumentParser) -> None:
+def add_verbose_option(ap: argparse.ArgumentParser, also: str = "") -> None:
+    """``--verbose``: Warp's per-module load lines (and ``also``, a tool's own detail)."""
     ap.add_argument("--verbose", action="store_true",
-                    help="also print Warp's per-module load lines (hidden by default)")
+                    help=f"also print Warp's per-module load lines{also} (hidden by default)")
 
 
 def configure_warp_output(verbose: bool) -> None:

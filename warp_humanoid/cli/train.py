@@ -25,8 +25,11 @@ iteration count (the next iteration is the checkpoint's + 1), and writes the con
 directory ``logs/<task>/<timestamp>/`` unless ``--log-dir`` names one (e.g. the original run
 directory). ``--init-from`` keeps only the weights.
 
-A refused input is one line ``error: ...`` and exit status 2 (``--debug`` shows its traceback);
-Warp's per-module load lines are hidden unless ``--verbose``.
+A refused input is one line ``error: ...`` and exit status 2 (``--debug`` shows its traceback).
+Each iteration prints one line (steps, steps/s, mean reward and episode length, the largest reward
+terms, ETA; ``warp_humanoid/rl/train_log.py``) and the run ends with a summary (checkpoints written,
+best iteration by mean reward, wall time); ``--verbose`` shows instead RSL-RL's models and its full
+block per iteration, and Warp's per-module load lines.
 """
 
 from __future__ import annotations
@@ -40,6 +43,7 @@ import time
 from pathlib import Path
 
 T_START = time.monotonic()  # before any heavy import, so the phases below add up to the process's wall clock
+_UNCLAIMED_START = True  # T_START not yet taken by a run's PhaseClock
 
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
 from warp_humanoid.cli.validate import add_output_argument
@@ -75,9 +79,16 @@ class PhaseClock:
     kernel compilation, reset, graph capture)."""
 
     def __init__(self) -> None:
+        global _UNCLAIMED_START
+        # the process's first run counts from T_START; another in the same process (tests) from now
+        self.start = T_START if _UNCLAIMED_START else time.monotonic()
+        _UNCLAIMED_START = False
         self.phases: dict[str, float] = {}
         self.environment_build: dict[str, float] = {}
-        self._mark = T_START
+        self._mark = self.start
+
+    def elapsed(self) -> float:
+        return time.monotonic() - self.start
 
     def lap(self, phase: str) -> None:
         now = time.monotonic()
@@ -85,12 +96,12 @@ class PhaseClock:
         self._mark = now
 
     def summary(self) -> str:
-        total = time.monotonic() - T_START
+        total = self.elapsed()
         parts = ", ".join(f"{name} {sec:.1f} s" for name, sec in self.phases.items())
         return f"{total:.1f} s since the script started ({parts})"
 
     def to_dict(self) -> dict:
-        return {"since_script_start_s": round(time.monotonic() - T_START, 3),
+        return {"since_script_start_s": round(self.elapsed(), 3),
                 "phases_s": {k: round(v, 3) for k, v in self.phases.items()},
                 "environment_build_s": dict(self.environment_build)}
 
@@ -166,7 +177,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="data-parallel PPO under torchrun: one process per GPU (cuda:LOCAL_RANK, NCCL) or, with "
                          "--device cpu, per CPU process (gloo); --num-envs is per rank, seeds are seed + rank, "
                          "--timesteps counts all ranks; rank 0 writes the run directory (docs/multi_gpu.md)")
-    add_verbose_option(ap)
+    add_verbose_option(ap, ", RSL-RL's models and its full block per iteration instead of one line")
     add_debug_option(ap)
     return ap.parse_args(argv)
 
@@ -211,13 +222,17 @@ def build_runner(run, env, ckpt: dict | None, args: argparse.Namespace, log_dir:
     from warp_humanoid.rl.runner import Runner, scale_action_std
 
     runner = (DistributedRunner if args.distributed else Runner)(env, run.train_cfg, log_dir=str(log_dir),
-                                                                  device=run.device)
+                                                                  device=run.device, verbose=args.verbose)
     logger = getattr(runner, "logger", None)
     if logger is not None:  # rsl_rl stores the git diff of these; an installed package has none to store
         logger.git_status_repos = [p for p in logger.git_status_repos if in_git_work_tree(p)]
     if args.resume:
         runner.load(args.resume, map_location=run.device)
         runner.current_learning_iteration += 1  # continue at the next iteration
+        if is_main:
+            print(f"[train] --resume: loaded {args.resume} (iteration {runner.current_learning_iteration - 1}, "
+                  f"{runner.logger.tot_timesteps:,} steps); continuing at iteration "
+                  f"{runner.current_learning_iteration}")
     elif args.init_from:  # weights only: the optimizer and the iteration count start afresh
         load_warm_start(runner, ckpt, env, log_dir if is_main else None)
     if args.action_std_scale is not None:
@@ -277,7 +292,7 @@ def validate(args: argparse.Namespace, device: str, rank) -> tuple:
 
 class FirstCollection:
     """Progress of the first collection of a training (compilation and first steps), which on the
-    CPU takes from seconds to minutes before rsl_rl prints its first iteration block."""
+    CPU takes from seconds to minutes before the first iteration's line."""
 
     def __init__(self, env, steps: int) -> None:
         self.progress = Progress("[train]", f"first collection ({steps} steps)")
@@ -286,11 +301,16 @@ class FirstCollection:
         self.progress.__enter__()
         self._open = True
 
-    def done(self) -> None:
+    @property
+    def finished(self) -> bool:
+        return not self._open
+
+    def done(self, interrupted: bool = False) -> None:
+        """End the progress lines: with "done in ..." or, ``interrupted``, silently."""
         if self._open:
             self._open = False
             self.counter.remove()
-            self.progress.__exit__(None, None, None)
+            self.progress.__exit__(KeyboardInterrupt if interrupted else None, None, None)
 
 
 def describe(run, log_dir: Path) -> str:
@@ -301,27 +321,52 @@ def describe(run, log_dir: Path) -> str:
             f"env steps), PPO update '{run.preset.ppo_update}' -> {log_dir}")
 
 
-def learn(runner, run, log_dir: Path, clock: PhaseClock, is_main: bool) -> int:
-    """Train for ``run.iterations``; SIGINT/SIGTERM save a final checkpoint. Returns the exit status."""
+def learn(runner, run, log_dir: Path, clock: PhaseClock, is_main: bool, first: "FirstCollection | None" = None) -> int:
+    """Train for ``run.iterations``; SIGINT/SIGTERM save a final checkpoint and say what it holds.
+    Returns the exit status."""
     from warp_humanoid.rl.distributed import cleanup
 
     install_stop_signals()
     clock.lap("runner")
     status = 0
+    start = runner.current_learning_iteration
     try:
         runner.learn(num_learning_iterations=run.iterations, init_at_random_ep_len=True)
         clock.lap("training")
     except KeyboardInterrupt as e:
         clock.lap("training")
+        if first is not None:
+            first.done(interrupted=True)
         if is_main:
             path = log_dir / f"model_{runner.current_learning_iteration}.pt"
             runner.save(str(path))
             clock.lap("final save")
-            print(f"\n[train] interrupted ({e}): saved {path}")
+            print(f"\n[train] interrupted ({e}): saved {path}{interrupted_note(runner, start)}")
         status = 128 + getattr(e, "signum", signal.SIGINT)
     finally:
         cleanup()
     return status
+
+
+def interrupted_note(runner, start: int) -> str:
+    """What a checkpoint saved on interruption holds when no iteration of this run finished."""
+    if runner.logger.records:
+        return ""
+    return (" (the --resume checkpoint's policy, unchanged: interrupted before this run's first iteration ended)"
+            if start > 0 else " (the untrained policy: interrupted during the first collection)")
+
+
+def summary(runner, log_dir: Path, clock: PhaseClock) -> str:
+    """The end of a run: its checkpoints, its best iteration by mean reward, its wall time."""
+    names = [Path(p).name for p in runner.saved]
+    ckpts = (f"{len(names)} checkpoint{'s' if len(names) != 1 else ''} in {log_dir}: "
+             + (", ".join(names) if len(names) <= 6 else f"{', '.join(names[:3])}, ..., {', '.join(names[-2:])}")
+             if names else "no checkpoint")
+    best = runner.logger.best()
+    best_text = (f"best mean reward {best.mean_reward:.3g} at iteration {best.iteration}" if best is not None
+                 else "no episode ended, so no mean reward")
+    return (f"[train] finished: {runner.logger.tot_timesteps:,} steps; {ckpts}; {best_text}; "
+            f"wall time {clock.elapsed():.1f} s")
 
 
 def write_timing(clock: PhaseClock, log_dir: Path) -> None:
@@ -370,12 +415,13 @@ def main(argv=None) -> int:
         print(describe(run, log_dir))
     first = FirstCollection(env, run.train_cfg["num_steps_per_env"]) if rank.is_main else None
     try:
-        status = learn(runner, run, log_dir, clock, rank.is_main)
+        status = learn(runner, run, log_dir, clock, rank.is_main, first)
     finally:
         if first is not None:
             first.done()
     if rank.is_main:
         write_timing(clock, log_dir)
+        print(summary(runner, log_dir, clock))
     return status
 
 

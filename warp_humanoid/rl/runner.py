@@ -1,9 +1,12 @@
 """RSL-RL 5.5 training: the flat train config of a PPO preset, the choice of the PPO update class,
-an on-policy runner with atomic checkpoints, and scaling of a trained actor's action noise."""
+an on-policy runner with atomic checkpoints and compact console output, and scaling of a trained
+actor's action noise."""
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import io
 import math
 import os
 
@@ -12,6 +15,7 @@ from rsl_rl.runners import OnPolicyRunner
 from warp_humanoid.rl.ppo import PPO_UPDATES, cuda_graph_unsupported
 from warp_humanoid.rl.presets import PPOPreset
 from warp_humanoid.rl.symmetry import AUGMENT_FUNC
+from warp_humanoid.rl.train_log import TrainLogger
 
 
 def resolve_ppo_update(name: str, device: str, multi_gpu: bool = False) -> str:
@@ -61,14 +65,49 @@ def train_config(preset: PPOPreset, num_envs: int | None = None, device: str = "
     }
 
 
+TOTAL_STEPS_KEY = "total_steps"
+"""Key of a checkpoint's ``infos``: environment steps of the run (all ranks) up to that checkpoint."""
+
+
 class Runner(OnPolicyRunner):
     """OnPolicyRunner whose checkpoints are written atomically (temp file + rename), so a crash or
-    Ctrl-C never leaves a truncated ``model_*.pt``."""
+    Ctrl-C never leaves a truncated ``model_*.pt``; whose console output is
+    :class:`~warp_humanoid.rl.train_log.TrainLogger`'s (one line per iteration unless ``verbose``;
+    RSL-RL's model printout only when ``verbose``); which records the checkpoints it wrote
+    (``saved``) and keeps the total step count across ``--resume`` (in the checkpoint's ``infos``)."""
+
+    def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu",
+                 verbose: bool = False) -> None:
+        quiet = contextlib.nullcontext() if verbose else contextlib.redirect_stdout(io.StringIO())
+        with quiet:  # RSL-RL prints the actor and critic models (25 lines) and the observation groups
+            super().__init__(env, train_cfg, log_dir=log_dir, device=device)
+        self.logger = TrainLogger(log_dir=log_dir, cfg=self.cfg, env_cfg=self.env.cfg, num_envs=self.env.num_envs,
+                                  is_distributed=self.is_distributed, gpu_world_size=self.gpu_world_size,
+                                  gpu_global_rank=self.gpu_global_rank, device=self.device, verbose=verbose)
+        self.saved: list[str] = []
+
+    @property
+    def collection_size(self) -> int:
+        """Environment steps of one iteration, all ranks."""
+        return self.cfg["num_steps_per_env"] * self.env.num_envs * self.gpu_world_size
 
     def save(self, path: str, infos: dict | None = None) -> None:
+        infos = {**(infos or {}), TOTAL_STEPS_KEY: self.logger.tot_timesteps}
         tmp = f"{path}.tmp"
         super().save(tmp, infos)
         os.replace(tmp, path)
+        if path not in self.saved:
+            self.saved.append(path)
+
+    def load(self, path: str, load_cfg: dict | None = None, strict: bool = True,
+             map_location: str | None = None) -> dict | None:
+        """RSL-RL's load; the logger's step count continues from the checkpoint's (from its
+        ``infos``, or for an older checkpoint its iterations times this run's collection size)."""
+        infos = super().load(path, load_cfg, strict, map_location)
+        steps = (infos or {}).get(TOTAL_STEPS_KEY)
+        self.logger.tot_timesteps = int(steps) if steps is not None else \
+            (self.current_learning_iteration + 1) * self.collection_size
+        return infos
 
 
 def check_action_std_scale(scale: float) -> None:
@@ -101,4 +140,4 @@ def scale_action_std(actor, scale: float) -> "torch.Tensor":
                      "(std_param or log_std_param)")
 
 
-__all__ = ["resolve_ppo_update", "train_config", "Runner", "check_action_std_scale", "scale_action_std"]
+__all__ = ["resolve_ppo_update", "train_config", "TOTAL_STEPS_KEY", "Runner", "check_action_std_scale", "scale_action_std"]
