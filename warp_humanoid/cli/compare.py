@@ -24,7 +24,7 @@ from pathlib import Path
 
 from warp_humanoid.cli.errors import UserError, tool_main, user_input
 from warp_humanoid.cli.validate import add_output_argument
-from warp_humanoid.cli.output import Progress
+from warp_humanoid.cli.output import Progress, configure_warp_output
 from warp_humanoid.cli.rollout_options import parse_rollout_command_line
 
 
@@ -72,6 +72,7 @@ def main(argv=None) -> int:
         check_schedule(schedule, f"--run {label}: schedule")
         check_policy(policy, task, f"--run {label}: policy")
     check_output_file(args.out, "--out", args.overwrite)
+    configure_warp_output(args.verbose)
 
     from warp_humanoid.deploy.policy_io import policy_env
     from warp_humanoid.analysis.rollout import record_rollout

@@ -43,9 +43,9 @@ import json
 import sys
 from pathlib import Path
 
-from warp_humanoid.cli.errors import tool_main
+from warp_humanoid.cli.errors import UserError, tool_main
 from warp_humanoid.cli.validate import add_output_argument
-from warp_humanoid.cli.output import Progress, rollout_progress
+from warp_humanoid.cli.output import Progress, configure_warp_output, rollout_progress
 from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_rollout_arguments,
                                                parse_rollout_command_line)
 
@@ -134,6 +134,29 @@ def check_course_arguments(args) -> None:
         check_at_least(args.seed, "--seed", 0)
 
 
+def runs_the_course(args) -> bool:
+    """``--course``, or a steering task (a command generator) without ``--schedule``."""
+    from warp_humanoid.envs.registry import make_task_config
+
+    return args.course or (args.schedule is None and make_task_config(args.task).commands is not None)
+
+
+def measurement_problems(args) -> list[str]:
+    """What is wrong with the choice of measurement (all of it, so one refusal names every problem):
+    an unknown ``--perturb``, a missing ``--schedule`` of a task that draws one per episode (but
+    ``--report`` runs each of its schedules)."""
+    from warp_humanoid.analysis.robustness import PERTURBATION
+    from warp_humanoid.envs.registry import schedule_tasks
+
+    problems = []
+    if args.perturb is not None and args.perturb not in PERTURBATION:
+        problems.append(f"--perturb {args.perturb!r} is not a test perturbation; known: {', '.join(PERTURBATION)}")
+    if not (runs_the_course(args) or args.report) and args.schedule is None and (choices := schedule_tasks(args.task)):
+        problems.append(f"task {args.task!r} draws one of several command schedules per episode, so the per-segment "
+                        f"metrics need one fixed schedule: pass --schedule, one of {', '.join(choices)}")
+    return problems
+
+
 def validate(args) -> None:
     """Every input, before any environment is built or rollout runs (UserError otherwise);
     ``args.physics_dt`` becomes the step in seconds (or None: the engine's default)."""
@@ -143,6 +166,8 @@ def validate(args) -> None:
     check_rollout_arguments(args, warp_device=args.engine == "warp")
     check_at_least(args.steady_after, "--steady-after", 0)
     check_course_arguments(args)
+    if problems := measurement_problems(args):
+        raise UserError("; and ".join(problems))
     policy = check_policy(args.policy, args.task, "--policy", onnx_only=args.engine == "mujoco")
     args.physics_dt = check_physics_dt(args.physics_dt, policy, args.task)
     check_output_file(args.out, "--out", args.overwrite)
@@ -196,6 +221,7 @@ def main(argv=None) -> int:
     ap.add_argument("--report", metavar="DIR", help="write the sign-off page DIR/report.md (analysis/report.py)")
     args = parse_rollout_command_line(ap, argv)
     validate(args)
+    configure_warp_output(args.verbose)
     if args.report:
         return _report(ap, args)
     args.duration = DEFAULT_DURATION if args.duration is None else args.duration
@@ -206,13 +232,10 @@ def main(argv=None) -> int:
     from warp_humanoid.analysis.rollout import record_rollout
     from warp_humanoid.analysis.summary import print_summary
 
-    from warp_humanoid.envs.registry import make_task_config, schedule_overrides, schedule_tasks
+    from warp_humanoid.envs.registry import make_task_config, schedule_overrides
 
-    if args.course or (args.schedule is None and make_task_config(args.task).commands is not None):
+    if runs_the_course(args):
         return _course(ap, args)
-    if args.schedule is None and (choices := schedule_tasks(args.task)):
-        ap.error(f"task {args.task!r} draws one of several command schedules per episode, so the per-segment "
-                 f"metrics need one fixed schedule: pass --schedule, one of {', '.join(choices)}")
     if args.perturb is not None or args.robustness:
         return _robustness(ap, args)
     if args.terrain is not None:
@@ -288,11 +311,9 @@ def _report(ap, args) -> int:
 
 def _robustness(ap, args) -> int:
     """--perturb / --robustness: the robustness rows as JSON (analysis/robustness.py)."""
-    from warp_humanoid.analysis.robustness import PERTURBATION, PERTURBATIONS, robustness_table
+    from warp_humanoid.analysis.robustness import PERTURBATIONS, robustness_table
     from warp_humanoid.analysis.metrics import json_clean
 
-    if args.perturb is not None and args.perturb not in PERTURBATION:
-        ap.error(f"unknown perturbation {args.perturb!r}; known: {', '.join(PERTURBATION)}")
     if args.engine == "mujoco" and not str(args.policy).endswith(".onnx"):
         ap.error("--engine mujoco runs exported .onnx policies")
     names = [p.name for p in PERTURBATIONS] if args.robustness else [args.perturb]

@@ -29,7 +29,7 @@ from pathlib import Path
 
 from warp_humanoid.cli.errors import UserError, tool_main
 from warp_humanoid.cli.validate import add_output_argument
-from warp_humanoid.cli.output import Progress, rollout_progress
+from warp_humanoid.cli.output import Progress, configure_warp_output, rollout_progress
 from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_rollout_arguments,
                                                parse_rollout_command_line)
 
@@ -121,6 +121,7 @@ def main(argv=None) -> int:
                     "in real time by arrow keys / WASD (cli/drive.py), or run the scripted 30 s course")
     args = parse_rollout_command_line(ap, argv)
     validate(args)
+    configure_warp_output(args.verbose)
     if args.drive:
         from warp_humanoid.cli import drive
 

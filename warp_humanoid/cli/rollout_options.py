@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 
 from warp_humanoid.cli.errors import add_debug_option
-from warp_humanoid.cli.output import add_verbose_option, configure_warp_output
+from warp_humanoid.cli.output import add_verbose_option
 from warp_humanoid.cli.validate import (add_overwrite_option, check_at_least, check_device, check_positive,
                                         check_schedule, check_task)
 
@@ -42,14 +42,13 @@ def check_rollout_arguments(args: argparse.Namespace, warp_device: bool) -> None
 
 
 def parse_rollout_command_line(ap: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
-    """Add the options a rollout tool ends with (``--overwrite``, ``--verbose``, ``--debug``), parse
-    ``argv`` and show or hide Warp's module lines by ``--verbose``."""
+    """Add the options a rollout tool ends with (``--overwrite``, ``--verbose``, ``--debug``) and
+    parse ``argv``; Warp is not imported (the tool checks its input first, then calls
+    ``configure_warp_output(args.verbose)``)."""
     add_overwrite_option(ap)
     add_verbose_option(ap)
     add_debug_option(ap)
-    args = ap.parse_args(argv)
-    configure_warp_output(args.verbose)
-    return args
+    return ap.parse_args(argv)
 
 
 __all__ = ["add_rollout_arguments", "check_rollout_arguments", "parse_rollout_command_line"]

@@ -183,10 +183,30 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def list_tasks() -> None:
+    """The registered tasks, one a line, their descriptions aligned after the longest name."""
     from warp_humanoid.envs.registry import task_names, task_spec
 
-    for name in task_names():
-        print(f"{name:16s} {task_spec(name).description}")
+    names = list(task_names())
+    width = max(map(len, names))
+    for name in names:
+        print(f"{name:{width}s}  {task_spec(name).description}")
+
+
+def check_before_imports(args: argparse.Namespace) -> None:
+    """What needs neither torch nor Warp, checked before their seconds of imports: the task, the
+    device's name, the counts and the checkpoint paths (``validate`` checks the rest)."""
+    from warp_humanoid.cli.validate import check_at_least, check_device_name, check_task, resolve_checkpoint
+
+    if not args.task:
+        raise UserError("--task is required; name a registered task (see --list-tasks)")
+    check_task(args.task)
+    check_device_name(args.device)
+    for flag, value in (("--num-envs", args.num_envs), ("--max-iterations", args.max_iterations),
+                        ("--timesteps", args.timesteps)):
+        check_at_least(value, flag)
+    for flag in ("resume", "init_from"):
+        if getattr(args, flag) is not None:
+            setattr(args, flag, str(resolve_checkpoint(getattr(args, flag), "--" + flag.replace("_", "-"))))
 
 
 def check_checkpoint_options(args: argparse.Namespace) -> None:
@@ -257,22 +277,14 @@ def check_log_dir(args: argparse.Namespace, log_dir: Path) -> None:
 
 
 def validate(args: argparse.Namespace, device: str, rank) -> tuple:
-    """Everything checked before the (slow) environment build: the task, the device, the numbers,
-    the run configuration, the checkpoint and the run directory. Returns (run, ckpt, log_dir)."""
+    """Everything checked before the (slow) environment build, after ``check_before_imports``: the
+    device, the run configuration, the checkpoint and the run directory. Returns (run, ckpt, log_dir)."""
     from warp_humanoid.cli.run_config import resolve_run_config
-    from warp_humanoid.cli.validate import (check_at_least, check_device, check_task, config_dims,
-                                            resolve_checkpoint)
+    from warp_humanoid.cli.validate import check_device, config_dims
     from warp_humanoid.rl.checkpoint import check_checkpoint_matches, read_checkpoint
 
-    check_task(args.task)
     if args.device is not None and not args.distributed:
         check_device(args.device)
-    for flag, value in (("--num-envs", args.num_envs), ("--max-iterations", args.max_iterations),
-                        ("--timesteps", args.timesteps)):
-        check_at_least(value, flag)
-    for flag in ("resume", "init_from"):
-        if getattr(args, flag) is not None:
-            setattr(args, flag, str(resolve_checkpoint(getattr(args, flag), "--" + flag.replace("_", "-"))))
     with user_input():
         run = resolve_run_config(args, device, rank.world_size, rank.rank)
         check_checkpoint_options(args)
@@ -378,20 +390,18 @@ def write_timing(clock: PhaseClock, log_dir: Path) -> None:
 def main(argv=None) -> int:
     clock = PhaseClock()
     args = parse_args(argv)
-    if args.task and not args.list_tasks:  # torch, Warp and mujoco_warp take seconds to import: say so first
-        print("[train] importing PyTorch, Warp and MuJoCo-Warp ...", flush=True)
+    if args.list_tasks:
+        list_tasks()
+        return 0
+    check_before_imports(args)
+    print("[train] importing PyTorch, Warp and MuJoCo-Warp ...", flush=True)  # they take seconds: say so first
     import torch
-    clock.lap("import torch")  # with argument parsing (ms): its own phase, to see its share of a slow start
+    clock.lap("import torch")  # with argument parsing and the first checks (ms): its own phase
     from warp_humanoid.envs.make import build_env
     from warp_humanoid.rl.distributed import RankInfo, bind_device, rank_device, rank_info
     clock.lap("imports")
 
     configure_warp_output(args.verbose)
-    if args.list_tasks:
-        list_tasks()
-        return 0
-    if not args.task:
-        raise UserError("--task is required; name a registered task (see --list-tasks)")
     rank = rank_info() if args.distributed else RankInfo(1, 0, 0)
     device = (rank_device(args.device, rank) if args.distributed
               else args.device or ("cuda:0" if torch.cuda.is_available() else "cpu"))

@@ -12,6 +12,7 @@ unless ``--overwrite`` is given.
 
 from __future__ import annotations
 
+import difflib
 import os
 import re
 from dataclasses import dataclass
@@ -24,12 +25,18 @@ POLICY_SUFFIXES = (".pt", ".onnx")
 
 
 def check_task(task: str, flag: str = "--task") -> str:
-    """``task`` if it is registered, else a UserError listing the registered tasks."""
+    """``task`` if it is registered, else a UserError with the closest names ("did you mean") and
+    the registered tasks."""
     from warp_humanoid.envs.registry import task_names
 
     names = list(task_names())
     if task not in names:
-        raise UserError(f"{flag} {task!r} is not a registered task; known: {', '.join(names)} (see train --list-tasks)")
+        close = difflib.get_close_matches(str(task), names, n=3, cutoff=0.6)
+        quoted = [repr(n) for n in close]
+        hint = f"did you mean {' or '.join([', '.join(quoted[:-1]), quoted[-1]] if len(quoted) > 1 else quoted)}? " \
+            if close else ""
+        raise UserError(f"{flag} {task!r} is not a registered task; {hint}known: {', '.join(names)} "
+                        "(see train --list-tasks)")
     return task
 
 
@@ -51,9 +58,22 @@ def check_positive(value: Optional[float], flag: str) -> None:
         raise UserError(f"{flag} {value} must be > 0")
 
 
+DEVICE_NAME = re.compile(r"cpu|cuda(:\d+)?")
+"""The device names the tools take."""
+
+
+def check_device_name(device: Optional[str], flag: str = "--device") -> None:
+    """``device`` is None, 'cpu', 'cuda' or 'cuda:N' (checked without importing torch or Warp)."""
+    if device is not None and not DEVICE_NAME.fullmatch(str(device)):
+        raise UserError(f"{flag}: unknown device {device!r}; use 'cpu', 'cuda' or 'cuda:N'")
+
+
 def check_device(device: Optional[str], flag: str = "--device") -> str:
     """The Warp device string of ``device`` (None: CUDA if available); an unknown name or CUDA
     without a GPU is a UserError."""
+    check_device_name(device, flag)
+    if device == "cpu":
+        return device  # no torch or Warp import for the CPU
     from warp_humanoid.envs.make import resolve_device
 
     if device is not None and str(device).startswith("cuda"):
@@ -296,7 +316,8 @@ def add_overwrite_option(ap) -> None:
     ap.add_argument("--overwrite", action="store_true", help="replace existing output files (refused otherwise)")
 
 
-__all__ = ["check_task", "check_schedule", "check_at_least", "check_positive", "check_device", "config_dims", "task_dims",
-           "check_readable_file", "onnx_metadata", "PolicyFile", "check_policy", "TRAINING_STEP",
-           "check_physics_step", "check_physics_dt", "newest_checkpoint", "resolve_checkpoint", "OUTPUT_KINDS",
-           "add_output_argument", "check_output_file", "check_output_dir", "add_overwrite_option"]
+__all__ = ["check_task", "check_schedule", "check_at_least", "check_positive", "DEVICE_NAME", "check_device_name",
+           "check_device", "config_dims", "task_dims", "check_readable_file", "onnx_metadata", "PolicyFile",
+           "check_policy", "TRAINING_STEP", "check_physics_step", "check_physics_dt", "newest_checkpoint",
+           "resolve_checkpoint", "OUTPUT_KINDS", "add_output_argument", "check_output_file", "check_output_dir",
+           "add_overwrite_option"]
