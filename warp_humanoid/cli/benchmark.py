@@ -368,7 +368,7 @@ def main(argv=None) -> int:
     from warp_humanoid.cli.output import configure_warp_output
     from warp_humanoid.cli.validate import check_device, check_policy, check_task
 
-    configure_warp_output(args.verbose)
+    configure_warp_output(args.verbose, args.device)
     check_task(args.task)
     device = check_device(args.device)
     if args.policy is not None:

@@ -72,7 +72,7 @@ def main(argv=None) -> int:
         check_schedule(schedule, f"--run {label}: schedule")
         check_policy(policy, task, f"--run {label}: policy")
     check_output_file(args.out, "--out", args.overwrite)
-    configure_warp_output(args.verbose)
+    configure_warp_output(args.verbose, args.device)
 
     from warp_humanoid.deploy.policy_io import policy_env
     from warp_humanoid.analysis.rollout import record_rollout

@@ -221,7 +221,7 @@ def main(argv=None) -> int:
     ap.add_argument("--report", metavar="DIR", help="write the sign-off page DIR/report.md (analysis/report.py)")
     args = parse_rollout_command_line(ap, argv)
     validate(args)
-    configure_warp_output(args.verbose)
+    configure_warp_output(args.verbose, args.device)
     if args.report:
         return _report(ap, args)
     args.duration = DEFAULT_DURATION if args.duration is None else args.duration

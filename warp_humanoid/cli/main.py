@@ -20,6 +20,11 @@ TOOLS = {
 """Tool name -> module of ``warp_humanoid.cli`` (``export`` is ``play --export DIR``)."""
 
 
+def plain_text(doc: str) -> str:
+    """A docstring for the terminal: without reStructuredText's double backticks."""
+    return doc.replace("``", "")
+
+
 def usage() -> str:
     return "usage: warp-humanoid {" + ",".join(TOOLS) + "} [args]  (warp-humanoid TOOL --help)"
 
@@ -27,7 +32,7 @@ def usage() -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help"):
-        print(__doc__.strip() + "\n\n" + usage())
+        print(plain_text(__doc__).strip() + "\n\n" + usage())
         return 0 if argv else 2
     tool, rest = argv[0], argv[1:]
     if tool not in TOOLS:

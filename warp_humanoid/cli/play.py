@@ -121,7 +121,7 @@ def main(argv=None) -> int:
                     "in real time by arrow keys / WASD (cli/drive.py), or run the scripted 30 s course")
     args = parse_rollout_command_line(ap, argv)
     validate(args)
-    configure_warp_output(args.verbose)
+    configure_warp_output(args.verbose, args.device)
     if args.drive:
         from warp_humanoid.cli import drive
 

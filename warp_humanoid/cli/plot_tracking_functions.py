@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     check_output_file(args.out, "--out", args.overwrite)
     import warp as wp
 
-    configure_warp_output(args.verbose)
+    configure_warp_output(args.verbose, "cpu")  # it plots on the Warp CPU device
 
     from warp_humanoid.analysis.plots import plot_tracking_functions
 

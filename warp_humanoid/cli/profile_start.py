@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     cache = args.cache or tmp.name
     try:
         with kernel_cache(cache):   # before Warp initialises, so that nothing loads from another cache
-            configure_warp_output(args.verbose)
+            configure_warp_output(args.verbose, args.device)
             device = check_device(args.device)
             run = profile_training_start(args.task, args.num_envs, device, args.steps, not args.no_ppo, cache,
                                          prune_kernels=not args.no_prune_kernels)

@@ -133,7 +133,7 @@ def main(argv=None) -> int:
 
     check_device(args.device)
     wp.config.quiet = True
-    configure_warp_output(args.verbose)
+    configure_warp_output(args.verbose, args.device)
     rows, ref = [], None
     for dt in sorted(dts):
         row = {"timestep_s": dt, **c_mujoco_checks(dt), **env_checks(dt, args.device)}

@@ -125,7 +125,9 @@ def load_warm_start(runner, ckpt: dict, env, log_dir: Path | None) -> None:
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    from warp_humanoid.cli.main import plain_text
+
+    ap = argparse.ArgumentParser(description=plain_text(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", help="task name (see --list-tasks)")
     ap.add_argument("--list-tasks", action="store_true", help="list the registered tasks and exit")
     ap.add_argument("--preset", metavar="{" + ",".join(PRESETS) + "}",
@@ -401,10 +403,10 @@ def main(argv=None) -> int:
     from warp_humanoid.rl.distributed import RankInfo, bind_device, rank_device, rank_info
     clock.lap("imports")
 
-    configure_warp_output(args.verbose)
     rank = rank_info() if args.distributed else RankInfo(1, 0, 0)
     device = (rank_device(args.device, rank) if args.distributed
               else args.device or ("cuda:0" if torch.cuda.is_available() else "cpu"))
+    configure_warp_output(args.verbose, args.device)
     if args.distributed:
         bind_device(device)
     run, ckpt, log_dir = validate(args, device, rank)
