@@ -26,7 +26,7 @@ def test_the_driver_warning_is_dropped_and_other_stderr_kept(capfd, monkeypatch)
 
     import warp as wp
 
-    from warp_humanoid.cli import output
+    from warp_humanoid.envs import warp_log
 
     def init():  # what Warp's native init writes to file descriptor 2
         os.write(2, b"Warp CUDA warning: Could not find or load the NVIDIA CUDA driver. GPU execution will not "
@@ -35,7 +35,7 @@ def test_the_driver_warning_is_dropped_and_other_stderr_kept(capfd, monkeypatch)
     monkeypatch.setattr(wp, "init", init)
     monkeypatch.setattr(sys.modules["warp._src.context"], "runtime", None)
     capfd.readouterr()
-    output.init_warp_without_driver_warning()
+    warp_log.init_warp_without_driver_warning()
     err = capfd.readouterr().err
     assert "CUDA driver" not in err and "something else" in err
 

@@ -114,7 +114,7 @@ def test_a_paper_task_refuses_set_command():
                 call()
             assert "\n" not in str(e.value)
         _, _, _, _, info = paper.step(np.zeros(paper.action_space.shape, np.float32))
-        assert "command" not in info
+        assert info["command"][1:].tolist() == [0.0, 0.0]     # a step reports its schedule's command
     finally:
         paper.close()
 

@@ -25,45 +25,12 @@ def add_verbose_option(ap: argparse.ArgumentParser, also: str = "") -> None:
                     help=f"also print Warp's per-module load lines{also} (hidden by default)")
 
 
-NO_CUDA_DRIVER = "Could not find or load the NVIDIA CUDA driver"
-"""Warp's native warning at initialisation on a machine without an NVIDIA driver."""
-
-
 def configure_warp_output(verbose: bool, device: Optional[str] = None) -> None:
-    """Warp's per-module load lines on (``verbose``) or off; its warnings and errors stay, but
-    for ``device == "cpu"`` Warp is initialised here without its no-CUDA-driver warning (a CPU run
-    needs no driver; Warp's native code prints the line to file descriptor 2 at ``wp.init``)."""
-    import warp as wp
+    """Warp's per-module load lines on (``verbose``) or off, and for ``device == "cpu"`` no
+    no-CUDA-driver warning (``warp_humanoid.envs.warp_log.quiet_warp``)."""
+    from warp_humanoid.envs.warp_log import quiet_warp
 
-    wp.config.log_level = wp.LOG_INFO if verbose else wp.LOG_WARNING
-    if device == "cpu" and not verbose:
-        init_warp_without_driver_warning()
-
-
-def init_warp_without_driver_warning() -> None:
-    """``wp.init()`` with what its native code writes to stderr captured, and re-emitted but for
-    the no-CUDA-driver line."""
-    import os
-    import tempfile
-
-    import warp as wp
-
-    if getattr(sys.modules.get("warp._src.context"), "runtime", None) is not None:
-        return  # already initialised: the warning, if any, is out
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile(mode="w+b") as captured:
-        os.dup2(captured.fileno(), 2)
-        try:
-            wp.init()
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-        captured.seek(0)
-        text = captured.read().decode(errors="replace")
-    for line in text.splitlines():
-        if NO_CUDA_DRIVER not in line:
-            print(line, file=sys.stderr)
+    quiet_warp(verbose, device)
 
 
 def loaded_warp_modules() -> int:
@@ -171,6 +138,5 @@ class RolloutProgress(Progress):
         super().__exit__(exc_type, exc, tb)
 
 
-__all__ = ["PROGRESS_PERIOD_S", "add_verbose_option", "NO_CUDA_DRIVER", "configure_warp_output",
-           "init_warp_without_driver_warning", "loaded_warp_modules", "Progress",
+__all__ = ["PROGRESS_PERIOD_S", "add_verbose_option", "configure_warp_output", "loaded_warp_modules", "Progress",
            "StepCounter", "rollout_progress", "RolloutProgress"]

@@ -7,8 +7,14 @@ Every registered task is a Gymnasium id ``WarpHumanoid/<task>-v0``::
     env = gymnasium.make("WarpHumanoid/sym6-v0", device="cpu")                    # WarpHumanoidEnv
 
 Extra keyword arguments: ``device`` ("cpu", "cuda[:N]", None = GPU if available), ``render_mode``
-(None or "rgb_array"), ``render_width`` / ``render_height``, ``render_worlds`` (vector env), and
-any ``EnvConfig`` field as an override (e.g. ``episode_length_s=5.0``, ``clock=False``).
+(None or "rgb_array"), ``render_width`` / ``render_height``, ``render_worlds`` (vector env),
+``verbose`` (show Warp's per-module load lines; hidden by default, as in the command-line tools,
+and so is Warp's no-CUDA-driver warning with ``device="cpu"``), and any ``EnvConfig`` field as an
+override (e.g. ``episode_length_s=5.0``, ``clock=False``). ``spec.max_episode_steps`` is the task's
+episode limit in control steps (20 s / 25 ms = 800), so ``gymnasium.make``'s time limit agrees
+with the env's own truncation (pass ``max_episode_steps`` with an ``episode_length_s`` override);
+``gymnasium.make_vec(..., max_episode_steps=n)`` sets the episode length to n control steps
+(an ``episode_length_s`` override wins over it).
 
 Spaces: observation ``Box(-inf, inf, (num_obs,), float32)`` (the ``policy`` group of Table 1:
 50 / 56 entries for legs / wbc with clock), action ``Box(-1, 1, (num_actions,), float32)``
@@ -30,6 +36,11 @@ new one from the next step on, until the world's next reset (then the generator 
 whose yaw-rate command the env computes every step (the generator's heading mode,
 ``HumanoidVecEnv.set_command``), and ``info["command"]`` ((N, 3) float32; (3,) in the single env) reports the command of the
 returned observation, from ``reset`` and every ``step``.
+
+Step info (every step, every task): ``command`` (v_x, v_y [m/s], yaw rate [rad/s] of the returned
+observation), ``gait_phase`` (the gait clock's phase in [0, 1)) and ``reward_terms`` ({term name:
+its weighted reward of this step}, the terms of ``rewards.REWARD_TERMS`` that sum to the reward);
+arrays over the worlds in the vector env, scalars in the single env.
 
 Seeding: the reset noise comes from Warp's counter-based RNG keyed by ``EnvConfig.seed``.
 ``reset(seed=s)`` sets that key to ``s`` (0 <= s < 2**31), restarts its counter and re-captures
@@ -98,15 +109,29 @@ def _final_obs_env_class():
     return FinalObsVecEnv
 
 
-def make_warp_env(task: str, num_envs: int, device: Optional[str] = None, **overrides):
-    """The Warp env behind the Gymnasium classes (``make_env`` plus the final-observation copy)."""
-    from warp_humanoid.envs.registry import make_task_config
+def make_warp_env(task: str, num_envs: int, device: Optional[str] = None, verbose: bool = False, **overrides):
+    """The Warp env behind the Gymnasium classes (``make_env`` plus the final-observation copy);
+    Warp's output as quiet as the tools' unless ``verbose``."""
     from warp_humanoid.envs.make import resolve_device
+    from warp_humanoid.envs.registry import make_task_config
+    from warp_humanoid.envs.warp_log import quiet_warp
+
+    quiet_warp(verbose, device)
 
     if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
         raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
     cfg = make_task_config(task, num_envs=int(num_envs), **overrides)
     return _final_obs_env_class()(cfg, resolve_device(device))
+
+
+def episode_seconds(task: str, max_episode_steps: int) -> float:
+    """The ``episode_length_s`` of ``max_episode_steps`` control steps of ``task``."""
+    from warp_humanoid.envs.registry import make_task_config
+
+    if isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer)) \
+            or max_episode_steps < 1:
+        raise ValueError(f"max_episode_steps must be an int >= 1, got {max_episode_steps!r}")
+    return float(max_episode_steps) * make_task_config(task).reward.control_dt
 
 
 def _check_seed(seed) -> int:
@@ -153,10 +178,13 @@ class WarpHumanoidVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, task: str = "sym6", device: Optional[str] = None,
                  render_mode: Optional[str] = None, render_width: int = 640, render_height: int = 480,
-                 render_worlds: Sequence[int] | str = (0,), **overrides: Any):
+                 render_worlds: Sequence[int] | str = (0,), verbose: bool = False,
+                 max_episode_steps: Optional[int] = None, **overrides: Any):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.warp_env = env = make_warp_env(task, num_envs, device, **overrides)
+        if max_episode_steps is not None and "episode_length_s" not in overrides:
+            overrides["episode_length_s"] = episode_seconds(task, max_episode_steps)
+        self.warp_env = env = make_warp_env(task, num_envs, device, verbose, **overrides)
         self.task = task
         self.num_envs = env.num_envs
         self.single_observation_space = spaces.Box(-np.inf, np.inf, (env.num_obs,), np.float32)
@@ -228,6 +256,13 @@ class WarpHumanoidVectorEnv(VectorEnv):
             return {}
         return {"command": env.command.cpu().numpy().astype(np.float32).copy()}
 
+    def _step_info(self) -> dict[str, Any]:
+        """The command, gait phase and weighted reward terms of the step (module docstring)."""
+        env = self.warp_env
+        return {"command": env.command.cpu().numpy().astype(np.float32).copy(),
+                "gait_phase": env.gait_phase.cpu().numpy().astype(np.float32),
+                "reward_terms": {k: v.cpu().numpy().astype(np.float32).copy() for k, v in env.reward_terms.items()}}
+
     def step(self, actions: np.ndarray):
         """actions (N, num_actions) in [-1, 1] -> (obs, rewards, terminated, truncated, infos)."""
         env = self.warp_env
@@ -238,7 +273,7 @@ class WarpHumanoidVectorEnv(VectorEnv):
         done = dones.cpu().numpy().astype(bool)
         truncated = extras["time_outs"].cpu().numpy().astype(bool)
         terminated = done & ~truncated
-        infos: dict[str, Any] = self._command_info()
+        infos: dict[str, Any] = self._step_info()
         if done.any():
             final = env.final_policy.numpy()
             final_obs = np.full(self.num_envs, None, dtype=object)
@@ -277,9 +312,9 @@ class WarpHumanoidEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 40}
 
     def __init__(self, task: str = "sym6", device: Optional[str] = None, render_mode: Optional[str] = None,
-                 render_width: int = 640, render_height: int = 480, **overrides: Any):
+                 render_width: int = 640, render_height: int = 480, verbose: bool = False, **overrides: Any):
         self._vec = WarpHumanoidVectorEnv(1, task, device, render_mode, render_width, render_height, (0,),
-                                          **overrides)
+                                          verbose, **overrides)
         self.observation_space = self._vec.single_observation_space
         self.action_space = self._vec.single_action_space
         self.metadata = {**type(self).metadata, "render_fps": self._vec.metadata["render_fps"]}
@@ -312,7 +347,8 @@ class WarpHumanoidEnv(gymnasium.Env):
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
         obs, rew, term, trunc, infos = self._vec.step(a[None])
-        info: dict[str, Any] = {"command": infos["command"][0]} if "command" in infos else {}
+        info: dict[str, Any] = {"command": infos["command"][0], "gait_phase": float(infos["gait_phase"][0]),
+                                "reward_terms": {k: float(v[0]) for k, v in infos["reward_terms"].items()}}
         if term[0] or trunc[0]:
             obs = infos["final_obs"]
             info.update({k: bool(v[0]) for k, v in infos["final_info"].items() if not k.startswith("_")})

@@ -489,6 +489,13 @@ class HumanoidVecEnv(VecEnv):
         return self._t_cmd
 
     @property
+    def gait_phase(self) -> torch.Tensor:
+        """(N,) phase of the gait clock in [0, 1) at the last evaluation: the fractional part of
+        episode time / ``reward.period`` (the clock observation is cos, sin of 2 pi x phase); a copy."""
+        t = wp.to_torch(self._ep_steps).double() * self.control_dt
+        return torch.remainder(t / self.cfg.reward.period, 1.0).float()
+
+    @property
     def pelvis_velocity(self) -> torch.Tensor:
         """(N, 3) pelvis v_x, v_y [m/s] in the frame the command is given in (world; the heading frame
         in the "heading" geometry) and yaw rate [rad/s], of the last evaluation: what the tracking
