@@ -25,6 +25,21 @@ def write_video(mjm: mujoco.MjModel, frames: list[np.ndarray], control_dt: float
             w.append_data(r.render())
 
 
+def offscreen_rendering_problem() -> str | None:
+    """Why MuJoCo's offscreen renderer cannot run in this process (no OpenGL context), or None."""
+    import warnings
+
+    m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size="0.1"/></worldbody></mujoco>')
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # GLFW's warnings of a missing display
+            with mujoco.Renderer(m, height=8, width=8):
+                return None
+    except Exception as e:  # mujoco.FatalError, or a GL library error of the backend
+        first = str(e).split(",")[0].splitlines()[0] if str(e) else ""
+        return f"{type(e).__name__}: {first}"
+
+
 def replay_in_viewer(mjm: mujoco.MjModel, frames: list[np.ndarray], control_dt: float) -> None:
     import mujoco.viewer
 

@@ -10,8 +10,9 @@ control step as the generator's heading mode does (``commands.heading_yaw_rate``
 heading gain, clamped to the yaw-rate range); space also leaves it.
 
 Without a display the keys come from the terminal (:class:`TerminalKeys`: stdlib ``termios``,
-non-canonical, non-blocking); with one, from ``mujoco.viewer``'s key callback (GLFW key codes,
-:data:`GLFW_KEYS`).
+non-canonical, non-blocking; none when stdin is no terminal); with one, from ``mujoco.viewer``'s
+key callback (GLFW key codes, :data:`GLFW_KEYS`). What the drive prints (status line, falls, key
+hints, summary) is ``cli/drive_status.py``'s.
 """
 
 from __future__ import annotations
@@ -154,10 +155,12 @@ def has_display() -> bool:
 def drive_keyboard(policy: str, duration_s: float = 600.0, video: str | None = None, keys=None) -> list:
     """The paced real-time loop: the ONNX ``policy`` in C MuJoCo, one control step per control
     period of wall time, the command from the keyboard (``keys``: a callable returning the key
-    names pressed since the last call; default: the viewer with a display, the terminal without).
-    Returns the qpos of every step (``video`` writes them as an MP4)."""
+    names pressed since the last call; default: the viewer with a display, the terminal without,
+    none when stdin is no terminal). Prints what ``cli/drive_status.py`` shows (status, falls,
+    hints, summary). Returns the qpos of every step (``video`` writes them as an MP4)."""
     import time
 
+    from warp_humanoid.cli.drive_status import DriveStatus
     from warp_humanoid.deploy.sim2sim import MujocoEpisode
     from warp_humanoid.envs.registry import make_task_config
 
@@ -173,32 +176,42 @@ def drive_keyboard(policy: str, duration_s: float = 600.0, video: str | None = N
         pending: list[str] = []
         viewer = mujoco.viewer.launch_passive(ep.m, ep.d, key_callback=lambda k: pending.append(GLFW_KEYS.get(k, "")))
         keys = lambda: [pending.pop(0) for _ in range(len(pending))]
+    status = DriveStatus(ep.control_dt)
+    keys_from = "keys from the viewer window" if viewer is not None else "keys from the terminal"
+    if keys is None and not sys.stdin.isatty():
+        keys, keys_from = (lambda: []), "no keys (stdin is no terminal): the command stays at standing"
     elif keys is None:
         term = TerminalKeys().__enter__()
         keys = term.read
-    print("[drive] arrows / WASD: v_x and yaw rate, q / e: side-step, space: stand, Ctrl-C: quit")
+    status.start(viewer is not None, keys_from)
+    interrupted = False
     try:
         t_next = time.perf_counter()
-        while ep.time < duration_s and (viewer is None or viewer.is_running()):
-            if any(drive.press(k, ep.tilt()[2]) for k in keys()):
-                print(f"[drive] command v_x {drive.command[0]:+.1f} m/s  v_y {drive.command[1]:+.1f} m/s  "
-                      f"yaw rate {drive.command[2]:+.1f} rad/s")
-            ep.step(drive.target(ep.tilt()[2]))
+        while status.elapsed_s < duration_s and (viewer is None or viewer.is_running()):  # falls reset ep.time
+            for k in keys():
+                if drive.press(k, ep.tilt()[2]):
+                    status.command_changed(drive.command)
+                else:
+                    status.unknown_key(k)
+            command = drive.target(ep.tilt()[2])
+            ep.step(command)
             frames.append(ep.d.qpos.copy())
-            if ep.termination() is not None:
-                print(f"[drive] {ep.termination()} at t = {ep.time:.2f} s: reset")
+            status.record(ep.time, command, ep.velocity(), ep.contact())
+            if (cause := ep.termination()) is not None:
+                status.fell(cause, ep.time)
                 ep.reset()
             if viewer is not None:
                 viewer.sync()
             t_next += ep.control_dt
             time.sleep(max(0.0, t_next - time.perf_counter()))
     except KeyboardInterrupt:
-        pass
+        interrupted = True
     finally:
         if term is not None:
             term.__exit__()
         if viewer is not None:
             viewer.close()
+    status.finish(interrupted)
     if video:
         from warp_humanoid.analysis.video import write_video
 

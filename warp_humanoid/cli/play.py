@@ -64,6 +64,8 @@ def validate(args) -> None:
     args.training_physics_dt = export_training_step(args)
     check_output_file(args.json, "--json", args.overwrite)
     check_output_file(args.video, "--video", args.overwrite)
+    if args.video:
+        check_video_rendering()
     check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
 
 
@@ -89,6 +91,16 @@ def export_training_step(args) -> float | None:
         raise UserError(f"--training-physics-dt {given} disagrees with the run's config.json next to "
                         f"{str(args.checkpoint)!r}, which trained at {recorded} s; leave the flag out")
     return recorded if given is None else float(given)
+
+
+def check_video_rendering() -> None:
+    """``--video`` needs MuJoCo's offscreen renderer: refused before the rollout where it cannot run."""
+    from warp_humanoid.analysis.video import offscreen_rendering_problem
+
+    problem = offscreen_rendering_problem()
+    if problem is not None:
+        raise UserError(f"--video: MuJoCo's offscreen renderer cannot run here ({problem}); without a display set "
+                        "MUJOCO_GL=egl (or osmesa) in the environment, or drop --video")
 
 
 def play_course(task: str, env, act, json_path: str | None) -> int:
