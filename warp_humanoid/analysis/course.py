@@ -125,7 +125,7 @@ def run_course_warp(env, act, course: Course | tuple[Course, ...] = COURSE) -> C
 
 def course_metrics(rec: CourseRecord, period: float = 0.5, settle_s: float = 1.0,
                    course: Course | tuple[Course, ...] = COURSE) -> dict:
-    """Per-segment, per-axis mean absolute tracking error, falls, survival, tilt RMS [deg], gait
+    """Per-segment, per-axis mean absolute tracking error and mean measured velocity, falls, survival, tilt RMS [deg], gait
     frequency [Hz] and clock agreement of a course record (live samples only). One row per
     segment over all worlds for a shared course; for per-world courses (random), one row per
     world and segment ("world" names it). A heading segment's row also has ``heading`` (its
@@ -151,6 +151,7 @@ def course_metrics(rec: CourseRecord, period: float = 0.5, settle_s: float = 1.0
                 row["world"] = int(w)
             for i, axis in enumerate(COMMAND_AXES):
                 row[f"mean_error_{axis}"] = float(err[..., i][m].mean()) if m.any() else None
+                row[f"mean_{axis}"] = float(rec.velocity[sel][:, worlds][..., i][m].mean()) if m.any() else None
             alive_before = live[first - 1, worlds] if first > 0 else np.ones(len(worlds), bool)
             row["falls"] = int((alive_before & ~live[last, worlds]).sum())   # worlds that ended in this segment
             if s.heading is not None:

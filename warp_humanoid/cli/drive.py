@@ -223,6 +223,7 @@ def drive_keyboard(policy: str, duration_s: float = 600.0, video: str | None = N
 def drive_course(policy: str, num_worlds: int = 1) -> dict:
     """The scripted course (``envs/commands.COURSE``) in C MuJoCo; prints and returns its metrics."""
     from warp_humanoid.analysis.course import course_report, run_course_mujoco
+    from warp_humanoid.cli.results_table import print_course
     from warp_humanoid.deploy.sim2sim import read_policy_metadata
 
     metrics = course_report(run_course_mujoco(policy, num_worlds), read_policy_metadata(policy)["task"], "mujoco")
@@ -230,15 +231,5 @@ def drive_course(policy: str, num_worlds: int = 1) -> dict:
     return metrics
 
 
-def print_course(metrics: dict) -> None:
-    """One line per course segment: mean |error| of v_x, v_y [m/s] and yaw rate [rad/s]."""
-    print(f"[course] survival {metrics['survival']:.0%}, tilt {metrics['tilt_rms_deg']:.2f} deg RMS, "
-          f"gait {metrics['gait_frequency_hz']} Hz, clock agreement {metrics['clock_agreement']}")
-    for r in metrics["segments"]:
-        errs = "  ".join(f"{a} {r[f'mean_error_{a}']:.3f}" if r[f"mean_error_{a}"] is not None else f"{a} -"
-                         for a in ("vx", "vy", "yaw_rate"))
-        print(f"[course] {r['name']:<16} {errs}")
-
-
-__all__ = ["STEP", "KEYS", "HEADING_KEY", "HEADING_STEP", "GLFW_KEYS", "KeyboardCommand", "parse_keys", "TerminalKeys", "has_display",
-           "drive_keyboard", "drive_course", "print_course"]
+__all__ = ["STEP", "KEYS", "HEADING_KEY", "HEADING_STEP", "GLFW_KEYS", "KeyboardCommand", "parse_keys", "TerminalKeys",
+           "has_display", "drive_keyboard", "drive_course"]

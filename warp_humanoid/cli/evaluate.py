@@ -66,7 +66,7 @@ def _course(ap, args) -> int:
     """--course: a steering course in the chosen engine, metrics as JSON (analysis/course.py)."""
     from warp_humanoid.analysis.course import course_report, run_course_mujoco, run_course_warp
     from warp_humanoid.analysis.metrics import json_clean
-    from warp_humanoid.cli.drive import print_course
+    from warp_humanoid.cli.results_table import print_course
     from warp_humanoid.envs.commands import (COMBINED_COURSE, COURSE, RANDOM_SEGMENT_S, course_duration,
                                              course_overrides, random_courses)
     from warp_humanoid.envs.registry import make_task_config
@@ -208,7 +208,7 @@ def main(argv=None) -> int:
     ap.add_argument("--physics-dt", metavar="DT", help="physics step [s] in either engine, dividing the 25 ms "
                     "control period (e.g. 0.0005, 0.001, 0.0025), or 'training': the policy's training step "
                     "(default: the model's, 1 ms)")
-    add_output_argument(ap, "--out", "file", help="metrics JSON (default: print it)")
+    add_output_argument(ap, "--out", "file", help="write the metrics as JSON (the terminal gets a summary or table)")
     add_output_argument(ap, "--plots", "dir", metavar="DIR", help="write the figures (PNG)")
     ap.add_argument("--perturb", metavar="NAME", help="run one fixed test perturbation "
                     "(analysis/robustness.py: friction_0.3, mass_-20, latency_30ms, push_lateral_0.8, ...) and write "
@@ -316,15 +316,22 @@ def _robustness(ap, args) -> int:
 
     if args.engine == "mujoco" and not str(args.policy).endswith(".onnx"):
         ap.error("--engine mujoco runs exported .onnx policies")
+    from warp_humanoid.cli.results_table import print_robustness
+
     names = [p.name for p in PERTURBATIONS] if args.robustness else [args.perturb]
-    table = robustness_table(args.task, args.policy, names, args.engine, args.num_envs, args.duration, args.schedule,
-                             args.device, args.seed, physics_dt=args.physics_dt)
-    text = json.dumps(json_clean(table), indent=2, allow_nan=False)
+    table, rows = None, {}
+    for i, name in enumerate(names, 1):  # one at a time, for a progress line per perturbation
+        with Progress("[evaluate]", f"perturbation {name} ({i}/{len(names)}): {args.duration:g} s x "
+                      f"{args.num_envs} worlds"):
+            table = robustness_table(args.task, args.policy, [name], args.engine, args.num_envs, args.duration,
+                                     args.schedule, args.device, args.seed, log=lambda line: None,
+                                     physics_dt=args.physics_dt)
+        rows.update(table["rows"])
+    table["rows"] = rows
+    print_robustness(table)
     if args.out:
-        Path(args.out).write_text(text + "\n")
+        Path(args.out).write_text(json.dumps(json_clean(table), indent=2, allow_nan=False) + "\n")
         print(f"[evaluate] wrote {args.out}")
-    else:
-        print(text)
     return 0
 
 

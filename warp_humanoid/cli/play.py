@@ -107,7 +107,7 @@ def play_course(task: str, env, act, json_path: str | None) -> int:
     """The steering course in ``env`` (built with ``course_overrides()``): per-segment tracking."""
     from warp_humanoid.analysis.course import course_report, run_course_warp
     from warp_humanoid.analysis.metrics import json_clean
-    from warp_humanoid.cli.drive import print_course
+    from warp_humanoid.cli.results_table import print_course
 
     metrics = course_report(run_course_warp(env, act), task, "warp")
     print_course(metrics)
