@@ -80,7 +80,9 @@ def test_ctrl_c_during_the_first_collection_says_model_0_is_untrained(train, tmp
     monkeypatch.setattr(HumanoidVecEnv, "step", interrupted)
     status, out = train("--max-iterations", 2, "--log-dir", tmp_path)
     assert status == 128 + signal.SIGINT, out
-    assert f"saved {tmp_path / 'model_0.pt'} (the untrained policy: interrupted during the first collection)" in out
+    assert f"saved {tmp_path / 'model_0.pt'} (the untrained policy: interrupted before the first iteration ended)" \
+        in out
+    assert out.splitlines()[-1].startswith("[train] stopped: 0 steps; 1 checkpoint in "), out
     assert "first collection (8 steps) done" not in out, out
     assert (tmp_path / "model_0.pt").is_file()
 

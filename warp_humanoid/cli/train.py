@@ -315,10 +315,6 @@ class FirstCollection:
         self.progress.__enter__()
         self._open = True
 
-    @property
-    def finished(self) -> bool:
-        return not self._open
-
     def done(self, interrupted: bool = False) -> None:
         """End the progress lines: with "done in ..." or, ``interrupted``, silently."""
         if self._open:
@@ -335,7 +331,8 @@ def describe(run, log_dir: Path) -> str:
             f"env steps), PPO update '{run.preset.ppo_update}' -> {log_dir}")
 
 
-def learn(runner, run, log_dir: Path, clock: PhaseClock, is_main: bool, first: "FirstCollection | None" = None) -> int:
+def learn(runner, run, log_dir: Path, clock: PhaseClock, is_main: bool, first: "FirstCollection | None" = None,
+          warm_start: bool = False) -> int:
     """Train for ``run.iterations``; SIGINT/SIGTERM save a final checkpoint and say what it holds.
     Returns the exit status."""
     from warp_humanoid.rl.distributed import cleanup
@@ -355,23 +352,26 @@ def learn(runner, run, log_dir: Path, clock: PhaseClock, is_main: bool, first: "
             path = log_dir / f"model_{runner.current_learning_iteration}.pt"
             runner.save(str(path))
             clock.lap("final save")
-            print(f"\n[train] interrupted ({e}): saved {path}{interrupted_note(runner, start)}")
+            print(f"\n[train] interrupted ({e}): saved {path}{interrupted_note(runner, start, warm_start)}")
         status = 128 + getattr(e, "signum", signal.SIGINT)
     finally:
         cleanup()
     return status
 
 
-def interrupted_note(runner, start: int) -> str:
-    """What a checkpoint saved on interruption holds when no iteration of this run finished."""
+def interrupted_note(runner, start: int, warm_start: bool = False) -> str:
+    """What a checkpoint saved on interruption holds when no iteration of this run finished: the
+    policy it started from (``start`` > 0: a --resume checkpoint's; ``warm_start``: --init-from's)."""
     if runner.logger.records:
         return ""
-    return (" (the --resume checkpoint's policy, unchanged: interrupted before this run's first iteration ended)"
-            if start > 0 else " (the untrained policy: interrupted during the first collection)")
+    held = ("the --resume checkpoint's policy, unchanged" if start > 0 else
+            "the --init-from weights, unchanged" if warm_start else "the untrained policy")
+    return f" ({held}: interrupted before the first iteration ended)"
 
 
-def summary(runner, log_dir: Path, clock: PhaseClock) -> str:
-    """The end of a run: its checkpoints, its best iteration by mean reward, its wall time."""
+def summary(runner, log_dir: Path, clock: PhaseClock, status: int = 0) -> str:
+    """The end of a run (``status`` != 0: stopped by a signal): its checkpoints, its best iteration
+    by mean reward, its wall time."""
     names = [Path(p).name for p in runner.saved]
     ckpts = (f"{len(names)} checkpoint{'s' if len(names) != 1 else ''} in {log_dir}: "
              + (", ".join(names) if len(names) <= 6 else f"{', '.join(names[:3])}, ..., {', '.join(names[-2:])}")
@@ -379,7 +379,8 @@ def summary(runner, log_dir: Path, clock: PhaseClock) -> str:
     best = runner.logger.best()
     best_text = (f"best mean reward {best.mean_reward:.3g} at iteration {best.iteration}" if best is not None
                  else "no episode ended, so no mean reward")
-    return (f"[train] finished: {runner.logger.tot_timesteps:,} steps; {ckpts}; {best_text}; "
+    return (f"[train] {'finished' if status == 0 else 'stopped'}: {runner.logger.tot_timesteps:,} steps; {ckpts}; "
+            f"{best_text}; "
             f"wall time {clock.elapsed():.1f} s")
 
 
@@ -427,13 +428,13 @@ def main(argv=None) -> int:
         print(describe(run, log_dir))
     first = FirstCollection(env, run.train_cfg["num_steps_per_env"]) if rank.is_main else None
     try:
-        status = learn(runner, run, log_dir, clock, rank.is_main, first)
+        status = learn(runner, run, log_dir, clock, rank.is_main, first, warm_start=bool(args.init_from))
     finally:
         if first is not None:
             first.done()
     if rank.is_main:
         write_timing(clock, log_dir)
-        print(summary(runner, log_dir, clock))
+        print(summary(runner, log_dir, clock, status))
     return status
 
 
