@@ -82,13 +82,14 @@ def test_gait_frequency_of_a_2_hz_contact_pattern():
 
 
 def test_video_with_the_keyboard_drive(tmp_path):
-    env = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    """Without a display play picks MuJoCo's headless GL backend itself (no MUJOCO_GL needed)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     video = tmp_path / "new" / "drive.mp4"
     r = subprocess.run([sys.executable, "-m", "warp_humanoid.cli.main", "play", "--task", "wbc_omni", "--checkpoint",
                         OMNI, "--drive", "keyboard", "--duration", "1", "--video", str(video)], cwd=ROOT, env=env,
                        stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=300)
     if r.returncode == 2 and "offscreen renderer cannot run here" in r.stderr:
-        pytest.skip(f"no OpenGL backend for MuJoCo (MUJOCO_GL={env['MUJOCO_GL']})")
+        pytest.skip(f"no headless OpenGL backend for MuJoCo here: {r.stderr.strip()[-200:]}")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "no keys (stdin is no terminal)" in r.stdout and f"[drive] wrote {video}" in r.stdout
     assert video.stat().st_size > 1000

@@ -1,16 +1,19 @@
 """Replay recorded ``qpos`` frames of one world in C MuJoCo: an MP4 through the offscreen
-renderer (headless: set ``MUJOCO_GL=egl`` or ``osmesa``) and imageio, or the interactive viewer."""
+renderer (headless: ``MUJOCO_GL=egl`` or ``osmesa``; :func:`prefer_headless_gl` chooses egl for a
+tool run without a display) and imageio, or the interactive viewer. Imports mujoco only inside
+the functions, so that ``prefer_headless_gl`` can run before MuJoCo reads ``MUJOCO_GL``."""
 
 from __future__ import annotations
 
 import time
 
-import mujoco
 import numpy as np
 
 
 def write_video(mjm: mujoco.MjModel, frames: list[np.ndarray], control_dt: float, path: str,
                 width: int = 640, height: int = 480) -> None:
+    import mujoco
+
     try:
         import imageio.v2 as imageio
     except ImportError as e:
@@ -25,9 +28,26 @@ def write_video(mjm: mujoco.MjModel, frames: list[np.ndarray], control_dt: float
             w.append_data(r.render())
 
 
+HEADLESS_GL = "egl"
+"""MuJoCo's OpenGL backend for offscreen rendering without a display (``MUJOCO_GL``)."""
+
+
+def prefer_headless_gl() -> None:
+    """Without a display, and before ``mujoco`` is first imported (it reads ``MUJOCO_GL`` then),
+    choose the headless backend unless the user chose one."""
+    import os
+    import sys
+
+    if "mujoco" in sys.modules or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return
+    os.environ.setdefault("MUJOCO_GL", HEADLESS_GL)
+
+
 def offscreen_rendering_problem() -> str | None:
     """Why MuJoCo's offscreen renderer cannot run in this process (no OpenGL context), or None."""
     import warnings
+
+    import mujoco
 
     m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size="0.1"/></worldbody></mujoco>')
     try:

@@ -132,6 +132,10 @@ def main(argv=None) -> int:
     ap.add_argument("--drive", choices=("keyboard", "course"), help="steering tasks, .onnx in C MuJoCo: drive "
                     "in real time by arrow keys / WASD (cli/drive.py), or run the scripted 30 s course")
     args = parse_rollout_command_line(ap, argv)
+    if args.video:
+        from warp_humanoid.analysis.video import prefer_headless_gl
+
+        prefer_headless_gl()  # before validate imports mujoco
     validate(args)
     configure_warp_output(args.verbose, args.device)
     if args.drive:
