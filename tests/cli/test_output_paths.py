@@ -23,6 +23,7 @@ SYM6_PT = str(ROOT / "policies/sym6/checkpoint.pt")
 # the smallest valid command line of each tool, apart from the output flag under test; {tmp}: the case's directory
 BASE_ARGV = {
     "train": ["--task", "sym6", "--device", "cpu"],
+    "sweep": ["--task", "sym6", "--timesteps", "1000", "--device", "cpu"],
     "play": ["--task", "sym6", "--checkpoint", SYM6_PT, "--device", "cpu"],
     "evaluate": ["--task", "sym6", "--policy", SYM6_ONNX, "--device", "cpu"],
     "benchmark": [],

@@ -110,7 +110,6 @@ def physics_overrides(physics_dt: float | None) -> dict:
 def check_course_arguments(args) -> None:
     """``--course`` / ``--draws``: a known course, of a task with a command generator, alone
     (UserError otherwise)."""
-    from warp_humanoid.cli.errors import UserError
     from warp_humanoid.cli.validate import check_at_least
     from warp_humanoid.envs.registry import make_task_config
 
@@ -170,26 +169,23 @@ def validate(args) -> None:
         raise UserError("; and ".join(problems))
     policy = check_policy(args.policy, args.task, "--policy", onnx_only=args.engine == "mujoco")
     args.physics_dt = check_physics_dt(args.physics_dt, policy, args.task)
-    check_output_file(args.out, "--out", args.overwrite)
-    check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
-    check_output_dir(args.report, "--report", args.overwrite, writes=("report.md", "*.png", "*.json"))
     clash = [f for f, v in (("--physics-dt", args.physics_dt), ("--schedule", args.schedule), ("--out", args.out),
                             ("--plots", args.plots), ("--course", args.course), ("--terrain", args.terrain),
                             ("--robustness", args.robustness or None),
                             ("--engine mujoco", args.engine == "mujoco" or None)) if v is not None]
     if args.report and clash:
-        from warp_humanoid.cli.errors import UserError
-
         raise UserError(f"--report runs its own schedules, courses, robustness set, physics steps and engines; drop "
                         f"{', '.join(clash)}")
     if args.terrain is not None:
-        from warp_humanoid.cli.errors import UserError
         from warp_humanoid.envs.terrain import terrain_preset
 
         try:
             terrain_preset(args.terrain)
         except ValueError as e:
             raise UserError(f"--terrain: {e}") from None
+    check_output_file(args.out, "--out", args.overwrite)  # last: the output checks create missing parents
+    check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
+    check_output_dir(args.report, "--report", args.overwrite, writes=("report.md", "*.png", "*.json"))
 
 
 @tool_main
@@ -218,7 +214,7 @@ def main(argv=None) -> int:
                     "--course random's commands")
     ap.add_argument("--terrain", metavar="NAME", help="run on a fixed test terrain (envs/terrain.py: slope_up_10deg, "
                     "slope_down_10deg, steps_up_6cm, steps_down_6cm, rough_3cm): survival, speed, tilt, loop residual")
-    ap.add_argument("--report", metavar="DIR", help="write the sign-off page DIR/report.md (analysis/report.py)")
+    add_output_argument(ap, "--report", "dir", metavar="DIR", help="write the sign-off page DIR/report.md (analysis/report.py)")
     args = parse_rollout_command_line(ap, argv)
     validate(args)
     configure_warp_output(args.verbose, args.device)

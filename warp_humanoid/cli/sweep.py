@@ -36,6 +36,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main
+from warp_humanoid.cli.validate import add_output_argument
 
 DEFAULT_CONCURRENT = 4
 """Runs side by side on one GPU: on an H200 four ``wbc_varying_robust`` runs trained 161 k env
@@ -62,7 +63,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--num-envs", type=int, help="training worlds per run (default: the preset's)")
     ap.add_argument("--preset", help="training recipe (train --preset; default: fast on CUDA, paper on CPU)")
     ap.add_argument("--device", help="training device (default: CUDA if available); evaluation runs on the CPU")
-    ap.add_argument("--out", metavar="DIR", help="sweep directory (runs/, leaderboard.json, leaderboard.md)")
+    add_output_argument(ap, "--out", "dir", metavar="DIR", help="sweep directory (runs/, leaderboard.json, leaderboard.md)")
     ap.add_argument("--resume", metavar="DIR", help="continue the sweep in DIR (its sweep.json holds the plan)")
     ap.add_argument("--concurrent", type=int, default=DEFAULT_CONCURRENT,
                     help=f"runs training side by side (default {DEFAULT_CONCURRENT})")
