@@ -82,7 +82,7 @@ def test_evaluate_course_prints_the_table_with_measurements(script, capsys, tmp_
     assert script("evaluate").main(["--task", "wbc_omni", "--policy", str(ROOT / "policies/wbc_omni/policy.onnx"),
                                     "--engine", "mujoco", "--num-envs", "1"]) == 0
     text = capsys.readouterr().out
-    assert "[evaluate] C MuJoCo course of 30 s x 1 instances ..." in text
+    assert "[evaluate] C MuJoCo scripted course of 30 s x 1 instances ..." in text
     fwd = next(line for line in text.splitlines() if "] forward " in line)
     assert "+1.00 +0.00 +0.00  +1.05 +0.05 +0.05   0.05  0.05  0.05     met" in fwd, text
     assert "[course] all targets met" in text or "[course] targets missed:" in text

@@ -85,10 +85,10 @@ def _final_obs_env_class():
             super()._allocate(N, M)
             self.final_policy = wp.zeros((N, self.num_obs), dtype=float)
 
-        def _reset_masked(self) -> None:
+        def _reset_masked(self, judge: bool = True) -> None:
             wp.launch(keep_rows, self.final_policy.shape, inputs=[self._reset_mask, self._obs_policy],
                       outputs=[self.final_policy])
-            super()._reset_masked()
+            super()._reset_masked(judge=judge)
 
         def set_seed(self, seed: int) -> None:
             """New key of the reset-noise RNG; re-captures the control-step graph (the key is a
