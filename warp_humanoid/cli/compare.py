@@ -23,7 +23,8 @@ import sys
 from pathlib import Path
 
 from warp_humanoid.cli.errors import UserError, tool_main, user_input
-from warp_humanoid.cli.output import Progress
+from warp_humanoid.cli.validate import add_output_argument
+from warp_humanoid.cli.output import Progress, configure_warp_output
 from warp_humanoid.cli.rollout_options import parse_rollout_command_line
 
 
@@ -47,7 +48,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--run", action="append", required=True, metavar="LABEL=TASK:POLICY[@SCHEDULE]")
     ap.add_argument("--figure", choices=sorted(FIGURES), required=True)
-    ap.add_argument("--out", required=True, help="output PNG")
+    add_output_argument(ap, "--out", "file", required=True, help="output PNG")
     ap.add_argument("--duration", type=float, default=20.0, help="simulated seconds per run")
     ap.add_argument("--num-envs", type=int, default=2, help="worlds per run (the longest-lived is drawn)")
     ap.add_argument("--device", default=None)
@@ -71,6 +72,7 @@ def main(argv=None) -> int:
         check_schedule(schedule, f"--run {label}: schedule")
         check_policy(policy, task, f"--run {label}: policy")
     check_output_file(args.out, "--out", args.overwrite)
+    configure_warp_output(args.verbose, args.device)
 
     from warp_humanoid.deploy.policy_io import policy_env
     from warp_humanoid.analysis.rollout import record_rollout

@@ -43,8 +43,9 @@ import json
 import sys
 from pathlib import Path
 
-from warp_humanoid.cli.errors import tool_main
-from warp_humanoid.cli.output import Progress, rollout_progress
+from warp_humanoid.cli.errors import UserError, tool_main
+from warp_humanoid.cli.validate import add_output_argument
+from warp_humanoid.cli.output import Progress, configure_warp_output, rollout_progress
 from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_rollout_arguments,
                                                parse_rollout_command_line)
 
@@ -65,7 +66,7 @@ def _course(ap, args) -> int:
     """--course: a steering course in the chosen engine, metrics as JSON (analysis/course.py)."""
     from warp_humanoid.analysis.course import course_report, run_course_mujoco, run_course_warp
     from warp_humanoid.analysis.metrics import json_clean
-    from warp_humanoid.cli.drive import print_course
+    from warp_humanoid.cli.results_table import print_course
     from warp_humanoid.envs.commands import (COMBINED_COURSE, COURSE, RANDOM_SEGMENT_S, course_duration,
                                              course_overrides, random_courses)
     from warp_humanoid.envs.registry import make_task_config
@@ -109,7 +110,6 @@ def physics_overrides(physics_dt: float | None) -> dict:
 def check_course_arguments(args) -> None:
     """``--course`` / ``--draws``: a known course, of a task with a command generator, alone
     (UserError otherwise)."""
-    from warp_humanoid.cli.errors import UserError
     from warp_humanoid.cli.validate import check_at_least
     from warp_humanoid.envs.registry import make_task_config
 
@@ -133,6 +133,29 @@ def check_course_arguments(args) -> None:
         check_at_least(args.seed, "--seed", 0)
 
 
+def runs_the_course(args) -> bool:
+    """``--course``, or a steering task (a command generator) without ``--schedule``."""
+    from warp_humanoid.envs.registry import make_task_config
+
+    return args.course or (args.schedule is None and make_task_config(args.task).commands is not None)
+
+
+def measurement_problems(args) -> list[str]:
+    """What is wrong with the choice of measurement (all of it, so one refusal names every problem):
+    an unknown ``--perturb``, a missing ``--schedule`` of a task that draws one per episode (but
+    ``--report`` runs each of its schedules)."""
+    from warp_humanoid.analysis.robustness import PERTURBATION
+    from warp_humanoid.envs.registry import schedule_tasks
+
+    problems = []
+    if args.perturb is not None and args.perturb not in PERTURBATION:
+        problems.append(f"--perturb {args.perturb!r} is not a test perturbation; known: {', '.join(PERTURBATION)}")
+    if not (runs_the_course(args) or args.report) and args.schedule is None and (choices := schedule_tasks(args.task)):
+        problems.append(f"task {args.task!r} draws one of several command schedules per episode, so the per-segment "
+                        f"metrics need one fixed schedule: pass --schedule, one of {', '.join(choices)}")
+    return problems
+
+
 def validate(args) -> None:
     """Every input, before any environment is built or rollout runs (UserError otherwise);
     ``args.physics_dt`` becomes the step in seconds (or None: the engine's default)."""
@@ -142,28 +165,27 @@ def validate(args) -> None:
     check_rollout_arguments(args, warp_device=args.engine == "warp")
     check_at_least(args.steady_after, "--steady-after", 0)
     check_course_arguments(args)
+    if problems := measurement_problems(args):
+        raise UserError("; and ".join(problems))
     policy = check_policy(args.policy, args.task, "--policy", onnx_only=args.engine == "mujoco")
     args.physics_dt = check_physics_dt(args.physics_dt, policy, args.task)
-    check_output_file(args.out, "--out", args.overwrite)
-    check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
-    check_output_dir(args.report, "--report", args.overwrite, writes=("report.md", "*.png", "*.json"))
     clash = [f for f, v in (("--physics-dt", args.physics_dt), ("--schedule", args.schedule), ("--out", args.out),
                             ("--plots", args.plots), ("--course", args.course), ("--terrain", args.terrain),
                             ("--robustness", args.robustness or None),
                             ("--engine mujoco", args.engine == "mujoco" or None)) if v is not None]
     if args.report and clash:
-        from warp_humanoid.cli.errors import UserError
-
         raise UserError(f"--report runs its own schedules, courses, robustness set, physics steps and engines; drop "
                         f"{', '.join(clash)}")
     if args.terrain is not None:
-        from warp_humanoid.cli.errors import UserError
         from warp_humanoid.envs.terrain import terrain_preset
 
         try:
             terrain_preset(args.terrain)
         except ValueError as e:
             raise UserError(f"--terrain: {e}") from None
+    check_output_file(args.out, "--out", args.overwrite)  # last: the output checks create missing parents
+    check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
+    check_output_dir(args.report, "--report", args.overwrite, writes=("report.md", "*.png", "*.json"))
 
 
 @tool_main
@@ -182,8 +204,8 @@ def main(argv=None) -> int:
     ap.add_argument("--physics-dt", metavar="DT", help="physics step [s] in either engine, dividing the 25 ms "
                     "control period (e.g. 0.0005, 0.001, 0.0025), or 'training': the policy's training step "
                     "(default: the model's, 1 ms)")
-    ap.add_argument("--out", help="metrics JSON (default: print it)")
-    ap.add_argument("--plots", metavar="DIR", help="write the figures (PNG)")
+    add_output_argument(ap, "--out", "file", help="write the metrics as JSON (the terminal gets a summary or table)")
+    add_output_argument(ap, "--plots", "dir", metavar="DIR", help="write the figures (PNG)")
     ap.add_argument("--perturb", metavar="NAME", help="run one fixed test perturbation "
                     "(analysis/robustness.py: friction_0.3, mass_-20, latency_30ms, push_lateral_0.8, ...) and write "
                     "its robustness row")
@@ -192,9 +214,10 @@ def main(argv=None) -> int:
                     "--course random's commands")
     ap.add_argument("--terrain", metavar="NAME", help="run on a fixed test terrain (envs/terrain.py: slope_up_10deg, "
                     "slope_down_10deg, steps_up_6cm, steps_down_6cm, rough_3cm): survival, speed, tilt, loop residual")
-    ap.add_argument("--report", metavar="DIR", help="write the sign-off page DIR/report.md (analysis/report.py)")
+    add_output_argument(ap, "--report", "dir", metavar="DIR", help="write the sign-off page DIR/report.md (analysis/report.py)")
     args = parse_rollout_command_line(ap, argv)
     validate(args)
+    configure_warp_output(args.verbose, args.device)
     if args.report:
         return _report(ap, args)
     args.duration = DEFAULT_DURATION if args.duration is None else args.duration
@@ -205,13 +228,10 @@ def main(argv=None) -> int:
     from warp_humanoid.analysis.rollout import record_rollout
     from warp_humanoid.analysis.summary import print_summary
 
-    from warp_humanoid.envs.registry import make_task_config, schedule_overrides, schedule_tasks
+    from warp_humanoid.envs.registry import make_task_config, schedule_overrides
 
-    if args.course or (args.schedule is None and make_task_config(args.task).commands is not None):
+    if runs_the_course(args):
         return _course(ap, args)
-    if args.schedule is None and (choices := schedule_tasks(args.task)):
-        ap.error(f"task {args.task!r} draws one of several command schedules per episode, so the per-segment "
-                 f"metrics need one fixed schedule: pass --schedule, one of {', '.join(choices)}")
     if args.perturb is not None or args.robustness:
         return _robustness(ap, args)
     if args.terrain is not None:
@@ -287,22 +307,27 @@ def _report(ap, args) -> int:
 
 def _robustness(ap, args) -> int:
     """--perturb / --robustness: the robustness rows as JSON (analysis/robustness.py)."""
-    from warp_humanoid.analysis.robustness import PERTURBATION, PERTURBATIONS, robustness_table
+    from warp_humanoid.analysis.robustness import PERTURBATIONS, robustness_table
     from warp_humanoid.analysis.metrics import json_clean
 
-    if args.perturb is not None and args.perturb not in PERTURBATION:
-        ap.error(f"unknown perturbation {args.perturb!r}; known: {', '.join(PERTURBATION)}")
     if args.engine == "mujoco" and not str(args.policy).endswith(".onnx"):
         ap.error("--engine mujoco runs exported .onnx policies")
+    from warp_humanoid.cli.results_table import print_robustness
+
     names = [p.name for p in PERTURBATIONS] if args.robustness else [args.perturb]
-    table = robustness_table(args.task, args.policy, names, args.engine, args.num_envs, args.duration, args.schedule,
-                             args.device, args.seed, physics_dt=args.physics_dt)
-    text = json.dumps(json_clean(table), indent=2, allow_nan=False)
+    table, rows = None, {}
+    for i, name in enumerate(names, 1):  # one at a time, for a progress line per perturbation
+        with Progress("[evaluate]", f"perturbation {name} ({i}/{len(names)}): {args.duration:g} s x "
+                      f"{args.num_envs} worlds"):
+            table = robustness_table(args.task, args.policy, [name], args.engine, args.num_envs, args.duration,
+                                     args.schedule, args.device, args.seed, log=lambda line: None,
+                                     physics_dt=args.physics_dt)
+        rows.update(table["rows"])
+    table["rows"] = rows
+    print_robustness(table)
     if args.out:
-        Path(args.out).write_text(text + "\n")
+        Path(args.out).write_text(json.dumps(json_clean(table), indent=2, allow_nan=False) + "\n")
         print(f"[evaluate] wrote {args.out}")
-    else:
-        print(text)
     return 0
 
 

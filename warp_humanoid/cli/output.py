@@ -19,16 +19,18 @@ PROGRESS_PERIOD_S = 5.0
 """Seconds between two progress lines of a running phase."""
 
 
-def add_verbose_option(ap: argparse.ArgumentParser) -> None:
+def add_verbose_option(ap: argparse.ArgumentParser, also: str = "") -> None:
+    """``--verbose``: Warp's per-module load lines (and ``also``, a tool's own detail)."""
     ap.add_argument("--verbose", action="store_true",
-                    help="also print Warp's per-module load lines (hidden by default)")
+                    help=f"also print Warp's per-module load lines{also} (hidden by default)")
 
 
-def configure_warp_output(verbose: bool) -> None:
-    """Warp's per-module load lines on (``verbose``) or off; its warnings and errors stay."""
-    import warp as wp
+def configure_warp_output(verbose: bool, device: Optional[str] = None) -> None:
+    """Warp's per-module load lines on (``verbose``) or off, and for ``device == "cpu"`` no
+    no-CUDA-driver warning (``warp_humanoid.envs.warp_log.quiet_warp``)."""
+    from warp_humanoid.envs.warp_log import quiet_warp
 
-    wp.config.log_level = wp.LOG_INFO if verbose else wp.LOG_WARNING
+    quiet_warp(verbose, device)
 
 
 def loaded_warp_modules() -> int:

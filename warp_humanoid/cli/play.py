@@ -28,7 +28,8 @@ import sys
 from pathlib import Path
 
 from warp_humanoid.cli.errors import UserError, tool_main
-from warp_humanoid.cli.output import Progress, rollout_progress
+from warp_humanoid.cli.validate import add_output_argument
+from warp_humanoid.cli.output import Progress, configure_warp_output, rollout_progress
 from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_rollout_arguments,
                                                parse_rollout_command_line)
 
@@ -63,6 +64,8 @@ def validate(args) -> None:
     args.training_physics_dt = export_training_step(args)
     check_output_file(args.json, "--json", args.overwrite)
     check_output_file(args.video, "--video", args.overwrite)
+    if args.video:
+        check_video_rendering()
     check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
 
 
@@ -90,11 +93,21 @@ def export_training_step(args) -> float | None:
     return recorded if given is None else float(given)
 
 
+def check_video_rendering() -> None:
+    """``--video`` needs MuJoCo's offscreen renderer: refused before the rollout where it cannot run."""
+    from warp_humanoid.analysis.video import offscreen_rendering_problem
+
+    problem = offscreen_rendering_problem()
+    if problem is not None:
+        raise UserError(f"--video: MuJoCo's offscreen renderer cannot run here ({problem}); without a display set "
+                        "MUJOCO_GL=egl (or osmesa) in the environment, or drop --video")
+
+
 def play_course(task: str, env, act, json_path: str | None) -> int:
     """The steering course in ``env`` (built with ``course_overrides()``): per-segment tracking."""
     from warp_humanoid.analysis.course import course_report, run_course_warp
     from warp_humanoid.analysis.metrics import json_clean
-    from warp_humanoid.cli.drive import print_course
+    from warp_humanoid.cli.results_table import print_course
 
     metrics = course_report(run_course_warp(env, act), task, "warp")
     print_course(metrics)
@@ -108,18 +121,23 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_rollout_arguments(ap, "--checkpoint", "model_*.pt from train.py, or an exported .onnx", num_envs=4,
                           duration=DURATION)
-    ap.add_argument("--export", metavar="DIR", help="write DIR/policy.onnx and DIR/policy.pt (needs a .pt checkpoint)")
+    add_output_argument(ap, "--export", "dir", metavar="DIR", help="write DIR/policy.onnx and DIR/policy.pt (needs a .pt checkpoint)")
     ap.add_argument("--training-physics-dt", type=float, metavar="DT", help="with --export: the physics step [s] "
                     "the checkpoint was trained at, for a checkpoint without its run's config.json (default: read "
                     "from that file; unknown without it)")
-    ap.add_argument("--json", metavar="FILE", help="write the full gait metrics as JSON")
-    ap.add_argument("--plots", metavar="DIR", help="write the gait figures (PNG)")
-    ap.add_argument("--video", metavar="FILE.mp4", help="record world 0 with MuJoCo's offscreen renderer")
+    add_output_argument(ap, "--json", "file", metavar="FILE", help="write the full gait metrics as JSON")
+    add_output_argument(ap, "--plots", "dir", metavar="DIR", help="write the gait figures (PNG)")
+    add_output_argument(ap, "--video", "file", metavar="FILE.mp4", help="record world 0 with MuJoCo's offscreen renderer")
     ap.add_argument("--viewer", action="store_true", help="replay world 0 in the interactive MuJoCo viewer")
     ap.add_argument("--drive", choices=("keyboard", "course"), help="steering tasks, .onnx in C MuJoCo: drive "
                     "in real time by arrow keys / WASD (cli/drive.py), or run the scripted 30 s course")
     args = parse_rollout_command_line(ap, argv)
+    if args.video:
+        from warp_humanoid.analysis.video import prefer_headless_gl
+
+        prefer_headless_gl()  # before validate imports mujoco
     validate(args)
+    configure_warp_output(args.verbose, args.device)
     if args.drive:
         from warp_humanoid.cli import drive
 

@@ -25,8 +25,11 @@ iteration count (the next iteration is the checkpoint's + 1), and writes the con
 directory ``logs/<task>/<timestamp>/`` unless ``--log-dir`` names one (e.g. the original run
 directory). ``--init-from`` keeps only the weights.
 
-A refused input is one line ``error: ...`` and exit status 2 (``--debug`` shows its traceback);
-Warp's per-module load lines are hidden unless ``--verbose``.
+A refused input is one line ``error: ...`` and exit status 2 (``--debug`` shows its traceback).
+Each iteration prints one line (steps, steps/s, mean reward and episode length, the largest reward
+terms, ETA; ``warp_humanoid/rl/train_log.py``) and the run ends with a summary (checkpoints written,
+best iteration by mean reward, wall time); ``--verbose`` shows instead RSL-RL's models and its full
+block per iteration, and Warp's per-module load lines.
 """
 
 from __future__ import annotations
@@ -40,8 +43,10 @@ import time
 from pathlib import Path
 
 T_START = time.monotonic()  # before any heavy import, so the phases below add up to the process's wall clock
+_UNCLAIMED_START = True  # T_START not yet taken by a run's PhaseClock
 
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
+from warp_humanoid.cli.validate import add_output_argument
 from warp_humanoid.cli.output import Progress, StepCounter, add_verbose_option, configure_warp_output
 from warp_humanoid.rl.presets import PRESETS
 
@@ -74,9 +79,16 @@ class PhaseClock:
     kernel compilation, reset, graph capture)."""
 
     def __init__(self) -> None:
+        global _UNCLAIMED_START
+        # the process's first run counts from T_START; another in the same process (tests) from now
+        self.start = T_START if _UNCLAIMED_START else time.monotonic()
+        _UNCLAIMED_START = False
         self.phases: dict[str, float] = {}
         self.environment_build: dict[str, float] = {}
-        self._mark = T_START
+        self._mark = self.start
+
+    def elapsed(self) -> float:
+        return time.monotonic() - self.start
 
     def lap(self, phase: str) -> None:
         now = time.monotonic()
@@ -84,12 +96,12 @@ class PhaseClock:
         self._mark = now
 
     def summary(self) -> str:
-        total = time.monotonic() - T_START
+        total = self.elapsed()
         parts = ", ".join(f"{name} {sec:.1f} s" for name, sec in self.phases.items())
         return f"{total:.1f} s since the script started ({parts})"
 
     def to_dict(self) -> dict:
-        return {"since_script_start_s": round(time.monotonic() - T_START, 3),
+        return {"since_script_start_s": round(self.elapsed(), 3),
                 "phases_s": {k: round(v, 3) for k, v in self.phases.items()},
                 "environment_build_s": dict(self.environment_build)}
 
@@ -113,7 +125,9 @@ def load_warm_start(runner, ckpt: dict, env, log_dir: Path | None) -> None:
 
 
 def parse_args(argv=None) -> argparse.Namespace:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    from warp_humanoid.cli.main import plain_text
+
+    ap = argparse.ArgumentParser(description=plain_text(__doc__), formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", help="task name (see --list-tasks)")
     ap.add_argument("--list-tasks", action="store_true", help="list the registered tasks and exit")
     ap.add_argument("--preset", metavar="{" + ",".join(PRESETS) + "}",
@@ -126,7 +140,7 @@ def parse_args(argv=None) -> argparse.Namespace:
     grp.add_argument("--timesteps", type=int, help="environment steps (default: the preset's, 10 M)")
     ap.add_argument("--device", help="'cpu', 'cuda' or 'cuda:N' (default: CUDA if available)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--log-dir", help="run directory (default: logs/<task>/<timestamp>)")
+    add_output_argument(ap, "--log-dir", "dir", help="run directory (default: logs/<task>/<timestamp>)")
     ap.add_argument("--overwrite", action="store_true",
                     help="write into an existing --log-dir that holds checkpoints or a config.json")
     start = ap.add_mutually_exclusive_group()
@@ -165,16 +179,36 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="data-parallel PPO under torchrun: one process per GPU (cuda:LOCAL_RANK, NCCL) or, with "
                          "--device cpu, per CPU process (gloo); --num-envs is per rank, seeds are seed + rank, "
                          "--timesteps counts all ranks; rank 0 writes the run directory (docs/multi_gpu.md)")
-    add_verbose_option(ap)
+    add_verbose_option(ap, ", RSL-RL's models and its full block per iteration instead of one line")
     add_debug_option(ap)
     return ap.parse_args(argv)
 
 
 def list_tasks() -> None:
+    """The registered tasks, one a line, their descriptions aligned after the longest name."""
     from warp_humanoid.envs.registry import task_names, task_spec
 
-    for name in task_names():
-        print(f"{name:16s} {task_spec(name).description}")
+    names = list(task_names())
+    width = max(map(len, names))
+    for name in names:
+        print(f"{name:{width}s}  {task_spec(name).description}")
+
+
+def check_before_imports(args: argparse.Namespace) -> None:
+    """What needs neither torch nor Warp, checked before their seconds of imports: the task, the
+    device's name, the counts and the checkpoint paths (``validate`` checks the rest)."""
+    from warp_humanoid.cli.validate import check_at_least, check_device_name, check_task, resolve_checkpoint
+
+    if not args.task:
+        raise UserError("--task is required; name a registered task (see --list-tasks)")
+    check_task(args.task)
+    check_device_name(args.device)
+    for flag, value in (("--num-envs", args.num_envs), ("--max-iterations", args.max_iterations),
+                        ("--timesteps", args.timesteps)):
+        check_at_least(value, flag)
+    for flag in ("resume", "init_from"):
+        if getattr(args, flag) is not None:
+            setattr(args, flag, str(resolve_checkpoint(getattr(args, flag), "--" + flag.replace("_", "-"))))
 
 
 def check_checkpoint_options(args: argparse.Namespace) -> None:
@@ -210,13 +244,17 @@ def build_runner(run, env, ckpt: dict | None, args: argparse.Namespace, log_dir:
     from warp_humanoid.rl.runner import Runner, scale_action_std
 
     runner = (DistributedRunner if args.distributed else Runner)(env, run.train_cfg, log_dir=str(log_dir),
-                                                                  device=run.device)
+                                                                  device=run.device, verbose=args.verbose)
     logger = getattr(runner, "logger", None)
     if logger is not None:  # rsl_rl stores the git diff of these; an installed package has none to store
         logger.git_status_repos = [p for p in logger.git_status_repos if in_git_work_tree(p)]
     if args.resume:
         runner.load(args.resume, map_location=run.device)
         runner.current_learning_iteration += 1  # continue at the next iteration
+        if is_main:
+            print(f"[train] --resume: loaded {args.resume} (iteration {runner.current_learning_iteration - 1}, "
+                  f"{runner.logger.tot_timesteps:,} steps); continuing at iteration "
+                  f"{runner.current_learning_iteration}")
     elif args.init_from:  # weights only: the optimizer and the iteration count start afresh
         load_warm_start(runner, ckpt, env, log_dir if is_main else None)
     if args.action_std_scale is not None:
@@ -241,22 +279,14 @@ def check_log_dir(args: argparse.Namespace, log_dir: Path) -> None:
 
 
 def validate(args: argparse.Namespace, device: str, rank) -> tuple:
-    """Everything checked before the (slow) environment build: the task, the device, the numbers,
-    the run configuration, the checkpoint and the run directory. Returns (run, ckpt, log_dir)."""
+    """Everything checked before the (slow) environment build, after ``check_before_imports``: the
+    device, the run configuration, the checkpoint and the run directory. Returns (run, ckpt, log_dir)."""
     from warp_humanoid.cli.run_config import resolve_run_config
-    from warp_humanoid.cli.validate import (check_at_least, check_device, check_task, config_dims,
-                                            resolve_checkpoint)
+    from warp_humanoid.cli.validate import check_device, config_dims
     from warp_humanoid.rl.checkpoint import check_checkpoint_matches, read_checkpoint
 
-    check_task(args.task)
     if args.device is not None and not args.distributed:
         check_device(args.device)
-    for flag, value in (("--num-envs", args.num_envs), ("--max-iterations", args.max_iterations),
-                        ("--timesteps", args.timesteps)):
-        check_at_least(value, flag)
-    for flag in ("resume", "init_from"):
-        if getattr(args, flag) is not None:
-            setattr(args, flag, str(resolve_checkpoint(getattr(args, flag), "--" + flag.replace("_", "-"))))
     with user_input():
         run = resolve_run_config(args, device, rank.world_size, rank.rank)
         check_checkpoint_options(args)
@@ -276,7 +306,7 @@ def validate(args: argparse.Namespace, device: str, rank) -> tuple:
 
 class FirstCollection:
     """Progress of the first collection of a training (compilation and first steps), which on the
-    CPU takes from seconds to minutes before rsl_rl prints its first iteration block."""
+    CPU takes from seconds to minutes before the first iteration's line."""
 
     def __init__(self, env, steps: int) -> None:
         self.progress = Progress("[train]", f"first collection ({steps} steps)")
@@ -285,11 +315,12 @@ class FirstCollection:
         self.progress.__enter__()
         self._open = True
 
-    def done(self) -> None:
+    def done(self, interrupted: bool = False) -> None:
+        """End the progress lines: with "done in ..." or, ``interrupted``, silently."""
         if self._open:
             self._open = False
             self.counter.remove()
-            self.progress.__exit__(None, None, None)
+            self.progress.__exit__(KeyboardInterrupt if interrupted else None, None, None)
 
 
 def describe(run, log_dir: Path) -> str:
@@ -300,27 +331,57 @@ def describe(run, log_dir: Path) -> str:
             f"env steps), PPO update '{run.preset.ppo_update}' -> {log_dir}")
 
 
-def learn(runner, run, log_dir: Path, clock: PhaseClock, is_main: bool) -> int:
-    """Train for ``run.iterations``; SIGINT/SIGTERM save a final checkpoint. Returns the exit status."""
+def learn(runner, run, log_dir: Path, clock: PhaseClock, is_main: bool, first: "FirstCollection | None" = None,
+          warm_start: bool = False) -> int:
+    """Train for ``run.iterations``; SIGINT/SIGTERM save a final checkpoint and say what it holds.
+    Returns the exit status."""
     from warp_humanoid.rl.distributed import cleanup
 
     install_stop_signals()
     clock.lap("runner")
     status = 0
+    start = runner.current_learning_iteration
     try:
         runner.learn(num_learning_iterations=run.iterations, init_at_random_ep_len=True)
         clock.lap("training")
     except KeyboardInterrupt as e:
         clock.lap("training")
+        if first is not None:
+            first.done(interrupted=True)
         if is_main:
             path = log_dir / f"model_{runner.current_learning_iteration}.pt"
             runner.save(str(path))
             clock.lap("final save")
-            print(f"\n[train] interrupted ({e}): saved {path}")
+            print(f"\n[train] interrupted ({e}): saved {path}{interrupted_note(runner, start, warm_start)}")
         status = 128 + getattr(e, "signum", signal.SIGINT)
     finally:
         cleanup()
     return status
+
+
+def interrupted_note(runner, start: int, warm_start: bool = False) -> str:
+    """What a checkpoint saved on interruption holds when no iteration of this run finished: the
+    policy it started from (``start`` > 0: a --resume checkpoint's; ``warm_start``: --init-from's)."""
+    if runner.logger.records:
+        return ""
+    held = ("the --resume checkpoint's policy, unchanged" if start > 0 else
+            "the --init-from weights, unchanged" if warm_start else "the untrained policy")
+    return f" ({held}: interrupted before the first iteration ended)"
+
+
+def summary(runner, log_dir: Path, clock: PhaseClock, status: int = 0) -> str:
+    """The end of a run (``status`` != 0: stopped by a signal): its checkpoints, its best iteration
+    by mean reward, its wall time."""
+    names = [Path(p).name for p in runner.saved]
+    ckpts = (f"{len(names)} checkpoint{'s' if len(names) != 1 else ''} in {log_dir}: "
+             + (", ".join(names) if len(names) <= 6 else f"{', '.join(names[:3])}, ..., {', '.join(names[-2:])}")
+             if names else "no checkpoint")
+    best = runner.logger.best()
+    best_text = (f"best mean reward {best.mean_reward:.3g} at iteration {best.iteration}" if best is not None
+                 else "no episode ended, so no mean reward")
+    return (f"[train] {'finished' if status == 0 else 'stopped'}: {runner.logger.tot_timesteps:,} steps; {ckpts}; "
+            f"{best_text}; "
+            f"wall time {clock.elapsed():.1f} s")
 
 
 def write_timing(clock: PhaseClock, log_dir: Path) -> None:
@@ -332,23 +393,21 @@ def write_timing(clock: PhaseClock, log_dir: Path) -> None:
 def main(argv=None) -> int:
     clock = PhaseClock()
     args = parse_args(argv)
-    if args.task and not args.list_tasks:  # torch, Warp and mujoco_warp take seconds to import: say so first
-        print("[train] importing PyTorch, Warp and MuJoCo-Warp ...", flush=True)
+    if args.list_tasks:
+        list_tasks()
+        return 0
+    check_before_imports(args)
+    print("[train] importing PyTorch, Warp and MuJoCo-Warp ...", flush=True)  # they take seconds: say so first
     import torch
-    clock.lap("import torch")  # with argument parsing (ms): its own phase, to see its share of a slow start
+    clock.lap("import torch")  # with argument parsing and the first checks (ms): its own phase
     from warp_humanoid.envs.make import build_env
     from warp_humanoid.rl.distributed import RankInfo, bind_device, rank_device, rank_info
     clock.lap("imports")
 
-    configure_warp_output(args.verbose)
-    if args.list_tasks:
-        list_tasks()
-        return 0
-    if not args.task:
-        raise UserError("--task is required; name a registered task (see --list-tasks)")
     rank = rank_info() if args.distributed else RankInfo(1, 0, 0)
     device = (rank_device(args.device, rank) if args.distributed
               else args.device or ("cuda:0" if torch.cuda.is_available() else "cpu"))
+    configure_warp_output(args.verbose, args.device)
     if args.distributed:
         bind_device(device)
     run, ckpt, log_dir = validate(args, device, rank)
@@ -369,12 +428,13 @@ def main(argv=None) -> int:
         print(describe(run, log_dir))
     first = FirstCollection(env, run.train_cfg["num_steps_per_env"]) if rank.is_main else None
     try:
-        status = learn(runner, run, log_dir, clock, rank.is_main)
+        status = learn(runner, run, log_dir, clock, rank.is_main, first, warm_start=bool(args.init_from))
     finally:
         if first is not None:
             first.done()
     if rank.is_main:
         write_timing(clock, log_dir)
+        print(summary(runner, log_dir, clock, status))
     return status
 
 

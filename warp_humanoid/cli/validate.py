@@ -1,14 +1,18 @@
 """Checks of a tool's command line that run before any environment is built or rollout runs.
 
 Each check raises :class:`~warp_humanoid.cli.errors.UserError` with a one-line message naming
-the argument and the file. Output rule (every tool): an output path must be creatable (its first
-existing ancestor a writable directory) and must not be an existing path of the other kind (a
-directory given as a file, or the reverse); an existing output file, or an output directory that
-already holds the files the tool writes there, is refused unless ``--overwrite`` is given.
+the argument and the file. Output rule (every output flag of every tool, declared with
+:func:`add_output_argument`): the check creates the missing parent directories of an output path
+(as ``mkdir -p`` would), so the tool's write after its work cannot fail on them, and refuses the path
+before any work when they cannot be created (a file in the way, no permission); an output path must
+not be an existing path of the other kind (a directory given as a file, or the reverse); an existing
+output file, or an output directory that already holds the files the tool writes there, is refused
+unless ``--overwrite`` is given.
 """
 
 from __future__ import annotations
 
+import difflib
 import os
 import re
 from dataclasses import dataclass
@@ -21,12 +25,18 @@ POLICY_SUFFIXES = (".pt", ".onnx")
 
 
 def check_task(task: str, flag: str = "--task") -> str:
-    """``task`` if it is registered, else a UserError listing the registered tasks."""
+    """``task`` if it is registered, else a UserError with the closest names ("did you mean") and
+    the registered tasks."""
     from warp_humanoid.envs.registry import task_names
 
     names = list(task_names())
     if task not in names:
-        raise UserError(f"{flag} {task!r} is not a registered task; known: {', '.join(names)} (see train --list-tasks)")
+        close = difflib.get_close_matches(str(task), names, n=3, cutoff=0.6)
+        quoted = [repr(n) for n in close]
+        hint = f"did you mean {' or '.join([', '.join(quoted[:-1]), quoted[-1]] if len(quoted) > 1 else quoted)}? " \
+            if close else ""
+        raise UserError(f"{flag} {task!r} is not a registered task; {hint}known: {', '.join(names)} "
+                        "(see train --list-tasks)")
     return task
 
 
@@ -48,9 +58,22 @@ def check_positive(value: Optional[float], flag: str) -> None:
         raise UserError(f"{flag} {value} must be > 0")
 
 
+DEVICE_NAME = re.compile(r"cpu|cuda(:\d+)?")
+"""The device names the tools take."""
+
+
+def check_device_name(device: Optional[str], flag: str = "--device") -> None:
+    """``device`` is None, 'cpu', 'cuda' or 'cuda:N' (checked without importing torch or Warp)."""
+    if device is not None and not DEVICE_NAME.fullmatch(str(device)):
+        raise UserError(f"{flag}: unknown device {device!r}; use 'cpu', 'cuda' or 'cuda:N'")
+
+
 def check_device(device: Optional[str], flag: str = "--device") -> str:
     """The Warp device string of ``device`` (None: CUDA if available); an unknown name or CUDA
     without a GPU is a UserError."""
+    check_device_name(device, flag)
+    if device == "cpu":
+        return device  # no torch or Warp import for the CPU
     from warp_humanoid.envs.make import resolve_device
 
     if device is not None and str(device).startswith("cuda"):
@@ -217,20 +240,41 @@ def resolve_checkpoint(path: str | os.PathLike, flag: str) -> Path:
     return check_readable_file(p, flag, "checkpoint")
 
 
-def _check_creatable(p: Path, flag: str) -> None:
-    """The first existing ancestor of ``p`` is a writable directory."""
+OUTPUT_KINDS = ("file", "dir")
+"""What an output flag names (``add_output_argument``)."""
+
+
+def add_output_argument(ap, flag: str, kind: str, **kwargs):
+    """``ap.add_argument(flag, **kwargs)`` for an output path; ``kind`` ('file' or 'dir') is kept on
+    the action as ``output_kind``, so the output rule can be tested over every tool's parser."""
+    if kind not in OUTPUT_KINDS:
+        raise ValueError(f"output kind {kind!r} is not one of {OUTPUT_KINDS}")
+    action = ap.add_argument(flag, **kwargs)
+    action.output_kind = kind
+    return action
+
+
+def _make_parents(p: Path, flag: str) -> None:
+    """Create the missing parent directories of ``p``; UserError if a file is in the way or a
+    parent is not writable."""
     parent = p.absolute().parent
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UserError(f"{flag} {str(p)!r} cannot be created: {str(parent)!r} is a file; choose another path")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"{flag} {str(p)!r} cannot be created: {str(parent)!r} is not writable; "
+    ancestor = parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise UserError(f"{flag} {str(p)!r} cannot be created: {str(ancestor)!r} is a file; choose another path")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} {str(p)!r} cannot be created: {str(ancestor)!r} is not writable; "
                         "choose a writable location")
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise UserError(f"{flag} {str(p)!r}: cannot create {str(parent)!r} ({e.strerror}); "
+                        "choose a writable location") from None
 
 
 def check_output_file(path: Optional[str | os.PathLike], flag: str, overwrite: bool = False) -> None:
-    """An output file: creatable, not a directory, not an existing file unless ``overwrite``."""
+    """An output file: its parents created, not a directory, not an existing file unless ``overwrite``."""
     if path is None:
         return
     p = Path(path)
@@ -243,12 +287,12 @@ def check_output_file(path: Optional[str | os.PathLike], flag: str, overwrite: b
         if not os.access(p, os.W_OK):
             raise UserError(f"{flag} {str(p)!r} is not writable; check its permissions")
         return
-    _check_creatable(p, flag)
+    _make_parents(p, flag)
 
 
 def check_output_dir(path: Optional[str | os.PathLike], flag: str, overwrite: bool = False,
                      writes: Iterable[str] = ()) -> None:
-    """An output directory: creatable, not an existing file; if it exists, none of the names
+    """An output directory: its parents created, not an existing file; if it exists, none of the names
     (glob patterns) in ``writes`` may exist in it unless ``overwrite``."""
     if path is None:
         return
@@ -256,7 +300,7 @@ def check_output_dir(path: Optional[str | os.PathLike], flag: str, overwrite: bo
     if p.exists() and not p.is_dir():
         raise UserError(f"{flag} {str(p)!r} is an existing file; give a directory")
     if not p.exists():
-        _check_creatable(p, flag)
+        _make_parents(p, flag)
         return
     if not os.access(p, os.W_OK | os.X_OK):
         raise UserError(f"{flag} {str(p)!r} is not writable; choose a writable directory")
@@ -272,7 +316,8 @@ def add_overwrite_option(ap) -> None:
     ap.add_argument("--overwrite", action="store_true", help="replace existing output files (refused otherwise)")
 
 
-__all__ = ["check_task", "check_schedule", "check_at_least", "check_positive", "check_device", "config_dims", "task_dims",
-           "check_readable_file", "onnx_metadata", "PolicyFile", "check_policy", "TRAINING_STEP",
-           "check_physics_step", "check_physics_dt", "newest_checkpoint",
-           "resolve_checkpoint", "check_output_file", "check_output_dir", "add_overwrite_option"]
+__all__ = ["check_task", "check_schedule", "check_at_least", "check_positive", "DEVICE_NAME", "check_device_name",
+           "check_device", "config_dims", "task_dims", "check_readable_file", "onnx_metadata", "PolicyFile",
+           "check_policy", "TRAINING_STEP", "check_physics_step", "check_physics_dt", "newest_checkpoint",
+           "resolve_checkpoint", "OUTPUT_KINDS", "add_output_argument", "check_output_file", "check_output_dir",
+           "add_overwrite_option"]
