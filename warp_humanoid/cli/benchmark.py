@@ -312,7 +312,8 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     env = make_env(task, num_envs, device, **overrides)
     after = gpu_used_bytes(env.wp_device)
     sim = Simulation(env.cfg.variant, num_envs, env.wp_device, env.sim.nconmax, env.sim.njmax,
-                     timestep=env.cfg.timestep, prune_kernels=env.cfg.prune_kernels, terrain=env.cfg.terrain)
+                     timestep=env.cfg.timestep, prune_kernels=env.cfg.prune_kernels, terrain=env.cfg.terrain,
+                     integrator=env.cfg.integrator)
     phys = physics_rate(sim, env.cfg.decimation, steps)
     sim.check_overflow()
     rate = env_rate(env, steps)

@@ -14,6 +14,7 @@ from typing import Any, Optional, Union
 
 from warp_humanoid.envs.commands import CommandConfig
 from warp_humanoid.envs.fields import field_names, refuse_unknown_fields
+from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR, check_integrator
 from warp_humanoid.envs.observation_layout import check_observation
 from warp_humanoid.envs.randomization import RandomizationConfig
 from warp_humanoid.envs.rewards import RewardConfig
@@ -38,6 +39,10 @@ class EnvConfig:
     """Physics timestep override [s]; None keeps the model's (``robot_spec.timestep``, 1 ms, the
     paper's). Keep ``decimation * timestep`` = ``reward.control_dt`` (25 ms), e.g. 2.5 ms x 10 or
     5 ms x 5; ``docs/performance.md`` records what larger steps do to the loops and the gait."""
+    integrator: str = DEFAULT_INTEGRATOR
+    """Physics integrator (``envs/integrator.py``): "euler", the model's (explicit actuator
+    damping: the ankle servos ring at a 2.5 ms step), or "implicitfast" (damping implicit, about
+    the same cost per step), set on the model before ``put_model``."""
     episode_length_s: float = 20.0
     """Time limit [s]; max_episode_length = round(episode_length_s / T_s) control steps (800)."""
     clock: bool = True
@@ -135,6 +140,7 @@ class EnvConfig:
         if self.timestep is not None and not (isinstance(self.timestep, (int, float))
                                               and math.isfinite(self.timestep) and 0 < self.timestep <= 0.01):
             raise ValueError(f"EnvConfig.timestep must be None or a physics step in (0, 0.01] s, got {self.timestep!r}")
+        check_integrator(self.integrator)
         for name in ("nconmax", "njmax"):
             v = getattr(self, name)
             if v is not None and (not isinstance(v, int) or v < 1):

@@ -13,6 +13,7 @@ import mujoco_warp as mjw
 import numpy as np
 import warp as wp
 
+from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
 from warp_humanoid.envs.kernel_pruning import select_kernels
 from warp_humanoid.envs.terrain_model import task_model
 
@@ -152,15 +153,17 @@ class Simulation:
 
     def __init__(self, variant: str, num_envs: int, device: wp.context.Device, nconmax: Optional[int] = None,
                  njmax: Optional[int] = None, safety: float = 1.5, timestep: Optional[float] = None,
-                 batch_fields: tuple[str, ...] = (), prune_kernels: bool = True, terrain=None) -> None:
+                 batch_fields: tuple[str, ...] = (), prune_kernels: bool = True, terrain=None,
+                 integrator: str = DEFAULT_INTEGRATOR) -> None:
         """``terrain``: ``EnvConfig.terrain`` (None: the flat plane; ``terrain_model.task_model``).
+        ``integrator``: ``EnvConfig.integrator``, set on the model before pruning and ``put_model``.
         ``batch_fields``: model fields that get one row per world (``put_model`` batch sizes,
         the domain randomization's); empty keeps every field shared. ``prune_kernels``:
         ``EnvConfig.prune_kernels`` (:func:`~warp_humanoid.envs.kernel_pruning.select_kernels`)."""
         self.variant = variant
         self.num_envs = int(num_envs)
         self.device = device
-        self.mjm = task_model(variant, terrain)
+        self.mjm = task_model(variant, terrain, integrator)
         if timestep is not None:
             self.mjm.opt.timestep = float(timestep)
         ncon, nrows = worst_case_sizes(self.mjm)

@@ -22,6 +22,7 @@ from typing import Optional
 import mujoco
 import numpy as np
 
+from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR, set_integrator
 from warp_humanoid.envs.terrain import TerrainConfig, generate_heights
 from warp_humanoid.robot.mjcf import asset_path, load_model
 
@@ -64,16 +65,18 @@ def terrain_xml(variant: str, terrain: TerrainConfig, heights: Optional[np.ndarr
     return ET.tostring(root, encoding="unicode") + "\n"
 
 
-def task_model(variant: str, terrain: Optional[TerrainConfig] = None) -> mujoco.MjModel:
+def task_model(variant: str, terrain: Optional[TerrainConfig] = None,
+               integrator: str = DEFAULT_INTEGRATOR) -> mujoco.MjModel:
     """The compiled C model of a task: ``robot.mjcf.load_model(variant)`` without a terrain; with
-    one, :func:`terrain_xml` compiled, its heights written into ``hfield_data``."""
+    one, :func:`terrain_xml` compiled, its heights written into ``hfield_data``; stepping with
+    ``integrator`` (``envs/integrator.py``; the default is the MJCF's Euler)."""
     if terrain is None:
-        return load_model(variant)
+        return set_integrator(load_model(variant), integrator)
     heights = generate_heights(terrain)
     m = mujoco.MjModel.from_xml_string(terrain_xml(variant, terrain, heights))
     z0 = float(m.geom("floor").pos[2])
     m.hfield_data[:] = ((heights - z0) / float(m.hfield_size[0, 2])).astype(np.float32).ravel()
-    return m
+    return set_integrator(m, integrator)
 
 
 __all__ = ["HFIELD_NAME", "terrain_xml", "task_model"]

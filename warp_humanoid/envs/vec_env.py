@@ -81,7 +81,8 @@ class HumanoidVecEnv(VecEnv):
             self.build_timing[phase] = round(now - mark[0], 3)
             mark[0] = now
 
-        select_kernels(task_model(cfg.variant, cfg.terrain), cfg.prune_kernels)  # before any mujoco_warp module loads
+        # before any mujoco_warp module loads, for the model Simulation builds (its integrator too)
+        select_kernels(task_model(cfg.variant, cfg.terrain, cfg.integrator), cfg.prune_kernels)
         preload_step_modules(self.wp_device)   # CPU cold start: the step's modules compiled in parallel (no-op on CUDA)
         lap("step_modules_preload")
         rz_cfg = cfg.randomization
@@ -90,7 +91,7 @@ class HumanoidVecEnv(VecEnv):
             from warp_humanoid.envs.randomizer import BATCH_FIELDS, Randomizer
         self.sim = sim = Simulation(cfg.variant, N, self.wp_device, cfg.nconmax, cfg.njmax, cfg.size_safety_factor,
                                     cfg.timestep, BATCH_FIELDS if rz_cfg is not None else (), cfg.prune_kernels,
-                                    cfg.terrain)
+                                    cfg.terrain, cfg.integrator)
         lap("simulation")  # MJCF -> MjModel, put_model, make_data
         mjm = sim.mjm
         self.motor_names = motor_names(cfg.variant)
