@@ -110,17 +110,19 @@ def test_export_names_the_training_step_and_evaluate_runs_there(script, script_e
     ``--physics-dt training`` evaluates the export there; a copied checkpoint's step is unknown
     unless --training-physics-dt names it, which must agree with a config.json."""
     from warp_humanoid.deploy.export import read_onnx_metadata
-    from warp_humanoid.rl.checkpoint import run_physics_dt
+    from warp_humanoid.rl.checkpoint import run_integrator, run_physics_dt
 
     run = tmp_path / "run"
     run.mkdir()
     ckpt = run / "model_966.pt"
     shutil.copy(SYM6_CKPT, ckpt)
-    assert run_physics_dt(ckpt) is None
+    assert run_physics_dt(ckpt) is None and run_integrator(ckpt) is None
     (run / "config.json").write_text(json.dumps({"env_cfg": {"timestep": None, "decimation": 25}}))
     assert run_physics_dt(ckpt) == 0.001                 # None: the model's step
-    (run / "config.json").write_text(json.dumps({"env_cfg": {"timestep": 0.0025, "decimation": 10}}))
-    assert run_physics_dt(ckpt) == 0.0025
+    assert run_integrator(ckpt) == "euler"               # written before the field: the model's Euler
+    (run / "config.json").write_text(json.dumps({"env_cfg": {"timestep": 0.0025, "decimation": 10,
+                                                             "integrator": "implicitfast"}}))
+    assert run_physics_dt(ckpt) == 0.0025 and run_integrator(ckpt) == "implicitfast"
 
     err = script_error("play", "--task", "sym6", "--checkpoint", ckpt, "--export", tmp_path / "x",
                        "--training-physics-dt", "0.001")
@@ -129,9 +131,16 @@ def test_export_names_the_training_step_and_evaluate_runs_there(script, script_e
                                 "--device", "cpu", "--export", str(tmp_path / "exp")]) == 0
     meta = read_onnx_metadata(tmp_path / "exp/policy.onnx")
     assert meta["training_physics_dt"] == 0.0025 and meta["physics_dt"] == 0.001
+    assert meta["training_integrator"] == "implicitfast"
 
     out = tmp_path / "m.json"
     assert script("evaluate").main(["--task", "sym6", "--policy", str(tmp_path / "exp/policy.onnx"), "--engine",
                                     "mujoco", "--physics-dt", "training", "--num-envs", "1", "--duration", "0.25",
                                     "--steady-after", "0", "--out", str(out)]) == 0
     assert json.loads(out.read_text())["physics_dt"] == 0.0025
+    assert json.loads(out.read_text())["integrator"] == "euler"     # the judge's default, whatever it trained with
+    assert script("evaluate").main(["--task", "sym6", "--policy", str(tmp_path / "exp/policy.onnx"), "--engine",
+                                    "mujoco", "--physics-dt", "training", "--integrator", "training", "--num-envs",
+                                    "1", "--duration", "0.25", "--steady-after", "0", "--out", str(out),
+                                    "--overwrite"]) == 0
+    assert json.loads(out.read_text())["integrator"] == "implicitfast"

@@ -22,7 +22,10 @@ unclamped PD torque, debounced touchdowns, aerial phase, loop residual; ``analys
 the 25 ms control period (``envs/config.py timestep_overrides``); ``--physics-dt training`` at the
 step the policy was trained at (the ONNX metadata's ``training_physics_dt``, a checkpoint's run
 ``config.json``). The default is the model's 1 ms (C MuJoCo: the metadata's ``physics_dt``). The
-JSON's top-level ``physics_dt`` is the step the rollout ran at.
+JSON's top-level ``physics_dt`` is the step the rollout ran at. ``--integrator implicitfast`` (or
+``training``: the policy's training integrator) steps the gait evaluation with that integrator in
+either engine instead of the model's Euler, the default and the robot-independent judge; the
+JSON's ``integrator`` names the one it ran.
 A steering task (a command generator) runs a course instead (``analysis/course.py``), in either
 engine: ``--course`` (or none) the scripted 30 s one, ``--course combined`` the 33 s one of combined
 commands with a heading segment, ``--course random`` ``--draws`` commands per world drawn from the
@@ -159,8 +162,8 @@ def measurement_problems(args) -> list[str]:
 def validate(args) -> None:
     """Every input, before any environment is built or rollout runs (UserError otherwise);
     ``args.physics_dt`` becomes the step in seconds (or None: the engine's default)."""
-    from warp_humanoid.cli.validate import (check_at_least, check_output_dir, check_output_file, check_physics_dt,
-                                            check_policy)
+    from warp_humanoid.cli.validate import (check_at_least, check_integrator_option, check_output_dir,
+                                            check_output_file, check_physics_dt, check_policy)
 
     check_rollout_arguments(args, warp_device=args.engine == "warp")
     check_at_least(args.steady_after, "--steady-after", 0)
@@ -169,6 +172,14 @@ def validate(args) -> None:
         raise UserError("; and ".join(problems))
     policy = check_policy(args.policy, args.task, "--policy", onnx_only=args.engine == "mujoco")
     args.physics_dt = check_physics_dt(args.physics_dt, policy, args.task)
+    args.integrator = check_integrator_option(args.integrator, policy)
+    if args.integrator is not None:
+        for flag, given in (("--course", runs_the_course(args)), ("--perturb", args.perturb is not None),
+                            ("--robustness", args.robustness), ("--terrain", args.terrain is not None),
+                            ("--report", args.report is not None)):
+            if given:
+                raise UserError(f"--integrator switches the gait evaluation's integrator; {flag} runs on the "
+                                "model's Euler, drop one of them")
     clash = [f for f, v in (("--physics-dt", args.physics_dt), ("--schedule", args.schedule), ("--out", args.out),
                             ("--plots", args.plots), ("--course", args.course), ("--terrain", args.terrain),
                             ("--robustness", args.robustness or None),
@@ -204,6 +215,8 @@ def main(argv=None) -> int:
     ap.add_argument("--physics-dt", metavar="DT", help="physics step [s] in either engine, dividing the 25 ms "
                     "control period (e.g. 0.0005, 0.001, 0.0025), or 'training': the policy's training step "
                     "(default: the model's, 1 ms)")
+    ap.add_argument("--integrator", metavar="NAME", help="gait evaluation: step either engine with 'euler' (the "
+                    "model's, the default) or 'implicitfast', or 'training': the policy's training integrator")
     add_output_argument(ap, "--out", "file", help="write the metrics as JSON (the terminal gets a summary or table)")
     add_output_argument(ap, "--plots", "dir", metavar="DIR", help="write the figures (PNG)")
     ap.add_argument("--perturb", metavar="NAME", help="run one fixed test perturbation "
@@ -228,6 +241,7 @@ def main(argv=None) -> int:
     from warp_humanoid.analysis.rollout import record_rollout
     from warp_humanoid.analysis.summary import print_summary
 
+    from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
     from warp_humanoid.envs.registry import make_task_config, schedule_overrides
 
     if runs_the_course(args):
@@ -244,18 +258,20 @@ def main(argv=None) -> int:
         cfg = make_task_config(args.task, **schedule_overrides(args.schedule))
         with Progress("[evaluate]", f"C MuJoCo rollout of {args.duration:g} s x {args.num_envs} instances"):
             rollout = rollout_mujoco(args.policy, args.duration, args.num_envs, cfg.command_schedule, task=args.task,
-                                     physics_rate=True, physics_dt=args.physics_dt)
+                                     physics_rate=True, physics_dt=args.physics_dt, integrator=args.integrator)
         reward_cfg = cfg.reward
     else:
         with Progress("[evaluate]", "building the environment"):
             env, act, _ = policy_env(args.task, args.policy, args.num_envs, args.duration, args.device, args.schedule,
-                                     overrides=physics_overrides(args.physics_dt))
+                                     overrides={**physics_overrides(args.physics_dt),
+                                                **({"integrator": args.integrator} if args.integrator else {})})
         with rollout_progress("[evaluate]", env, args.duration):
             rollout = record_rollout(env, act, args.duration, physics_rate=True)
         reward_cfg = env.cfg.reward
     metrics = gait_metrics(rollout, reward_cfg, steady_after=args.steady_after)
     metrics["task"], metrics["policy"] = args.task, str(args.policy)
     metrics["engine"], metrics["physics_dt"] = args.engine, rollout.physics.physics_dt
+    metrics["integrator"] = args.integrator or DEFAULT_INTEGRATOR
     metrics["targets"] = {"sym6": targets_sym6(metrics), "segments_0.15": segment_targets(metrics, 0.15)}
     gait = task_targets(args.task).gait
     if gait is not None:  # the task's own bar (its row of the task table)

@@ -15,9 +15,10 @@ every world and prints the per-segment tracking, as ``evaluate.py`` does.
 metadata) and ``DIR/policy.pt`` (TorchScript) from a ``.pt`` checkpoint, after checking that both
 reproduce the torch policy to 1e-5. The metadata's ``training_physics_dt`` is the step of the run
 that wrote the checkpoint (its ``config.json``), or ``--training-physics-dt`` for a checkpoint
-copied without one. Every input is checked before the environment is built;
-existing outputs (``--json``, ``--video``, the export's files, PNGs in ``--plots``) are replaced
-only with ``--overwrite``; a refusal is one line and exit status 2.
+copied without one; ``training_integrator`` that run's integrator (unknown without the file).
+Every input is checked before the environment is built; existing outputs (``--json``, ``--video``,
+the export's files, PNGs in ``--plots``) are replaced only with ``--overwrite``; a refusal is one
+line and exit status 2.
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ def validate(args) -> None:
                         "give a model_*.pt")
     check_output_dir(args.export, "--export", args.overwrite, writes=("policy.onnx", "policy.pt"))
     args.training_physics_dt = export_training_step(args)
+    args.training_integrator = export_training_integrator(args)
     check_output_file(args.json, "--json", args.overwrite)
     check_output_file(args.video, "--video", args.overwrite)
     if args.video:
@@ -101,6 +103,19 @@ def check_video_rendering() -> None:
     if problem is not None:
         raise UserError(f"--video: MuJoCo's offscreen renderer cannot run here ({problem}); without a display set "
                         "MUJOCO_GL=egl (or osmesa) in the environment, or drop --video")
+
+
+def export_training_integrator(args) -> str | None:
+    """The training integrator an export's metadata names: the checkpoint's run configuration
+    (``rl.checkpoint.run_integrator``); None without --export or without that file."""
+    from warp_humanoid.rl.checkpoint import run_integrator
+
+    if not args.export:
+        return None
+    try:
+        return run_integrator(args.checkpoint)
+    except ValueError as e:
+        raise UserError(f"--checkpoint: {e}") from None
 
 
 def play_course(task: str, env, act, json_path: str | None) -> int:
@@ -173,12 +188,14 @@ def main(argv=None) -> int:
         env, act, runner = policy_env(args.task, args.checkpoint, args.num_envs, args.duration, args.device,
                                       args.schedule, min_episode_s=20.0, overrides=course_overrides() if course else None)
     if args.export:
-        out = export_policy(runner, env, args.task, args.export, training_physics_dt=args.training_physics_dt)
+        out = export_policy(runner, env, args.task, args.export, training_physics_dt=args.training_physics_dt,
+                            training_integrator=args.training_integrator)
         print(f"[play] exported {out['onnx']} and {out['torchscript']} (max |Δa| onnx {out['onnx_max_error']:.1e}, "
               f"torchscript {out['jit_max_error']:.1e})")
         step = args.training_physics_dt
         print(f"[play] training physics step in the metadata: " + (f"{step:g} s" if step is not None else
-              "unknown (no config.json next to the checkpoint; --training-physics-dt names it)"))
+              "unknown (no config.json next to the checkpoint; --training-physics-dt names it)")
+              + f", integrator {args.training_integrator or 'unknown'}")
     if course:
         return play_course(args.task, env, act, args.json)
     frames = [] if (args.video or args.viewer) else None

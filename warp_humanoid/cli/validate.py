@@ -221,6 +221,35 @@ def check_physics_dt(value: Optional[str], policy: PolicyFile, task: str, flag: 
     return check_physics_step(dt, task, flag, control_dt)
 
 
+def check_integrator_option(value: Optional[str], policy: PolicyFile, flag: str = "--integrator") -> Optional[str]:
+    """The physics integrator of an evaluation (``envs/integrator.py``): ``value``, or ``training``
+    for the policy's training integrator (an ONNX's ``training_integrator``, a checkpoint's run
+    ``config.json``); None (not given) keeps the model's Euler. UserError otherwise."""
+    from warp_humanoid.envs.integrator import INTEGRATORS, check_integrator
+
+    if value is None:
+        return None
+    if str(value).strip().lower() == TRAINING_STEP:
+        if policy.kind == "onnx":
+            name = (policy.metadata or {}).get("training_integrator")
+        else:
+            from warp_humanoid.rl.checkpoint import run_integrator
+
+            try:
+                name = run_integrator(policy.path)
+            except ValueError as e:
+                raise UserError(f"{flag} {TRAINING_STEP}: {e}") from None
+        if name is None:
+            raise UserError(f"{flag} {TRAINING_STEP}: the training integrator of {str(policy.path)!r} is unknown "
+                            f"(no training_integrator in its metadata or run config.json); give one of "
+                            f"{', '.join(INTEGRATORS)}")
+        value = name
+    try:
+        return check_integrator(value, flag)
+    except ValueError as e:
+        raise UserError(str(e)) from None
+
+
 def newest_checkpoint(run_dir: Path) -> Optional[Path]:
     """The ``model_<it>.pt`` with the highest iteration in ``run_dir`` (None if there is none)."""
     found = [(int(m.group(1)), p) for p in Path(run_dir).glob("model_*.pt")
@@ -318,6 +347,7 @@ def add_overwrite_option(ap) -> None:
 
 __all__ = ["check_task", "check_schedule", "check_at_least", "check_positive", "DEVICE_NAME", "check_device_name",
            "check_device", "config_dims", "task_dims", "check_readable_file", "onnx_metadata", "PolicyFile",
-           "check_policy", "TRAINING_STEP", "check_physics_step", "check_physics_dt", "newest_checkpoint",
+           "check_policy", "TRAINING_STEP", "check_physics_step", "check_physics_dt",
+           "check_integrator_option", "newest_checkpoint",
            "resolve_checkpoint", "OUTPUT_KINDS", "add_output_argument", "check_output_file", "check_output_dir",
            "add_overwrite_option"]

@@ -29,7 +29,8 @@ META_KEY = "warp_humanoid"
 
 def deployment_metadata(task: str, variant: str, control_dt: float, clock_period: float, clock: bool,
                         observation: str = "paper", training_physics_dt: float | None = None,
-                        command_ranges: dict | None = None, randomization: RandomizationConfig | None = None) -> dict:
+                        command_ranges: dict | None = None, randomization: RandomizationConfig | None = None,
+                        training_integrator: str | None = None) -> dict:
     """Everything besides the weights that a controller needs to run the policy of ``task``
     (model ``variant``, control period [s], gait clock period T [s], clock observed or not).
     ``obs_layout`` lists the policy entries of the observation layout as [name, start, stop]:
@@ -38,7 +39,9 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
     ``physics_dt`` is the model's step (1 ms), the default step of a simulated evaluation;
     ``training_physics_dt`` the step the policy was trained at [s] (None: unknown). They may differ
     (the ``fast`` recipe trains at 2.5 ms), and a policy can depend on its training step, so an
-    evaluation names the step it ran at (``evaluate --physics-dt``).
+    evaluation names the step it ran at (``evaluate --physics-dt``). ``training_integrator`` is
+    the integrator it was trained with (``envs/integrator.py``; None: unknown); a simulated
+    evaluation steps the model's Euler unless told otherwise (``evaluate --integrator``).
     ``command_ranges``: (low, high) per command axis the policy was trained on
     (``EnvConfig.command_ranges``: v_x, v_y [m/s] heading frame, yaw rate [rad/s] about world z,
     counter-clockwise positive); ``randomization``: what it was trained to tolerate (sensor noise
@@ -59,6 +62,7 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
         "init_pelvis_z": float(m.key("init").qpos[2]),  # the reference of the Δz observation [m]
         "control_dt": control_dt, "physics_dt": float(m.opt.timestep),
         "training_physics_dt": None if training_physics_dt is None else float(training_physics_dt),
+        "training_integrator": training_integrator,
         "clock_period": clock_period, "clock": clock,
         "observation": observation, "obs_layout": layout.metadata(), "num_obs": layout.num_policy,
         "num_actions": len(names),

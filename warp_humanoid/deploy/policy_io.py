@@ -74,13 +74,15 @@ def policy_env(task: str, policy: str | Path, num_envs: int, duration_s: float, 
 
 
 def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol: float = 1e-5,
-                  training_physics_dt: float | None = None) -> dict[str, Path]:
+                  training_physics_dt: float | None = None,
+                  training_integrator: str | None = None) -> dict[str, Path]:
     """Write ``policy.onnx`` (dynamic batch, normaliser, metadata) and ``policy.pt`` (TorchScript)
     and check that both reproduce the torch policy's actions on 64 seeded random inputs, to
     ``check_tol`` times the largest action magnitude (at least 1): float32 rounding of the
     different matrix kernels scales with the outputs (an unseeded draw once gave 1.05e-5 absolute).
     ``training_physics_dt`` [s]: the step the checkpoint was trained at, for the metadata
-    (``rl.checkpoint.run_physics_dt``; None: unknown). The metadata's command ranges and
+    (``rl.checkpoint.run_physics_dt``; None: unknown); ``training_integrator`` its integrator
+    (``rl.checkpoint.run_integrator``; None: unknown). The metadata's command ranges and
     randomization are those of the registered task ``task`` (its training configuration)."""
     from tensordict import TensorDict
 
@@ -92,7 +94,8 @@ def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol
     policy = runner.get_inference_policy("cpu")
     trained = make_task_config(task)   # the task as it trains (env may be an evaluation's: nominal model, one schedule)
     meta = deployment_metadata(task, env.cfg.variant, env.control_dt, env.cfg.reward.period, env.cfg.clock,
-                               env.cfg.observation, training_physics_dt, trained.command_ranges, trained.randomization)
+                               env.cfg.observation, training_physics_dt, trained.command_ranges, trained.randomization,
+                               training_integrator)
     onnx_path = export_onnx(policy, out_dir / "policy.onnx", meta)
     jit_path = export_torchscript(policy, out_dir / "policy.pt")
     obs = torch.randn(64, env.num_obs, generator=torch.Generator().manual_seed(0)) * 2.0

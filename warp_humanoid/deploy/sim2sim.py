@@ -44,6 +44,7 @@ import numpy as np
 
 from warp_humanoid.deploy.export import META_KEY
 from warp_humanoid.envs.config import timestep_overrides
+from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
 from warp_humanoid.envs.observation_layout import (ENTRY, POLICY_ENTRIES, ObservationLayout, observation_layout,
                                                    observation_of_metadata)
 from warp_humanoid.envs.terminations import TerminationLimits, termination_cause
@@ -529,13 +530,16 @@ def check_policy_task(meta: dict, task: str) -> None:
                          "another task")
 
 
-def policy_model(meta: dict, physics_dt: Optional[float] = None, terrain=None) -> mujoco.MjModel:
+def policy_model(meta: dict, physics_dt: Optional[float] = None, terrain=None,
+                 integrator: Optional[str] = None) -> mujoco.MjModel:
     """The C model of the policy's variant on ``terrain`` (a ``TerrainConfig``; None: the flat
     floor, ``envs/terrain_model.task_model``), stepping at ``physics_dt`` [s]; None keeps the
     metadata's ``physics_dt`` (the model's own step at export, 1 ms). Any step that divides the
     control period runs the same control law (:func:`check_model_matches` derives the decimation);
-    the metadata's ``training_physics_dt``, where given, is the step the policy learnt at."""
-    m = task_model(meta["variant"], terrain)
+    the metadata's ``training_physics_dt``, where given, is the step the policy learnt at.
+    ``integrator`` (``envs/integrator.py``): None keeps the model's Euler, the robot-independent
+    judge, whatever the policy trained with (the metadata's ``training_integrator``)."""
+    m = task_model(meta["variant"], terrain, integrator or DEFAULT_INTEGRATOR)
     m.opt.timestep = float(meta["physics_dt"] if physics_dt is None else physics_dt)
     return m
 
@@ -571,7 +575,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
                    noise_hip: float = 0.02, noise_yaw: float = 0.02, qpos_frames: Optional[list] = None,
                    task: Optional[str] = None, limits: Optional[TerminationLimits] = None,
                    physics_rate: bool = False, perturb=None, physics_dt: Optional[float] = None,
-                   terrain=TASK_TERRAIN):
+                   terrain=TASK_TERRAIN, integrator: Optional[str] = None):
     """Run ``policy`` (ONNX path, or a callable obs -> actions with a ``metadata`` dict attribute)
     for ``duration_s`` seconds in ``num_instances`` independent C MuJoCo instances, one after
     the other, and record a ``metrics.Rollout`` (the same arrays ``rollout.record_rollout`` records,
@@ -591,7 +595,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     ``control_dt``, so a finer step runs more substeps per control step. ``terrain``: the ground
     (:func:`task_ground`: by default the task's); instance i spawns where world i of
     ``num_instances`` Warp worlds would (``Ground.spawn``), and its terminations measure dz
-    from the ground under the pelvis."""
+    from the ground under the pelvis. ``integrator``: None = the model's Euler (:func:`policy_model`)."""
     from warp_humanoid.analysis.metrics import Rollout
     from warp_humanoid.analysis.physics_rate import MujocoSubstepRecorder, PhysicsRateRecord
     from warp_humanoid.robot.spec import default_spec
@@ -613,7 +617,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     if not schedule or schedule[0][0] != 0.0:
         raise ValueError(f"schedule must be (start_s, vx) segments, the first starting at 0 s, got {schedule!r}")
     ground = task_ground(task or meta["task"], terrain)
-    m = policy_model(meta, physics_dt, ground.cfg)
+    m = policy_model(meta, physics_dt, ground.cfg, integrator)
     if perturb is not None:
         if not math.isclose(float(perturb.physics_dt), float(m.opt.timestep), rel_tol=1e-9):
             raise ValueError(f"the perturbation counts substeps of {perturb.physics_dt} s, the rollout steps "

@@ -43,11 +43,8 @@ RUN_CONFIG = "config.json"
 """The resolved run configuration ``train`` writes next to its checkpoints (``cli/run_config.py``)."""
 
 
-def run_physics_dt(checkpoint: str | os.PathLike) -> Optional[float]:
-    """The physics step [s] the run that wrote ``checkpoint`` trained at: its ``config.json``'s
-    ``env_cfg.timestep``, or the model's step (``robot_spec.timestep``, 1 ms) where that is None;
-    None without a ``config.json`` next to the checkpoint (a copied file: the step is unknown).
-    A warm-started or resumed run names the step of its own stage (e.g. a 1 ms fine-tune)."""
+def _run_env_cfg(checkpoint: str | os.PathLike) -> Optional[dict]:
+    """``env_cfg`` of the ``config.json`` next to ``checkpoint``; None without that file."""
     path = Path(checkpoint).parent / RUN_CONFIG
     if not path.is_file():
         return None
@@ -55,6 +52,19 @@ def run_physics_dt(checkpoint: str | os.PathLike) -> Optional[float]:
         env_cfg = json.loads(path.read_text())["env_cfg"]
     except (ValueError, KeyError, TypeError) as e:
         raise ValueError(f"{str(path)!r} is not a run configuration of train ({type(e).__name__}: {e})") from None
+    if not isinstance(env_cfg, dict):
+        raise ValueError(f"{str(path)!r} is not a run configuration of train (env_cfg is not an object)")
+    return env_cfg
+
+
+def run_physics_dt(checkpoint: str | os.PathLike) -> Optional[float]:
+    """The physics step [s] the run that wrote ``checkpoint`` trained at: its ``config.json``'s
+    ``env_cfg.timestep``, or the model's step (``robot_spec.timestep``, 1 ms) where that is None;
+    None without a ``config.json`` next to the checkpoint (a copied file: the step is unknown).
+    A warm-started or resumed run names the step of its own stage (e.g. a 1 ms fine-tune)."""
+    env_cfg = _run_env_cfg(checkpoint)
+    if env_cfg is None:
+        return None
     if env_cfg.get("timestep") is not None:
         return float(env_cfg["timestep"])
     from warp_humanoid.robot.spec import default_spec
@@ -62,4 +72,17 @@ def run_physics_dt(checkpoint: str | os.PathLike) -> Optional[float]:
     return float(default_spec().timestep)
 
 
-__all__ = ["read_checkpoint", "checkpoint_dims", "check_checkpoint_matches", "RUN_CONFIG", "run_physics_dt"]
+def run_integrator(checkpoint: str | os.PathLike) -> Optional[str]:
+    """The physics integrator (``envs/integrator.py``) the run that wrote ``checkpoint`` trained
+    with: its ``config.json``'s ``env_cfg.integrator``, "euler" for a run configuration written
+    before the field existed (those runs stepped the model's Euler); None without a ``config.json``."""
+    env_cfg = _run_env_cfg(checkpoint)
+    if env_cfg is None:
+        return None
+    from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
+
+    return str(env_cfg.get("integrator", DEFAULT_INTEGRATOR))
+
+
+__all__ = ["read_checkpoint", "checkpoint_dims", "check_checkpoint_matches", "RUN_CONFIG", "run_physics_dt",
+           "run_integrator"]
