@@ -87,6 +87,8 @@ def test_warp_env_steps_with_implicitfast_and_matches_c_mujoco(implicit_env):
         dq, dv = c_errors("implicitfast", w)
         assert dq < 1e-4 and dv < 5e-3, f"world {w}: |dqpos| {dq:.1e}, |dqvel| {dv:.1e}"
         dq_e, dv_e = c_errors("euler", w)
+        print(f"world {w}: Warp vs C MuJoCo after 4 control steps at {DT} s: implicitfast |dqpos| {dq:.1e}, "
+              f"|dqvel| {dv:.1e}; euler {dq_e:.1e}, {dv_e:.1e}")
         assert dq_e > 1e-4 and dv_e > 5e-3, f"world {w}: Euler as close as implicitfast ({dq_e:.1e}, {dv_e:.1e})"
 
 
