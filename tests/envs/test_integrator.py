@@ -35,6 +35,38 @@ def test_train_env_override_sets_the_integrator():
     assert run.env_cfg.integrator == "implicitfast" and run.env_cfg.to_dict()["integrator"] == "implicitfast"
 
 
+def test_sweep_grid_key_env_integrator_trains_both():
+    """``sweep --grid env.integrator=euler,implicitfast``: one run per integrator, each resolved by
+    train's own code (``sweep.plan.check_run``) to that integrator; a bad value is one line."""
+    from warp_humanoid.cli.run_config import resolve_run_config
+    from warp_humanoid.cli.train import parse_args
+    from warp_humanoid.sweep.plan import SweepPlan, check_run, expand, parse_grid
+
+    runs = expand(SweepPlan(("sym6",), (0,), 1000, parse_grid(["env.integrator=euler,implicitfast"]), device="cpu"))
+    got = []
+    for run in runs:
+        check_run(run)
+        assert "--env" in run.train_argv("x")
+        got.append(resolve_run_config(parse_args(run.train_argv("x")), "cpu").env_cfg.integrator)
+    assert got == ["euler", "implicitfast"]
+    bad = expand(SweepPlan(("sym6",), (0,), 1000, parse_grid(["env.integrator=rk4"]), device="cpu"))[0]
+    with pytest.raises(ValueError, match="allowed: euler, implicitfast"):
+        check_run(bad)
+
+
+def test_kernel_pruning_keeps_the_implicitfast_kernels_only_for_implicitfast():
+    """``envs/kernel_pruning.py`` reads the model's integrator: Euler prunes mujoco_warp's
+    implicit free-body kernels, implicitfast keeps them (``implicit()`` launches them) and still
+    prunes the full-implicit ``_map_m2d``."""
+    from warp_humanoid.envs.kernel_pruning import unused_kernels
+
+    keys = [f"mujoco_warp._src.forward:{k}" for k in ("_implicit_free_body", "_implicit_free_body_reset_m")]
+    euler = set(unused_kernels(task_model("legs")))
+    implicit = set(unused_kernels(task_model("legs", None, "implicitfast")))
+    assert all(k in euler for k in keys) and not any(k in implicit for k in keys)
+    assert "mujoco_warp._src.forward:_map_m2d" in implicit
+
+
 def test_task_model_sets_the_integrator():
     for name, value in INTEGRATORS.items():
         m = task_model("legs", None, name)
