@@ -110,3 +110,18 @@ def test_running_targets_need_an_aerial_phase_and_no_stance_touchdown():
     cw, cr = gait_checks(walk, t), gait_checks(run, t)
     assert not cw["aerial_phase"].met and cw["no_stance_touchdown"].met
     assert cr["aerial_phase"].met and not cr["no_stance_touchdown"].met and cr["no_stance_touchdown"].value == 2
+
+
+def test_a_steering_task_exports_with_a_schedule_of_its_variant():
+    """play runs the 30 s course for a task with a command generator and refuses --duration there,
+    so the export's check rollout follows a one-schedule task of the same variant."""
+    from warp_humanoid.envs.registry import make_task_config
+    from warp_humanoid.sweep.evaluation import export_argv, export_schedule
+
+    assert export_schedule("sym6") is None
+    for task in ("wbc_omni", "legs_omni"):
+        sched = export_schedule(task)
+        cfg = make_task_config(sched)
+        assert cfg.commands is None and cfg.variant == make_task_config(task).variant
+        argv = export_argv(task, "c.pt", "out", "cpu")
+        assert argv[argv.index("--schedule") + 1] == sched

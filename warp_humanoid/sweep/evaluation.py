@@ -103,11 +103,25 @@ def eval_jobs(task: str, policy: Path, out_dir: Path, physics_dts: tuple[float, 
     return jobs
 
 
+def export_schedule(task: str) -> Optional[str]:
+    """For a task with a command generator, a one-schedule task of the same model variant whose
+    schedule the export's short check rollout follows (``play`` runs the 30 s course otherwise);
+    None for a task that follows a schedule."""
+    from warp_humanoid.envs.registry import make_task_config, task_names
+
+    cfg = make_task_config(task)
+    if cfg.commands is None:
+        return None
+    return next(n for n in task_names() if (c := make_task_config(n)).commands is None and c.variant == cfg.variant
+                and len(c.command_schedules) == 1)
+
+
 def export_argv(task: str, checkpoint: Path, out_dir: Path, device: str) -> list[str]:
     """``play``'s arguments that export ``checkpoint`` to ``out_dir/policy.onnx`` and ``policy.pt``
     (a 2-world, 1 s rollout checks the export's parity on the way)."""
+    sched = export_schedule(task)
     return ["--task", task, "--checkpoint", str(checkpoint), "--num-envs", "2", "--duration", "1",
-            "--export", str(out_dir), "--device", device, "--overwrite"]
+            *(["--schedule", sched] if sched else []), "--export", str(out_dir), "--device", device, "--overwrite"]
 
 
 def run_tool(tool: str, argv: list[str] | tuple[str, ...], log_file: Path, python: str = sys.executable) -> int:
@@ -148,4 +162,4 @@ def load_result(job: EvalJob) -> Optional[dict]:
 
 
 __all__ = ["EVAL_STEP", "TRAINING_STEP", "EvalJob", "dt_label", "training_step", "resolve_dts", "eval_jobs",
-           "export_argv", "run_tool", "run_jobs", "load_result"]
+           "export_schedule", "export_argv", "run_tool", "run_jobs", "load_result"]
