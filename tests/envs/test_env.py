@@ -81,6 +81,9 @@ def test_step_modules_tuple_matches_what_a_step_launches(legs_env, wbc_env):
                 if name.startswith(("mujoco_warp._src.", "warp_humanoid.")) and "__locals__" not in name
                 and any(ctx == dev.context and ex.kernel_hooks for (ctx, _), ex in m.execs.items())}
     launched -= set(sim_module.OPTIONAL_STEP_MODULES)   # an evaluation-only recorder another test may turn on
+    # the robust and terrain tasks' own kernels, which other tests of this process launch (a fresh
+    # process stepping sym6 launches exactly STEP_MODULES)
+    launched -= {"warp_humanoid.envs.randomizer", "warp_humanoid.envs.mass_derived", "warp_humanoid.envs.terrain_kernels"}
     listed = set(sim_module.STEP_MODULES)
     # an extra name can also come from another test of this process launching a module on the CPU
     assert launched == listed, f"launched but not listed: {sorted(launched - listed)}; " \
