@@ -663,13 +663,17 @@ SWEEPS_DIR = "docs/data/sweeps"
 def table_sweeps(d: _Data) -> str:
     """Every committed leaderboard (``docs/data/sweeps/<name>.json``): per task and row, its rank,
     source, steps, targets met and score, the missed targets, and whether ``policies/<task>/``
-    holds that row's policy (its README names the run)."""
+    holds that row's policy (its README names the run, or the row is the committed policy and no
+    row of the leaderboard was promoted over it)."""
     rows = []
     for f in sorted((d.root / SWEEPS_DIR).glob("*.json")):
         rel = f"{SWEEPS_DIR}/{f.name}"
-        for r in d.get(rel, "rows"):
+        board = d.get(rel, "rows")
+        for r in board:
             readme = d.root / "policies" / r["task"] / "README.md"
-            committed = readme.is_file() and f"`{r['run']}`" in readme.read_text()
+            text = readme.read_text() if readme.is_file() else ""
+            promoted = any(f"`{o['run']}`" in text for o in board if o["task"] == r["task"])
+            committed = f"`{r['run']}`" in text or (r["source"] == "committed" and not promoted)
             missed = [k for k, c in sorted(r["targets"].items()) if not c["met"]]
             steps = "-" if r["steps"] is None else f"{r['steps'] / 1e6:.1f}"
             rows.append([f"`{f.stem}`", r["task"], str(r["rank"]), f"`{r['run']}`", r["source"], steps,
