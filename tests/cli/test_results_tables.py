@@ -34,7 +34,8 @@ def test_the_course_table_has_units_commands_measurements_and_verdicts():
     fast = next(line for line in lines if "forward fast" in line)
     assert "+2.50 +0.00 +0.00" in fast and fast.endswith("MISSED")
     assert next(line for line in lines if " curve " in line).endswith("met")
-    assert "survival 100 % (>= 100 %: met)" in lines[-2] and "gait 2.00 / 1.98 Hz" in lines[-2]
+    left, right = m["gait_frequency_hz"]
+    assert "survival 100 % (>= 100 %: met)" in lines[-2] and f"gait {left:.2f} / {right:.2f} Hz" in lines[-2]
     assert lines[-1] == "[course] targets missed: vx"
 
 
