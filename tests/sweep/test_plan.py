@@ -46,7 +46,7 @@ def test_expand_names_every_combination_and_maps_keys_to_train_flags():
     (["--task", "sym6", "--grid", "reward.w_nope=1,2", "--device", "cpu"], "'w_nope' is not a reward field"),
     (["--task", "sym6", "--grid", "env.init_noise_hip=abc", "--device", "cpu"], "is not a float"),
     (["--task", "sym6", "--grid", "timestep=0.003", "--device", "cpu"], "must divide the control period"),
-    (["--task", "sym6", "--eval-dts", "0.003"], "divide the 25 ms"),
+    (["--task", "sym6", "--eval-dts", "0.003"], "must divide the control period"),
     (["--task", "sym6", "--concurrent", "0"], "--concurrent"),
     (["--task", "sym6", "--timesteps", "0"], "trains nothing"),
     (["--task", "sym6", "wbc6", "--baseline", "x.pt"], "name its task"),

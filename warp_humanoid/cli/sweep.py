@@ -132,6 +132,17 @@ def parse_baselines(items: list[str], tasks: tuple[str, ...]) -> list[tuple[str,
     return out
 
 
+def check_eval_dts(dts: tuple[str, ...], tasks) -> None:
+    """Each step of ``--eval-dts`` but ``training`` is a physics step of every task (``check_physics_step``)."""
+    from warp_humanoid.cli.validate import check_physics_step
+    from warp_humanoid.sweep.evaluation import TRAINING_STEP
+
+    for d in dts:
+        if d != TRAINING_STEP:
+            for task in tasks:
+                check_physics_step(float(d), task, "--eval-dts")
+
+
 def validate(args) -> dict:
     """Every input, before anything starts; returns the sweep description written to sweep.json."""
     from warp_humanoid.cli.validate import check_at_least, check_device, check_output_dir, check_positive, check_task
@@ -148,12 +159,9 @@ def validate(args) -> dict:
     for d in dts:
         if d != TRAINING_STEP:
             try:
-                v = float(d)
+                float(d)
             except ValueError:
                 raise UserError(f"--eval-dts {d!r} is neither a physics step in seconds nor {TRAINING_STEP!r}") from None
-            if not (0 < v <= 0.01) or abs(round(0.025 / v) * v - 0.025) > 1e-9:
-                raise UserError(f"--eval-dts {d!r}: a physics step must lie in (0, 0.01] s and divide the 25 ms "
-                                "control period")
     if args.resume:
         given = [f for f, v in (("--task", args.task), ("--grid", args.grid), ("--out", args.out),
                                 ("--init-from", args.init_from), ("--timesteps", args.timesteps)) if v]
@@ -164,6 +172,7 @@ def validate(args) -> dict:
             raise UserError(f"--resume {args.resume!r} holds no {SWEEP_FILE}; give a sweep directory")
         desc = json.loads(path.read_text())
         if args.eval_dts:
+            check_eval_dts(dts, desc["plan"]["tasks"])
             desc["eval_dts"] = list(dts)
         return desc
     if not args.task:
@@ -174,6 +183,7 @@ def validate(args) -> dict:
         check_task(t)
     if len(set(args.task)) != len(args.task):
         raise UserError("--task names a task twice")
+    check_eval_dts(dts, args.task)
     if args.device is not None:
         check_device(args.device)
     timesteps = DEFAULT_TIMESTEPS if args.timesteps is None else args.timesteps
@@ -219,6 +229,10 @@ class Sweep:
     def run_dir(self, name: str) -> Path:
         return self.root / "runs" / name
 
+    def task_of(self, name: str) -> str:
+        """The task of a row: an existing policy's, or the run's."""
+        return self.meta[name]["task"] if name in self.meta else next(r.task for r in self.runs if r.name == name)
+
     def log(self, msg: str) -> None:
         with self.lock:
             print(msg, flush=True)
@@ -257,7 +271,7 @@ class Sweep:
         ckpt = meta["path"] if meta is not None else newest_checkpoint(d)
         if ckpt is None:
             return None, None
-        task = meta["task"] if meta else next(r.task for r in self.runs if r.name == name)
+        task = self.task_of(name)
         out = d / "export"
         stamp = out / "source.txt"
         if not (stamp.exists() and stamp.read_text().strip() == str(ckpt) and (out / "policy.onnx").exists()):
@@ -280,7 +294,7 @@ class Sweep:
     def evaluate(self, name: str) -> None:
         from warp_humanoid.sweep.evaluation import eval_jobs, resolve_dts, run_jobs, training_step
 
-        task = self.meta[name]["task"] if name in self.meta else next(r.task for r in self.runs if r.name == name)
+        task = self.task_of(name)
         onnx, _ = self.policy_of(name)
         d = self.run_dir(name)
         train_dt = training_step(d)
@@ -297,7 +311,6 @@ class Sweep:
     # -- leaderboard
     def rows(self):
         from warp_humanoid.sweep.leaderboard import Row, gathered_checks
-        from warp_humanoid.sweep.plan import RunSpec
         from warp_humanoid.sweep.training import RunState, run_steps
 
         rows = []
@@ -308,7 +321,7 @@ class Sweep:
             state = RunState.load(d)
             task = run.task if run else meta["task"]
             rows.append(Row(run=name, task=task, seed=run.seed if run else None,
-                            overrides=dict(run.overrides) if isinstance(run, RunSpec) else {},
+                            overrides=dict(run.overrides) if run else {},
                             steps=run_steps(d), wall_s=state.wall_s if run else None,
                             card=self.desc["card"] if run else "-", commit=self.desc["commit"] if run else "-",
                             status=state.status if run else meta.get("source", "-"),

@@ -42,6 +42,11 @@ class EvalJob:
     perturbation: Optional[str] = None
     course: Optional[str] = None
 
+    @property
+    def out(self) -> Path:
+        """The JSON file the job writes (its ``--out``)."""
+        return Path(self.argv[self.argv.index("--out") + 1])
+
 
 def dt_label(dt: float) -> str:
     """0.001 -> "1ms", 0.0025 -> "2.5ms"."""
@@ -140,7 +145,7 @@ def run_jobs(jobs: list[tuple[str, EvalJob]], workers: int, log: Callable[[str],
     each job's exit status (0 for a job already done)."""
     def one(pair):
         run, job = pair
-        out = Path(job.argv[job.argv.index("--out") + 1])
+        out = job.out
         if out.exists():
             return pair, 0
         code = run_tool("evaluate", job.argv, out.parent / "evaluate.log", python)
@@ -157,8 +162,7 @@ def run_jobs(jobs: list[tuple[str, EvalJob]], workers: int, log: Callable[[str],
 
 def load_result(job: EvalJob) -> Optional[dict]:
     """The JSON a job wrote (None if it did not)."""
-    out = Path(job.argv[job.argv.index("--out") + 1])
-    return json.loads(out.read_text()) if out.exists() else None
+    return json.loads(job.out.read_text()) if job.out.exists() else None
 
 
 __all__ = ["EVAL_STEP", "TRAINING_STEP", "EvalJob", "dt_label", "training_step", "resolve_dts", "eval_jobs",

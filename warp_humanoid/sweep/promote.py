@@ -44,10 +44,9 @@ def write_robustness(jobs: list[EvalJob], task: str, dest: Path) -> None:
     """Merge the one-row robustness tables of ``jobs`` into one table per schedule (``committed_name``)."""
     tables: dict[str, dict] = {}
     for job in jobs:
-        out = Path(job.argv[job.argv.index("--out") + 1])
-        if job.kind != "robustness" or not out.exists():
+        if job.kind != "robustness" or not job.out.exists():
             continue
-        t = json.loads(out.read_text())
+        t = json.loads(job.out.read_text())
         name = committed_name(job, task, "mujoco")
         merged = tables.setdefault(name, {**{k: v for k, v in t.items() if k != "rows"}, "rows": {}})
         merged["rows"].update(t["rows"])
@@ -123,9 +122,8 @@ def promote(decision: Decision, run_dir: Path, checkpoint: Path, policy_dir: Pat
     if (run_dir / "config.json").exists():
         shutil.copy2(run_dir / "config.json", tmp / "config.json")
     for job in jobs:
-        out = Path(job.argv[job.argv.index("--out") + 1])
-        if out.exists() and job.kind != "robustness":
-            shutil.copy2(out, tmp / committed_name(job, task, "mujoco"))
+        if job.out.exists() and job.kind != "robustness":
+            shutil.copy2(job.out, tmp / committed_name(job, task, "mujoco"))
     write_robustness(jobs, task, tmp)
     for job in jobs:  # the same schedules / course in MuJoCo-Warp, at the evaluation step
         if job.kind in ("gait", "course") and abs(job.physics_dt - EVAL_STEP) < 1e-12:
