@@ -49,6 +49,11 @@ DEFAULT_EVAL_DTS = "0.001,training"
 SWEEP_FILE = "sweep.json"
 
 
+STAGES = ("all", "train", "eval")
+"""What one call of the sweep does: both steps, or only the GPU's (training) or only the CPU's
+(export, C MuJoCo evaluation, leaderboard, promotion)."""
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", nargs="+", help="task(s) to train (see train.py --list-tasks)")
@@ -83,6 +88,10 @@ def parse_args(argv=None) -> argparse.Namespace:
                          f"{DEFAULT_EVAL_DTS}; --resume: the sweep's own)")
     ap.add_argument("--eval-workers", type=int, default=os.cpu_count() or 1,
                     help="evaluation processes at a time (default: the CPU count)")
+    ap.add_argument("--stage", choices=STAGES, default="all",
+                    help="all (default): train, then evaluate; train: only train (evaluate later with --resume "
+                         "DIR --stage eval, e.g. on a CPU node); eval: only export and evaluate the runs that "
+                         "have a checkpoint (and the baselines), training nothing")
     add_debug_option(ap)
     return ap.parse_args(argv)
 
@@ -155,6 +164,8 @@ def validate(args) -> dict:
     check_positive(args.eval_duration, "--eval-duration")
     if args.deadline_s is not None:
         check_positive(args.deadline_s, "--deadline-s")
+    if args.promote and args.stage == "train":
+        raise UserError("--promote needs the evaluation: drop --stage train (promote later with --resume DIR --promote)")
     dts = tuple(d.strip() for d in (args.eval_dts or DEFAULT_EVAL_DTS).split(","))
     for d in dts:
         if d != TRAINING_STEP:
@@ -363,21 +374,25 @@ def main(argv=None) -> int:
     desc["commit"] = desc.get("commit") or source_commit()
     _save(root, desc)
     sweep = Sweep(root, desc, args)
-    sweep.add_baselines()
+    evaluating = args.stage != "train"
+    if evaluating:
+        sweep.add_baselines()
     if args.promote:
         sweep.add_committed()
     from warp_humanoid.sweep.training import train_runs
 
     print(f"[sweep] {len(sweep.runs)} run(s), {len(sweep.meta)} existing polic(ies) to evaluate -> {root} "
-          f"(card {desc['card']}, commit {desc['commit']})", flush=True)
+          f"(card {desc['card']}, commit {desc['commit']}, stage {args.stage})", flush=True)
     deadline = None if args.deadline_s is None else t0 + args.deadline_s
     with ThreadPoolExecutor(max_workers=1) as evaluator:  # one row's evaluation at a time, each in parallel jobs
         pending = [evaluator.submit(sweep.evaluate, name) for name in sweep.meta]
-        if sweep.runs:
+        if sweep.runs and args.stage != "eval":
             dirs = {r.name: sweep.run_dir(r.name) for r in sweep.runs}
-            train_runs(sweep.runs, dirs, args.concurrent, deadline, sweep.log,
-                       on_finished=lambda run: pending.append(evaluator.submit(sweep.evaluate, run.name)))
-            for run in sweep.runs:  # runs trained by an earlier call of a resumed sweep
+            on_finished = (lambda run: pending.append(evaluator.submit(sweep.evaluate, run.name))) if evaluating \
+                else None
+            train_runs(sweep.runs, dirs, args.concurrent, deadline, sweep.log, on_finished=on_finished)
+        if evaluating:
+            for run in sweep.runs:  # runs trained by an earlier call (of a resumed sweep, or --stage eval)
                 if not any(run.name == n for n in sweep.jobs) and (sweep.run_dir(run.name) / "config.json").exists():
                     pending.append(evaluator.submit(sweep.evaluate, run.name))
         for f in list(pending):
