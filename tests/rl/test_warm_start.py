@@ -90,3 +90,21 @@ def test_bad_input_is_refused(wbc6):
         neutralise_constant_inputs(wbc6, min_std=0.0)
     with pytest.raises(ValueError, match="no 'critic_state_dict'"):
         neutralise_constant_inputs({"actor_state_dict": wbc6["actor_state_dict"]})
+
+
+def test_a_sensor_only_checkpoint_names_its_columns_in_its_own_layout():
+    """The committed robust policy's critic saw one randomization input as constant (column 77 of
+    85): it is named in the sensor-only layout, which the paper layout (72 critic columns) lacks."""
+    from warp_humanoid.envs import make_task_config
+    from warp_humanoid.envs.observation_layout import observation_layout
+    from warp_humanoid.rl.warm_start import neutralised_column_names
+
+    ckpt = read_checkpoint(ROOT / "policies/wbc_varying_robust/checkpoint.pt")
+    _, changed = neutralise_constant_inputs(ckpt)
+    cfg = make_task_config("wbc_varying_robust")
+    lay = observation_layout(motor_names("wbc"), cfg.clock, cfg.observation)
+    names = neutralised_column_names(changed, lay.policy_columns(), lay.critic_columns())
+    assert names["critic"] and all(n.startswith("randomization[") for n in names["critic"])
+    paper = observation_layout(motor_names("wbc"), cfg.clock)
+    with pytest.raises(ValueError, match="lie outside the task's"):
+        neutralised_column_names(changed, paper.policy_columns(), paper.critic_columns())

@@ -236,6 +236,9 @@ class Sweep:
         self.jobs: dict[str, list] = {}
         self.meta: dict[str, dict] = {}
         self.eval_device = "cpu"
+        self.slots = threading.BoundedSemaphore(max(1, args.eval_workers))
+        """Evaluation processes of all rows together: rows are evaluated side by side (a row of a
+        few jobs leaves the other cores to the next), at most ``--eval-workers`` processes at once."""
 
     def run_dir(self, name: str) -> Path:
         return self.root / "runs" / name
@@ -316,7 +319,7 @@ class Sweep:
         jobs = [] if onnx is None else eval_jobs(task, onnx, d / "eval", dts, self.args.eval_envs,
                                                  self.args.eval_duration)
         self.jobs[name] = jobs
-        run_jobs([(name, j) for j in jobs], self.args.eval_workers, self.log)
+        run_jobs([(name, j) for j in jobs], self.args.eval_workers, self.log, slots=self.slots)
         self.write_leaderboard()
 
     # -- leaderboard
@@ -384,7 +387,7 @@ def main(argv=None) -> int:
     print(f"[sweep] {len(sweep.runs)} run(s), {len(sweep.meta)} existing polic(ies) to evaluate -> {root} "
           f"(card {desc['card']}, commit {desc['commit']}, stage {args.stage})", flush=True)
     deadline = None if args.deadline_s is None else t0 + args.deadline_s
-    with ThreadPoolExecutor(max_workers=1) as evaluator:  # one row's evaluation at a time, each in parallel jobs
+    with ThreadPoolExecutor(max_workers=max(1, args.eval_workers)) as evaluator:  # rows side by side, sharing slots
         pending = [evaluator.submit(sweep.evaluate, name) for name in sweep.meta]
         if sweep.runs and args.stage != "eval":
             dirs = {r.name: sweep.run_dir(r.name) for r in sweep.runs}

@@ -110,12 +110,10 @@ def load_warm_start(runner, ckpt: dict, env, log_dir: Path | None) -> None:
     """Actor and critic weights of ``ckpt`` for a new run, with the inputs the source task held
     constant neutralised (warp_humanoid/rl/warm_start.py: a one-speed task's v_cmd); the columns are
     printed and recorded in ``log_dir/init_from.json``."""
-    from warp_humanoid.rl.transplant import observation_columns
-    from warp_humanoid.rl.warm_start import neutralise_constant_inputs
+    from warp_humanoid.rl.warm_start import neutralise_constant_inputs, neutralised_column_names
 
     fixed, changed = neutralise_constant_inputs(ckpt)
-    pol, crit = observation_columns(env.motor_names, env.cfg.clock)
-    names = {"actor": [pol[i] for i in changed["actor"]], "critic": [crit[i] for i in changed["critic"]]}
+    names = neutralised_column_names(changed, env.obs_layout.policy_columns(), env.obs_layout.critic_columns())
     if log_dir is not None:
         (log_dir / "init_from.json").write_text(json.dumps({"constant_inputs_neutralised": names}, indent=2) + "\n")
         if names["actor"] or names["critic"]:

@@ -78,4 +78,20 @@ def neutralise_constant_inputs(ckpt: dict, min_std: float = CONSTANT_STD) -> tup
     return out, changed
 
 
-__all__ = ["CONSTANT_STD", "NORM_PREFIX", "constant_columns", "linear_keys", "neutralise_constant_inputs"]
+
+
+def neutralised_column_names(changed: dict[str, list[int]], policy_columns: list[str],
+                             critic_columns: list[str]) -> dict[str, list[str]]:
+    """The names of the columns :func:`neutralise_constant_inputs` changed, in the target task's
+    observation layout (its own: a sensor-only critic has columns the paper layout lacks)."""
+    cols = {"actor": policy_columns, "critic": critic_columns}
+    for role, idx in changed.items():
+        bad = [i for i in idx if not 0 <= i < len(cols[role])]
+        if bad:
+            raise ValueError(f"the checkpoint's {role} input column(s) {bad} lie outside the task's "
+                             f"{len(cols[role])}-column observation")
+    return {role: [cols[role][i] for i in idx] for role, idx in changed.items()}
+
+
+__all__ = ["CONSTANT_STD", "NORM_PREFIX", "constant_columns", "linear_keys", "neutralise_constant_inputs",
+           "neutralised_column_names"]

@@ -13,9 +13,11 @@ a job whose file exists is not run again (``sweep --resume``).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -140,15 +142,17 @@ def run_tool(tool: str, argv: list[str] | tuple[str, ...], log_file: Path, pytho
 
 
 def run_jobs(jobs: list[tuple[str, EvalJob]], workers: int, log: Callable[[str], None] = print,
-             python: str = sys.executable) -> dict[tuple[str, str], int]:
+             python: str = sys.executable, slots: Optional[threading.Semaphore] = None) -> dict[tuple[str, str], int]:
     """Run (run name, job) pairs whose output is missing, ``workers`` processes at a time; returns
-    each job's exit status (0 for a job already done)."""
+    each job's exit status (0 for a job already done). ``slots``, shared by calls running side by
+    side (one per sweep row), caps their processes together."""
     def one(pair):
         run, job = pair
         out = job.out
         if out.exists():
             return pair, 0
-        code = run_tool("evaluate", job.argv, out.parent / "evaluate.log", python)
+        with slots if slots is not None else contextlib.nullcontext():
+            code = run_tool("evaluate", job.argv, out.parent / "evaluate.log", python)
         log(f"[sweep] evaluated {run} {job.name}" + ("" if code == 0 else f": FAILED (exit {code}, see "
                                                       f"{out.parent / 'evaluate.log'})"))
         return pair, code
