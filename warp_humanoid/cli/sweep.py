@@ -96,6 +96,15 @@ def parse_args(argv=None) -> argparse.Namespace:
     return ap.parse_args(argv)
 
 
+def export_device(training_device: str | None) -> str:
+    """The device of the export's short Warp rollout: the runs' training device, else CUDA when present."""
+    if training_device:
+        return training_device
+    import torch
+
+    return "cuda" if torch.cuda.is_available() else "cpu"
+
+
 def card_name() -> str:
     """The GPU's name (nvidia-smi), else ``CPU (<n> cores)``."""
     try:
@@ -235,7 +244,9 @@ class Sweep:
         self.lock = threading.Lock()
         self.jobs: dict[str, list] = {}
         self.meta: dict[str, dict] = {}
-        self.eval_device = "cpu"
+        self.eval_device = export_device(desc["runs"][0].get("device") if desc["runs"] else None)
+        """Where the export's check rollout runs: the training device (a GPU host's bundle may have no
+        Warp CPU compiler); the C MuJoCo evaluation itself always runs on the CPU."""
         self.slots = threading.BoundedSemaphore(max(1, args.eval_workers))
         """Evaluation processes of all rows together: rows are evaluated side by side (a row of a
         few jobs leaves the other cores to the next), at most ``--eval-workers`` processes at once."""
