@@ -5,7 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Callable, Optional
 
-from warp_humanoid.analysis.targets import CourseTargets, GaitTargets, RobustnessTargets, TaskTargets
+from warp_humanoid.analysis.targets import (CourseTargets, GaitTargets, RobustnessTargets, TaskTargets, TerrainTargets,
+                                            TerrainTest)
 
 if TYPE_CHECKING:  # imported where used: ``import warp_humanoid`` imports this table, so no import back at load
     from warp_humanoid.envs.config import EnvConfig
@@ -266,8 +267,21 @@ policy that observes only what an IMU and the joint encoders measure ("sensor" o
 the yaw-free "heading" geometry with v_y / yaw-rate tracking toward zero (``ROBUST``)."""
 
 
+TERRAIN_TARGETS = TerrainTargets((
+    TerrainTest("slope_up_10deg", speeds_kmh=(4.0,), speed_tol=0.2),
+    TerrainTest("slope_down_10deg", speeds_kmh=(4.0,), speed_tol=0.2),
+    TerrainTest("steps_up_6cm", survival=0.95),
+    TerrainTest("steps_down_6cm", survival=0.95),
+    TerrainTest("rough_3cm", pelvis_rms_deg=3.0),
+))
+"""The blind terrain bar (issue 47), each test on schedule b (standing, 2, 4, 6 km/h): 10 deg slopes up
+and down survived with the 4 km/h segment within 0.2 m/s; 6 cm steps up and down (2 and 4 km/h, and
+the rest of b) survived by >= 95 % of worlds; +-3 cm rough ground survived with pelvis roll and
+pitch < 3 deg RMS."""
+
 TERRAIN_SCENARIOS: tuple[Scenario, ...] = (
     replace(ROBUST_SCENARIOS[0], name="wbc_terrain", terrain="training",
+            targets=replace(ROBUST_SCENARIOS[0].targets, terrain=TERRAIN_TARGETS),
             description="wbc_varying_robust on the training terrain grid (slopes, stairs, rough ground) with the "
                         "level curriculum; blind (sensor-only observation, no height scan)"),
 )

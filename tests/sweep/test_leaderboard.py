@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import json
 
-from warp_humanoid.analysis.targets import Check, GaitTargets, gait_checks
+from warp_humanoid.analysis.targets import Check, GaitTargets, TerrainTest, gait_checks, terrain_checks
+from warp_humanoid.envs.terrain import TEST_TERRAINS
 from warp_humanoid.sweep.evaluation import eval_jobs, resolve_dts
 from warp_humanoid.sweep.leaderboard import Row, gathered_checks, rank, to_markdown, write_leaderboard
 from warp_humanoid.sweep.promote import decide
@@ -75,6 +76,29 @@ def test_robust_and_steering_jobs_follow_the_task_targets(tmp_path):
     assert {j.schedule for j in rob} == {"wbc_varying_a", "wbc_varying_b"} and all(j.physics_dt == 0.001 for j in rob)
     steer = eval_jobs("wbc_omni", tmp_path / "p.onnx", tmp_path, (0.001,), 1, 2.0)
     assert [j.course for j in steer] == ["scripted", "combined", "random"]
+    terrain = [j for j in eval_jobs("wbc_terrain", tmp_path / "p.onnx", tmp_path, (0.001, 0.0025), 1, 2.0)
+               if j.kind == "terrain"]
+    assert [j.terrain for j in terrain] == list(TEST_TERRAINS) and all(j.physics_dt == 0.001 for j in terrain)
+    assert not [j for j in robust if j.kind == "terrain"]
+
+
+def test_terrain_checks_follow_each_test(tmp_path):
+    """A terrain report (evaluate --terrain's JSON) on schedule b: the slope bounds only its 4 km/h
+    segment, the steps only survival, rough ground the pelvis tilt."""
+    (job,) = [j for j in eval_jobs("wbc_terrain", tmp_path / "p.onnx", tmp_path, (0.001,), 1, 2.0)
+              if j.terrain == "slope_up_10deg"]
+    segs = [{"cmd": c, "mean_vx": v} for c, v in ((0.0, 0.3), (2 / 3.6, 0.2), (4 / 3.6, 4 / 3.6 - 0.15), (6 / 3.6, 0.5))]
+    job.out.write_text(json.dumps({"survival": 1.0, "velocity": segs,
+                                   "pelvis_tilt_deg": {"roll_rms_deg": 4.0, "pitch_rms_deg": 1.0}}))
+    checks = gathered_checks("wbc_terrain", [job])
+    assert set(checks) == {"terrain_slope_up_10deg_survival@1ms", "terrain_slope_up_10deg_speed@1ms"}
+    assert checks["terrain_slope_up_10deg_speed@1ms"].met
+    assert abs(checks["terrain_slope_up_10deg_speed@1ms"].value - 0.15) < 1e-9
+    rough = TerrainTest("rough_3cm", pelvis_rms_deg=3.0)
+    got = terrain_checks({"survival": 0.9, "velocity": segs, "pelvis_tilt_deg": {"roll_rms_deg": 4.0,
+                                                                                  "pitch_rms_deg": 1.0}}, rough)
+    assert not got["survival"].met and not got["pelvis"].met and got["pelvis"].value == 4.0
+    assert terrain_checks({"survival": 0.96}, TerrainTest("steps_up_6cm", survival=0.95))["survival"].met
 
 
 def test_leaderboard_files(tmp_path):

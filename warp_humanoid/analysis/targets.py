@@ -128,12 +128,36 @@ class RobustnessTargets:
 
 
 @dataclass(frozen=True)
+class TerrainTest:
+    """Targets on one fixed test terrain (``envs.terrain.TEST_TERRAINS``)."""
+
+    terrain: str
+    speeds_kmh: tuple[float, ...] = ()
+    """Commanded speeds [km/h] whose segments must track within ``speed_tol`` (empty: none)."""
+    speed_tol: Optional[float] = None
+    """[m/s] |mean v_x - v_x^cmd| of each segment commanded at one of ``speeds_kmh``."""
+    survival: float = 1.0
+    pelvis_rms_deg: Optional[float] = None
+    """[deg] Pelvis roll and pitch RMS strictly below this; None: not a target."""
+
+
+@dataclass(frozen=True)
+class TerrainTargets:
+    """Targets of the terrain evaluation (``evaluate --terrain``), each test on ``schedule``'s commands."""
+
+    tests: tuple[TerrainTest, ...]
+    schedule: str = "wbc_varying_b"
+    """The task whose schedule every terrain test follows (b: standing, then 2, 4 and 6 km/h for 5 s each)."""
+
+
+@dataclass(frozen=True)
 class TaskTargets:
     """Everything a policy of one task is judged by; None parts are not evaluated."""
 
     gait: Optional[GaitTargets] = field(default_factory=GaitTargets)
     course: Optional[CourseTargets] = None
     robustness: Optional[RobustnessTargets] = None
+    terrain: Optional[TerrainTargets] = None
 
 
 def _get(d: dict, *path):
@@ -209,12 +233,28 @@ def robustness_checks(row: dict, t: RobustnessTargets) -> dict[str, Check]:
     return {"survival": Check(row.get("survival"), t.survival, ">="), "segments": Check(worst, t.segment_tol)}
 
 
+def terrain_checks(report: dict, t: TerrainTest) -> dict[str, Check]:
+    """The checks of ``t`` on a terrain evaluation's report (``analysis/terrain_eval.terrain_report``)."""
+    out = {"survival": Check(report.get("survival"), t.survival, ">=")}
+    if t.speeds_kmh and t.speed_tol is not None:
+        wanted = [v / 3.6 for v in t.speeds_kmh]
+        errs = [None if s.get("mean_vx") is None else abs(s["mean_vx"] - s["cmd"]) for s in report.get("velocity") or []
+                if s.get("cmd") is not None and any(abs(s["cmd"] - w) < 1e-6 for w in wanted)]
+        out["speed"] = Check(None if not errs or None in errs else max(errs), t.speed_tol)
+    if t.pelvis_rms_deg is not None:
+        tilt = report.get("pelvis_tilt_deg") or {}
+        vals = [tilt.get("roll_rms_deg"), tilt.get("pitch_rms_deg")]
+        out["pelvis"] = Check(None if None in vals else max(vals), t.pelvis_rms_deg)
+    return out
+
+
 def all_met(checks: dict[str, Check]) -> bool:
     return bool(checks) and all(c.met for c in checks.values())
 
 
 __all__ = ["TOP_SPEED_MIN", "STANDING_MAX", "AERIAL_MIN", "GAIT_HZ_TOL", "Check", "GaitTargets", "CourseTargets",
-           "RobustnessTargets", "TaskTargets", "gait_checks", "course_checks", "robustness_checks", "all_met",
+           "RobustnessTargets", "TerrainTest", "TerrainTargets", "TaskTargets", "gait_checks", "course_checks",
+           "robustness_checks", "terrain_checks", "all_met",
            "task_targets"]
 
 

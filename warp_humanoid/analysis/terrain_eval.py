@@ -35,9 +35,11 @@ def terrain_report(metrics: dict, task: str, engine: str, terrain: str) -> dict:
 
 def evaluate_terrain(task: str, policy: str, terrain: str, engine: str = "warp", num_envs: int = 16,
                      duration_s: float = 20.0, schedule: Optional[str] = None, device: Optional[str] = None,
-                     steady_after: float = 3.0) -> dict:
+                     steady_after: float = 3.0, physics_dt: Optional[float] = None) -> dict:
     """Roll ``policy`` out on the test terrain ``terrain`` (a name of ``envs.terrain.TERRAINS``) in
-    ``engine`` ("warp" or "mujoco": an .onnx policy) and return :func:`terrain_report`."""
+    ``engine`` ("warp" or "mujoco": an .onnx policy) at the physics step ``physics_dt`` [s] (None:
+    the engine's default, as in the gait evaluation; T_s kept) and return :func:`terrain_report`
+    (its ``physics_dt``: the step the rollout ran at)."""
     from warp_humanoid.analysis.metrics import gait_metrics
     from warp_humanoid.envs.registry import make_task_config, schedule_overrides
 
@@ -47,19 +49,25 @@ def evaluate_terrain(task: str, policy: str, terrain: str, engine: str = "warp",
 
         cfg = make_task_config(task, **schedule_overrides(schedule))
         rollout = rollout_mujoco(policy, duration_s, num_envs, cfg.command_schedule, task=task, physics_rate=True,
-                                 terrain=terrain)
+                                 terrain=terrain, physics_dt=physics_dt)
         reward_cfg = cfg.reward
     elif engine == "warp":
         from warp_humanoid.analysis.rollout import record_rollout
         from warp_humanoid.deploy.policy_io import policy_env
 
-        env, act, _ = policy_env(task, policy, num_envs, duration_s, device, schedule, overrides={"terrain": terrain})
+        from warp_humanoid.envs.config import timestep_overrides
+
+        steps = {} if physics_dt is None else timestep_overrides(physics_dt)
+        env, act, _ = policy_env(task, policy, num_envs, duration_s, device, schedule,
+                                 overrides={"terrain": terrain, **steps})
         rollout = record_rollout(env, act, duration_s, physics_rate=True)
         reward_cfg = env.cfg.reward
         env.close()
     else:
         raise ValueError(f"unknown engine {engine!r}; allowed: warp, mujoco")
-    return terrain_report(gait_metrics(rollout, reward_cfg, steady_after=steady_after), task, engine, terrain)
+    report = terrain_report(gait_metrics(rollout, reward_cfg, steady_after=steady_after), task, engine, terrain)
+    report["physics_dt"] = rollout.physics.physics_dt
+    return report
 
 
 __all__ = ["terrain_report", "evaluate_terrain"]

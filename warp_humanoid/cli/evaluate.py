@@ -295,7 +295,7 @@ def _terrain(ap, args) -> int:
 
     with Progress("[evaluate]", f"{args.engine} rollout on {args.terrain}"):
         report = evaluate_terrain(args.task, args.policy, args.terrain, args.engine, args.num_envs, args.duration,
-                                  args.schedule, args.device, args.steady_after)
+                                  args.schedule, args.device, args.steady_after, args.physics_dt)
     text = json.dumps(json_clean(report), indent=2, allow_nan=False)
     if args.out:
         Path(args.out).write_text(text + "\n")

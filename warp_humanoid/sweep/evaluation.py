@@ -37,12 +37,13 @@ class EvalJob:
 
     name: str
     kind: str
-    """"gait", "course" or "robustness"."""
+    """"gait", "course", "robustness" or "terrain"."""
     physics_dt: float
     argv: tuple[str, ...]
     schedule: Optional[str] = None
     perturbation: Optional[str] = None
     course: Optional[str] = None
+    terrain: Optional[str] = None
 
     @property
     def out(self) -> Path:
@@ -107,6 +108,12 @@ def eval_jobs(task: str, policy: Path, out_dir: Path, physics_dts: tuple[float, 
             for p in PERTURBATIONS:
                 job(f"robust_{sched}_{p.name}_{dt_label(dt)}", "robustness", dt, (*extra, "--perturb", p.name),
                     schedule=sched, perturbation=p.name)
+    if targets.terrain is not None:
+        dt = physics_dts[0]
+        for test in targets.terrain.tests:
+            job(f"terrain_{test.terrain}_{dt_label(dt)}", "terrain", dt,
+                ("--terrain", test.terrain, "--schedule", targets.terrain.schedule), schedule=targets.terrain.schedule,
+                terrain=test.terrain)
     return jobs
 
 

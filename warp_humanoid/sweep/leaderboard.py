@@ -2,7 +2,8 @@
 
 A row's targets are its evaluations' checks (``analysis/targets.py``) gathered by kind and physics
 step, e.g. ``segments@1ms`` (every segment of every schedule), ``limit_hits@2.5ms``,
-``course_combined_vy@1ms``, ``robust_survival@1ms`` (every perturbation): a gathered target is met when
+``course_combined_vy@1ms``, ``robust_survival@1ms`` (every perturbation),
+``terrain_rough_3cm_pelvis@1ms``: a gathered target is met when
 each of its checks is, and shows its worst check (the largest ``Check.ratio``). An evaluation
 that did not run counts as missed.
 
@@ -19,7 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional
 
-from warp_humanoid.analysis.targets import Check, course_checks, gait_checks, robustness_checks, task_targets
+from warp_humanoid.analysis.targets import (Check, course_checks, gait_checks, robustness_checks, task_targets,
+                                            terrain_checks)
 from warp_humanoid.sweep.evaluation import EvalJob, dt_label, load_result
 
 
@@ -40,6 +42,10 @@ def gathered_checks(task: str, jobs: list[EvalJob]) -> dict[str, Check]:
             row = (result.get("rows") or {}).get(job.perturbation, {})
             for k, c in robustness_checks(row, targets.robustness).items():
                 groups.setdefault(f"robust_{k}@{at}", []).append(c)
+        elif job.kind == "terrain":
+            test = next(t for t in targets.terrain.tests if t.terrain == job.terrain)
+            for k, c in terrain_checks(result, test).items():
+                groups.setdefault(f"terrain_{job.terrain}_{k}@{at}", []).append(c)
     return {key: max(checks, key=lambda c: (not c.met, c.ratio)) for key, checks in groups.items()}
 
 
