@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import pytest
 
 from warp_humanoid.sweep.plan import RunSpec, SweepPlan, expand, parse_grid, parse_seeds
@@ -64,3 +67,16 @@ def test_resume_refusals(script_error, tmp_path):
     (tmp_path / "sweep.json").write_text("{}")
     err = script_error("sweep", "--resume", tmp_path, "--task", "sym6")
     assert "drop --task" in err
+
+
+def test_resume_adds_baselines_once(tmp_path):
+    """``--resume DIR --baseline P`` adds P as a row to beat (checked as at a start), once."""
+    from warp_humanoid.cli.sweep import parse_args, validate
+
+    (tmp_path / "sweep.json").write_text(json.dumps({"plan": {"tasks": ["sym6"]}, "runs": [], "baselines": [],
+                                                     "eval_dts": ["0.001"]}))
+    policy = str(Path(__file__).resolve().parents[2] / "policies" / "sym6" / "policy.onnx")
+    desc = validate(parse_args(["--resume", str(tmp_path), "--baseline", policy]))
+    assert desc["baselines"] == [["sym6", policy]]
+    (tmp_path / "sweep.json").write_text(json.dumps(desc))
+    assert validate(parse_args(["--resume", str(tmp_path), "--baseline", policy]))["baselines"] == [["sym6", policy]]

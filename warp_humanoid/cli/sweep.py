@@ -77,7 +77,7 @@ def parse_args(argv=None) -> argparse.Namespace:
                          "evaluation follows; leave it time: a 10-minute command takes --deadline-s 420)")
     ap.add_argument("--baseline", nargs="+", default=[], metavar="[TASK=]CKPT",
                     help="existing checkpoints (.pt, a run's config.json beside it is read) or .onnx policies "
-                         "to evaluate as rows to beat")
+                         "to evaluate as rows to beat (with --resume: added to the sweep's rows)")
     ap.add_argument("--promote", action="store_true",
                     help="copy the best run of each task into --promote-dir/<task> (see the description)")
     ap.add_argument("--promote-dir", default="policies", help="where --promote writes (default policies/)")
@@ -194,6 +194,9 @@ def validate(args) -> dict:
         if args.eval_dts:
             check_eval_dts(dts, desc["plan"]["tasks"])
             desc["eval_dts"] = list(dts)
+        known = {tuple(b) for b in desc["baselines"]}  # --baseline adds rows to the resumed sweep
+        desc["baselines"] += [[t, str(p)] for t, p in parse_baselines(args.baseline, tuple(desc["plan"]["tasks"]))
+                              if (t, str(p)) not in known]
         return desc
     if not args.task:
         raise UserError("--task is required (or --resume DIR)")
