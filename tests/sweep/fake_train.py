@@ -1,7 +1,9 @@
 """A stand-in for ``warp_humanoid.cli.train`` with its contract as ``sweep/training.py`` uses it,
 and no simulation: ``--timesteps`` / ``--max-iterations``, ``--resume CKPT``, ``--log-dir``;
 ``config.json`` (iterations, worlds, steps per iteration) at the start; one iteration every
-``FAKE_ITERATION_S`` seconds, a ``model_<it>.pt`` every iteration; SIGINT saves and exits 130."""
+``FAKE_ITERATION_S`` seconds, a ``model_<it>.pt`` every iteration; SIGINT saves and exits 130.
+With ``FAKE_CACHE`` set, a start that finds no such file first "compiles" for ``FAKE_COMPILE_S``
+seconds and then writes it, as a cold Warp kernel cache does."""
 
 from __future__ import annotations
 
@@ -37,6 +39,10 @@ def main() -> int:
                                                "world_size": 1, "train_cfg": {"num_steps_per_env": STEPS},
                                                "env_cfg": {"timestep": None}}))
     it = start
+    cache = os.environ.get("FAKE_CACHE")  # a stand-in kernel cache: the first start "compiles"
+    if cache and not Path(cache).exists():
+        time.sleep(float(os.environ.get("FAKE_COMPILE_S", "0")))
+        Path(cache).write_text("compiled")
 
     def stop(signum, frame):
         (d / f"model_{it}.pt").write_text("stopped")

@@ -78,3 +78,21 @@ def test_runs_wait_for_a_slot_and_share_the_time_left(tmp_path, fake, monkeypatc
     walls = [s.starts[0]["wall_s"] for s in states.values()]
     assert max(walls) < 6.0 and sum(walls) < 10.0 + 3, walls
     assert any("stops within" in ln for ln in lines)
+
+
+def test_runs_of_one_environment_wait_for_its_first_compilation(tmp_path, fake, monkeypatch):
+    """Three runs of one key, three slots, a cold cache: the first compiles (2 s), the other two
+    start once it has logged an iteration and find the cache; a run of another key does not wait."""
+    monkeypatch.setenv("FAKE_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("FAKE_COMPILE_S", "2.0")
+    monkeypatch.setenv("FAKE_ITERATION_S", "0.05")
+    runs = _runs(3, 3 * 24) + [RunSpec("other", "sym6", 0, 3 * 24, (("env.integrator", "implicitfast"),))]
+    assert len({training.compile_key(r) for r in runs}) == 2
+    dirs = {r.name: tmp_path / r.name for r in runs}
+    lines = []
+    states = train_runs(runs, dirs, 3, None, lines.append, sys.executable, module=FAKE)
+    assert {s.status for s in states.values()} == {"trained"}
+    starts = [ln.split()[2] for ln in lines if ln.startswith("[sweep] start")]
+    assert starts[:2] == ["r0", "other"] and sorted(starts[2:]) == ["r1", "r2"]
+    assert states["r0"].starts[0]["wall_s"] >= 2.0
+    assert all(states[n].starts[0]["wall_s"] < 2.0 for n in ("r1", "r2"))

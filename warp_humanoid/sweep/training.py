@@ -9,6 +9,11 @@ takes. A run reaching its steps before its stop time ends on its own. Each run k
 ``RUN_DIR/sweep_run.json``: ``pending``, ``stopped`` (interrupted, resumable), ``trained`` or
 ``failed``, the iterations it is to reach, and the wall time and exit status of every start; a
 stopped run continues from its newest checkpoint (``train --resume``) for the iterations it lacks.
+
+Runs that compile the same Warp modules (:func:`compile_key`) do not build their environments side
+by side: the first starts, the others take their slots once it has logged its first iteration and
+load the compiled modules from the kernel cache (:func:`next_startable`); a run of another key
+meanwhile takes a free slot.
 """
 
 from __future__ import annotations
@@ -103,22 +108,51 @@ def start_argv(run: RunSpec, run_dir: Path, state: RunState) -> Optional[list[st
     return argv + ["--resume", str(ckpt), "--max-iterations", str(missing)]
 
 
+def compile_key(run: RunSpec) -> tuple:
+    """What decides the Warp modules a run compiles: its task and its environment, reward and
+    physics-step overrides (PPO settings and the seed compile nothing)."""
+    return run.task, tuple(kv for kv in run.overrides if not kv[0].startswith("ppo.")), run.num_envs
+
+
 class _Active:
     def __init__(self, run: RunSpec, run_dir: Path, argv: list[str], stop_at: float, python: str, module: str):
         self.run, self.run_dir, self.argv, self.stop_at = run, run_dir, argv, stop_at
         self.t0 = time.monotonic()
         run_dir.mkdir(parents=True, exist_ok=True)
+        self.log_start = (run_dir / "train.log").stat().st_size if (run_dir / "train.log").exists() else 0
         self.log = open(run_dir / "train.log", "a")
         self.proc = subprocess.Popen([python, "-m", module, *argv], stdout=self.log,
                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         self.interrupted_at: Optional[float] = None
+        self._compiled = False
+
+    def _iterations(self) -> list[tuple[str, str]]:
+        """The ``Learning iteration i/n`` lines this start of the run has logged."""
+        with open(self.run_dir / "train.log", "rb") as f:
+            f.seek(max(self.log_start, f.seek(0, 2) - 20000))
+            return _ITERATION.findall(f.read().decode(errors="replace"))
+
+    def compiled(self) -> bool:
+        """Whether this start has passed its environment build (its first iteration is logged, or it
+        ended): its Warp modules are then in the kernel cache."""
+        self._compiled = self._compiled or self.proc.poll() is not None or bool(self._iterations())
+        return self._compiled
 
     def progress(self) -> str:
         """The newest ``Learning iteration i/n`` of the run's log, and its elapsed time."""
-        text = (self.run_dir / "train.log").read_text(errors="replace")[-20000:]
-        found = _ITERATION.findall(text)
+        found = self._iterations()
         it = f"iteration {found[-1][0]}/{found[-1][1]}" if found else "starting"
         return f"{self.run.name}: {it}, {time.monotonic() - self.t0:.0f} s"
+
+
+def next_startable(queue: list[RunSpec], active: list["_Active"]) -> Optional[int]:
+    """Index in ``queue`` of the first run that need not wait for a compilation: no active run with
+    its :func:`compile_key` is still building its environment. The first run of each key starts at
+    once and compiles; the others then load its modules from Warp's cache instead of compiling the
+    same ones side by side (four cold H100 starts side by side spent 73 s each in the warm-up, one
+    alone 39 s: docs/performance.md)."""
+    building = {compile_key(a.run) for a in active if not a.compiled()}
+    return next((i for i, r in enumerate(queue) if compile_key(r) not in building), None)
 
 
 def train_runs(runs: list[RunSpec], run_dirs: dict[str, Path], concurrent: int, deadline: Optional[float],
@@ -143,7 +177,10 @@ def train_runs(runs: list[RunSpec], run_dirs: dict[str, Path], concurrent: int, 
                     log(f"[sweep] {len(queue)} run(s) not started: {max(0.0, left):.0f} s left before the deadline")
                     queue.clear()
                     break
-                run = queue.pop(0)
+                i = next_startable(queue, active)
+                if i is None:
+                    break  # each waits for a run of its key to finish compiling
+                run = queue.pop(i)
                 state = states[run.name]
                 argv = start_argv(run, run_dirs[run.name], state)
                 if argv is None:
@@ -209,4 +246,4 @@ def _finish(a: _Active, state: RunState, log: Callable[[str], None]) -> None:
 
 
 __all__ = ["STOP_MARGIN_S", "KILL_AFTER_S", "MIN_START_S", "PROGRESS_S", "RunState", "newest_checkpoint",
-           "checkpoint_iteration", "run_steps", "start_argv", "train_runs"]
+           "checkpoint_iteration", "run_steps", "start_argv", "compile_key", "next_startable", "train_runs"]
