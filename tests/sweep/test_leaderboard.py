@@ -149,3 +149,13 @@ def test_a_steering_task_exports_with_a_schedule_of_its_variant():
         assert cfg.commands is None and cfg.variant == make_task_config(task).variant
         argv = export_argv(task, "c.pt", "out", "cpu")
         assert argv[argv.index("--schedule") + 1] == sched
+
+
+def test_training_step_jobs_run_with_the_training_integrator(tmp_path):
+    """A run trained at 2.5 ms with implicitfast is judged at 2.5 ms with implicitfast, at 1 ms with the model's Euler."""
+    jobs = {j.name: j for j in eval_jobs("sym10_limits", tmp_path / "p.onnx", tmp_path, (0.001, 0.0025), 1, 2.0,
+                                         (0.0025, "implicitfast"))}
+    assert jobs["gait_sym10_limits_2.5ms"].argv[-2:] == ("--integrator", "implicitfast")
+    assert "--integrator" not in jobs["gait_sym10_limits_1ms"].argv
+    euler = eval_jobs("sym10_limits", tmp_path / "p.onnx", tmp_path, (0.0025,), 1, 2.0, (0.0025, "euler"))
+    assert "--integrator" not in euler[0].argv

@@ -320,18 +320,20 @@ class Sweep:
         return out / "policy.onnx", ckpt
 
     def evaluate(self, name: str) -> None:
-        from warp_humanoid.sweep.evaluation import eval_jobs, resolve_dts, run_jobs, training_step
+        from warp_humanoid.sweep.evaluation import eval_jobs, resolve_dts, run_jobs, training_integrator, training_step
 
         task = self.task_of(name)
         onnx, _ = self.policy_of(name)
         d = self.run_dir(name)
-        train_dt = training_step(d)
+        train_dt, train_int = training_step(d), training_integrator(d)
         if onnx is not None and name in self.meta and self.meta[name]["path"].suffix == ".onnx":
             from warp_humanoid.deploy.sim2sim import read_policy_metadata
-            train_dt = float(read_policy_metadata(onnx).get("training_physics_dt") or train_dt)
+            meta = read_policy_metadata(onnx)
+            train_dt = float(meta.get("training_physics_dt") or train_dt)
+            train_int = meta.get("training_integrator") or train_int
         dts = resolve_dts(tuple(self.desc["eval_dts"]), train_dt)
         jobs = [] if onnx is None else eval_jobs(task, onnx, d / "eval", dts, self.args.eval_envs,
-                                                 self.args.eval_duration)
+                                                 self.args.eval_duration, (train_dt, train_int))
         self.jobs[name] = jobs
         run_jobs([(name, j) for j in jobs], self.args.eval_workers, self.log, slots=self.slots)
         self.write_leaderboard()

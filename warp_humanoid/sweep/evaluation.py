@@ -6,7 +6,8 @@ its gait targets name, as a steering task's), the
 scripted, combined and random steering courses for a task with a command generator, and one robustness row per test perturbation
 of ``analysis/robustness.py`` on the schedules its robustness targets name. Schedule and course
 evaluations run at every physics step of ``physics_dts`` (default: the 1 ms evaluation step and
-the run's training step, so a gap between them shows); robustness rows at the first one. Each job
+the run's training step, so a gap between them shows; a gait job at the training step also with
+the training integrator); robustness rows at the first one. Each job
 is one ``evaluate`` process in C MuJoCo (``--engine mujoco``) writing ``RUN_DIR/eval/<job>.json``;
 a job whose file exists is not run again (``sweep --resume``).
 """
@@ -22,6 +23,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
+
+from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
 
 EVAL_STEP = 0.001
 """[s] The physics step every policy is judged at (the model's, Sect. 3.1)."""
@@ -65,6 +68,14 @@ def training_step(run_dir: Path) -> float:
     return float(dt) if dt else EVAL_STEP
 
 
+def training_integrator(run_dir: Path) -> str:
+    """The integrator a run trained with (its ``config.json``; the model's Euler if unset)."""
+    cfg = run_dir / "config.json"
+    if not cfg.exists():
+        return DEFAULT_INTEGRATOR
+    return json.loads(cfg.read_text()).get("env_cfg", {}).get("integrator") or DEFAULT_INTEGRATOR
+
+
 def resolve_dts(dts: tuple[str, ...], train_dt: float) -> tuple[float, ...]:
     """The evaluation steps of ``--eval-dts`` with ``training`` replaced by ``train_dt``, in
     order, without repeats."""
@@ -77,8 +88,11 @@ def resolve_dts(dts: tuple[str, ...], train_dt: float) -> tuple[float, ...]:
 
 
 def eval_jobs(task: str, policy: Path, out_dir: Path, physics_dts: tuple[float, ...], num_envs: int,
-              duration: float) -> list[EvalJob]:
-    """The jobs of ``task``'s evaluation of ``policy`` (ONNX), each writing ``out_dir/<name>.json``."""
+              duration: float, training: Optional[tuple[float, str]] = None) -> list[EvalJob]:
+    """The jobs of ``task``'s evaluation of ``policy`` (ONNX), each writing ``out_dir/<name>.json``.
+    ``training``: the run's (physics step [s], integrator); a gait job at that step runs with that
+    integrator (``evaluate --integrator``) when it is not the model's Euler, so "at the training
+    step" means as trained."""
     from warp_humanoid.analysis.robustness import PERTURBATIONS
     from warp_humanoid.analysis.targets import task_targets
     from warp_humanoid.envs.registry import make_task_config, schedule_tasks
@@ -97,6 +111,8 @@ def eval_jobs(task: str, policy: Path, out_dir: Path, physics_dts: tuple[float, 
         if targets.gait is not None and (targets.gait.schedules or not steering):
             for sched in targets.gait.schedules or schedule_tasks(task) or (task,):
                 extra = () if sched == task else ("--schedule", sched)
+                if training is not None and abs(dt - training[0]) < 1e-12 and training[1] != DEFAULT_INTEGRATOR:
+                    extra += ("--integrator", training[1])
                 job(f"gait_{sched}_{dt_label(dt)}", "gait", dt, extra, schedule=sched)
         if targets.course is not None:
             for course in COURSES:
@@ -176,5 +192,6 @@ def load_result(job: EvalJob) -> Optional[dict]:
     return json.loads(job.out.read_text()) if job.out.exists() else None
 
 
-__all__ = ["EVAL_STEP", "TRAINING_STEP", "EvalJob", "dt_label", "training_step", "resolve_dts", "eval_jobs",
+__all__ = ["EVAL_STEP", "TRAINING_STEP", "EvalJob", "dt_label", "training_step", "training_integrator", "resolve_dts",
+           "eval_jobs",
            "export_schedule", "export_argv", "run_tool", "run_jobs", "load_result"]
