@@ -172,3 +172,21 @@ def test_robustness_table_reads_both_engines_and_refuses_mismatched_rows(tmp_pat
     _edit(warp, lambda m: m["rows"].pop("latency_30ms"))
     with pytest.raises(ValueError, match="robustness rows differ"):
         render_results(root)
+
+
+def test_terrain_table_judges_each_report_by_the_terrain_targets(tmp_path):
+    """One policy's report on the 10 deg up-slope: its row shows the 2 / 4 / 6 km/h errors and the
+    loop gap, and meets the slope's targets only while the 4 km/h segment is within 0.2 m/s."""
+    from warp_humanoid.analysis.results_page import TERRAIN_DIR, _Data, table_terrain
+
+    segs = [{"cmd": c / 3.6, "mean_vx": c / 3.6 + e} for c, e in ((0, 0.01), (2, -0.05), (4, -0.15), (6, -0.4))]
+    report = {"terrain": "slope_up_10deg", "survival": 1.0, "velocity": segs, "gait_metrics": {"num_worlds": 8},
+              "pelvis_tilt_deg": {"roll_rms_deg": 1.23, "pitch_rms_deg": 2.5}, "loop_residual_m": {"whole_rollout": 8e-4}}
+    path = tmp_path / TERRAIN_DIR / "p" / "slope_up_10deg.json"
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps(report))
+    (row,) = table_terrain(_Data(tmp_path)).splitlines()[2:]
+    assert row == "| `p` | slope_up_10deg | 8 | 100 % | 0.05 / 0.15 / 0.40 | 1.2 / 2.5 | 0.80 | yes |"
+    segs[2]["mean_vx"] -= 0.1
+    path.write_text(json.dumps(report))
+    assert table_terrain(_Data(tmp_path)).splitlines()[2].endswith("| **no** |")

@@ -656,6 +656,38 @@ def table_omni_schedules(d: _Data) -> str:
     return _table(SCHEDULE_HEAD, rows)
 
 
+TERRAIN_DIR = "docs/data/terrain"
+"""``evaluate --terrain`` reports (C MuJoCo, 1 ms), ``<policy>/<terrain>.json``."""
+TERRAIN_HEAD = ["policy", "terrain", "worlds", "survival", "|mean v_x - v_x^cmd| at 2 / 4 / 6 km/h [m/s]",
+                "pelvis roll / pitch RMS [deg]", "largest loop gap [mm]", "`wbc_terrain` targets"]
+
+
+def table_terrain(d: _Data) -> str:
+    """Each policy of ``docs/data/terrain/`` on each fixed test terrain (schedule b: standing, 2, 4,
+    6 km/h), judged by ``wbc_terrain``'s terrain targets (``tasks/scenarios.py``)."""
+    from warp_humanoid.analysis.targets import all_met, task_targets, terrain_checks
+    from warp_humanoid.envs.terrain import TEST_TERRAINS
+
+    tests = {t.terrain: t for t in task_targets("wbc_terrain").terrain.tests}
+    rows = []
+    folder = d.root / TERRAIN_DIR
+    for policy in sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else ():
+        for terrain in TEST_TERRAINS:
+            rel = f"{TERRAIN_DIR}/{policy}/{terrain}.json"
+            if not (d.root / rel).is_file():
+                continue
+            report = d.load(rel)
+            err = {round(s["cmd"] * 3.6): None if s["mean_vx"] is None else abs(s["mean_vx"] - s["cmd"])
+                   for s in report["velocity"]}
+            tilt = report["pelvis_tilt_deg"]
+            gap = report["loop_residual_m"]["whole_rollout"]
+            rows.append([f"`{policy}`", terrain, str(d.get(rel, "gait_metrics.num_worlds")), _pct(report["survival"]),
+                         " / ".join(_f(err.get(k), 2) for k in (2, 4, 6)),
+                         f"{_f(tilt['roll_rms_deg'], 1)} / {_f(tilt['pitch_rms_deg'], 1)}",
+                         _f(None if gap is None else 1e3 * gap, 2), _yes(all_met(terrain_checks(report, tests[terrain])))])
+    return _table(TERRAIN_HEAD, rows)
+
+
 SWEEPS_DIR = "docs/data/sweeps"
 """Committed copies of the leaderboards (``sweep``'s ``leaderboard.json``) the policies came from."""
 
@@ -709,6 +741,7 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "course_random": table_course_random,
     "omni_schedules": table_omni_schedules,
     "sweeps": table_sweeps,
+    "terrain": table_terrain,
 }
 
 _PLACEHOLDER = re.compile(r"\{\{(\w+)\}\}")
