@@ -677,8 +677,10 @@ def table_terrain(d: _Data) -> str:
             if not (d.root / rel).is_file():
                 continue
             report = d.load(rel)
-            err = {round(s["cmd"] * 3.6): None if s["mean_vx"] is None else abs(s["mean_vx"] - s["cmd"])
-                   for s in report["velocity"]}
+            err: dict[int, float] = {}  # per speed, its first segment with a world alive
+            for s in report["velocity"]:
+                if s["mean_vx"] is not None:
+                    err.setdefault(round(s["cmd"] * 3.6), abs(s["mean_vx"] - s["cmd"]))
             tilt = report["pelvis_tilt_deg"]
             gap = report["loop_residual_m"]["whole_rollout"]
             rows.append([f"`{policy}`", terrain, str(d.get(rel, "gait_metrics.num_worlds")), _pct(report["survival"]),
