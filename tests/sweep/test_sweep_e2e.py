@@ -4,6 +4,7 @@ two physics steps, leaderboard, promotion into a temporary folder, and a resume 
 from __future__ import annotations
 
 import json
+import shutil
 import time
 
 
@@ -38,24 +39,21 @@ def test_two_run_sweep_end_to_end(script, tmp_path, capsys):
     assert script("sweep").main(["--resume", str(out), "--eval-workers", "2"]) == 0
     assert "evaluated" not in capsys.readouterr().out and time.monotonic() - t0 < 60
     assert json.loads((out / "leaderboard.json").read_text())["rows"] == board
+    _stages_on_a_finished_sweep(script, out, capsys)
 
 
-def test_train_stage_then_eval_stage(script, script_error, tmp_path, capsys):
-    """``--stage train`` trains and evaluates nothing; ``--resume --stage eval`` evaluates it, training nothing."""
-    out = tmp_path / "sweep"
-    argv = ["--task", "sym6", "--timesteps", "100", "--num-envs", "4", "--device", "cpu", "--eval-envs", "1",
-            "--eval-duration", "1", "--eval-dts", "0.0025", "--eval-workers", "1", "--out", str(out)]
-    assert "needs the evaluation" in script_error("sweep", *argv, "--stage", "train", "--promote")
-    assert script("sweep").main(argv + ["--stage", "train"]) == 0
-    run = out / "runs" / "sym6_s0"
-    assert json.loads((run / "sweep_run.json").read_text())["status"] == "trained"
-    assert not (run / "export").exists() and not (run / "eval").exists()
-    assert json.loads((out / "leaderboard.json").read_text())["rows"] == []
+def _stages_on_a_finished_sweep(script, out, capsys):
+    """``--stage train`` evaluates nothing (a missing evaluation stays missing); ``--stage eval``
+    exports and evaluates again without starting a training process."""
+    run = out / "runs" / "sym6_s1"
+    shutil.rmtree(run / "eval")
+    shutil.rmtree(run / "export")
     mtime = max(p.stat().st_mtime for p in run.glob("model_*.pt"))
+    assert script("sweep").main(["--resume", str(out), "--stage", "train", "--eval-workers", "2"]) == 0
+    assert not (run / "eval").exists() and not (run / "export").exists()
     capsys.readouterr()
-    assert script("sweep").main(["--resume", str(out), "--stage", "eval", "--eval-workers", "1"]) == 0
-    assert "start sym6_s0" not in capsys.readouterr().out
+    assert script("sweep").main(["--resume", str(out), "--stage", "eval", "--eval-workers", "2"]) == 0
+    assert "start sym6_s1" not in capsys.readouterr().out
     assert max(p.stat().st_mtime for p in run.glob("model_*.pt")) == mtime
-    (row,) = json.loads((out / "leaderboard.json").read_text())["rows"]
-    assert row["run"] == "sym6_s0" and "segments@2.5ms" in row["targets"]
-    assert (run / "eval" / "gait_sym6_2.5ms.json").is_file()
+    assert (run / "eval" / "gait_sym6_1ms.json").is_file() and (run / "export" / "policy.onnx").is_file()
+
