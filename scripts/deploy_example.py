@@ -25,6 +25,10 @@ Every control period (T_s from the ONNX metadata, 25 ms):
 
 Here a C MuJoCo simulation of the robot stands in for the hardware (``SimulatedRobot``): its
 position actuators are the motor drivers, and its passive joint angles check the kinematics.
+``--sensor-noise`` adds the uniform noise the policy was trained with to what it observes (the
+metadata's ``randomization.obs_noise``, per observed entry) and ``--latency-ms L`` makes the drivers
+apply each new target L ms late (``analysis/robustness.MujocoPerturbation``, the robustness
+evaluation's code), so the loop runs as imperfectly as the training's sensors and drivers.
 Nothing imported here pulls in Warp or torch (``--check-imports`` asserts it).
 """
 
@@ -33,16 +37,19 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Optional
 
 import mujoco
 import numpy as np
 
+from warp_humanoid.analysis.robustness import MujocoPerturbation
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
 from warp_humanoid.deploy.sim2sim import (ModelIndex, actions_to_targets, build_observation, check_model_matches,
                                           heading_velocity, layout_of, metadata_from_session, open_onnx_session,
                                           policy_inputs, reset_to_init, rotation_from_quat_wxyz)
 from warp_humanoid.robot.kinematics import LegKinematics
 from warp_humanoid.robot.mjcf import load_model
+from warp_humanoid.envs.randomization import NO_RANDOMIZATION, RandomizationConfig
 from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES
 
 LINKAGE_MOTORS = ("knee_motor", "ankle_upper_motor", "ankle_lower_motor")
@@ -51,12 +58,17 @@ LINKAGE_MOTORS = ("knee_motor", "ankle_upper_motor", "ankle_lower_motor")
 class SimulatedRobot:
     """C MuJoCo stand-in for the robot's drivers: sensors in, motor targets out."""
 
-    def __init__(self, meta: dict, seed: int = 0):
+    def __init__(self, meta: dict, seed: int = 0, imperfect: Optional[MujocoPerturbation] = None):
+        """``imperfect``: sensor noise and actuation latency (:func:`imperfections`); None: ideal."""
         self.m = load_model(meta["variant"])
         self.d = mujoco.MjData(self.m)
         self.substeps = check_model_matches(self.m, meta)
         self.ix = ModelIndex.from_model(self.m, meta)
         reset_to_init(self.m, self.d, np.random.default_rng(seed), 0.02, 0.02)
+        self.imperfect = imperfect
+        self.targets = self.d.ctrl[self.ix.actuator_ids].copy()
+        if imperfect is not None:
+            imperfect.begin(self.d, self.ix.actuator_ids, 0)
         jq = lambda n: self.m.jnt_qposadr[mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_JOINT, n)]
         self.passive_qadr = {s: [jq(f"{s}_{j}") for j in PASSIVE_JOINTS] for s in SIDES}
 
@@ -69,15 +81,40 @@ class SimulatedRobot:
                 "lin_vel_world": v[b:b + 3].copy(), "ang_vel_body": v[b + 3:b + 6].copy()}
 
     def send_targets(self, targets: np.ndarray) -> None:
-        self.d.ctrl[self.ix.actuator_ids] = targets
+        self.targets = np.asarray(targets, dtype=np.float64).copy()
 
     def wait_control_period(self) -> None:
-        for _ in range(self.substeps):
+        """One control period: the drivers track the newest targets, or with a latency the ones of
+        the physics substep that many ms ago."""
+        for k in range(self.substeps):
+            ctrl = self.targets if self.imperfect is None else self.imperfect.ctrl(self.targets, k)
+            self.d.ctrl[self.ix.actuator_ids] = ctrl
             mujoco.mj_step(self.m, self.d)
+
+    def sense(self, obs: np.ndarray) -> np.ndarray:
+        """The observation as the robot's sensors deliver it: with the training's noise if imperfect."""
+        return obs if self.imperfect is None else self.imperfect.observe(obs)
 
     def passive_joints(self, side: str) -> np.ndarray:
         """Ground truth of the simulation (not available on hardware)."""
         return self.d.qpos[self.passive_qadr[side]].copy()
+
+
+def imperfections(meta: dict, sensor_noise: bool, latency_ms: float, seed: int) -> Optional[MujocoPerturbation]:
+    """The sensor noise (the metadata's training half-widths) and the actuation latency [ms] of the
+    simulated robot, or None for neither. UserError for a negative latency, or noise asked of a
+    policy whose metadata records none (it was trained without)."""
+    if not (np.isfinite(latency_ms) and latency_ms >= 0.0):
+        raise UserError(f"--latency-ms {latency_ms:g} must be a finite latency >= 0")
+    noise = ((meta.get("randomization") or {}).get("obs_noise") or {}) if sensor_noise else {}
+    if sensor_noise and not noise:
+        raise UserError(f"--sensor-noise: the policy of task {meta['task']!r} was trained without sensor noise "
+                        "(no randomization.obs_noise in its metadata)")
+    if not noise and latency_ms == 0.0:
+        return None
+    cfg = RandomizationConfig(**{**NO_RANDOMIZATION, "latency_s": (latency_ms / 1e3, latency_ms / 1e3),
+                                 "allow_long_latency": True, "obs_noise": dict(noise)})
+    return MujocoPerturbation(cfg, meta, seed)
 
 
 def check_command(meta: dict, command: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -107,7 +144,11 @@ def main(argv=None) -> int:
                     "(steerable policies only)")
     ap.add_argument("--yaw-rate", type=float, default=0.0, help="yaw-rate command [rad/s] about world z, "
                     "counter-clockwise positive (steerable policies only)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the simulated robot's initial pose noise")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the simulated robot's initial pose (and sensor) noise")
+    ap.add_argument("--sensor-noise", action="store_true",
+                    help="the simulated sensors add the uniform noise the policy was trained with (metadata)")
+    ap.add_argument("--latency-ms", type=float, default=0.0,
+                    help="the simulated drivers apply each target this many ms late (training: the metadata's range)")
     ap.add_argument("--print-every", type=int, default=40)
     ap.add_argument("--check-imports", action="store_true", help="fail if warp or torch got imported")
     add_debug_option(ap)
@@ -125,7 +166,7 @@ def main(argv=None) -> int:
         meta = metadata_from_session(session)
     command = check_command(meta, (args.vx, args.vy, args.yaw_rate))
     input_name = session.get_inputs()[0].name
-    robot = SimulatedRobot(meta, args.seed)
+    robot = SimulatedRobot(meta, args.seed, imperfections(meta, args.sensor_noise, args.latency_ms, args.seed))
     names = meta["motor_names"]
     legs = {s: (LegKinematics(side=s), [names.index(f"{s}_{j}") for j in LINKAGE_MOTORS]) for s in SIDES}
     dt = float(meta["control_dt"])
@@ -142,11 +183,13 @@ def main(argv=None) -> int:
         noise = ", ".join(f"{k} +-{v:g}" for k, v in r["obs_noise"].items() if k in observed)
         print(f"[deploy] trained with actuation latency {r['latency_s'][0] * 1e3:g}-{r['latency_s'][1] * 1e3:g} ms, "
               f"encoder offsets +-{r['encoder_offset']:g} rad, sensor noise (uniform) {noise or 'none'}")
+    print(f"[deploy] simulated robot: sensor noise {'as trained' if args.sensor_noise else 'none'}, "
+          f"actuation latency {args.latency_ms:g} ms")
     for k in range(args.steps):
         s = robot.read_sensors()
         obs = build_observation(meta, prev_actions=prev, t=k * dt, vx_cmd=command[0], command=command,
                                 **{key: s[key] for key in measured})
-        raw = session.run(None, {input_name: obs[None]})[0][0]
+        raw = session.run(None, {input_name: robot.sense(obs)[None]})[0][0]
         prev, targets = actions_to_targets(raw, meta)
         robot.send_targets(targets)
         robot.wait_control_period()

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from deploy_policy import export_wbc_deploy
@@ -55,3 +56,43 @@ def test_deploy_example_runs_the_policy_from_sensors_with_a_command(onnx_path):
 def test_deploy_example_refuses_a_command_outside_the_trained_ranges(onnx_path):
     r = _deploy(onnx_path, "--steps", "1", "--yaw-rate", "1.5")
     assert r.returncode == 2 and "outside the range [-1, 1]" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def _deploy_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("deploy_example", ROOT / "scripts" / "deploy_example.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_deploy_example_runs_with_the_training_noise_and_latency(onnx_path):
+    r = _deploy(onnx_path, "--steps", "4", "--sensor-noise", "--latency-ms", "20")
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    assert "simulated robot: sensor noise as trained, actuation latency 20 ms" in r.stdout
+    r = _deploy(onnx_path, "--steps", "1", "--latency-ms", "-1")
+    assert r.returncode == 2 and "must be a finite latency >= 0" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_the_simulated_robot_delays_targets_and_adds_noise_within_the_training_widths(onnx_path):
+    """20 ms at the 1 ms step: substeps 0-19 of a control period still track the old targets, 20-24
+    the new; the noise stays inside each observed entry's half-width and leaves the rest exact."""
+    meta = read_policy_metadata(onnx_path)
+    mod = _deploy_module()
+    assert mod.imperfections(meta, False, 0.0, 0) is None
+    imp = mod.imperfections(meta, True, 20.0, 0)
+    imp.hist = [np.zeros(14), np.zeros(14)]
+    new = np.ones(14)
+    lags = [float(imp.ctrl(new, k)[0]) for k in range(25)]
+    assert lags == [0.0] * 20 + [1.0] * 5
+    from warp_humanoid.deploy.sim2sim import layout_of
+
+    sl = layout_of(meta).policy_slices()
+    noisy = imp.observe(np.zeros(meta["num_obs"], dtype=np.float32))
+    half = meta["randomization"]["obs_noise"]
+    for name, s in sl.items():
+        if half.get(name, 0.0) > 0:
+            assert np.all(np.abs(noisy[s]) <= half[name] + 1e-6) and np.any(noisy[s] != 0)
+        else:
+            assert np.all(noisy[s] == 0), name
