@@ -421,3 +421,20 @@ def test_physics_rate_record_adds_its_key_and_changes_nothing_else(perfect):
     r.physics = PhysicsRateRecord(DT / 25, ratio[:, :2], clamped[:, :2], contact[:, :2], np.zeros((K, 2)))
     with pytest.raises(ValueError, match="Rollout.physics"):
         r.validate()
+
+
+def test_the_command_of_steps_with_no_world_alive_is_the_last_live_one():
+    """Both worlds fall during the 4 km/h segment (their records freeze at 1.11 and 0.56 m/s: world 0
+    fell first, in the 2 km/h segment): no segment opens after the last fall."""
+    from warp_humanoid.analysis.metrics import common_command
+
+    sched = np.repeat([0.0, 0.556, 1.111], 4)
+    vx_cmd = np.stack([sched, sched], axis=1)
+    live = np.ones((12, 2), bool)
+    live[6:, 0] = False              # world 0 falls at step 6 (2 km/h): its record stays 0.556
+    vx_cmd[6:, 0] = 0.556
+    live[9:, 1] = False              # world 1 at step 9 (4 km/h)
+    vx_cmd[9:, 1] = 1.111
+    cmd = common_command(vx_cmd, live)
+    assert cmd.tolist() == sched.tolist()
+    assert np.array_equal(common_command(vx_cmd[:, :1], live[:, :1])[6:], np.full(6, 0.556))

@@ -193,9 +193,14 @@ def live_mask(r: Rollout) -> np.ndarray:
 
 
 def common_command(vx_cmd: np.ndarray, live: np.ndarray) -> np.ndarray:
-    """(K,) command shared by the live worlds at each step; ``ValueError`` if they differ."""
+    """(K,) command shared by the live worlds at each step; ``ValueError`` if they differ. A step
+    with no world alive keeps the previous step's command (a fallen world's record is frozen at its
+    fall, so it would open a segment the schedule never had)."""
     first = np.argmax(live, axis=1)  # first live world per step (0 if none)
-    cmd = vx_cmd[np.arange(vx_cmd.shape[0]), first]
+    cmd = vx_cmd[np.arange(vx_cmd.shape[0]), first].copy()
+    for k in np.flatnonzero(~live.any(axis=1)):
+        if k > 0:
+            cmd[k] = cmd[k - 1]
     bad = live & (np.abs(vx_cmd - cmd[:, None]) > CMD_TOL)
     if bad.any():
         k = int(np.argmax(bad.any(axis=1)))
