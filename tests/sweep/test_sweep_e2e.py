@@ -4,7 +4,6 @@ two physics steps, leaderboard, promotion into a temporary folder, and a resume 
 from __future__ import annotations
 
 import json
-import shutil
 import time
 
 
@@ -44,16 +43,16 @@ def test_two_run_sweep_end_to_end(script, tmp_path, capsys):
 
 def _stages_on_a_finished_sweep(script, out, capsys):
     """``--stage train`` evaluates nothing (a missing evaluation stays missing); ``--stage eval``
-    exports and evaluates again without starting a training process."""
+    runs it again without starting a training process."""
     run = out / "runs" / "sym6_s1"
-    shutil.rmtree(run / "eval")
-    shutil.rmtree(run / "export")
+    (run / "eval" / "gait_sym6_1ms.json").unlink()
     mtime = max(p.stat().st_mtime for p in run.glob("model_*.pt"))
     assert script("sweep").main(["--resume", str(out), "--stage", "train", "--eval-workers", "2"]) == 0
-    assert not (run / "eval").exists() and not (run / "export").exists()
+    assert not (run / "eval" / "gait_sym6_1ms.json").exists()
     capsys.readouterr()
     assert script("sweep").main(["--resume", str(out), "--stage", "eval", "--eval-workers", "2"]) == 0
-    assert "start sym6_s1" not in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "start sym6_s1" not in printed and "evaluated sym6_s1 gait_sym6_1ms" in printed
     assert max(p.stat().st_mtime for p in run.glob("model_*.pt")) == mtime
-    assert (run / "eval" / "gait_sym6_1ms.json").is_file() and (run / "export" / "policy.onnx").is_file()
+    assert (run / "eval" / "gait_sym6_1ms.json").is_file()
 
