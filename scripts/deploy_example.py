@@ -47,9 +47,9 @@ from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, use
 from warp_humanoid.deploy.sim2sim import (ModelIndex, actions_to_targets, build_observation, check_model_matches,
                                           heading_velocity, layout_of, metadata_from_session, open_onnx_session,
                                           policy_inputs, reset_to_init, rotation_from_quat_wxyz)
+from warp_humanoid.envs.randomization import NO_RANDOMIZATION, RandomizationConfig
 from warp_humanoid.robot.kinematics import LegKinematics
 from warp_humanoid.robot.mjcf import load_model
-from warp_humanoid.envs.randomization import NO_RANDOMIZATION, RandomizationConfig
 from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES
 
 LINKAGE_MOTORS = ("knee_motor", "ankle_upper_motor", "ankle_lower_motor")

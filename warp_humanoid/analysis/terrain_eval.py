@@ -54,7 +54,6 @@ def evaluate_terrain(task: str, policy: str, terrain: str, engine: str = "warp",
     elif engine == "warp":
         from warp_humanoid.analysis.rollout import record_rollout
         from warp_humanoid.deploy.policy_io import policy_env
-
         from warp_humanoid.envs.config import timestep_overrides
 
         steps = {} if physics_dt is None else timestep_overrides(physics_dt)

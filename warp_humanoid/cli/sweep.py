@@ -32,7 +32,7 @@ import subprocess
 import sys
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main
@@ -404,17 +404,24 @@ def main(argv=None) -> int:
           f"(card {desc['card']}, commit {desc['commit']}, stage {args.stage})", flush=True)
     deadline = None if args.deadline_s is None else t0 + args.deadline_s
     with ThreadPoolExecutor(max_workers=max(1, args.eval_workers)) as evaluator:  # rows side by side, sharing slots
-        pending = [evaluator.submit(sweep.evaluate, name) for name in sweep.meta]
+        pending: dict[str, Future] = {}
+
+        def evaluate(name: str) -> None:
+            """Evaluate a row once: two evaluations of one row side by side would export into one folder."""
+            if name not in pending:
+                pending[name] = evaluator.submit(sweep.evaluate, name)
+
+        for name in sweep.meta:
+            evaluate(name)
         if sweep.runs and args.stage != "eval":
             dirs = {r.name: sweep.run_dir(r.name) for r in sweep.runs}
-            on_finished = (lambda run: pending.append(evaluator.submit(sweep.evaluate, run.name))) if evaluating \
-                else None
-            train_runs(sweep.runs, dirs, args.concurrent, deadline, sweep.log, on_finished=on_finished)
+            train_runs(sweep.runs, dirs, args.concurrent, deadline, sweep.log,
+                       on_finished=(lambda run: evaluate(run.name)) if evaluating else None)
         if evaluating:
             for run in sweep.runs:  # runs trained by an earlier call (of a resumed sweep, or --stage eval)
-                if not any(run.name == n for n in sweep.jobs) and (sweep.run_dir(run.name) / "config.json").exists():
-                    pending.append(evaluator.submit(sweep.evaluate, run.name))
-        for f in list(pending):
+                if (sweep.run_dir(run.name) / "config.json").exists():
+                    evaluate(run.name)
+        for f in list(pending.values()):
             f.result()
     rows = sweep.write_leaderboard()
     print_table(rows)

@@ -78,8 +78,6 @@ def neutralise_constant_inputs(ckpt: dict, min_std: float = CONSTANT_STD) -> tup
     return out, changed
 
 
-
-
 def neutralised_column_names(changed: dict[str, list[int]], policy_columns: list[str],
                              critic_columns: list[str]) -> dict[str, list[str]]:
     """The names of the columns :func:`neutralise_constant_inputs` changed, in the target task's

@@ -60,20 +60,19 @@ def dt_label(dt: float) -> str:
 
 
 def training_step(run_dir: Path) -> float:
-    """The physics step [s] a run trained at (its ``config.json``; the model's 1 ms if unset)."""
-    cfg = run_dir / "config.json"
-    if not cfg.exists():
-        return EVAL_STEP
-    dt = json.loads(cfg.read_text()).get("env_cfg", {}).get("timestep")
-    return float(dt) if dt else EVAL_STEP
+    """The physics step [s] a run trained at (``rl/checkpoint.run_physics_dt`` of its ``config.json``;
+    the model's 1 ms without one)."""
+    from warp_humanoid.rl.checkpoint import RUN_CONFIG, run_physics_dt
+
+    return run_physics_dt(run_dir / RUN_CONFIG) or EVAL_STEP
 
 
 def training_integrator(run_dir: Path) -> str:
-    """The integrator a run trained with (its ``config.json``; the model's Euler if unset)."""
-    cfg = run_dir / "config.json"
-    if not cfg.exists():
-        return DEFAULT_INTEGRATOR
-    return json.loads(cfg.read_text()).get("env_cfg", {}).get("integrator") or DEFAULT_INTEGRATOR
+    """The integrator a run trained with (``rl/checkpoint.run_integrator`` of its ``config.json``;
+    the model's Euler without one)."""
+    from warp_humanoid.rl.checkpoint import RUN_CONFIG, run_integrator
+
+    return run_integrator(run_dir / RUN_CONFIG) or DEFAULT_INTEGRATOR
 
 
 def resolve_dts(dts: tuple[str, ...], train_dt: float) -> tuple[float, ...]:
@@ -193,5 +192,4 @@ def load_result(job: EvalJob) -> Optional[dict]:
 
 
 __all__ = ["EVAL_STEP", "TRAINING_STEP", "EvalJob", "dt_label", "training_step", "training_integrator", "resolve_dts",
-           "eval_jobs",
-           "export_schedule", "export_argv", "run_tool", "run_jobs", "load_result"]
+           "eval_jobs", "export_schedule", "export_argv", "run_tool", "run_jobs", "load_result"]
