@@ -62,3 +62,14 @@ def test_a_bad_perturbation_and_a_missing_schedule_are_reported_together(script_
     assert err.count("\n") == 1, err
     assert "--perturb 'bogus' is not a test perturbation; known: nominal," in err
     assert "pass --schedule, one of wbc_varying_a" in err
+
+
+def test_a_c_mujoco_evaluation_imports_neither_torch_nor_mujoco_warp(tmp_path):
+    """An ONNX policy in C MuJoCo needs onnxruntime, MuJoCo and Warp (the gait metrics' kernels),
+    not torch, RSL-RL or mujoco_warp: a sweep starts one such process per evaluation."""
+    out = tmp_path / "gait.json"
+    argv = ["evaluate", "--task", "sym6", "--policy", SYM6_ONNX, "--engine", "mujoco", "--num-envs", "1",
+            "--duration", "0.2", "--out", str(out)]
+    r = subprocess.run([sys.executable, "-c", PROBE, *argv], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.stdout.strip().endswith("status 0 imported ['warp']"), r.stdout + r.stderr
+    assert out.is_file()

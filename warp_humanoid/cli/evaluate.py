@@ -237,8 +237,6 @@ def main(argv=None) -> int:
 
     from warp_humanoid.analysis.metrics import gait_metrics, json_clean, segment_targets, targets_sym6
     from warp_humanoid.analysis.targets import gait_checks, task_targets
-    from warp_humanoid.deploy.policy_io import policy_env
-    from warp_humanoid.analysis.rollout import record_rollout
     from warp_humanoid.analysis.summary import print_summary
 
     from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
@@ -260,7 +258,10 @@ def main(argv=None) -> int:
             rollout = rollout_mujoco(args.policy, args.duration, args.num_envs, cfg.command_schedule, task=args.task,
                                      physics_rate=True, physics_dt=args.physics_dt, integrator=args.integrator)
         reward_cfg = cfg.reward
-    else:
+    else:  # torch and the MuJoCo-Warp environment are imported only here (seconds per C MuJoCo evaluation)
+        from warp_humanoid.analysis.rollout import record_rollout
+        from warp_humanoid.deploy.policy_io import policy_env
+
         with Progress("[evaluate]", "building the environment"):
             env, act, _ = policy_env(args.task, args.policy, args.num_envs, args.duration, args.device, args.schedule,
                                      overrides={**physics_overrides(args.physics_dt),

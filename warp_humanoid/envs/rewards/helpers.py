@@ -10,7 +10,7 @@ import numpy as np
 import warp as wp
 
 from warp_humanoid.envs.rewards.config import RewardConfig
-from warp_humanoid.envs.rewards.kernels import foot_weights_kernel, shoulder_ref_kernel, tracking_values_kernel
+from warp_humanoid.envs.rewards.helper_kernels import foot_weights_kernel, shoulder_ref_kernel, tracking_values_kernel
 
 
 def _host_f32(x, k: Optional[int] = None) -> np.ndarray:

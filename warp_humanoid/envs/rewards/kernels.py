@@ -1,5 +1,5 @@
-"""Warp kernels: the fused per-world reward kernel, the masked ring-buffer reset and the
-evaluation helper kernels. One thread per world; the ring buffer row of a world is only ever
+"""Warp kernels: the fused per-world reward kernel and the masked ring-buffer reset (the
+evaluation helper kernels are in ``helper_kernels``). One thread per world; the ring buffer row of a world is only ever
 touched by that world's thread, so no atomics are needed."""
 
 from __future__ import annotations
@@ -294,29 +294,3 @@ def reset_kernel(mask: wp.array(dtype=Any), ring: wp.array3d(dtype=float), count
 
 for _dt in (wp.bool, wp.int32):
     wp.overload(reset_kernel, {"mask": wp.array(dtype=_dt)})
-
-
-@wp.kernel
-def foot_weights_kernel(t: wp.array(dtype=float), period: float, ramp_width: float,
-                        w_swing: wp.array2d(dtype=float)):
-    k = wp.tid()
-    phase = t[k] / period
-    w_swing[k, 0] = swing_weight(phase, ramp_width)
-    w_swing[k, 1] = swing_weight(phase + 0.5, ramp_width)
-
-
-@wp.kernel
-def tracking_values_kernel(vx: wp.array(dtype=float), cmd: float, mode: wp.int32, ratio_min_cmd: float,
-                           out: wp.array(dtype=float)):
-    k = wp.tid()
-    out[k] = velocity_tracking(mode, vx[k], cmd, ratio_min_cmd)
-
-
-@wp.kernel
-def shoulder_ref_kernel(t: wp.array(dtype=float), cmd: wp.array(dtype=float), period: float,
-                        ramp_periods: float, ref: wp.array2d(dtype=float)):
-    k = wp.tid()
-    r = shoulder_reference(t[k], cmd[k], period, ramp_periods)
-    s = shoulder_sign_left(cmd[k])
-    ref[k, 0] = s * r
-    ref[k, 1] = -s * r
