@@ -1,4 +1,5 @@
-"""Widen a ``legs`` checkpoint (12 motors) into a warm start for a ``wbc`` task (14 motors), or
+"""Warm start from another task's checkpoint: legs -> wbc, wbc -> legs (``--to-legs``), or between two
+observations of one model (``--from-task``/``--to-task``).
 
 Thin wrapper of ``warp-humanoid transplant`` (``warp_humanoid/cli/transplant.py``)."""
 

@@ -15,6 +15,7 @@ SYM6_ONNX = ROOT / "policies/sym6/policy.onnx"
 SYM6_PT = ROOT / "policies/sym6/checkpoint.pt"
 WBC6_PT = ROOT / "policies/wbc6/checkpoint.pt"
 OMNI_ONNX = ROOT / "policies/wbc_omni/policy.onnx"
+ROBUST_PT = ROOT / "policies/wbc_varying_robust/checkpoint.pt"
 
 try:
     import torch
@@ -94,6 +95,18 @@ CASES = [
     ("transplant", ["--from", "{badpt}", "--out", "{tmp}/w.pt"], "bad.pt"),
     ("transplant", ["--from", str(SYM6_PT), "--out", "{dir}"], "--out '"),
     ("transplant", ["--from", str(SYM6_PT), "--wbc-task", "nope", "--out", "{tmp}/w.pt"], "--wbc-task 'nope'"),
+    ("transplant", ["--from", str(ROBUST_PT), "--from-task", "wbc_varying_robust", "--out", "{tmp}/w.pt"],
+     "--from-task needs --to-task"),
+    ("transplant", ["--from", str(ROBUST_PT), "--from-task", "wbc_varying_robust", "--to-task", "wbc_deploy",
+                    "--to-legs", "--out", "{tmp}/w.pt"], "cannot be combined with --to-legs"),
+    ("transplant", ["--from", str(ROBUST_PT), "--from-task", "nope", "--to-task", "wbc_deploy", "--out", "{tmp}/w.pt"],
+     "--from-task 'nope'"),
+    ("transplant", ["--from", str(SYM6_PT), "--from-task", "sym6", "--to-task", "wbc_deploy", "--out", "{tmp}/w.pt"],
+     "--from-task/--to-task: task 'sym6' is of model variant 'legs'"),
+    ("transplant", ["--from", str(ROBUST_PT), "--from-task", "wbc_deploy", "--to-task", "wbc_varying_robust",
+                    "--out", "{tmp}/w.pt"], "lacks 3 column(s) of the source: command[0]"),
+    ("transplant", ["--from", str(SYM6_PT), "--from-task", "wbc_varying_robust", "--to-task", "wbc_deploy",
+                    "--out", "{tmp}/w.pt"], "--from: checkpoint has 50 policy observations"),
     ("kinematics_table", ["--side", "x"], "--side"),
     ("plot_training", ["--run", "{tmp}/nodir", "--out", "{tmp}/p.png"], "nodir"),
     ("plot_training", ["--run", "{dir}", "--out", "{dir}"], "--out '"),

@@ -1,8 +1,10 @@
-"""legs -> wbc checkpoint transplant: the widened actor and critic compute what the legs ones did.
+"""Checkpoint transplants: legs -> wbc (the widened actor and critic compute what the legs ones did),
+wbc -> legs, and between two observations of one model (wbc_varying_robust -> wbc_deploy).
 
 CPU only, no environment: the networks are RSL-RL MLPModels built from the project's train
 config, and the observations are embedded with the env's layouts block by block (independently
-of the name mapping under test).
+of the name mapping under test), or, between observations, by the layouts' column names with the
+test's own statement of the renamed column.
 """
 
 from __future__ import annotations
@@ -15,13 +17,15 @@ import torch
 from rsl_rl.models import MLPModel
 from tensordict import TensorDict
 
+from warp_humanoid.envs.observation_layout import observation_layout
 from warp_humanoid.envs.observations import critic_layout, policy_layout
 from warp_humanoid.envs.registry import make_task_config
 from warp_humanoid.robot.names import motor_names
 from warp_humanoid.rl.checkpoint import read_checkpoint
 from warp_humanoid.rl.presets import get_preset
 from warp_humanoid.rl.runner import train_config
-from warp_humanoid.rl.transplant import column_map, legs_to_wbc_checkpoint, wbc_to_legs_checkpoint
+from warp_humanoid.rl.transplant import (aliased, column_map, legs_to_wbc_checkpoint, observation_transplant_checkpoint,
+                                         wbc_to_legs_checkpoint)
 
 ROOT = Path(__file__).resolve().parents[2]
 CKPT = ROOT / "tests/data/sym6_model_966.pt"
@@ -233,3 +237,156 @@ def test_narrowing_refuses_wrong_inputs(legs_ckpt, wide_ckpt):
         wbc_to_legs_checkpoint(wide_ckpt, "sym6", "sym6")
     with pytest.raises(ValueError, match=r"clock\[0\], clock\[1\]"):
         wbc_to_legs_checkpoint(wide_ckpt, "wbc_varying", "sym6_noclock")  # only arm inputs may go
+
+
+# ---- one model, two observations: wbc_varying_robust (sensor: vx_cmd) -> wbc_deploy (sensor_omni: command) --------
+
+ROBUST_CKPT = ROOT / "policies/wbc_varying_robust/checkpoint.pt"
+RENAMED = {"vx_cmd[0]": "command[0]"}
+"""The test's own statement of the one renamed column (the library's is ``COLUMN_ALIASES``)."""
+
+
+def _columns(task: str) -> tuple[list[str], list[str]]:
+    """(policy, critic) column names of ``task``, from its layout."""
+    cfg = make_task_config(task)
+    lay = observation_layout(motor_names(cfg.variant), bool(cfg.clock), cfg.observation)
+    return lay.policy_columns(), lay.critic_columns()
+
+
+def _by_name(x: torch.Tensor, src: list[str], dst: list[str], renamed: dict[str, str] = RENAMED) -> torch.Tensor:
+    """Target observations holding source observations ``x`` in the same-named columns (``renamed``
+    where the target lacks the name) and random values far from 0 in the target's other columns."""
+    out = 5.0 * torch.randn(x.shape[0], len(dst))
+    for i, name in enumerate(src):
+        out[:, dst.index(name if name in dst else renamed.get(name, name))] = x[:, i]
+    return out
+
+
+def _double(m: MLPModel) -> MLPModel:
+    """``m`` in float64: the comparisons are then exact to round-off far below 1e-6."""
+    return m.double()
+
+
+@pytest.fixture(scope="module")
+def robust_ckpt() -> dict:
+    return read_checkpoint(str(ROBUST_CKPT))
+
+
+@pytest.fixture(scope="module")
+def deploy_ckpt(robust_ckpt) -> dict:
+    return observation_transplant_checkpoint(robust_ckpt, "wbc_varying_robust", "wbc_deploy")
+
+
+def test_the_tasks_differ_as_the_transplant_assumes():
+    (rp, rc), (dp, dc) = _columns("wbc_varying_robust"), _columns("wbc_deploy")
+    assert (len(rp), len(rc), len(dp), len(dc)) == (51, 85, 53, 87)
+    assert "vx_cmd[0]" in rp and "vx_cmd[0]" not in dp and dp[-3:] == ["command[0]", "command[1]", "command[2]"]
+    assert make_task_config("wbc_varying_robust").variant == make_task_config("wbc_deploy").variant == "wbc"
+
+
+@pytest.mark.parametrize("role, n_out", [("actor", len(WBC)), ("critic", 1)])
+def test_observation_transplant_computes_what_the_source_did(robust_ckpt, deploy_ckpt, role, n_out):
+    """Source observations placed by name into the target's columns, anything in the new ones: the
+    same actions / values (normaliser included). The v_x command matters: placed in ``command[1]``
+    instead, the outputs change."""
+    key = f"{role}_state_dict"
+    src = _double(_loaded(robust_ckpt[key], n_out, role))
+    dst = _double(_loaded(deploy_ckpt[key], n_out, role))
+    (rp, rc), (dp, dc) = _columns("wbc_varying_robust"), _columns("wbc_deploy")
+    old, new = (rp, dp) if role == "actor" else (rc, dc)
+    torch.manual_seed(2)
+    x = _legs_obs(robust_ckpt[key]).double()
+    ref = _run(src, x)
+    assert ref.abs().max() > 0.1
+    for _ in range(2):  # two draws of the new columns
+        torch.testing.assert_close(_run(dst, _by_name(x, old, new).double()), ref, atol=1e-6, rtol=1e-6)
+    moved = _run(dst, _by_name(x, old, new, {"vx_cmd[0]": "command[1]"}).double())
+    assert (moved - ref).abs().max() > 1e-3
+
+
+def test_the_command_column_lands_at_command_0(robust_ckpt, deploy_ckpt):
+    """``vx_cmd[0]``'s weights and statistics are ``command[0]``'s; v_y and yaw rate start at zero
+    weight and the raw scale; the last layers, the std and the sample count are the source's."""
+    (rp, rc), (dp, dc) = _columns("wbc_varying_robust"), _columns("wbc_deploy")
+    for key, old, new in (("actor_state_dict", rp, dp), ("critic_state_dict", rc, dc)):
+        a, b = robust_ckpt[key], deploy_ckpt[key]
+        v, c0 = old.index("vx_cmd[0]"), new.index("command[0]")
+        rest = [new.index("command[1]"), new.index("command[2]")]
+        torch.testing.assert_close(b["mlp.0.weight"][:, c0], a["mlp.0.weight"][:, v], rtol=0, atol=0)
+        assert torch.all(b["mlp.0.weight"][:, rest] == 0)
+        for stat, fill in (("_mean", 0.0), ("_var", 1.0), ("_std", 1.0)):
+            assert b[f"obs_normalizer.{stat}"][0, c0] == a[f"obs_normalizer.{stat}"][0, v]
+            assert torch.all(b[f"obs_normalizer.{stat}"][0, rest] == fill)
+        assert b["obs_normalizer.count"] == a["obs_normalizer.count"]
+        for k in ("mlp.0.bias", "mlp.2.weight", "mlp.4.weight", "mlp.4.bias"):
+            torch.testing.assert_close(b[k], a[k], rtol=0, atol=0)
+    torch.testing.assert_close(deploy_ckpt["actor_state_dict"]["distribution.std_param"],
+                               robust_ckpt["actor_state_dict"]["distribution.std_param"], rtol=0, atol=0)
+    assert deploy_ckpt["iter"] == 0 and deploy_ckpt["infos"]["transplant"] == {
+        "from_task": "wbc_varying_robust", "to_task": "wbc_deploy", "source_iter": robust_ckpt["iter"]}
+    assert robust_ckpt["actor_state_dict"]["mlp.0.weight"].shape[1] == 51  # the source is untouched
+
+
+def test_observation_transplant_refusals(robust_ckpt, deploy_ckpt, legs_ckpt, wide_ckpt):
+    with pytest.raises(ValueError, match="model variant 'legs' and 'wbc_deploy' of 'wbc'"):
+        observation_transplant_checkpoint(legs_ckpt, "sym6", "wbc_deploy")
+    lost = r"lacks 3 column\(s\) of the source: command\[0\], command\[1\], command\[2\]"
+    with pytest.raises(ValueError, match=lost):
+        observation_transplant_checkpoint(deploy_ckpt, "wbc_deploy", "wbc_varying_robust")  # v_y, yaw rate lost
+    with pytest.raises(ValueError, match=r"'wbc_varying' -> 'wbc_deploy'.*lin_vel\[0\]"):
+        observation_transplant_checkpoint(wide_ckpt, "wbc_varying", "wbc_deploy")  # paper: world state lost
+    with pytest.raises(ValueError, match="51 policy observations"):
+        observation_transplant_checkpoint(robust_ckpt, "wbc_deploy", "wbc_deploy")  # not a wbc_deploy checkpoint
+    with pytest.raises(ValueError, match="56 policy observations"):
+        observation_transplant_checkpoint(wide_ckpt, "wbc_varying_robust", "wbc_deploy")
+    critic = robust_ckpt["critic_state_dict"]
+    bad = {**robust_ckpt, "critic_state_dict": {**critic, "mlp.0.weight": critic["mlp.0.weight"][:, :-1]}}
+    with pytest.raises(ValueError, match="84 critic"):
+        observation_transplant_checkpoint(bad, "wbc_varying_robust", "wbc_deploy")
+    with pytest.raises(ValueError, match="unknown task"):
+        observation_transplant_checkpoint(robust_ckpt, "wbc_varying_robust", "no_such_task")
+
+
+def test_aliases_apply_only_where_the_target_lacks_the_name():
+    assert aliased(["a", "vx_cmd[0]"], ["command[0]", "a"]) == ["a", "command[0]"]
+    assert aliased(["vx_cmd[0]"], ["vx_cmd[0]", "command[0]"]) == ["vx_cmd[0]"]
+    with pytest.raises(ValueError, match=r"command\[0\] twice"):
+        aliased(["vx_cmd[0]", "command[0]"], ["command[0]"])
+
+
+def test_same_observation_is_the_identity(robust_ckpt):
+    out = observation_transplant_checkpoint(robust_ckpt, "wbc_varying_robust", "wbc_terrain")
+    for part in ("actor_state_dict", "critic_state_dict"):
+        for k, v in robust_ckpt[part].items():
+            torch.testing.assert_close(out[part][k], v, rtol=0, atol=0)
+
+
+def test_legs_to_wbc_reads_each_tasks_observation():
+    """``legs_omni`` -> ``wbc_omni`` (omni observation: as many policy columns as paper's, in other
+    places): the columns are matched in the tasks' own layouts, so the outputs agree."""
+    torch.manual_seed(3)
+    (lp, lc), (wp_, wc) = _columns("legs_omni"), _columns("wbc_omni")
+    actor, critic = _model(len(lp), len(LEGS), "actor"), _model(len(lc), 1, "critic")
+    for m in (actor, critic):
+        m.obs_normalizer._mean.normal_()
+        m.obs_normalizer._std.uniform_(0.5, 2.0)
+    ck = {"actor_state_dict": actor.state_dict(), "critic_state_dict": critic.state_dict(), "iter": 1}
+    out = legs_to_wbc_checkpoint(ck, "legs_omni", "wbc_omni")
+    x, xc = torch.randn(N, len(lp)), torch.randn(N, len(lc))
+    wbc = _double(_loaded(out["actor_state_dict"], len(WBC), "actor"))
+    torch.testing.assert_close(_run(wbc, _by_name(x, lp, wp_).double())[:, : len(LEGS)],
+                               _run(_double(actor), x.double()), atol=1e-6, rtol=1e-6)
+    wbc_c = _double(_loaded(out["critic_state_dict"], 1, "critic"))
+    torch.testing.assert_close(_run(wbc_c, _by_name(xc, lc, wc).double()), _run(_double(critic), xc.double()),
+                               atol=1e-6, rtol=1e-6)
+
+
+def test_cli_observation_mode_writes_the_library_checkpoint(script, robust_ckpt, deploy_ckpt, tmp_path, capsys):
+    out = tmp_path / "sub" / "deploy_init.pt"
+    assert script("transplant").main(["--from", str(ROBUST_CKPT), "--from-task", "wbc_varying_robust",
+                                      "--to-task", "wbc_deploy", "--out", str(out)]) == 0
+    assert "--task wbc_deploy --init-from" in capsys.readouterr().out
+    saved = read_checkpoint(str(out))
+    for part in ("actor_state_dict", "critic_state_dict"):
+        for k, v in deploy_ckpt[part].items():
+            torch.testing.assert_close(saved[part][k], v, rtol=0, atol=0)

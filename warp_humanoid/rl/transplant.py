@@ -1,15 +1,18 @@
 """Warm starts between the model variants: a ``legs`` checkpoint (12 motors) widened to the ``wbc``
 model (the same 12 leg motors plus left/right shoulder pitch), and a ``wbc`` checkpoint narrowed to
-``legs`` (``wbc_to_legs_checkpoint``).
+``legs`` (``wbc_to_legs_checkpoint``); and between two tasks of one variant whose observations
+differ (``observation_transplant_checkpoint``: e.g. ``wbc_varying_robust``'s v_x-only ``sensor``
+observation widened to ``wbc_deploy``'s 3-axis command, ``sensor_omni``).
 
 Beyond the paper, which trains wbc from scratch (Sect. 5.4): the widened networks compute exactly
 what the legs networks computed — the new inputs (arm angles, velocities, previous actions) enter
 with zero weights and the arm action means start at 0 (Eq. 7: the middle of the shoulder range,
 which is the init pose) — so training starts from a walking gait instead of from noise. Columns and
 rows are matched by column name (``envs/observation_layout.py``: ``entry/motor`` for per-motor and
-joint entries, ``entry[i]`` otherwise) and motor name, never by index.
+joint entries, ``entry[i]`` otherwise; each task's own observation and clock setting; the few renamed
+quantities in ``COLUMN_ALIASES``) and motor name, never by index.
 
-Train from the result with ``scripts/train.py --task <wbc task> --init-from OUT.pt`` (weights only:
+Train from the result with ``scripts/train.py --task <target task> --init-from OUT.pt`` (weights only:
 the preset's fresh optimizer, iteration 0). The file also carries an empty (freshly initialised)
 Adam state, so every loader that calls ``runner.load(path)`` (evaluate, play, ``--resume``) accepts it.
 """
@@ -17,6 +20,7 @@ Adam state, so every loader that calls ``runner.load(path)`` (evaluate, play, ``
 from __future__ import annotations
 
 import copy
+from typing import NamedTuple
 
 import torch
 
@@ -30,20 +34,60 @@ _NORM_FILL = {"_mean": 0.0, "_var": 1.0, "_std": 1.0}
 column's weights are 0); RSL-RL then updates it with the legs' sample count, so it moves slowly."""
 
 
-def _task_info(task: str, variant: str) -> tuple[tuple[str, ...], bool]:
-    """(motor names, clock flag) of ``task``, which must be of model ``variant``."""
+COLUMN_ALIASES: dict[str, str] = {"vx_cmd[0]": "command[0]"}
+"""Source column -> target column holding the same quantity under another entry's name, applied only
+where the target lacks the source's name. ``vx_cmd[0]`` (the v_x-only tasks' forward command, m/s) is
+``command[0]`` (the 3-axis command's v_x, m/s, heading frame): a v_x-only task walks straight ahead
+(heading frame x = world x) and commands neither v_y nor a yaw rate, i.e. the command (v_x, 0, 0),
+as ``deploy/sim2sim`` builds it for a ``command`` policy given a v_x alone."""
+
+
+class TaskInputs(NamedTuple):
+    """What a transplant reads of a task: model variant, motors (action order) and the column names
+    of its policy and critic observations (``envs/observation_layout.py``)."""
+
+    variant: str
+    motors: tuple[str, ...]
+    policy: list[str]
+    critic: list[str]
+
+
+def _task_inputs(task: str, variant: str | None = None) -> TaskInputs:
+    """The ``TaskInputs`` of ``task`` (its own observation and clock setting); ``variant``: the
+    model variant it must be of (None: any)."""
     from warp_humanoid.envs.registry import make_task_config
 
     cfg = make_task_config(task)
-    if cfg.variant != variant:
+    if variant is not None and cfg.variant != variant:
         raise ValueError(f"task {task!r} is of model variant {cfg.variant!r}, expected a {variant!r} task")
-    return motor_names(cfg.variant), bool(cfg.clock)
+    motors = motor_names(cfg.variant)
+    return TaskInputs(cfg.variant, motors, *observation_columns(motors, bool(cfg.clock), cfg.observation))
 
 
-def observation_columns(motors: tuple[str, ...], clock: bool) -> tuple[list[str], list[str]]:
-    """Column names of the (policy, critic) observations for a motor list and clock flag."""
-    layout = observation_layout(motors, clock)
+def observation_columns(motors: tuple[str, ...], clock: bool,
+                        observation: str = "paper") -> tuple[list[str], list[str]]:
+    """Column names of the (policy, critic) observations for a motor list, clock flag and named
+    observation (``observation_layout.OBSERVATIONS``)."""
+    layout = observation_layout(motors, clock, observation)
     return layout.policy_columns(), layout.critic_columns()
+
+
+def aliased(old: list[str], new: list[str]) -> list[str]:
+    """``old`` column names with ``COLUMN_ALIASES`` applied where ``new`` lacks the name; two old
+    columns may not end up with one name (one of them would be dropped)."""
+    have = set(new)
+    out = [n if n in have else COLUMN_ALIASES.get(n, n) for n in old]
+    clash = sorted({n for n in out if out.count(n) > 1})
+    if clash:
+        raise ValueError(f"the source observation would hold column(s) {', '.join(clash)} twice after "
+                         f"renaming {', '.join(f'{a} -> {b}' for a, b in COLUMN_ALIASES.items())}")
+    return out
+
+
+def _input_maps(src: TaskInputs, dst: TaskInputs) -> tuple[list[int | None], list[int | None]]:
+    """``column_map`` of the (policy, critic) inputs from ``src`` to ``dst``, aliases applied."""
+    return (column_map(aliased(src.policy, dst.policy), dst.policy),
+            column_map(aliased(src.critic, dst.critic), dst.critic))
 
 
 def column_map(old: list[str], new: list[str]) -> list[int | None]:
@@ -157,15 +201,13 @@ def legs_to_wbc_checkpoint(ckpt: dict, legs_task: str = "sym6", wbc_task: str = 
     * iteration 0 and an empty Adam state (the old moments no longer fit; see
       ``_fresh_optimizer_state``); ``infos`` records the source.
     """
-    legs_motors, legs_clock = _task_info(legs_task, "legs")
-    wbc_motors, wbc_clock = _task_info(wbc_task, "wbc")
-    old_pol, old_crit = observation_columns(legs_motors, legs_clock)
-    new_pol, new_crit = observation_columns(wbc_motors, wbc_clock)
-    _check_dims(ckpt, len(old_pol), len(old_crit), len(legs_motors), legs_task)
+    legs, wbc = _task_inputs(legs_task, "legs"), _task_inputs(wbc_task, "wbc")
+    _check_dims(ckpt, len(legs.policy), len(legs.critic), len(legs.motors), legs_task)
+    pol, crit = _input_maps(legs, wbc)
 
-    actor = _widen_inputs(ckpt["actor_state_dict"], column_map(old_pol, new_pol))
-    actor = _widen_actions(actor, column_map(list(legs_motors), list(wbc_motors)))
-    critic = _widen_inputs(ckpt["critic_state_dict"], column_map(old_crit, new_crit))
+    actor = _widen_inputs(ckpt["actor_state_dict"], pol)
+    actor = _widen_actions(actor, column_map(list(legs.motors), list(wbc.motors)))
+    critic = _widen_inputs(ckpt["critic_state_dict"], crit)
     return _transplanted(ckpt, actor, critic, legs_task=legs_task, wbc_task=wbc_task)
 
 
@@ -234,22 +276,58 @@ def wbc_to_legs_checkpoint(ckpt: dict, wbc_task: str = "wbc6", legs_task: str = 
     The legs robot cannot swing its arms, so the gait needs training on the legs task afterwards
     (``scripts/train.py --task <legs task> --init-from OUT.pt``); this only starts it from a gait.
     """
-    wbc_motors, wbc_clock = _task_info(wbc_task, "wbc")
-    legs_motors, legs_clock = _task_info(legs_task, "legs")
-    old_pol, old_crit = observation_columns(wbc_motors, wbc_clock)
-    new_pol, new_crit = observation_columns(legs_motors, legs_clock)
-    _check_dims(ckpt, len(old_pol), len(old_crit), len(wbc_motors), wbc_task)
+    wbc, legs = _task_inputs(wbc_task, "wbc"), _task_inputs(legs_task, "legs")
+    _check_dims(ckpt, len(wbc.policy), len(wbc.critic), len(wbc.motors), wbc_task)
 
-    pol, crit = _kept_and_dropped(old_pol, new_pol), _kept_and_dropped(old_crit, new_crit)
-    arms = tuple(f"/{m}" for m in wbc_motors if m not in legs_motors)
-    not_arm = [old_pol[i] for i in pol[1] if not old_pol[i].endswith(arms)]
+    pol, crit = _kept_and_dropped(wbc.policy, legs.policy), _kept_and_dropped(wbc.critic, legs.critic)
+    arms = tuple(f"/{m}" for m in wbc.motors if m not in legs.motors)
+    not_arm = [wbc.policy[i] for i in pol[1] if not wbc.policy[i].endswith(arms)]
     if not_arm:
         raise ValueError(f"narrowing {wbc_task!r} to {legs_task!r} would drop non-arm inputs ({', '.join(not_arm)}); "
-                         "only the arm columns may be dropped: pick a legs task with the same clock setting")
+                         "only the arm columns may be dropped: pick a legs task with the same observation and "
+                         "clock setting")
     actor = _narrow_inputs(ckpt["actor_state_dict"], *pol)
-    actor = _narrow_actions(actor, _kept_and_dropped(list(wbc_motors), list(legs_motors))[0])
+    actor = _narrow_actions(actor, _kept_and_dropped(list(wbc.motors), list(legs.motors))[0])
     critic = _narrow_inputs(ckpt["critic_state_dict"], *crit)
     return _transplanted(ckpt, actor, critic, wbc_task=wbc_task, legs_task=legs_task)
 
 
-__all__ = ["legs_to_wbc_checkpoint", "wbc_to_legs_checkpoint", "observation_columns", "column_map"]
+def observation_transplant_maps(from_task: str, to_task: str) -> tuple[TaskInputs, list[int | None], list[int | None]]:
+    """(source ``TaskInputs``, policy and critic ``column_map``) of an observation transplant from
+    ``from_task`` to ``to_task``: one model variant, every source column kept. Needs no checkpoint,
+    so a command line is checked before one is read."""
+    src, dst = _task_inputs(from_task), _task_inputs(to_task)
+    if src.variant != dst.variant:
+        raise ValueError(f"task {from_task!r} is of model variant {src.variant!r} and {to_task!r} of {dst.variant!r}: "
+                         "an observation transplant keeps the model (legs <-> wbc: legs_to_wbc_checkpoint, "
+                         "wbc_to_legs_checkpoint, i.e. transplant --legs-task/--wbc-task)")
+    try:
+        return (src, *_input_maps(src, dst))
+    except ValueError as e:
+        raise ValueError(f"{from_task!r} -> {to_task!r}: {e}") from None
+
+
+def observation_transplant_checkpoint(ckpt: dict, from_task: str, to_task: str) -> dict:
+    """A ``to_task`` checkpoint whose actor and critic compute what the ``from_task`` checkpoint
+    ``ckpt`` computes, for two tasks of one model variant whose observations differ (e.g.
+    ``wbc_varying_robust`` -> ``wbc_deploy``: the v_x command becomes ``command[0]``, and v_y and
+    the yaw rate are new inputs).
+
+    * first Linear layer of actor and critic: columns copied by name (``COLUMN_ALIASES`` where the
+      target lacks a source name); new columns zero, so they do not change the outputs; a source
+      column the target lacks is refused (dropping it would change what the network computes);
+    * observation normaliser: copied entries by name, new ones mean 0 and variance/std 1, sample
+      count kept;
+    * actor last layer, Gaussian std and critic last layer unchanged (the same motors);
+    * iteration 0 and an empty Adam state, as ``legs_to_wbc_checkpoint`` does.
+    """
+    src, pol, crit = observation_transplant_maps(from_task, to_task)
+    _check_dims(ckpt, len(src.policy), len(src.critic), len(src.motors), from_task)
+    actor = _widen_inputs(ckpt["actor_state_dict"], pol)
+    critic = _widen_inputs(ckpt["critic_state_dict"], crit)
+    return _transplanted(ckpt, actor, critic, from_task=from_task, to_task=to_task)
+
+
+__all__ = ["COLUMN_ALIASES", "TaskInputs", "legs_to_wbc_checkpoint", "wbc_to_legs_checkpoint",
+           "observation_transplant_checkpoint", "observation_transplant_maps",
+           "observation_columns", "column_map", "aliased"]
