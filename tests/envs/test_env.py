@@ -513,10 +513,13 @@ def test_default_sizes_have_no_overflow(legs_env):
 def test_benchmark_script_runs_on_cpu(capsys, script):
     bench = script("benchmark")
     assert bench.main(["--device", "cpu", "--num-envs", "16", "--steps", "20", "--json", "--train-split", "1",
-                       "--policy", str(ROOT / "policies" / "sym6" / "policy.onnx")]) == 0
+                       "--policy", str(ROOT / "policies" / "sym6" / "policy.onnx"),
+                       "--env", "size_safety_factor=1.0"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == 1  # one JSON line per world count, nothing else on stdout
     out = json.loads(lines[0])
+    # --env reaches the environment: the contact capacity is the worst case itself (legs: 8 sole contacts)
+    assert out["env_overrides"] == {"size_safety_factor": "1.0"} and (out["nconmax"], out["njmax"]) == (8, 80)
     for k in ("physics_steps_per_s", "env_steps_per_s", "ratio", "nconmax", "njmax", "same_state_ratio",
               "iter_env_s", "iter_act_s", "iter_update_s", "train_steps_per_s"):
         assert k in out and out[k] > 0

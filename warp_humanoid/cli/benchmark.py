@@ -4,6 +4,7 @@
     python scripts/benchmark.py --device cpu --num-envs 16 --steps 20 --json
     python scripts/benchmark.py --device cuda --num-envs 1024,4096,8192,16384 --compare-humanoid --json
     python scripts/benchmark.py --device cuda --num-envs 4096 --train-split 3 --task wbc_varying
+    python scripts/benchmark.py --device cuda --num-envs 4096 --task wbc_terrain --env size_safety_factor=1.0
 
 With several world counts, one row (one JSON line with ``--json``) per count: where the GPU
 saturates, and the environment's memory per world. ``--compare-humanoid`` adds the raw physics
@@ -53,6 +54,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="also time mujoco_warp's test humanoid (raw physics) at each world count")
     ap.add_argument("--timestep", type=float, default=None,
                     help="physics timestep override [s] (decimation = 25 ms / timestep), e.g. 0.0025")
+    ap.add_argument("--env", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="override top-level fields of the task's EnvConfig as train --env does, e.g. "
+                         "--env size_safety_factor=1.0 integrator=implicitfast")
     ap.add_argument("--train-split", type=int, default=0, metavar="ITERS",
                     help="also time ITERS PPO iterations of the fast preset at each world count, split into "
                          "env.step, policy inference, rollout storage and the PPO update; then again with "
@@ -71,6 +75,14 @@ def parse_args(argv=None) -> argparse.Namespace:
         ap.error(f"--num-envs must be an int or a comma-separated list of ints, got {args.num_envs!r}")
     if min(args.num_envs) < 1 or args.steps < 1:
         ap.error("--num-envs and --steps must be >= 1")
+    from warp_humanoid.cli.run_config import ENV_FIELDS_SET_ELSEWHERE
+    from warp_humanoid.envs.config import EnvConfig
+    from warp_humanoid.cli.overrides import parse_overrides
+
+    try:
+        args.env = parse_overrides(EnvConfig, args.env, "--env", "env", ENV_FIELDS_SET_ELSEWHERE)
+    except ValueError as e:
+        ap.error(str(e))
     return args
 
 
@@ -296,8 +308,9 @@ def train_split(env, iterations: int, ppo_update: str = "rsl_rl") -> dict:
 
 
 def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool, split_iters: int = 0,
-            timestep: float | None = None, policy: str | None = None) -> dict:
-    """One row: physics and env rates (and the humanoid's) at ``num_envs`` worlds."""
+            timestep: float | None = None, policy: str | None = None, env_fields: dict | None = None) -> dict:
+    """One row: physics and env rates (and the humanoid's) at ``num_envs`` worlds; ``env_fields``:
+    EnvConfig overrides (``--env``), applied after ``timestep``."""
     import gc
 
     import warp as wp
@@ -308,7 +321,7 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     before = gpu_used_bytes(wp.get_device(device)) if device is not None else None
     from warp_humanoid.envs import timestep_overrides
 
-    overrides = {} if timestep is None else timestep_overrides(timestep)
+    overrides = {**({} if timestep is None else timestep_overrides(timestep)), **(env_fields or {})}
     env = make_env(task, num_envs, device, **overrides)
     after = gpu_used_bytes(env.wp_device)
     sim = Simulation(env.cfg.variant, num_envs, env.wp_device, env.sim.nconmax, env.sim.njmax,
@@ -318,7 +331,7 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     sim.check_overflow()
     rate = env_rate(env, steps)
     out = {
-        "task": task, "device": str(env.wp_device), "device_name": env.wp_device.name,
+        "task": task, "env_overrides": {k: str(v) for k, v in (env_fields or {}).items()}, "device": str(env.wp_device), "device_name": env.wp_device.name,
         "num_envs": num_envs, "steps": steps, "decimation": env.cfg.decimation, "timestep": env.sim.timestep,
         "physics_steps_per_s": phys, "env_steps_per_s": rate, "ratio": rate * env.cfg.decimation / phys,
         "nconmax": env.sim.nconmax, "naconmax": env.sim.naconmax, "njmax": env.sim.njmax,
@@ -380,7 +393,7 @@ def main(argv=None) -> int:
         wp.set_mempool_release_threshold(device, 0)  # freed worlds go back, so per-count memory deltas are real
     for n in args.num_envs:
         out = measure(args.task, n, device, args.steps, args.compare_humanoid, args.train_split, args.timestep,
-                      args.policy)
+                      args.policy, args.env)
         if args.json:
             print(json.dumps(out), flush=True)
         else:
