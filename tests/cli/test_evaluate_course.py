@@ -42,3 +42,22 @@ def test_random_draws_in_c_mujoco_report_each_draw_and_the_worst(script, tmp_pat
     np.testing.assert_array_equal(row["command"], want)
     assert row["world"] == 0 and row["name"] == "w0 draw 0"
     assert m["max_mean_error"] == {a: row[f"mean_error_{a}"] for a in ("vx", "vy", "yaw_rate")}
+
+
+def test_a_course_runs_with_the_integrator_asked_for(script, tmp_path):
+    """``--integrator`` reaches the course's C MuJoCo model and its JSON (the sweep judges a run
+    trained with implicitfast at its training step with it); Euler stays the default."""
+    import mujoco
+
+    from warp_humanoid.deploy.sim2sim import MujocoEpisode
+
+    assert MujocoEpisode(str(WBC_OMNI), integrator="implicitfast").m.opt.integrator == \
+        mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert MujocoEpisode(str(WBC_OMNI)).m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+    out = tmp_path / "random.json"
+    argv = ["--task", "wbc_omni", "--policy", str(WBC_OMNI), "--course", "random", "--draws", "1", "--engine",
+            "mujoco", "--num-envs", "1", "--duration", "1", "--out", str(out), "--overwrite"]
+    assert script("evaluate").main(argv + ["--integrator", "implicitfast"]) == 0
+    assert json.loads(out.read_text())["integrator"] == "implicitfast"
+    assert script("evaluate").main(argv) == 0
+    assert json.loads(out.read_text())["integrator"] == "euler"

@@ -159,3 +159,11 @@ def test_training_step_jobs_run_with_the_training_integrator(tmp_path):
     assert "--integrator" not in jobs["gait_sym10_limits_1ms"].argv
     euler = eval_jobs("sym10_limits", tmp_path / "p.onnx", tmp_path, (0.0025,), 1, 2.0, (0.0025, "euler"))
     assert "--integrator" not in euler[0].argv
+
+
+def test_a_steering_run_drives_its_training_step_courses_with_the_training_integrator(tmp_path):
+    jobs = {j.name: j for j in eval_jobs("wbc_omni", tmp_path / "p.onnx", tmp_path, (0.001, 0.0025), 1, 2.0,
+                                         (0.0025, "implicitfast"))}
+    for course in ("scripted", "combined", "random"):
+        assert jobs[f"course_{course}_2.5ms"].argv[-2:] == ("--integrator", "implicitfast")
+        assert "--integrator" not in jobs[f"course_{course}_1ms"].argv

@@ -48,14 +48,16 @@ def _empty_record(K: int, W: int, dt: float, physics_dt: float) -> CourseRecord:
 
 
 def run_course_mujoco(policy, num_worlds: int = 16, seed: int = 0,
-                      course: Course | tuple[Course, ...] = COURSE, physics_dt: Optional[float] = None) -> CourseRecord:
+                      course: Course | tuple[Course, ...] = COURSE, physics_dt: Optional[float] = None,
+                      integrator: Optional[str] = None) -> CourseRecord:
     """``course`` (one for all worlds, or one per world) in C MuJoCo, ``num_worlds`` instances one
     after the other (NumPy seed seed + i), at the physics step ``physics_dt`` [s] (None: the policy
-    metadata's); a heading segment uses the policy task's CommandConfig."""
+    metadata's) with ``integrator`` (None: the model's Euler); a heading segment uses the policy
+    task's CommandConfig."""
     from warp_humanoid.deploy.sim2sim import MujocoEpisode, task_config
 
     courses = world_courses(course, num_worlds)
-    ep = MujocoEpisode(policy, seed, physics_dt=physics_dt)
+    ep = MujocoEpisode(policy, seed, physics_dt=physics_dt, integrator=integrator)
     commands = task_config(ep.meta["task"]).commands
     K = int(round(course_duration(course) / ep.control_dt))
     rec = _empty_record(K, num_worlds, ep.control_dt, float(ep.m.opt.timestep))

@@ -23,9 +23,9 @@ the 25 ms control period (``envs/config.py timestep_overrides``); ``--physics-dt
 step the policy was trained at (the ONNX metadata's ``training_physics_dt``, a checkpoint's run
 ``config.json``). The default is the model's 1 ms (C MuJoCo: the metadata's ``physics_dt``). The
 JSON's top-level ``physics_dt`` is the step the rollout ran at. ``--integrator implicitfast`` (or
-``training``: the policy's training integrator) steps the gait evaluation with that integrator in
-either engine instead of the model's Euler, the default and the robot-independent judge; the
-JSON's ``integrator`` names the one it ran.
+``training``: the policy's training integrator) steps the gait evaluation or the course with that
+integrator in either engine instead of the model's Euler, the default and the robot-independent
+judge; the JSON's ``integrator`` names the one it ran.
 A steering task (a command generator) runs a course instead (``analysis/course.py``), in either
 engine: ``--course`` (or none) the scripted 30 s one, ``--course combined`` the 33 s one of combined
 commands with a heading segment, ``--course random`` ``--draws`` commands per world drawn from the
@@ -72,6 +72,7 @@ def _course(ap, args) -> int:
     from warp_humanoid.cli.results_table import print_course
     from warp_humanoid.envs.commands import (COMBINED_COURSE, COURSE, RANDOM_SEGMENT_S, course_duration,
                                              course_overrides, random_courses)
+    from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
     from warp_humanoid.envs.registry import make_task_config
 
     name, draws = args.course or "scripted", args.draws or DEFAULT_DRAWS
@@ -82,17 +83,19 @@ def _course(ap, args) -> int:
     if args.engine == "mujoco":
         with Progress("[evaluate]", f"C MuJoCo {name} course of {course_duration(course):g} s x {args.num_envs} "
                       "instances"):
-            rec = run_course_mujoco(args.policy, args.num_envs, course=course, physics_dt=args.physics_dt)
+            rec = run_course_mujoco(args.policy, args.num_envs, course=course, physics_dt=args.physics_dt,
+                                    integrator=args.integrator)
     else:
         from warp_humanoid.deploy.policy_io import policy_env
 
         with Progress("[evaluate]", "building the environment"):
             env, act, _ = policy_env(args.task, args.policy, args.num_envs, course_duration(course), args.device,
-                                     overrides={**course_overrides(course), **physics_overrides(args.physics_dt)})
+                                     overrides={**course_overrides(course), **physics_overrides(args.physics_dt),
+                                                **({"integrator": args.integrator} if args.integrator else {})})
         with Progress("[evaluate]", f"Warp {name} course of {course_duration(course):g} s x {args.num_envs} worlds"):
             rec = run_course_warp(env, act, course)
     metrics = course_report(rec, args.task, args.engine, course, name)
-    metrics["policy"] = str(args.policy)
+    metrics["policy"], metrics["integrator"] = str(args.policy), args.integrator or DEFAULT_INTEGRATOR
     if name == "random":
         metrics["random"] = {"draws": draws, "seed": args.seed, "segment_s": RANDOM_SEGMENT_S}
     print_course(metrics)
@@ -174,12 +177,12 @@ def validate(args) -> None:
     args.physics_dt = check_physics_dt(args.physics_dt, policy, args.task)
     args.integrator = check_integrator_option(args.integrator, policy)
     if args.integrator is not None:
-        for flag, given in (("--course", runs_the_course(args)), ("--perturb", args.perturb is not None),
+        for flag, given in (("--perturb", args.perturb is not None),
                             ("--robustness", args.robustness), ("--terrain", args.terrain is not None),
                             ("--report", args.report is not None)):
             if given:
-                raise UserError(f"--integrator switches the gait evaluation's integrator; {flag} runs on the "
-                                "model's Euler, drop one of them")
+                raise UserError(f"--integrator switches the integrator of a gait evaluation or a course; {flag} "
+                                "runs on the model's Euler, drop one of them")
     clash = [f for f, v in (("--physics-dt", args.physics_dt), ("--schedule", args.schedule), ("--out", args.out),
                             ("--plots", args.plots), ("--course", args.course), ("--terrain", args.terrain),
                             ("--robustness", args.robustness or None),
@@ -215,7 +218,7 @@ def main(argv=None) -> int:
     ap.add_argument("--physics-dt", metavar="DT", help="physics step [s] in either engine, dividing the 25 ms "
                     "control period (e.g. 0.0005, 0.001, 0.0025), or 'training': the policy's training step "
                     "(default: the model's, 1 ms)")
-    ap.add_argument("--integrator", metavar="NAME", help="gait evaluation: step either engine with 'euler' (the "
+    ap.add_argument("--integrator", metavar="NAME", help="gait evaluation or course: step either engine with 'euler' (the "
                     "model's, the default) or 'implicitfast', or 'training': the policy's training integrator")
     add_output_argument(ap, "--out", "file", help="write the metrics as JSON (the terminal gets a summary or table)")
     add_output_argument(ap, "--plots", "dir", metavar="DIR", help="write the figures (PNG)")

@@ -441,17 +441,18 @@ class MujocoEpisode:
     step (interactive play, the scripted course). ``policy``: ONNX path or a callable with a
     ``metadata`` attribute; ``limits``: termination limits (None: the metadata task's);
     ``physics_dt``: the physics step [s] (None: the metadata's, :func:`policy_model`); ``terrain``:
-    the ground (:func:`task_ground`; the instance spawns where world 0 of one would)."""
+    the ground (:func:`task_ground`; the instance spawns where world 0 of one would); ``integrator``:
+    None = the model's Euler (:func:`policy_model`)."""
 
     def __init__(self, policy, seed: int = 0, noise_hip: float = 0.02, noise_yaw: float = 0.02,
                  limits: Optional[TerminationLimits] = None, physics_dt: Optional[float] = None,
-                 terrain=TASK_TERRAIN):
+                 terrain=TASK_TERRAIN, integrator: Optional[str] = None):
         self.policy = OnnxRuntimePolicy(policy) if isinstance(policy, (str, Path)) else policy
         self.meta = check_metadata(self.policy.metadata)
         self.limits = task_config(self.meta["task"]).termination if limits is None else limits
         self.ground = task_ground(self.meta["task"], terrain)
         self.origin = self.ground.spawn(0, 1)
-        self.m = policy_model(self.meta, physics_dt, self.ground.cfg)
+        self.m = policy_model(self.meta, physics_dt, self.ground.cfg, integrator)
         self.decimation = check_model_matches(self.m, self.meta)
         self.index = ModelIndex.from_model(self.m, self.meta)
         self.feet = FootSensors(self.m)

@@ -89,9 +89,9 @@ def resolve_dts(dts: tuple[str, ...], train_dt: float) -> tuple[float, ...]:
 def eval_jobs(task: str, policy: Path, out_dir: Path, physics_dts: tuple[float, ...], num_envs: int,
               duration: float, training: Optional[tuple[float, str]] = None) -> list[EvalJob]:
     """The jobs of ``task``'s evaluation of ``policy`` (ONNX), each writing ``out_dir/<name>.json``.
-    ``training``: the run's (physics step [s], integrator); a gait job at that step runs with that
-    integrator (``evaluate --integrator``) when it is not the model's Euler, so "at the training
-    step" means as trained."""
+    ``training``: the run's (physics step [s], integrator); a gait or course job at that step runs
+    with that integrator (``evaluate --integrator``) when it is not the model's Euler, so "at the
+    training step" means as trained."""
     from warp_humanoid.analysis.robustness import PERTURBATIONS
     from warp_humanoid.analysis.targets import task_targets
     from warp_humanoid.envs.registry import make_task_config, schedule_tasks
@@ -107,15 +107,15 @@ def eval_jobs(task: str, policy: Path, out_dir: Path, physics_dts: tuple[float, 
         jobs.append(EvalJob(name, kind, dt, (*base, "--physics-dt", f"{dt:g}", "--out", str(out), *extra), **kw))
 
     for dt in physics_dts:
+        as_trained = (training is not None and abs(dt - training[0]) < 1e-12 and training[1] != DEFAULT_INTEGRATOR)
+        integrator = ("--integrator", training[1]) if as_trained else ()
         if targets.gait is not None and (targets.gait.schedules or not steering):
             for sched in targets.gait.schedules or schedule_tasks(task) or (task,):
                 extra = () if sched == task else ("--schedule", sched)
-                if training is not None and abs(dt - training[0]) < 1e-12 and training[1] != DEFAULT_INTEGRATOR:
-                    extra += ("--integrator", training[1])
-                job(f"gait_{sched}_{dt_label(dt)}", "gait", dt, extra, schedule=sched)
+                job(f"gait_{sched}_{dt_label(dt)}", "gait", dt, extra + integrator, schedule=sched)
         if targets.course is not None:
             for course in COURSES:
-                job(f"course_{course}_{dt_label(dt)}", "course", dt, ("--course", course), course=course)
+                job(f"course_{course}_{dt_label(dt)}", "course", dt, ("--course", course, *integrator), course=course)
     if targets.robustness is not None:
         dt = physics_dts[0]
         for sched in targets.robustness.schedules or (task,):
