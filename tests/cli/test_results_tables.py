@@ -70,7 +70,7 @@ def test_evaluate_course_prints_the_table_with_measurements(script, capsys, tmp_
 
     dt = 0.025
 
-    def fake_course(policy, num_worlds=16, seed=0, course=COURSE, physics_dt=None):
+    def fake_course(policy, num_worlds=16, seed=0, course=COURSE, physics_dt=None, integrator=None):
         cmd = np.concatenate([np.tile([s.vx, s.vy, s.yaw_rate], (int(round(s.duration / dt)), 1)) for s in course])
         k = len(cmd)
         t = np.arange(1, k + 1) * dt

@@ -84,6 +84,7 @@ def test_step_modules_tuple_matches_what_a_step_launches(legs_env, wbc_env):
     # the robust and terrain tasks' own kernels, which other tests of this process launch (a fresh
     # process stepping sym6 launches exactly STEP_MODULES)
     launched -= {"warp_humanoid.envs.randomizer", "warp_humanoid.envs.mass_derived", "warp_humanoid.envs.terrain_kernels"}
+    launched -= {"warp_humanoid.envs.rewards.helper_kernels"}   # the gait metrics' kernels, which evaluations launch
     listed = set(sim_module.STEP_MODULES)
     # an extra name can also come from another test of this process launching a module on the CPU
     assert launched == listed, f"launched but not listed: {sorted(launched - listed)}; " \
