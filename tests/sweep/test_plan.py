@@ -81,3 +81,61 @@ def test_resume_adds_baselines_once(tmp_path):
     assert desc["baselines"] == [["sym6", policy]]
     (tmp_path / "sweep.json").write_text(json.dumps(desc))
     assert validate(parse_args(["--resume", str(tmp_path), "--baseline", policy]))["baselines"] == [["sym6", policy]]
+
+
+def test_a_finetune_stage_keeps_each_parents_task_seed_and_overrides_and_adds_the_grid():
+    from warp_humanoid.sweep.plan import finetune_runs
+
+    parents = expand(SweepPlan(("sym10_limits",), (0, 1), 1000, parse_grid(["env.integrator=euler",
+                                                                            "reward.w_power=-1,-2"])))
+    ckpts = {p.name: f"/s/runs/{p.name}/model_9.pt" for p in parents}
+    runs = finetune_runs(parents, ckpts, parse_grid(["timestep=0.001", "env.integrator=implicitfast"]), 500)
+    assert len(runs) == len(parents) == 4
+    for parent, run in zip(parents, runs):
+        assert (run.task, run.seed, run.timesteps, run.init_from) == (parent.task, parent.seed, 500, ckpts[parent.name])
+        assert run.name == f"{parent.name}_ft_timestep0.001_integratorimplicitfast"
+        o = dict(run.overrides)   # the parent's reward stays, the stage's integrator replaces the parent's
+        assert o == {"reward.w_power": dict(parent.overrides)["reward.w_power"], "timestep": "0.001",
+                     "env.integrator": "implicitfast"}
+        argv = run.train_argv("D")
+        assert argv[argv.index("--init-from") + 1] == ckpts[parent.name] and "integrator=implicitfast" in argv
+    assert len(finetune_runs(parents[:1], ckpts, (), 500)) == 1   # no grid: one plain continuation per parent
+
+
+def _parent_sweep(root: Path, with_checkpoint: bool) -> RunSpec:
+    import shutil
+
+    parent = RunSpec("sym6_s3_w_power-2", "sym6", 3, 1000, (("reward.w_power", "-2"),))
+    root.mkdir()
+    (root / "sweep.json").write_text(json.dumps({"plan": {"tasks": ["sym6"]}, "runs": [parent.to_dict()],
+                                                 "baselines": [], "eval_dts": ["0.001"]}))
+    run = root / "runs" / parent.name
+    run.mkdir(parents=True)
+    if with_checkpoint:
+        shutil.copy(Path(__file__).resolve().parents[2] / "policies/sym6/checkpoint.pt", run / "model_7.pt")
+    return parent
+
+
+def test_from_sweep_plans_one_warm_started_run_per_parent(tmp_path):
+    from warp_humanoid.cli.sweep import parse_args, validate
+
+    parent = _parent_sweep(tmp_path / "parent", with_checkpoint=True)
+    desc = validate(parse_args(["--from-sweep", str(tmp_path / "parent"), "--grid", "timestep=0.0025",
+                                "--timesteps", "2000", "--device", "cpu", "--out", str(tmp_path / "stage")]))
+    (run,) = [RunSpec.from_dict(d) for d in desc["runs"]]
+    assert run.name == "sym6_s3_w_power-2_ft_timestep0.0025" and (run.task, run.seed) == ("sym6", 3)
+    assert run.init_from == str(tmp_path / "parent" / "runs" / parent.name / "model_7.pt")
+    assert dict(run.overrides) == {"reward.w_power": "-2", "timestep": "0.0025"}
+    assert desc["plan"]["from_sweep"] == str((tmp_path / "parent").resolve()) and desc["plan"]["seeds"] == [3]
+
+
+def test_from_sweep_refusals(script_error, tmp_path):
+    _parent_sweep(tmp_path / "parent", with_checkpoint=False)
+    out = tmp_path / "stage"
+    err = script_error("sweep", "--from-sweep", tmp_path / "parent", "--out", out)
+    assert "no checkpoint yet for sym6_s3_w_power-2" in err and err.count("\n") == 1, err
+    err = script_error("sweep", "--from-sweep", tmp_path / "parent", "--task", "sym6", "--seeds", "0", "--out", out)
+    assert "drop --task, --seeds" in err, err
+    err = script_error("sweep", "--from-sweep", tmp_path / "nowhere", "--out", out)
+    assert "holds no sweep.json" in err, err
+    assert not out.exists()

@@ -6,6 +6,7 @@ promote the best.
     python scripts/sweep.py --task sym10_limits --seeds 0-1 --grid reward.w_torque_limit=-0.3,-1 timestep=0.001 \\
         --out sweeps/limits
     python scripts/sweep.py --resume DIR --promote           # a sweep's --out: finish what the deadline stopped, promote
+    python scripts/sweep.py --from-sweep DIR --grid timestep=0.001 --timesteps 5000000 --out DIR_1ms   # a stage
     python scripts/sweep.py --task wbc_omni --baseline policies/wbc_omni/checkpoint.pt --timesteps 0 --out sweeps/b
 
 Each run is an ordinary ``train`` run directory ``OUT/runs/<task>_s<seed>[_<field><value>...]``
@@ -15,6 +16,9 @@ Each run is an ordinary ``train`` run directory ``OUT/runs/<task>_s<seed>[_<fiel
 task's own evaluation in C MuJoCo at every step of ``--eval-dts`` (1 ms and the training step),
 ``--eval-workers`` processes at a time (``sweep/evaluation.py``), and ``OUT/leaderboard.json`` /
 ``leaderboard.md`` are rewritten (``sweep/leaderboard.py``: targets met, then score).
+``--from-sweep DIR`` is a stage after sweep DIR: every run of it, warm-started from its newest
+checkpoint, trains on with the grid's changes (a 1 ms fine-tune, another integrator or reward), one
+run per parent run and grid point (``plan.finetune_runs``).
 ``--baseline CKPT`` adds an existing checkpoint (or ONNX) as a row to beat; ``--promote`` also
 evaluates the committed ``policies/<task>/policy.onnx`` and copies the best run of each task there
 unless it misses a target the committed policy meets (``sweep/promote.py``). ``--resume OUT``
@@ -57,7 +61,7 @@ STAGES = ("all", "train", "eval")
 def parse_args(argv=None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", nargs="+", help="task(s) to train (see train.py --list-tasks)")
-    ap.add_argument("--seeds", default="0", help="seeds, e.g. 0-3 or 0,2,5 (default 0)")
+    ap.add_argument("--seeds", help="seeds, e.g. 0-3 or 0,2,5 (default 0)")
     ap.add_argument("--timesteps", type=int, default=None,
                     help=f"environment steps of each run (default {DEFAULT_TIMESTEPS:,}; 0: train nothing, "
                          "only evaluate --baseline rows)")
@@ -65,6 +69,10 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="variants: reward.<field>, env.<field>, ppo.<field> (train's --reward / --env / --ppo) "
                          "or timestep, each with comma-separated values; every combination is a run")
     ap.add_argument("--init-from", metavar="CKPT", help="warm start every run from this checkpoint (train --init-from)")
+    ap.add_argument("--from-sweep", metavar="DIR",
+                    help="a stage after sweep DIR: each of its runs x each --grid point gets a run of the same task "
+                         "and seed warm-started from that run's newest checkpoint, with its overrides and the "
+                         "grid's (e.g. --grid timestep=0.001: the 1 ms fine-tune of a 2.5 ms sweep)")
     ap.add_argument("--num-envs", type=int, help="training worlds per run (default: the preset's)")
     ap.add_argument("--preset", help="training recipe (train --preset; default: fast on CUDA, paper on CPU)")
     ap.add_argument("--device", help="training device (default: CUDA if available); evaluation runs on the CPU")
@@ -161,11 +169,29 @@ def check_eval_dts(dts: tuple[str, ...], tasks) -> None:
                 check_physics_step(float(d), task, "--eval-dts")
 
 
+def parent_runs(root: Path) -> tuple[list[tuple["RunSpec", Path]], list[str]]:
+    """The runs of the sweep in ``root`` with their newest checkpoints, and their tasks in order
+    (``--from-sweep``); UserError if it is no sweep or a run has no checkpoint yet."""
+    from warp_humanoid.cli.validate import newest_checkpoint
+    from warp_humanoid.sweep.plan import RunSpec
+
+    path = root / SWEEP_FILE
+    if not path.is_file():
+        raise UserError(f"--from-sweep {str(root)!r} holds no {SWEEP_FILE}; give a sweep directory")
+    runs = [RunSpec.from_dict(d) for d in json.loads(path.read_text())["runs"]]
+    found = [(r, newest_checkpoint(root / "runs" / r.name)) for r in runs]
+    missing = [r.name for r, c in found if c is None]
+    if not runs or missing:
+        raise UserError(f"--from-sweep {str(root)!r}: " + (f"no checkpoint yet for {', '.join(missing)} (finish them "
+                        "with --resume)" if missing else "the sweep has no training runs"))
+    return found, list(dict.fromkeys(r.task for r in runs))
+
+
 def validate(args) -> dict:
     """Every input, before anything starts; returns the sweep description written to sweep.json."""
     from warp_humanoid.cli.validate import check_at_least, check_device, check_output_dir, check_positive, check_task
     from warp_humanoid.sweep.evaluation import TRAINING_STEP
-    from warp_humanoid.sweep.plan import SweepPlan, check_run, expand, parse_grid, parse_seeds
+    from warp_humanoid.sweep.plan import SweepPlan, check_run, expand, finetune_runs, parse_grid, parse_seeds
 
     check_at_least(args.concurrent, "--concurrent")
     check_at_least(args.eval_envs, "--eval-envs")
@@ -184,7 +210,8 @@ def validate(args) -> dict:
                 raise UserError(f"--eval-dts {d!r} is neither a physics step in seconds nor {TRAINING_STEP!r}") from None
     if args.resume:
         given = [f for f, v in (("--task", args.task), ("--grid", args.grid), ("--out", args.out),
-                                ("--init-from", args.init_from), ("--timesteps", args.timesteps)) if v]
+                                ("--init-from", args.init_from), ("--timesteps", args.timesteps),
+                                ("--seeds", args.seeds), ("--from-sweep", args.from_sweep)) if v]
         if given:
             raise UserError(f"--resume takes its plan from {SWEEP_FILE}; drop {', '.join(given)}")
         path = Path(args.resume) / SWEEP_FILE
@@ -198,8 +225,15 @@ def validate(args) -> dict:
         desc["baselines"] += [[t, str(p)] for t, p in parse_baselines(args.baseline, tuple(desc["plan"]["tasks"]))
                               if (t, str(p)) not in known]
         return desc
+    parents = None
+    if args.from_sweep:
+        given = [f for f, v in (("--task", args.task), ("--seeds", args.seeds), ("--init-from", args.init_from)) if v]
+        if given:
+            raise UserError(f"--from-sweep takes each run's task, seed and checkpoint from its parent run; drop "
+                            f"{', '.join(given)}")
+        parents, args.task = parent_runs(Path(args.from_sweep))
     if not args.task:
-        raise UserError("--task is required (or --resume DIR)")
+        raise UserError("--task is required (or --resume DIR, or --from-sweep DIR)")
     if not args.out:
         raise UserError("--out DIR is required: the sweep's runs and leaderboard go there")
     for t in args.task:
@@ -213,7 +247,7 @@ def validate(args) -> dict:
     check_at_least(timesteps, "--timesteps", 0)
     check_output_dir(args.out, "--out", False, writes=(SWEEP_FILE,))
     try:
-        seeds = parse_seeds(args.seeds)
+        seeds = parse_seeds(args.seeds or "0") if parents is None else tuple(sorted({r.seed for r, _ in parents}))
         grid = parse_grid(args.grid)
     except ValueError as e:
         raise UserError(str(e)) from None
@@ -222,7 +256,11 @@ def validate(args) -> dict:
         from warp_humanoid.cli.validate import resolve_checkpoint
         args.init_from = str(resolve_checkpoint(args.init_from, "--init-from"))
     plan = SweepPlan(tuple(args.task), seeds, timesteps, grid, args.init_from, args.num_envs, args.device, args.preset)
-    runs = expand(plan) if timesteps > 0 else ()
+    if parents is None:
+        runs = expand(plan) if timesteps > 0 else ()
+    else:
+        runs = finetune_runs(tuple(r for r, _ in parents), {r.name: str(c) for r, c in parents}, grid, timesteps,
+                             args.num_envs, args.device, args.preset) if timesteps > 0 else ()
     if not runs and not baselines:
         raise UserError("--timesteps 0 trains nothing: give --baseline checkpoints to evaluate")
     for run in runs:
@@ -231,7 +269,8 @@ def validate(args) -> dict:
         except ValueError as e:
             raise UserError(f"run {run.name}: {e}") from None
     return {"plan": {"tasks": list(plan.tasks), "seeds": list(seeds), "timesteps": timesteps,
-                     "grid": {k: list(v) for k, v in grid}},
+                     "grid": {k: list(v) for k, v in grid},
+                     **({"from_sweep": str(Path(args.from_sweep).resolve())} if parents is not None else {})},
             "runs": [r.to_dict() for r in runs], "baselines": [[t, str(p)] for t, p in baselines],
             "eval_dts": list(dts), "card": None, "commit": None}
 

@@ -139,6 +139,30 @@ def expand(plan: SweepPlan) -> tuple[RunSpec, ...]:
     return tuple(runs)
 
 
+def finetune_runs(parents: tuple[RunSpec, ...], checkpoints: dict[str, str], grid, timesteps: int,
+                  num_envs: Optional[int] = None, device: Optional[str] = None,
+                  preset: Optional[str] = None) -> tuple[RunSpec, ...]:
+    """A stage after a sweep (``sweep --from-sweep DIR``): for every parent run and grid point a run
+    ``<parent>_ft[_<field><value>...]`` of the parent's task and seed, warm-started from the
+    parent's newest checkpoint (``checkpoints[parent.name]``, ``train --init-from``) with the
+    parent's overrides and then the grid point's (the point wins on the same key), e.g. the 1 ms
+    fine-tune of 2.5 ms runs (``--grid timestep=0.001``). ``num_envs`` / ``device`` / ``preset``:
+    None keeps the parent's."""
+    keys = [k for k, _ in grid]
+    runs = []
+    for parent in parents:
+        for point in itertools.product(*(vals for _, vals in grid)):
+            new = tuple(zip(keys, point))
+            overrides = tuple((k, v) for k, v in parent.overrides if k not in keys) + new
+            suffix = "".join(f"_{k.rpartition('.')[2]}{v}" for k, v in new)
+            name = re.sub(r"[^A-Za-z0-9._-]", "_", f"{parent.name}_ft{suffix}")
+            runs.append(RunSpec(name, parent.task, parent.seed, timesteps, overrides, checkpoints[parent.name],
+                                parent.num_envs if num_envs is None else num_envs,
+                                parent.device if device is None else device,
+                                parent.preset if preset is None else preset))
+    return tuple(runs)
+
+
 def check_run(run: RunSpec) -> None:
     """Resolve ``run``'s train command line as ``train`` does, without building anything
     (ValueError, one line, naming the flag, on a bad key or value)."""
@@ -151,4 +175,4 @@ def check_run(run: RunSpec) -> None:
 
 
 __all__ = ["GRID_GROUPS", "GRID_SCALARS", "RunSpec", "SweepPlan", "parse_seeds", "parse_grid", "run_name",
-           "expand", "check_run"]
+           "expand", "finetune_runs", "check_run"]
