@@ -133,8 +133,9 @@ MODEL_STEP = Capability(
     "recipe's 2.5 ms is dropped", recipes=_recipes_at_model_step)
 """At 2.5 ms the explicit Euler damping of the ankle servos rings (kd dt / I about 1.9,
 docs/performance.md), and policies trained only there can fall at 1 ms (a 2.5 ms-trained
-``wbc_varying_limits`` policy did; 5 M steps of fine-tuning at 1 ms fixed it). The other lever, a
-2.5 ms run fine-tuned at 1 ms, is ``train --timestep 0.0025`` then ``--init-from CKPT``."""
+``wbc_varying_limits`` policy did; 5 M steps of fine-tuning at 1 ms fixed it). The other levers: a
+2.5 ms sweep fine-tuned at 1 ms as its next stage (``sweep --from-sweep DIR --grid timestep=0.001``),
+or training at 2.5 ms with the damping integrated implicitly (``env.integrator=implicitfast``)."""
 
 
 @dataclass(frozen=True)
