@@ -190,3 +190,22 @@ def test_terrain_table_judges_each_report_by_the_terrain_targets(tmp_path):
     segs[2]["mean_vx"] -= 0.1
     path.write_text(json.dumps(report))
     assert table_terrain(_Data(tmp_path)).splitlines()[2].endswith("| **no** |")
+
+
+def test_step_robustness_counts_the_targets_of_each_step(tmp_path):
+    """One row per committed policy: the targets judged at 1 ms, at 0.5 ms and at the training step,
+    each counted from its ``@<step>`` keys; a policy trained at 1 ms has no third step."""
+    from warp_humanoid.analysis.results_page import STEP_ROBUSTNESS, _Data, table_step_robustness
+
+    def c(met):
+        return {"value": 0.0, "bound": 0.1, "sense": "<=", "met": met}
+
+    rows = [{"task": "sym6", "targets": {"segments@1ms": c(True), "pelvis@1ms": c(True), "segments@0.5ms": c(False),
+                                         "pelvis@0.5ms": c(True)}},
+            {"task": "sym10_limits", "targets": {"segments@1ms": c(True), "segments@0.5ms": c(True),
+                                                 "segments@2.5ms": c(False), "survival@2.5ms": c(False)}}]
+    (tmp_path / STEP_ROBUSTNESS).parent.mkdir(parents=True)
+    (tmp_path / STEP_ROBUSTNESS).write_text(json.dumps({"rows": rows}))
+    lines = table_step_robustness(_Data(tmp_path)).splitlines()
+    assert lines[2] == "| `sym10_limits` | 1/1 | 1/1 | 2.5ms: 0/2 | `segments@2.5ms`, `survival@2.5ms` |"
+    assert lines[3] == "| `sym6` | 2/2 | 1/2 | 1 ms (above) | `segments@0.5ms` |"

@@ -717,6 +717,39 @@ def table_sweeps(d: _Data) -> str:
                   rows)
 
 
+STEP_ROBUSTNESS = "docs/data/step_robustness.json"
+"""The leaderboard of a sweep that evaluates every committed policy as a baseline at 1 ms, 0.5 ms
+and 2.5 ms (``sweep --baseline ... --timesteps 0 --eval-dts 0.001,0.0005,0.0025``)."""
+STEP_ORDER = ("1ms", "0.5ms")
+"""The evaluation step and the finer one; the third step of a row is the coarser training step."""
+
+
+def _targets_at(targets: dict, step: str) -> tuple[int, int, list[str]]:
+    """(met, total, missed names without the step) of the targets judged at ``step`` (``@<step>``)."""
+    at = {k.rpartition("@")[0]: c for k, c in targets.items() if k.rpartition("@")[2] == step}
+    return sum(c["met"] for c in at.values()), len(at), sorted(k for k, c in at.items() if not c["met"])
+
+
+def table_step_robustness(d: _Data) -> str:
+    """Every committed policy at 1 ms, at 0.5 ms and at a coarser training step (C MuJoCo; the task's
+    own targets, ``STEP_ROBUSTNESS``): targets met per step, and which were missed."""
+    rows = []
+    for r in sorted(d.get(STEP_ROBUSTNESS, "rows"), key=lambda r: r["task"]):
+        steps = sorted({k.rpartition("@")[2] for k in r["targets"]})
+        training = [s for s in steps if s not in STEP_ORDER]
+        cells, missed = [], []
+        for step in (*STEP_ORDER, *training[:1]):
+            met, total, miss = _targets_at(r["targets"], step)
+            cells.append(f"{met}/{total}" if total else "—")
+            missed += [f"`{m}@{step}`" for m in miss]
+        if not training:
+            cells.append("1 ms (above)")
+        else:
+            cells[-1] = f"{training[0]}: {cells[-1]}"
+        rows.append([f"`{r['task']}`", *cells, ", ".join(missed) or "-"])
+    return _table(["policy", "targets met at 1 ms", "at 0.5 ms", "at the coarser step", "missed"], rows)
+
+
 TABLES: dict[str, Callable[[_Data], str]] = {
     "table4": table_table4,
     "gait_targets": table_gait_targets,
@@ -743,6 +776,7 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "course_random": table_course_random,
     "omni_schedules": table_omni_schedules,
     "sweeps": table_sweeps,
+    "step_robustness": table_step_robustness,
     "terrain": table_terrain,
 }
 
