@@ -209,3 +209,7 @@ def test_step_robustness_counts_the_targets_of_each_step(tmp_path):
     lines = table_step_robustness(_Data(tmp_path)).splitlines()
     assert lines[2] == "| `sym10_limits` | 1/1 | 1/1 | 2.5ms: 0/2 | `segments@2.5ms`, `survival@2.5ms` |"
     assert lines[3] == "| `sym6` | 2/2 | 1/2 | 1 ms (above) | `segments@0.5ms` |"
+    rows[0]["targets"].update({"segments@2.5ms": c(True), "segments@5ms": c(True)})   # a fourth step: refused
+    (tmp_path / STEP_ROBUSTNESS).write_text(json.dumps({"rows": rows}))
+    with pytest.raises(ValueError, match="sym6 is judged at 2.5ms, 5ms besides 1ms, 0.5ms"):
+        table_step_robustness(_Data(tmp_path))

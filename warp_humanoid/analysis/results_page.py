@@ -735,18 +735,17 @@ def table_step_robustness(d: _Data) -> str:
     own targets, ``STEP_ROBUSTNESS``): targets met per step, and which were missed."""
     rows = []
     for r in sorted(d.get(STEP_ROBUSTNESS, "rows"), key=lambda r: r["task"]):
-        steps = sorted({k.rpartition("@")[2] for k in r["targets"]})
-        training = [s for s in steps if s not in STEP_ORDER]
+        extra = sorted({k.rpartition("@")[2] for k in r["targets"]} - set(STEP_ORDER))
+        if len(extra) > 1:
+            raise ValueError(f"results page: {STEP_ROBUSTNESS}: {r['task']} is judged at {', '.join(extra)} "
+                             f"besides {', '.join(STEP_ORDER)}; the table has one more step")
         cells, missed = [], []
-        for step in (*STEP_ORDER, *training[:1]):
+        for step in (*STEP_ORDER, *extra):
             met, total, miss = _targets_at(r["targets"], step)
             cells.append(f"{met}/{total}" if total else "—")
             missed += [f"`{m}@{step}`" for m in miss]
-        if not training:
-            cells.append("1 ms (above)")
-        else:
-            cells[-1] = f"{training[0]}: {cells[-1]}"
-        rows.append([f"`{r['task']}`", *cells, ", ".join(missed) or "-"])
+        third = f"{extra[0]}: {cells.pop()}" if extra else "1 ms (above)"
+        rows.append([f"`{r['task']}`", *cells, third, ", ".join(missed) or "-"])
     return _table(["policy", "targets met at 1 ms", "at 0.5 ms", "at the coarser step", "missed"], rows)
 
 

@@ -331,7 +331,8 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     sim.check_overflow()
     rate = env_rate(env, steps)
     out = {
-        "task": task, "env_overrides": {k: str(v) for k, v in (env_fields or {}).items()}, "device": str(env.wp_device), "device_name": env.wp_device.name,
+        "task": task, "env_overrides": {k: str(v) for k, v in (env_fields or {}).items()},
+        "device": str(env.wp_device), "device_name": env.wp_device.name,
         "num_envs": num_envs, "steps": steps, "decimation": env.cfg.decimation, "timestep": env.sim.timestep,
         "physics_steps_per_s": phys, "env_steps_per_s": rate, "ratio": rate * env.cfg.decimation / phys,
         "nconmax": env.sim.nconmax, "naconmax": env.sim.naconmax, "njmax": env.sim.njmax,

@@ -90,8 +90,8 @@ def _course(ap, args) -> int:
 
         with Progress("[evaluate]", "building the environment"):
             env, act, _ = policy_env(args.task, args.policy, args.num_envs, course_duration(course), args.device,
-                                     overrides={**course_overrides(course), **physics_overrides(args.physics_dt),
-                                                **({"integrator": args.integrator} if args.integrator else {})})
+                                     overrides={**course_overrides(course),
+                                                **physics_overrides(args.physics_dt, args.integrator)})
         with Progress("[evaluate]", f"Warp {name} course of {course_duration(course):g} s x {args.num_envs} worlds"):
             rec = run_course_warp(env, act, course)
     metrics = course_report(rec, args.task, args.engine, course, name)
@@ -106,11 +106,12 @@ def _course(ap, args) -> int:
     return 0
 
 
-def physics_overrides(physics_dt: float | None) -> dict:
-    """The Warp env's EnvConfig overrides of ``--physics-dt`` (none when not given)."""
+def physics_overrides(physics_dt: float | None, integrator: str | None = None) -> dict:
+    """The Warp env's EnvConfig overrides of ``--physics-dt`` and ``--integrator`` (none when not given)."""
     from warp_humanoid.envs.config import timestep_overrides
 
-    return {} if physics_dt is None else timestep_overrides(physics_dt)
+    return {**({} if physics_dt is None else timestep_overrides(physics_dt)),
+            **({"integrator": integrator} if integrator else {})}
 
 
 def check_course_arguments(args) -> None:
@@ -267,8 +268,7 @@ def main(argv=None) -> int:
 
         with Progress("[evaluate]", "building the environment"):
             env, act, _ = policy_env(args.task, args.policy, args.num_envs, args.duration, args.device, args.schedule,
-                                     overrides={**physics_overrides(args.physics_dt),
-                                                **({"integrator": args.integrator} if args.integrator else {})})
+                                     overrides=physics_overrides(args.physics_dt, args.integrator))
         with rollout_progress("[evaluate]", env, args.duration):
             rollout = record_rollout(env, act, args.duration, physics_rate=True)
         reward_cfg = env.cfg.reward

@@ -120,10 +120,15 @@ def parse_grid(items: list[str]) -> tuple[tuple[str, tuple[str, ...]], ...]:
     return tuple(grid)
 
 
+def _safe_name(stem: str, overrides: tuple[tuple[str, str], ...]) -> str:
+    """``stem`` plus ``_<field><value>`` per override, in file-name-safe characters."""
+    parts = [stem] + [f"{k.rpartition('.')[2]}{v}" for k, v in overrides]
+    return re.sub(r"[^A-Za-z0-9._-]", "_", "_".join(parts))
+
+
 def run_name(task: str, seed: int, overrides: tuple[tuple[str, str], ...]) -> str:
     """``<task>_s<seed>`` plus ``_<field><value>`` per override, in file-name-safe characters."""
-    parts = [task, f"s{seed}"] + [f"{k.rpartition('.')[2]}{v}" for k, v in overrides]
-    return re.sub(r"[^A-Za-z0-9._-]", "_", "_".join(parts))
+    return _safe_name(f"{task}_s{seed}", overrides)
 
 
 def expand(plan: SweepPlan) -> tuple[RunSpec, ...]:
@@ -154,9 +159,7 @@ def finetune_runs(parents: tuple[RunSpec, ...], checkpoints: dict[str, str], gri
         for point in itertools.product(*(vals for _, vals in grid)):
             new = tuple(zip(keys, point))
             overrides = tuple((k, v) for k, v in parent.overrides if k not in keys) + new
-            suffix = "".join(f"_{k.rpartition('.')[2]}{v}" for k, v in new)
-            name = re.sub(r"[^A-Za-z0-9._-]", "_", f"{parent.name}_ft{suffix}")
-            runs.append(RunSpec(name, parent.task, parent.seed, timesteps, overrides, checkpoints[parent.name],
+            runs.append(RunSpec(_safe_name(f"{parent.name}_ft", new), parent.task, parent.seed, timesteps, overrides, checkpoints[parent.name],
                                 parent.num_envs if num_envs is None else num_envs,
                                 parent.device if device is None else device,
                                 parent.preset if preset is None else preset))
