@@ -82,6 +82,22 @@ def _robust_env(fields: dict) -> dict:
             "geometry": "heading"}
 
 
+HEIGHT_SCAN_NOISE = 0.02
+"""Half-width [m] of the uniform noise on each height-scan value (an elevation map's error)."""
+
+
+def _height_scan_env(fields: dict) -> dict:
+    import dataclasses
+
+    from warp_humanoid.envs.observation_layout import with_height_scan
+
+    out = {"observation": with_height_scan(fields.get("observation", "paper"))}
+    if fields.get("randomization") is not None:
+        r = fields["randomization"]
+        out["randomization"] = dataclasses.replace(r, obs_noise={**r.obs_noise, "height_scan": HEIGHT_SCAN_NOISE})
+    return out
+
+
 def _recipes_at_model_step(recipes: dict) -> dict:
     import dataclasses
 
@@ -124,6 +140,12 @@ ROBUST = Capability(
 tracking toward the command (zero without ``STEERING``) take their place. Trained with the paper
 geometry, the one ``wbc_varying_robust`` run (H100, 10 M steps) ended with 4.7 lateral-corridor
 terminations to 0.5 falls in its last logged iteration."""
+
+HEIGHT_SCAN = Capability(
+    "height_scan", "the ground height around and ahead of each foot in the observation (envs/height_scan.py), "
+    f"with +-{HEIGHT_SCAN_NOISE:g} m of noise where the task randomizes", env=_height_scan_env)
+"""The terrain policy that sees the ground: the sensor-only observation's ``*_scan`` counterpart
+(``observation_layout.with_height_scan``); after ``ROBUST``, whose observation it extends."""
 
 LIMITS = Capability("limits", "the torque-limit (per physics substep), stance lift-off and speed-scaled "
                     "orientation terms (LIMITS_REWARD)", reward=LIMITS_REWARD)
@@ -280,15 +302,19 @@ and down survived with the 4 km/h segment within 0.2 m/s; 6 cm steps up and down
 the rest of b) survived by >= 95 % of worlds; +-3 cm rough ground survived with pelvis roll and
 pitch < 3 deg RMS."""
 
+_WBC_TERRAIN = replace(ROBUST_SCENARIOS[0], name="wbc_terrain", terrain="training",
+                       targets=replace(ROBUST_SCENARIOS[0].targets, terrain=TERRAIN_TARGETS),
+                       description="wbc_varying_robust on the training terrain grid (slopes, stairs, rough ground) "
+                                   "with the level curriculum; blind (sensor-only observation, no height scan)")
 TERRAIN_SCENARIOS: tuple[Scenario, ...] = (
-    replace(ROBUST_SCENARIOS[0], name="wbc_terrain", terrain="training",
-            targets=replace(ROBUST_SCENARIOS[0].targets, terrain=TERRAIN_TARGETS),
-            description="wbc_varying_robust on the training terrain grid (slopes, stairs, rough ground) with the "
-                        "level curriculum; blind (sensor-only observation, no height scan)"),
+    _WBC_TERRAIN,
+    replace(_WBC_TERRAIN, name="wbc_terrain_scan", capabilities=_WBC_TERRAIN.capabilities + (HEIGHT_SCAN,),
+            description="wbc_terrain with the height scan around the feet in the observation (not blind)"),
 )
 """Terrain tasks (Sect. 6, issue 47): a robust task on ``terrain.TERRAINS["training"]``: 10 levels
 of slopes (0-10 deg), stairs (0-6 cm) and rough ground (+-0-3 cm) next to flat patches, one
-row harder / easier per reset by the curriculum."""
+row harder / easier per reset by the curriculum. ``wbc_terrain_scan``: the same with ``HEIGHT_SCAN``,
+the one to measure the blind policy against."""
 
 
 def _limits(name: str) -> Scenario:

@@ -390,3 +390,17 @@ def test_cli_observation_mode_writes_the_library_checkpoint(script, robust_ckpt,
     for part in ("actor_state_dict", "critic_state_dict"):
         for k, v in deploy_ckpt[part].items():
             torch.testing.assert_close(saved[part][k], v, rtol=0, atol=0)
+
+
+def test_blind_terrain_policy_warm_starts_the_height_scan_task(robust_ckpt):
+    """``wbc_terrain`` -> ``wbc_terrain_scan``: the 16 height-scan columns enter with zero weights, so
+    the actor computes the blind policy's actions whatever the scan reads."""
+    (bp, _), (sp, _) = _columns("wbc_terrain"), _columns("wbc_terrain_scan")
+    out = observation_transplant_checkpoint(robust_ckpt, "wbc_terrain", "wbc_terrain_scan")
+    scan = [i for i, c in enumerate(sp) if c.startswith("height_scan[")]
+    assert len(scan) == 16 and torch.all(out["actor_state_dict"]["mlp.0.weight"][:, scan] == 0)
+    src = _double(_loaded(robust_ckpt["actor_state_dict"], len(WBC), "actor"))
+    dst = _double(_loaded(out["actor_state_dict"], len(WBC), "actor"))
+    torch.manual_seed(5)
+    x = _legs_obs(robust_ckpt["actor_state_dict"]).double()
+    torch.testing.assert_close(_run(dst, _by_name(x, bp, sp).double()), _run(src, x), atol=1e-6, rtol=1e-6)

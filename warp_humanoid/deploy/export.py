@@ -19,6 +19,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from warp_humanoid.envs.height_scan import scan_offsets
 from warp_humanoid.envs.observation_layout import observation_layout
 from warp_humanoid.envs.randomization import RandomizationConfig
 from warp_humanoid.robot.mjcf import load_model
@@ -46,7 +47,9 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
     (``EnvConfig.command_ranges``: v_x, v_y [m/s] heading frame, yaw rate [rad/s] about world z,
     counter-clockwise positive); ``randomization``: what it was trained to tolerate (sensor noise
     half-widths ``obs_noise`` per observation entry, actuation ``latency_s`` range, encoder offsets,
-    model and gain ranges; ``envs/randomization.py``); None where unknown or absent."""
+    model and gain ranges; ``envs/randomization.py``); None where unknown or absent.
+    ``height_scan_offsets``: the heading-frame (dx, dy) [m] of each height-scan column from its
+    foot's sole centre (``envs/height_scan.py``), None without a height scan."""
     m = load_model(variant)
     names = motor_names(variant)
     layout = observation_layout(names, clock, observation)
@@ -66,6 +69,7 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
         "clock_period": clock_period, "clock": clock,
         "observation": observation, "obs_layout": layout.metadata(), "num_obs": layout.num_policy,
         "num_actions": len(names),
+        "height_scan_offsets": scan_offsets().tolist() if "height_scan" in layout.policy_slices() else None,
         "command_ranges": None if command_ranges is None else {k: [float(lo), float(hi)]
                                                                for k, (lo, hi) in command_ranges.items()},
         "randomization": None if randomization is None else randomization.to_dict(),

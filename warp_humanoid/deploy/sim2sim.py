@@ -20,10 +20,13 @@ names and clock flag), which the ``obs_layout`` stored in the ONNX file must mat
 * ``clock`` = cos, sin of 2 pi t / T with t = control steps since reset x T_s;
 * ``vx_cmd`` = forward velocity command [m/s] at time t;
 * the "omni" observation's ``gravity`` = R^T (0, 0, -1), ``lin_vel_heading`` = the world velocity
-  turned by -psi about z, ``command`` = (v_x, v_y, yaw rate) (:func:`heading_tilt` for psi).
+  turned by -psi about z, ``command`` = (v_x, v_y, yaw rate) (:func:`heading_tilt` for psi);
+* ``height_scan`` = each sole centre's height above the ground at heading-frame points around the
+  feet (``envs/height_scan.py``), from ``d.geom_xpos`` of the sole spheres.
 
-The policy observation uses only qpos/qvel, so it matches the Warp one to float32 precision on
-identical states (``tests/deploy/test_sim2sim.py``). Terminations are those of Sect. 3.5, with
+Every entry but the height scan uses only qpos/qvel, so the observation matches the Warp one to
+float32 precision on identical states (``tests/deploy/test_sim2sim.py``); the height scan reads the
+sole-sphere positions of the last forward pass, which both engines hold after a step. Terminations are those of Sect. 3.5, with
 the limits of the task's ``EnvConfig`` (``envs/terminations.py``).
 
 This module imports neither Warp nor torch at import time (NumPy, mujoco, onnxruntime): the
@@ -44,6 +47,7 @@ import numpy as np
 
 from warp_humanoid.deploy.export import META_KEY
 from warp_humanoid.envs.config import timestep_overrides
+from warp_humanoid.envs.height_scan import height_scan as scan_heights, scan_offsets
 from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
 from warp_humanoid.envs.observation_layout import (ENTRY, POLICY_ENTRIES, ObservationLayout, observation_layout,
                                                    observation_of_metadata)
@@ -87,6 +91,11 @@ def check_metadata(meta: dict) -> dict:
     if [list(e) for e in meta["obs_layout"]] != expected:
         raise ValueError(f"metadata obs_layout {[e[0] for e in meta['obs_layout']]} is not this package's order "
                          f"{[e[0] for e in expected]}")
+    if "height_scan" in [e[0] for e in expected]:
+        offsets = meta.get("height_scan_offsets")
+        if offsets is None or np.shape(offsets) != scan_offsets().shape or not np.allclose(offsets, scan_offsets()):
+            raise ValueError("metadata height_scan_offsets differ from this package's scan points "
+                             "(envs/height_scan.py): re-export the policy")
     return meta
 
 
@@ -232,11 +241,11 @@ ENTRY_INPUTS: dict[str, tuple[str, ...]] = {
     "y": ("y",), "dz": ("dz",), "euler": ("quat_wxyz",), "gravity": ("quat_wxyz",), "lin_vel": ("lin_vel_world",),
     "lin_vel_heading": ("quat_wxyz", "lin_vel_world", "ang_vel_body"), "ang_vel": ("ang_vel_body",),
     "motor_q": ("motor_q",), "motor_qd": ("motor_qd",), "prev_actions": ("prev_actions",), "clock": ("t",),
-    "vx_cmd": ("vx_cmd",), "command": ("command",),
+    "vx_cmd": ("vx_cmd",), "command": ("command",), "height_scan": ("height_scan",),
 }
 """The :func:`build_observation` inputs each policy entry reads: y, dz and the world linear
 velocity come from a state estimator, the quaternion and gyro from the IMU, the motor angles and
-velocities from the encoders."""
+velocities from the encoders, the height scan from a range sensor or an elevation map."""
 
 
 def policy_inputs(meta: dict) -> tuple[str, ...]:
@@ -250,18 +259,19 @@ def policy_inputs(meta: dict) -> tuple[str, ...]:
 
 def build_observation(meta: dict, *, quat_wxyz, ang_vel_body, motor_q, motor_qd, prev_actions, t: float,
                       vx_cmd: float, y: Optional[float] = None, dz: Optional[float] = None, lin_vel_world=None,
-                      command=None) -> np.ndarray:
+                      command=None, height_scan=None) -> np.ndarray:
     """The policy observation (float32, (num_obs,)) from sensor-level quantities, in the order of
     the policy's observation layout (:func:`layout_of`, which ``check_metadata`` holds the file's
     ``obs_layout`` to); only the entries of that layout are computed (:func:`policy_inputs`), so
     ``y``, ``dz`` and ``lin_vel_world`` may be None for a policy that does not observe them.
     Units and frames as in the module docstring; ``t`` = control steps since the episode (or
     controller) start x control_dt [s]; ``command``: (v_x, v_y, yaw rate) of the "omni"
-    observation (None: (vx_cmd, 0, 0))."""
+    observation (None: (vx_cmd, 0, 0)); ``height_scan``: (NUM_SCAN,) [m] of the scan observations
+    (:func:`height_scan_from_mujoco`)."""
     M = int(meta["num_actions"])
     given = {"y": y, "dz": dz, "quat_wxyz": quat_wxyz, "lin_vel_world": lin_vel_world, "ang_vel_body": ang_vel_body,
              "motor_q": motor_q, "motor_qd": motor_qd, "prev_actions": prev_actions, "t": t, "vx_cmd": vx_cmd,
-             "command": [vx_cmd, 0.0, 0.0] if command is None else command}
+             "command": [vx_cmd, 0.0, 0.0] if command is None else command, "height_scan": height_scan}
     layout = layout_of(meta)
     missing = [k for k in policy_inputs(meta) if given[k] is None]
     if missing:
@@ -274,6 +284,7 @@ def build_observation(meta: dict, *, quat_wxyz, ang_vel_body, motor_q, motor_qd,
         "lin_vel_heading": lambda: np.r_[heading_velocity(R(), lin_vel_world, ang_vel_body)[:2], lin_vel_world[2]],
         "ang_vel": lambda: ang_vel_body, "motor_q": lambda: motor_q, "motor_qd": lambda: motor_qd,
         "prev_actions": lambda: prev_actions, "vx_cmd": lambda: [vx_cmd], "command": lambda: given["command"],
+        "height_scan": lambda: height_scan,
         "clock": lambda: [math.cos(2.0 * math.pi * t / float(meta["clock_period"])),
                           math.sin(2.0 * math.pi * t / float(meta["clock_period"]))],
     }
@@ -297,6 +308,8 @@ class ModelIndex:
     motor_qadr: np.ndarray
     motor_dadr: np.ndarray
     actuator_ids: np.ndarray
+    sole_geoms: np.ndarray
+    """(2, 4) geom ids of the sole spheres, left foot then right (``names.sole_sphere_names``)."""
 
     @classmethod
     def from_model(cls, m: mujoco.MjModel, meta: dict) -> "ModelIndex":
@@ -313,9 +326,13 @@ class ModelIndex:
         acts = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in meta["motor_names"]]
         if min(acts) < 0:
             raise ValueError(f"the model lacks actuators of {meta['motor_names']}")
+        soles = np.array([[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in sole_sphere_names(s)]
+                          for s in SIDES])
+        if soles.min() < 0:
+            raise ValueError("the model lacks the sole spheres of names.sole_sphere_names")
         return cls(qadr, int(m.jnt_dofadr[pelvis]), float(m.key_qpos[key, qadr + 2]),
                    np.array([m.jnt_qposadr[jid(n)] for n in meta["motor_names"]]),
-                   np.array([m.jnt_dofadr[jid(n)] for n in meta["motor_names"]]), np.array(acts))
+                   np.array([m.jnt_dofadr[jid(n)] for n in meta["motor_names"]]), np.array(acts), soles)
 
 
 TASK_TERRAIN = "task"
@@ -340,6 +357,14 @@ def pelvis_y_dz(qpos, index: "ModelIndex", ground: Ground, origin) -> tuple[floa
             float(qpos[a + 2] - ground.height(qpos[a], qpos[a + 1]) - index.init_z))
 
 
+def height_scan_from_mujoco(d: mujoco.MjData, index: "ModelIndex", ground: Ground) -> np.ndarray:
+    """The ``height_scan`` entry (``envs/height_scan.py``) of a C MuJoCo state: the sole centres (mean
+    of each foot's sole-sphere ``geom_xpos``) above ``ground`` at the scan points of the pelvis heading."""
+    a = index.pelvis_qadr
+    psi = heading_tilt(rotation_from_quat_wxyz(d.qpos[a + 3:a + 7]))[2]
+    return scan_heights(d.geom_xpos[index.sole_geoms].mean(axis=1), psi, ground.height)
+
+
 def observation_from_mujoco(m: mujoco.MjModel, d: mujoco.MjData, prev_actions, t: float, vx_cmd: float,
                             metadata: dict, index: Optional[ModelIndex] = None, command=None,
                             ground: Optional[Ground] = None, origin=None) -> np.ndarray:
@@ -349,14 +374,16 @@ def observation_from_mujoco(m: mujoco.MjModel, d: mujoco.MjData, prev_actions, t
     since reset x control_dt [s]; ``vx_cmd``: command [m/s]; ``index``: precomputed addresses
     (computed from ``m`` if None); ``command``: (v_x, v_y, yaw rate) for the "omni" observation;
     ``ground``, ``origin``: the terrain and the spawn point (None: the flat plane, the origin).
-    Reads only ``d.qpos`` / ``d.qvel``."""
+    Reads ``d.qpos`` / ``d.qvel``, and ``d.geom_xpos`` for a height scan."""
     ix = index or ModelIndex.from_model(m, metadata)
     a, v = ix.pelvis_qadr, ix.pelvis_dadr
-    y, dz = pelvis_y_dz(d.qpos, ix, ground or Ground(None), np.zeros(3) if origin is None else origin)
+    ground = ground or Ground(None)
+    y, dz = pelvis_y_dz(d.qpos, ix, ground, np.zeros(3) if origin is None else origin)
+    scan = height_scan_from_mujoco(d, ix, ground) if "height_scan" in policy_inputs(metadata) else None
     return build_observation(metadata, y=y, dz=dz, quat_wxyz=d.qpos[a + 3:a + 7],
                              lin_vel_world=d.qvel[v:v + 3], ang_vel_body=d.qvel[v + 3:v + 6],
                              motor_q=d.qpos[ix.motor_qadr], motor_qd=d.qvel[ix.motor_dadr],
-                             prev_actions=prev_actions, t=t, vx_cmd=vx_cmd, command=command)
+                             prev_actions=prev_actions, t=t, vx_cmd=vx_cmd, command=command, height_scan=scan)
 
 
 # ----------------------------------------------------------------------------- C MuJoCo episode pieces
@@ -695,6 +722,6 @@ __all__ = ["META_KEY", "check_metadata", "layout_of", "open_onnx_session", "read
            "OnnxRuntimePolicy", "actions_to_targets", "cardan_xyz_from_quat_wxyz", "command_at", "command3_at",
            "rotation_from_quat_wxyz", "heading_tilt", "heading_velocity", "pelvis_angles_and_vx", "MujocoEpisode",
            "build_observation", "ENTRY_INPUTS", "policy_inputs",
-           "ModelIndex", "observation_from_mujoco", "reset_to_init", "termination_cause", "FootSensors", "obb_overlap",
+           "ModelIndex", "height_scan_from_mujoco", "observation_from_mujoco", "reset_to_init", "termination_cause", "FootSensors", "obb_overlap",
            "task_config", "check_policy_task", "policy_model", "check_model_matches", "rollout_mujoco",
            "TASK_TERRAIN", "task_ground", "pelvis_y_dz"]

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Literal, Mapping, Sequence
 
+from warp_humanoid.envs.height_scan import NUM_SCAN, POINTS_PER_FOOT
 from warp_humanoid.envs.randomization import PRIVILEGED
 from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES
 
@@ -119,6 +120,9 @@ ENTRIES: tuple[ObsEntry, ...] = (
     ObsEntry("vx_cmd", 1, "m/s", "world x", "Table 1: velocity command v_x^cmd", _sign(1.0), "policy"),
     ObsEntry("command", 3, "m/s, m/s, rad/s", "heading frame: v_x, v_y; yaw rate about world z",
              "omnidirectional velocity command (Sect. 6)", _sign(1.0, -1.0, -1.0), "policy"),
+    ObsEntry("height_scan", NUM_SCAN, "m", "heading frame around each sole centre; left foot's points, then the "
+             "right foot's (envs/height_scan.py)", "terrain (Sect. 6): each sole centre's height above the ground "
+             "at points around and ahead of the foot", Mirror("swap_sides", (1.0,) * POINTS_PER_FOOT), "policy"),
     ObsEntry("foot_force", 2, "1 (fraction of the weight G)", "contact normal; left, right",
              "privileged: sole contact normal forces", Mirror("swap_sides", (1.0,)), "critic"),
     ObsEntry("foot_vel", 6, "m/s", "world; left xyz, right xyz", "privileged: sole-centre velocities",
@@ -152,6 +156,9 @@ OBSERVATIONS: dict[str, tuple[str, ...]] = {
     "omni": ("gravity", "lin_vel_heading", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "command"),
     "sensor": ("gravity", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd"),
     "sensor_omni": ("gravity", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "command"),
+    "sensor_scan": ("gravity", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd", "height_scan"),
+    "sensor_omni_scan": ("gravity", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "command",
+                         "height_scan"),
 }
 """Policy entries of each named observation (``EnvConfig.observation``), placed in ``ENTRIES`` order.
 ``paper``: Table 1. ``omni``: heading-free, for steering: the tilt as projected gravity, the
@@ -159,19 +166,27 @@ velocity in the heading frame and the (v_x, v_y, yaw rate) command; no world y, 
 ``sensor``: what an IMU (projected gravity, gyro) and the motor encoders measure, the previous
 actions, the clock and the v_x command; no world y, dz, linear velocity or Euler angles (Sect. 6:
 observations a real robot can measure). ``sensor_omni``: the same measurements with the
-(v_x, v_y, yaw rate) command of ``omni`` instead of v_x alone (a steerable sensor-only policy)."""
+(v_x, v_y, yaw rate) command of ``omni`` instead of v_x alone (a steerable sensor-only policy).
+``sensor_scan``, ``sensor_omni_scan``: ``sensor`` / ``sensor_omni`` plus the height scan around the
+feet (``envs/height_scan.py``; a terrain policy that sees the ground, against the blind one)."""
 CRITIC_EXTRAS: dict[str, tuple[str, ...]] = {
     "paper": (),
     "omni": (),
     "sensor": ("true_y", "true_dz", "true_euler", "true_lin_vel", "randomization"),
     "sensor_omni": ("true_y", "true_dz", "true_euler", "true_lin_vel", "randomization"),
+    "sensor_scan": ("true_y", "true_dz", "true_euler", "true_lin_vel", "randomization"),
+    "sensor_omni_scan": ("true_y", "true_dz", "true_euler", "true_lin_vel", "randomization"),
 }
 """Optional critic-only entries of each named observation: the sensor observations' critic gets
 the true pelvis state its policy lacks and the drawn model parameters."""
 SENSOR_ONLY: dict[str, str] = {"paper": "sensor", "omni": "sensor_omni", "sensor": "sensor",
-                               "sensor_omni": "sensor_omni"}
+                               "sensor_omni": "sensor_omni", "sensor_scan": "sensor_scan",
+                               "sensor_omni_scan": "sensor_omni_scan"}
 """The sensor-only counterpart of each named observation: the same command entry (v_x alone or
 the 3-axis command), the pelvis state reduced to what an IMU and the encoders measure."""
+WITH_HEIGHT_SCAN: dict[str, str] = {"sensor": "sensor_scan", "sensor_omni": "sensor_omni_scan",
+                                    "sensor_scan": "sensor_scan", "sensor_omni_scan": "sensor_omni_scan"}
+"""The height-scan counterpart of each sensor-only observation (``tasks/scenarios.HEIGHT_SCAN``)."""
 CRITIC_COPY = "policy"
 """Name of the critic row's leading block, a copy of the policy observation."""
 
@@ -179,6 +194,15 @@ CRITIC_COPY = "policy"
 def sensor_only(observation: str) -> str:
     """The sensor-only counterpart of ``observation`` (:data:`SENSOR_ONLY`)."""
     return SENSOR_ONLY[check_observation(observation)]
+
+
+def with_height_scan(observation: str) -> str:
+    """``observation`` with the height scan (:data:`WITH_HEIGHT_SCAN`); ValueError for an
+    observation that is not sensor-only (the scan completes what a robot measures)."""
+    if check_observation(observation) not in WITH_HEIGHT_SCAN:
+        raise ValueError(f"the height scan goes with a sensor-only observation ({', '.join(WITH_HEIGHT_SCAN)}), "
+                         f"not {observation!r}")
+    return WITH_HEIGHT_SCAN[observation]
 
 
 def twin(name: str) -> str:
@@ -356,5 +380,5 @@ def _placeholder_motors(num_motors: int) -> tuple[str, ...]:
 
 
 __all__ = ["PER_MOTOR", "Mirror", "ObsEntry", "ENTRIES", "ENTRY", "POLICY_ENTRIES", "OBSERVATIONS", "CRITIC_EXTRAS",
-           "SENSOR_ONLY", "Block", "sensor_only",
+           "SENSOR_ONLY", "WITH_HEIGHT_SCAN", "Block", "sensor_only", "with_height_scan",
            "ObservationLayout", "check_observation", "observation_layout", "observation_of_metadata", "policy_layout", "critic_layout", "twin"]

@@ -63,6 +63,7 @@ class ObsParams:
     o_gravity: int
     o_lin_vel_heading: int
     o_command: int
+    o_height_scan: int    # -1 without the height scan (envs/height_scan.py)
     heading_geom: int     # 1: EnvConfig.geometry == "heading"
     cmd_source: int       # 0: the schedules (cmd_start, ...); 1: the generator's per-world command (cmd_gen)
     n_policy: int         # policy row length = the critic row's leading copy
@@ -78,8 +79,8 @@ class ObsParams:
 
 
 OFFSET_ENTRIES = ("y", "dz", "euler", "lin_vel", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd",
-                  "gravity", "lin_vel_heading", "command", "foot_force", "foot_vel", "foot_height", "passive_q",
-                  "true_y", "true_dz", "true_euler", "true_lin_vel")
+                  "gravity", "lin_vel_heading", "command", "height_scan", "foot_force", "foot_vel", "foot_height",
+                  "passive_q", "true_y", "true_dz", "true_euler", "true_lin_vel")
 """The entries whose offsets ``ObsParams`` carries (``o_<name>``): what the kernel knows how to compute."""
 WRITTEN_ELSEWHERE = ("randomization",)
 """Critic entries another kernel writes (``envs/randomizer.py``: the drawn model parameters)."""
@@ -126,6 +127,7 @@ class ObsIndex:
     cmd_wz: wp.array2d(dtype=float)         # (P, S) yaw rate [rad/s]
     cmd_choice: wp.array(dtype=wp.int32)    # (N,) schedule of each world's episode (drawn at reset)
     cmd_gen: wp.array2d(dtype=float)        # (N, 3) generator command (vx, vy, yaw rate), cmd_source 1
+    scan_offsets: wp.array(dtype=wp.vec2)   # (NUM_SCAN,) heading-frame (dx, dy) of the height scan points [m]
 
 
 @wp.func
@@ -146,6 +148,15 @@ def pelvis_rotation(qw: float, qx: float, qy: float, qz: float) -> wp.mat33:
     if n > 0.0:
         q = q / n
     return wp.quat_to_matrix(q)
+
+
+@wp.func
+def sole_centre(ix: ObsIndex, geom_xpos: wp.array2d(dtype=wp.vec3), w: int, s: int) -> wp.vec3:
+    """World position [m] of foot ``s``'s (0 left, 1 right) sole centre: the mean of its four sole-sphere centres."""
+    c = wp.vec3(0.0)
+    for j in range(4):
+        c = c + geom_xpos[w, ix.sole_geom[4 * s + j]]
+    return c * 0.25
 
 
 @wp.func
@@ -332,6 +343,14 @@ def observe_kernel(
         obs_policy[w, p.o_command] = cmd
         obs_policy[w, p.o_command + 1] = cmd_vy
         obs_policy[w, p.o_command + 2] = cmd_wz
+    if p.o_height_scan >= 0:  # envs/height_scan.py: sole-centre z minus the ground at heading-frame points
+        npf = ix.scan_offsets.shape[0] // 2
+        for k in range(ix.scan_offsets.shape[0]):
+            c = sole_centre(ix, geom_xpos, w, k // npf)
+            o = ix.scan_offsets[k]
+            gx = c[0] + ch * o[0] - sh * o[1]
+            gy = c[1] + sh * o[0] + ch * o[1]
+            obs_policy[w, p.o_height_scan + k] = c[2] - ground_height(grid, gx, gy)
 
     finite = int(1)
     for i in range(p.n_policy):
@@ -346,14 +365,11 @@ def observe_kernel(
         obs_critic[w, p.o_foot_force + s] = fn / p.weight
         foot_contact[w, s] = wp.where(fn > 0.0, 1, 0)
     for s in range(2):
-        c = wp.vec3(0.0)
         zmin = float(1.0e10)
         for j in range(4):
-            g = ix.sole_geom[4 * s + j]
-            gp = geom_xpos[w, g]
-            c = c + gp
+            gp = geom_xpos[w, ix.sole_geom[4 * s + j]]
             zmin = wp.min(zmin, gp[2] - ix.sole_radius[4 * s + j] - ground_height(grid, gp[0], gp[1]))
-        c = c * 0.25
+        c = sole_centre(ix, geom_xpos, w, s)
         b = ix.foot_body[s]
         cv = cvel[w, b]
         fv = wp.spatial_bottom(cv) + wp.cross(wp.spatial_top(cv), c - subtree_com[w, ix.foot_root[s]])
@@ -413,4 +429,4 @@ def observe_kernel(
 
 
 __all__ = ["policy_layout", "critic_layout", "CAUSES", "N_CAUSES", "ObsParams", "ObsIndex", "CommandParams",
-           "obs_params", "command_kernel", "heading_tilt", "pelvis_rotation", "observe_kernel"]
+           "obs_params", "command_kernel", "sole_centre", "heading_tilt", "pelvis_rotation", "observe_kernel"]

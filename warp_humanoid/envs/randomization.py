@@ -27,9 +27,9 @@ TERMS = ("friction", "mass_scale", "com_offset", "payload", "armature_scale", "d
          "torque_scale", "encoder_offset", "latency", "push", "obs_noise")
 """Names of the RNG streams, one per term (stream seed = f(EnvConfig.seed, index in this tuple))."""
 
-NOISE_ENTRIES = ("euler", "gravity", "ang_vel", "motor_q", "motor_qd")
-"""Observation-layout entries that a sensor measures (IMU orientation and gyro, joint encoders):
-the ones ``obs_noise`` may name. Other entries get no noise."""
+NOISE_ENTRIES = ("euler", "gravity", "ang_vel", "motor_q", "motor_qd", "height_scan")
+"""Observation-layout entries that a sensor measures (IMU orientation and gyro, joint encoders,
+the height scan's range sensor): the ones ``obs_noise`` may name. Other entries get no noise."""
 
 PRIVILEGED = ("friction", "mass_scale_mean", "payload", "com_offset_x", "com_offset_y", "com_offset_z",
               "kp_scale_mean", "kd_scale_mean", "torque_scale_mean", "latency_s")

@@ -49,6 +49,7 @@ from warp_humanoid.envs import resets as rs
 from warp_humanoid.envs import step_kernels as sk
 from warp_humanoid.envs.commands import command_seed
 from warp_humanoid.envs.config import EnvConfig, segment_command
+from warp_humanoid.envs.height_scan import scan_offsets
 from warp_humanoid.envs.sim import ControlStepGraph, Simulation, preload_step_modules
 from warp_humanoid.envs.kernel_pruning import select_kernels
 from warp_humanoid.envs.terrain_model import task_model
@@ -181,6 +182,7 @@ class HumanoidVecEnv(VecEnv):
         ix.cmd_vx, ix.cmd_vy, ix.cmd_wz = (wp.array(v, dtype=float) for v in vel)
         ix.cmd_choice = wp.zeros(self.num_envs, dtype=wp.int32)
         ix.cmd_gen = wp.zeros((self.num_envs, 3), dtype=float)
+        ix.scan_offsets = wp.array(scan_offsets().astype(np.float32), dtype=wp.vec2)
         self._ix = ix
         p = ob.obs_params(self.obs_layout, cfg.termination)
         p.pelvis_qadr = int(mjm.jnt_qposadr[pelvis])
