@@ -286,6 +286,12 @@ def test_obb_random_pairs_match_numpy_sat():
     assert np.sum(keep & (margin > 0) & (face_margin <= 0)) > 20
     bad = np.flatnonzero(keep & (got != ref))
     assert bad.size == 0, (bad[:10], margin[bad[:10]])
+    # the C MuJoCo side's twin (deploy/sim2sim.py, the leg-overlap check of its rollouts) agrees too
+    from warp_humanoid.deploy.sim2sim import obb_overlap
+
+    twin = np.array([obb_overlap(c1[i], R1[i], h1[i], c2[i], R2[i], h2[i]) for i in range(m)], dtype=np.int32)
+    bad = np.flatnonzero(keep & (twin != ref))
+    assert bad.size == 0, (bad[:10], margin[bad[:10]])
 
 
 def test_obb_identical_and_far_apart():

@@ -34,7 +34,9 @@ from typing import Any, Optional, Sequence
 import mujoco
 import numpy as np
 
+from warp_humanoid.robot.loop_closures import LoopAnchors, connect_equalities, loop_residual
 from warp_humanoid.robot.motors import envelope_ratio, envelopes_for
+from warp_humanoid.robot.servos import PDParameters, limit_ratio, substep_torque_extremes, unclamped_pd_torque
 
 DEBOUNCE_S = 0.020
 """Contact gaps shorter than this [s] are merged (20 ms, 20 substeps of 1 ms)."""
@@ -42,76 +44,6 @@ SHORT_LIFTOFF_S = 0.100
 """A touchdown after a lift-off shorter than this [s] lies inside a stance: the swing of the
 2 Hz Fig. 8 clock lasts about T/2 = 250 ms."""
 FEET = ("left", "right")
-
-
-# ----------------------------------------------------------------------------- the PD law of the actuators
-
-@dataclass(frozen=True)
-class PDParameters:
-    """Force-limited position servos of the motors (columns in motor order): force =
-    gain ctrl + b0 + b1 length + b2 velocity before the clamp (Eq. (8): gain = kp, b1 = -kp,
-    b2 = -kd), ctrl clipped to [ctrl_lo, ctrl_hi], force clamped to [force_lo, force_hi] [N m]."""
-
-    gain: np.ndarray      # (M,)
-    bias: np.ndarray      # (M, 3) b0, b1, b2
-    ctrl_lo: np.ndarray   # (M,) [rad]
-    ctrl_hi: np.ndarray   # (M,) [rad]
-    force_lo: np.ndarray  # (M,) < 0 [N m]
-    force_hi: np.ndarray  # (M,) > 0 [N m]
-
-    @classmethod
-    def from_model(cls, mjm: mujoco.MjModel, act_ids: Sequence[int]) -> "PDParameters":
-        """The servos ``act_ids`` of ``mjm``; ValueError unless each has a fixed gain, an affine
-        bias, no activation dynamics, a ctrlrange and a forcerange around 0."""
-        ids = np.asarray(act_ids, dtype=np.int64)
-        bad = [mjm.actuator(int(i)).name for i in ids
-               if mjm.actuator_gaintype[i] != mujoco.mjtGain.mjGAIN_FIXED
-               or mjm.actuator_biastype[i] != mujoco.mjtBias.mjBIAS_AFFINE
-               or mjm.actuator_dyntype[i] != mujoco.mjtDyn.mjDYN_NONE
-               or not mjm.actuator_forcelimited[i] or not mjm.actuator_ctrllimited[i]
-               or not mjm.actuator_forcerange[i, 0] < 0.0 < mjm.actuator_forcerange[i, 1]]
-        if bad:
-            raise ValueError(f"actuators {bad} are not force-limited PD position servos (fixed gain, affine bias, "
-                             "no dynamics, ctrlrange, forcerange around 0): their unclamped PD torque is undefined")
-        return cls(mjm.actuator_gainprm[ids, 0].copy(), mjm.actuator_biasprm[ids, 0:3].copy(),
-                   mjm.actuator_ctrlrange[ids, 0].copy(), mjm.actuator_ctrlrange[ids, 1].copy(),
-                   mjm.actuator_forcerange[ids, 0].copy(), mjm.actuator_forcerange[ids, 1].copy())
-
-
-def unclamped_pd_torque(pd: PDParameters, ctrl: np.ndarray, length: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-    """The actuator force before the forcerange clamp [N m], (..., M): Eq. (8)'s
-    kp (target - q) - kd qd with MuJoCo's ctrl clipping."""
-    u = np.clip(ctrl, pd.ctrl_lo, pd.ctrl_hi)
-    return pd.gain * u + pd.bias[:, 0] + pd.bias[:, 1] * length + pd.bias[:, 2] * velocity
-
-
-def limit_ratio(pd: PDParameters, torque: np.ndarray) -> np.ndarray:
-    """|torque| / the forcerange bound of its sign, (..., M); > 1 where the clamp acts."""
-    return np.where(torque >= 0.0, torque / pd.force_hi, torque / pd.force_lo)
-
-
-def substep_torque_extremes(pd: PDParameters, torque: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(peak ratio, clamped) over the substep axis -2 of unclamped torques (..., S, M): the
-    largest :func:`limit_ratio` and whether the torque left forcerange at any substep."""
-    ratio = limit_ratio(pd, torque)
-    clamped = (torque > pd.force_hi) | (torque < pd.force_lo)
-    return ratio.max(axis=-2), clamped.any(axis=-2)
-
-
-def loop_residual(mjm: mujoco.MjModel, d: mujoco.MjData, connect_ids: np.ndarray) -> float:
-    """Largest gap |p1 - p2| [m] of the ``connect`` equalities ``connect_ids`` (anchors
-    ``eq_data[0:3]`` in body1's frame, ``eq_data[3:6]`` in body2's), from ``d``'s body frames."""
-    if connect_ids.size == 0:
-        return 0.0
-    b1, b2 = mjm.eq_obj1id[connect_ids], mjm.eq_obj2id[connect_ids]
-    p1 = d.xpos[b1] + np.einsum("eij,ej->ei", d.xmat[b1].reshape(-1, 3, 3), mjm.eq_data[connect_ids, 0:3])
-    p2 = d.xpos[b2] + np.einsum("eij,ej->ei", d.xmat[b2].reshape(-1, 3, 3), mjm.eq_data[connect_ids, 3:6])
-    return float(np.linalg.norm(p1 - p2, axis=1).max())
-
-
-def connect_equalities(mjm: mujoco.MjModel) -> np.ndarray:
-    """Ids of the ``connect`` equality constraints (the loop closures)."""
-    return np.array([e for e in range(mjm.neq) if mjm.eq_type[e] == mujoco.mjtEq.mjEQ_CONNECT], dtype=np.int64)
 
 
 # ----------------------------------------------------------------------------- the recording
@@ -167,7 +99,7 @@ class MujocoSubstepRecorder:
         self.mjm, self.act_ids, self.substeps = mjm, np.asarray(act_ids, dtype=np.int64), int(substeps)
         self.pd = PDParameters.from_model(mjm, self.act_ids)
         self.envelopes = envelopes_for([mjm.actuator(int(i)).name for i in self.act_ids])
-        self.connect_ids = connect_equalities(mjm)
+        self.anchors = LoopAnchors.from_model(mjm, connect_equalities(mjm))
         self._torque = np.zeros((self.substeps, self.act_ids.size))
         self._speed = np.zeros((self.substeps, self.act_ids.size))
         self.last_envelope_ratio = np.zeros(self.act_ids.size)
@@ -181,7 +113,7 @@ class MujocoSubstepRecorder:
         self._torque[substep] = unclamped_pd_torque(self.pd, d.ctrl[a], d.actuator_length[a], d.actuator_velocity[a])
         self._speed[substep] = d.actuator_velocity[a]
         self._contact[substep] = foot_contact
-        self._residual = max(self._residual, loop_residual(self.mjm, d, self.connect_ids))
+        self._residual = max(self._residual, loop_residual(self.anchors, d))
 
     def finish(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         """(peak ratio (M,), clamped (M,), contact (S, 2), loop residual [m]) of the control step;

@@ -447,20 +447,21 @@ class FootSensors:
         return False
 
 
+_NEXT, _PREV = [1, 2, 0], [2, 0, 1]
+"""Component orders of the cross product u x v = u[next] v[prev] - u[prev] v[next] (np.cross is
+several times slower on 3-vectors)."""
+
+
 def obb_overlap(c1, R1, h1, c2, R2, h2) -> bool:
     """Separating-axis test of two oriented boxes (columns of R = box axes in world, h =
-    half-extents); touching counts as overlap. NumPy twin of ``geometry.obb_overlap``."""
-    t = np.asarray(c2) - np.asarray(c1)
-    axes = [R1[:, i] for i in range(3)] + [R2[:, j] for j in range(3)]
-    axes += [np.cross(R1[:, i], R2[:, j]) for i in range(3) for j in range(3)]
-    for k, ax in enumerate(axes):
-        if k >= 6 and ax @ ax <= 1e-6:
-            continue
-        r1 = np.sum(h1 * np.abs(R1.T @ ax))
-        r2 = np.sum(h2 * np.abs(R2.T @ ax))
-        if abs(t @ ax) > r1 + r2:
-            return False
-    return True
+    half-extents); touching counts as overlap. NumPy twin of ``geometry.obb_overlap``: the 15
+    candidate axes (each box's 3 face normals, their 9 cross products, near-parallel pairs
+    skipped) tested at once."""
+    a, b = np.asarray(R1).T, np.asarray(R2).T
+    cross = (a[:, None, _NEXT] * b[None, :, _PREV] - a[:, None, _PREV] * b[None, :, _NEXT]).reshape(9, 3)
+    axes = np.concatenate([a, b, cross[(cross * cross).sum(axis=1) > 1e-6]])
+    reach = np.abs(axes @ a.T) @ np.asarray(h1) + np.abs(axes @ b.T) @ np.asarray(h2)
+    return not bool((np.abs(axes @ (np.asarray(c2) - np.asarray(c1))) > reach).any())
 
 
 class MujocoEpisode:

@@ -44,9 +44,10 @@ import numpy as np
 import warp as wp
 from mujoco_warp._src.types import vec10
 
-from warp_humanoid.analysis.physics_rate import PDParameters, connect_equalities
 from warp_humanoid.envs.sim import Simulation
+from warp_humanoid.robot.loop_closures import connect_equalities
 from warp_humanoid.robot.motors import envelopes_for
+from warp_humanoid.robot.servos import PDParameters
 
 
 @wp.kernel
