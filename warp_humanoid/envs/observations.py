@@ -345,12 +345,14 @@ def observe_kernel(
         obs_policy[w, p.o_command + 2] = cmd_wz
     if p.o_height_scan >= 0:  # envs/height_scan.py: sole-centre z minus the ground at heading-frame points
         npf = ix.scan_offsets.shape[0] // 2
-        for k in range(ix.scan_offsets.shape[0]):
-            c = sole_centre(ix, geom_xpos, w, k // npf)
-            o = ix.scan_offsets[k]
-            gx = c[0] + ch * o[0] - sh * o[1]
-            gy = c[1] + sh * o[0] + ch * o[1]
-            obs_policy[w, p.o_height_scan + k] = c[2] - ground_height(grid, gx, gy)
+        for s in range(2):
+            c = sole_centre(ix, geom_xpos, w, s)
+            for j in range(npf):
+                k = s * npf + j
+                o = ix.scan_offsets[k]
+                gx = c[0] + ch * o[0] - sh * o[1]
+                gy = c[1] + sh * o[0] + ch * o[1]
+                obs_policy[w, p.o_height_scan + k] = c[2] - ground_height(grid, gx, gy)
 
     finite = int(1)
     for i in range(p.n_policy):
