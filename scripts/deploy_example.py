@@ -45,8 +45,8 @@ import numpy as np
 from warp_humanoid.analysis.robustness import MujocoPerturbation
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
 from warp_humanoid.deploy.sim2sim import (ModelIndex, actions_to_targets, build_observation, check_model_matches,
-                                          heading_velocity, height_scan_from_mujoco, layout_of, metadata_from_session, open_onnx_session,
-                                          policy_inputs, reset_to_init, rotation_from_quat_wxyz)
+                                          heading_velocity, height_scan_from_mujoco, layout_of, metadata_from_session,
+                                          open_onnx_session, policy_inputs, reset_to_init, rotation_from_quat_wxyz)
 from warp_humanoid.envs.randomization import NO_RANDOMIZATION, RandomizationConfig
 from warp_humanoid.envs.terrain import Ground
 from warp_humanoid.robot.kinematics import LegKinematics
@@ -72,16 +72,20 @@ class SimulatedRobot:
             imperfect.begin(self.d, self.ix.actuator_ids, 0)
         jq = lambda n: self.m.jnt_qposadr[mujoco.mj_name2id(self.m, mujoco.mjtObj.mjOBJ_JOINT, n)]
         self.passive_qadr = {s: [jq(f"{s}_{j}") for j in PASSIVE_JOINTS] for s in SIDES}
+        # what the elevation map of a height-scan policy sees: the flat floor (None: the policy reads no scan)
+        self.floor = Ground(None) if "height_scan" in policy_inputs(meta) else None
 
     def read_sensors(self) -> dict:
         """Encoders [rad, rad/s] and pelvis state: position y and height change dz [m] (state
         estimator), quaternion (w, x, y, z), world linear velocity [m/s], body angular velocity [rad/s];
         the height scan [m] of a terrain policy (an elevation map's reading; here the flat floor)."""
         q, v, a, b = self.d.qpos, self.d.qvel, self.ix.pelvis_qadr, self.ix.pelvis_dadr
-        return {"motor_q": q[self.ix.motor_qadr].copy(), "motor_qd": v[self.ix.motor_dadr].copy(),
-                "y": float(q[a + 1]), "dz": float(q[a + 2] - self.ix.init_z), "quat_wxyz": q[a + 3:a + 7].copy(),
-                "lin_vel_world": v[b:b + 3].copy(), "ang_vel_body": v[b + 3:b + 6].copy(),
-                "height_scan": height_scan_from_mujoco(self.d, self.ix, Ground(None))}
+        out = {"motor_q": q[self.ix.motor_qadr].copy(), "motor_qd": v[self.ix.motor_dadr].copy(),
+               "y": float(q[a + 1]), "dz": float(q[a + 2] - self.ix.init_z), "quat_wxyz": q[a + 3:a + 7].copy(),
+               "lin_vel_world": v[b:b + 3].copy(), "ang_vel_body": v[b + 3:b + 6].copy()}
+        if self.floor is not None:
+            out["height_scan"] = height_scan_from_mujoco(self.d, self.ix, self.floor)
+        return out
 
     def send_targets(self, targets: np.ndarray) -> None:
         self.targets = np.asarray(targets, dtype=np.float64).copy()

@@ -26,8 +26,8 @@ names and clock flag), which the ``obs_layout`` stored in the ONNX file must mat
 
 Every entry but the height scan uses only qpos/qvel, so the observation matches the Warp one to
 float32 precision on identical states (``tests/deploy/test_sim2sim.py``); the height scan reads the
-sole-sphere positions of the last forward pass, which both engines hold after a step. Terminations are those of Sect. 3.5, with
-the limits of the task's ``EnvConfig`` (``envs/terminations.py``).
+sole-sphere positions of the last forward pass, which both engines hold after a step. Terminations
+are those of Sect. 3.5, with the limits of the task's ``EnvConfig`` (``envs/terminations.py``).
 
 This module imports neither Warp nor torch at import time (NumPy, mujoco, onnxruntime): the
 deployment example builds its observations with it. Only :func:`rollout_mujoco` (through
@@ -723,6 +723,7 @@ __all__ = ["META_KEY", "check_metadata", "layout_of", "open_onnx_session", "read
            "OnnxRuntimePolicy", "actions_to_targets", "cardan_xyz_from_quat_wxyz", "command_at", "command3_at",
            "rotation_from_quat_wxyz", "heading_tilt", "heading_velocity", "pelvis_angles_and_vx", "MujocoEpisode",
            "build_observation", "ENTRY_INPUTS", "policy_inputs",
-           "ModelIndex", "height_scan_from_mujoco", "observation_from_mujoco", "reset_to_init", "termination_cause", "FootSensors", "obb_overlap",
+           "ModelIndex", "height_scan_from_mujoco", "observation_from_mujoco", "reset_to_init", "termination_cause",
+           "FootSensors", "obb_overlap",
            "task_config", "check_policy_task", "policy_model", "check_model_matches", "rollout_mujoco",
            "TASK_TERRAIN", "task_ground", "pelvis_y_dz"]

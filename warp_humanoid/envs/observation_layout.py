@@ -151,15 +151,16 @@ ENTRIES: tuple[ObsEntry, ...] = (
 
 ENTRY = {e.name: e for e in ENTRIES}
 POLICY_ENTRIES = tuple(e.name for e in ENTRIES if e.group == "policy")
-OBSERVATIONS: dict[str, tuple[str, ...]] = {
+_SCAN_OF = {"sensor": "sensor_scan", "sensor_omni": "sensor_omni_scan"}
+"""Each sensor-only observation and its height-scan counterpart: the same entries plus ``height_scan``."""
+_OWN_ENTRIES: dict[str, tuple[str, ...]] = {
     "paper": ("y", "dz", "euler", "lin_vel", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd"),
     "omni": ("gravity", "lin_vel_heading", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "command"),
     "sensor": ("gravity", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd"),
     "sensor_omni": ("gravity", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "command"),
-    "sensor_scan": ("gravity", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "vx_cmd", "height_scan"),
-    "sensor_omni_scan": ("gravity", "ang_vel", "motor_q", "motor_qd", "prev_actions", "clock", "command",
-                         "height_scan"),
 }
+OBSERVATIONS: dict[str, tuple[str, ...]] = {
+    **_OWN_ENTRIES, **{scan: _OWN_ENTRIES[base] + ("height_scan",) for base, scan in _SCAN_OF.items()}}
 """Policy entries of each named observation (``EnvConfig.observation``), placed in ``ENTRIES`` order.
 ``paper``: Table 1. ``omni``: heading-free, for steering: the tilt as projected gravity, the
 velocity in the heading frame and the (v_x, v_y, yaw rate) command; no world y, dz or yaw.
@@ -169,24 +170,21 @@ observations a real robot can measure). ``sensor_omni``: the same measurements w
 (v_x, v_y, yaw rate) command of ``omni`` instead of v_x alone (a steerable sensor-only policy).
 ``sensor_scan``, ``sensor_omni_scan``: ``sensor`` / ``sensor_omni`` plus the height scan around the
 feet (``envs/height_scan.py``; a terrain policy that sees the ground, against the blind one)."""
-CRITIC_EXTRAS: dict[str, tuple[str, ...]] = {
+_OWN_CRITIC_EXTRAS: dict[str, tuple[str, ...]] = {
     "paper": (),
     "omni": (),
     "sensor": ("true_y", "true_dz", "true_euler", "true_lin_vel", "randomization"),
     "sensor_omni": ("true_y", "true_dz", "true_euler", "true_lin_vel", "randomization"),
-    "sensor_scan": ("true_y", "true_dz", "true_euler", "true_lin_vel", "randomization"),
-    "sensor_omni_scan": ("true_y", "true_dz", "true_euler", "true_lin_vel", "randomization"),
 }
+CRITIC_EXTRAS: dict[str, tuple[str, ...]] = {
+    **_OWN_CRITIC_EXTRAS, **{scan: _OWN_CRITIC_EXTRAS[base] for base, scan in _SCAN_OF.items()}}
 """Optional critic-only entries of each named observation: the sensor observations' critic gets
-the true pelvis state its policy lacks and the drawn model parameters."""
-SENSOR_ONLY: dict[str, str] = {"paper": "sensor", "omni": "sensor_omni", "sensor": "sensor",
-                               "sensor_omni": "sensor_omni", "sensor_scan": "sensor_scan",
-                               "sensor_omni_scan": "sensor_omni_scan"}
+the true pelvis state its policy lacks and the drawn model parameters (with or without the scan)."""
+WITH_HEIGHT_SCAN: dict[str, str] = {**_SCAN_OF, **{scan: scan for scan in _SCAN_OF.values()}}
+"""The height-scan counterpart of each sensor-only observation (``tasks/scenarios.HEIGHT_SCAN``)."""
+SENSOR_ONLY: dict[str, str] = {"paper": "sensor", "omni": "sensor_omni", **{obs: obs for obs in WITH_HEIGHT_SCAN}}
 """The sensor-only counterpart of each named observation: the same command entry (v_x alone or
 the 3-axis command), the pelvis state reduced to what an IMU and the encoders measure."""
-WITH_HEIGHT_SCAN: dict[str, str] = {"sensor": "sensor_scan", "sensor_omni": "sensor_omni_scan",
-                                    "sensor_scan": "sensor_scan", "sensor_omni_scan": "sensor_omni_scan"}
-"""The height-scan counterpart of each sensor-only observation (``tasks/scenarios.HEIGHT_SCAN``)."""
 CRITIC_COPY = "policy"
 """Name of the critic row's leading block, a copy of the policy observation."""
 

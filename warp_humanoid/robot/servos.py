@@ -9,6 +9,7 @@ and the Warp substep recorder (``envs/substep_recorder.py``) compare with the li
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import mujoco
 import numpy as np

@@ -159,7 +159,8 @@ def finetune_runs(parents: tuple[RunSpec, ...], checkpoints: dict[str, str], gri
         for point in itertools.product(*(vals for _, vals in grid)):
             new = tuple(zip(keys, point))
             overrides = tuple((k, v) for k, v in parent.overrides if k not in keys) + new
-            runs.append(RunSpec(_safe_name(f"{parent.name}_ft", new), parent.task, parent.seed, timesteps, overrides, checkpoints[parent.name],
+            runs.append(RunSpec(_safe_name(f"{parent.name}_ft", new), parent.task, parent.seed, timesteps, overrides,
+                                checkpoints[parent.name],
                                 parent.num_envs if num_envs is None else num_envs,
                                 parent.device if device is None else device,
                                 parent.preset if preset is None else preset))
