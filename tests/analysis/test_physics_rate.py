@@ -236,6 +236,41 @@ def test_mujoco_rollout_reports_finite_physics_rate_metrics():
                                               steady_after=0.5)
 
 
+def test_mujoco_recorder_matches_the_pd_law_and_loop_gaps_of_each_substep():
+    """The C MuJoCo recorder copies each substep and evaluates them together in ``finish``: its
+    peaks, clamps and residual equal Eq. (8) and ``mjcf.connect_gaps`` taken substep by substep."""
+    from warp_humanoid.analysis.physics_rate import MujocoSubstepRecorder
+    from warp_humanoid.deploy.sim2sim import ModelIndex, check_metadata, policy_model, read_policy_metadata, reset_to_init
+    from warp_humanoid.robot.mjcf import connect_gaps
+    from warp_humanoid.robot.servos import unclamped_pd_torque
+
+    meta = check_metadata(read_policy_metadata(SYM6_ONNX))
+    m = policy_model(meta)
+    ix = ModelIndex.from_model(m, meta)
+    d = mujoco.MjData(m)
+    reset_to_init(m, d, np.random.default_rng(3), 0.02, 0.02)
+    rec = MujocoSubstepRecorder(m, ix.actuator_ids, S)
+    rng = np.random.default_rng(4)
+    dof = m.jnt_dofadr[m.actuator_trnid[ix.actuator_ids[0], 0]]
+    for k in range(3):                                        # three control steps of random targets
+        d.ctrl[ix.actuator_ids] = rng.uniform(-1.0, 1.0, ix.actuator_ids.size)
+        if k == 0:
+            d.qvel[dof] = 40.0                                # kd qd past the first motor's limit
+        torques, gaps = [], []
+        for s in range(S):
+            mujoco.mj_step(m, d)
+            rec.record(d, s, np.array([s % 2 == 0, s % 3 == 0]))
+            a = ix.actuator_ids
+            torques.append(unclamped_pd_torque(rec.pd, d.ctrl[a], d.actuator_length[a], d.actuator_velocity[a]))
+            gaps.append(np.linalg.norm(connect_gaps(m, d), axis=1).max())
+        peak, clamped, contact, residual = rec.finish()
+        want_peak, want_clamped = substep_torque_extremes(rec.pd, np.array(torques))
+        np.testing.assert_allclose(peak, want_peak, rtol=1e-12)
+        assert np.array_equal(clamped, want_clamped) and (k > 0 or clamped[0])
+        assert residual == pytest.approx(max(gaps), rel=1e-9) and residual > 0.0
+        assert np.array_equal(contact[:, 0], np.arange(S) % 2 == 0) and np.array_equal(contact[:, 1], np.arange(S) % 3 == 0)
+
+
 def _keys(x, prefix=""):
     """Dotted paths of a nested dict's entries."""
     if not isinstance(x, dict):

@@ -34,7 +34,7 @@ from typing import Any, Optional, Sequence
 import mujoco
 import numpy as np
 
-from warp_humanoid.robot.loop_closures import LoopAnchors, connect_equalities, loop_residual
+from warp_humanoid.robot.loop_closures import LoopAnchors, connect_equalities, loop_gaps, loop_residual
 from warp_humanoid.robot.motors import envelope_ratio, envelopes_for
 from warp_humanoid.robot.servos import PDParameters, limit_ratio, substep_torque_extremes, unclamped_pd_torque
 
@@ -100,29 +100,32 @@ class MujocoSubstepRecorder:
         self.pd = PDParameters.from_model(mjm, self.act_ids)
         self.envelopes = envelopes_for([mjm.actuator(int(i)).name for i in self.act_ids])
         self.anchors = LoopAnchors.from_model(mjm, connect_equalities(mjm))
-        self._torque = np.zeros((self.substeps, self.act_ids.size))
-        self._speed = np.zeros((self.substeps, self.act_ids.size))
-        self.last_envelope_ratio = np.zeros(self.act_ids.size)
-        self._contact = np.zeros((self.substeps, 2), dtype=bool)
-        self._residual = 0.0
+        S, M, B = self.substeps, self.act_ids.size, self.anchors.bodies.size
+        self._ctrl, self._length, self._speed = np.zeros((S, M)), np.zeros((S, M)), np.zeros((S, M))
+        self._xpos, self._xmat = np.zeros((S, B, 3)), np.zeros((S, B, 9))
+        self.last_envelope_ratio = np.zeros(M)
+        self._contact = np.zeros((S, 2), dtype=bool)
 
     def record(self, d: mujoco.MjData, substep: int, foot_contact: np.ndarray) -> None:
         """Substep ``substep`` that ``mj_step`` just computed (its actuator lengths/velocities and
-        body frames are those of the step's forward pass); ``foot_contact``: (2,) bool."""
-        a = self.act_ids
-        self._torque[substep] = unclamped_pd_torque(self.pd, d.ctrl[a], d.actuator_length[a], d.actuator_velocity[a])
-        self._speed[substep] = d.actuator_velocity[a]
+        body frames are those of the step's forward pass); ``foot_contact``: (2,) bool. Only copies:
+        :meth:`finish` evaluates the PD law and the loop gaps of all substeps at once."""
+        a, b = self.act_ids, self.anchors.bodies
+        np.take(d.ctrl, a, out=self._ctrl[substep])
+        np.take(d.actuator_length, a, out=self._length[substep])
+        np.take(d.actuator_velocity, a, out=self._speed[substep])
+        np.take(d.xpos, b, axis=0, out=self._xpos[substep])
+        np.take(d.xmat, b, axis=0, out=self._xmat[substep])
         self._contact[substep] = foot_contact
-        self._residual = max(self._residual, loop_residual(self.anchors, d))
 
     def finish(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-        """(peak ratio (M,), clamped (M,), contact (S, 2), loop residual [m]) of the control step;
-        resets the record."""
-        peak, clamped = substep_torque_extremes(self.pd, self._torque)
-        self.last_envelope_ratio = envelope_ratio(self.envelopes, self._torque, self._speed).max(axis=0)
-        out = peak, clamped, self._contact.copy(), self._residual
-        self._residual = 0.0
-        return out
+        """(peak ratio (M,), clamped (M,), contact (S, 2), loop residual [m]) of the control step
+        whose ``substeps`` substeps were recorded."""
+        torque = unclamped_pd_torque(self.pd, self._ctrl, self._length, self._speed)
+        peak, clamped = substep_torque_extremes(self.pd, torque)
+        self.last_envelope_ratio = envelope_ratio(self.envelopes, torque, self._speed).max(axis=0)
+        residual = float(loop_gaps(self.anchors, self._xpos, self._xmat).max()) if self.anchors.bodies.size else 0.0
+        return peak, clamped, self._contact.copy(), residual
 
 
 # ----------------------------------------------------------------------------- contact events

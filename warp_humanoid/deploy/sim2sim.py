@@ -426,17 +426,17 @@ class FootSensors:
                 self.geom_foot[gid(n)] = k
         self.foot_body = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{s}_foot") for s in SIDES])
         self.boxes = [[gid(n) for n in bounding_box_names(s)] for s in SIDES]
+        self._geom_foot = self.geom_foot.tolist()   # per-contact lookups on Python ints
         self._f = np.zeros(6)
 
     def normal_forces(self, m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
-        fn = np.zeros(2)
-        for i in range(d.ncon):
-            g1, g2 = d.contact.geom[i]
-            side = self.geom_foot[g1] if self.geom_foot[g1] >= 0 else self.geom_foot[g2]
+        fn, foot = [0.0, 0.0], self._geom_foot
+        for i, (g1, g2) in enumerate(d.contact.geom.tolist()):   # one read of the contact array
+            side = foot[g1] if foot[g1] >= 0 else foot[g2]
             if side >= 0:
                 mujoco.mj_contactForce(m, d, i, self._f)
                 fn[side] += self._f[0]
-        return fn
+        return np.array(fn)
 
     def overlap(self, m: mujoco.MjModel, d: mujoco.MjData) -> bool:
         for gi in self.boxes[0]:

@@ -30,15 +30,22 @@ class LoopAnchors:
                    np.concatenate([mjm.eq_data[ids, 0:3], mjm.eq_data[ids, 3:6]]))
 
 
+def loop_gaps(anchors: LoopAnchors, xpos: np.ndarray, xmat: np.ndarray) -> np.ndarray:
+    """Gap |p1 - p2| [m] of each loop closure, (..., E), from the frames of the anchor bodies
+    ``anchors.bodies``: positions ``xpos`` (..., 2E, 3) and rotation matrices ``xmat`` (..., 2E, 9)
+    (MjData's row-major ``xmat``), for one step or a stack of substeps."""
+    n = anchors.bodies.size // 2
+    p = xpos + (xmat.reshape(*xmat.shape[:-1], 3, 3) @ anchors.points[:, :, None])[..., 0]
+    gap = p[..., :n, :] - p[..., n:, :]
+    return np.sqrt((gap * gap).sum(axis=-1))
+
+
 def loop_residual(anchors: LoopAnchors, d: mujoco.MjData) -> float:
     """Largest gap |p1 - p2| [m] of the loop closures ``anchors`` from ``d``'s body frames."""
-    n = anchors.bodies.size // 2
-    if n == 0:
+    if anchors.bodies.size == 0:
         return 0.0
     b = anchors.bodies
-    p = d.xpos[b] + (d.xmat[b].reshape(-1, 3, 3) @ anchors.points[:, :, None])[:, :, 0]
-    gap = p[:n] - p[n:]
-    return math.sqrt(float((gap * gap).sum(axis=1).max()))
+    return float(loop_gaps(anchors, d.xpos[b], d.xmat[b]).max())
 
 
 def connect_equalities(mjm: mujoco.MjModel) -> np.ndarray:
@@ -46,4 +53,4 @@ def connect_equalities(mjm: mujoco.MjModel) -> np.ndarray:
     return np.array([e for e in range(mjm.neq) if mjm.eq_type[e] == mujoco.mjtEq.mjEQ_CONNECT], dtype=np.int64)
 
 
-__all__ = ["LoopAnchors", "loop_residual", "connect_equalities"]
+__all__ = ["LoopAnchors", "loop_gaps", "loop_residual", "connect_equalities"]
