@@ -111,11 +111,11 @@ class MujocoSubstepRecorder:
         body frames are those of the step's forward pass); ``foot_contact``: (2,) bool. Only copies:
         :meth:`finish` evaluates the PD law and the loop gaps of all substeps at once."""
         a, b = self.act_ids, self.anchors.bodies
-        np.take(d.ctrl, a, out=self._ctrl[substep])
-        np.take(d.actuator_length, a, out=self._length[substep])
-        np.take(d.actuator_velocity, a, out=self._speed[substep])
-        np.take(d.xpos, b, axis=0, out=self._xpos[substep])
-        np.take(d.xmat, b, axis=0, out=self._xmat[substep])
+        d.ctrl.take(a, out=self._ctrl[substep])
+        d.actuator_length.take(a, out=self._length[substep])
+        d.actuator_velocity.take(a, out=self._speed[substep])
+        d.xpos.take(b, axis=0, out=self._xpos[substep])
+        d.xmat.take(b, axis=0, out=self._xmat[substep])
         self._contact[substep] = foot_contact
 
     def finish(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
