@@ -240,7 +240,8 @@ def test_mujoco_recorder_matches_the_pd_law_and_loop_gaps_of_each_substep():
     """The C MuJoCo recorder copies each substep and evaluates them together in ``finish``: its
     peaks, clamps and residual equal Eq. (8) and ``mjcf.connect_gaps`` taken substep by substep."""
     from warp_humanoid.analysis.physics_rate import MujocoSubstepRecorder
-    from warp_humanoid.deploy.sim2sim import ModelIndex, check_metadata, policy_model, read_policy_metadata, reset_to_init
+    from warp_humanoid.deploy.sim2sim import (ModelIndex, check_metadata, policy_model, read_policy_metadata,
+                                              reset_to_init)
     from warp_humanoid.robot.mjcf import connect_gaps
     from warp_humanoid.robot.servos import unclamped_pd_torque
 
@@ -249,18 +250,18 @@ def test_mujoco_recorder_matches_the_pd_law_and_loop_gaps_of_each_substep():
     ix = ModelIndex.from_model(m, meta)
     d = mujoco.MjData(m)
     reset_to_init(m, d, np.random.default_rng(3), 0.02, 0.02)
-    rec = MujocoSubstepRecorder(m, ix.actuator_ids, S)
+    a = ix.actuator_ids
+    rec = MujocoSubstepRecorder(m, a, S)
     rng = np.random.default_rng(4)
-    dof = m.jnt_dofadr[m.actuator_trnid[ix.actuator_ids[0], 0]]
+    dof = m.jnt_dofadr[m.actuator_trnid[a[0], 0]]
     for k in range(3):                                        # three control steps of random targets
-        d.ctrl[ix.actuator_ids] = rng.uniform(-1.0, 1.0, ix.actuator_ids.size)
+        d.ctrl[a] = rng.uniform(-1.0, 1.0, a.size)
         if k == 0:
             d.qvel[dof] = 40.0                                # kd qd past the first motor's limit
         torques, gaps = [], []
         for s in range(S):
             mujoco.mj_step(m, d)
             rec.record(d, s, np.array([s % 2 == 0, s % 3 == 0]))
-            a = ix.actuator_ids
             torques.append(unclamped_pd_torque(rec.pd, d.ctrl[a], d.actuator_length[a], d.actuator_velocity[a]))
             gaps.append(np.linalg.norm(connect_gaps(m, d), axis=1).max())
         peak, clamped, contact, residual = rec.finish()
@@ -268,7 +269,8 @@ def test_mujoco_recorder_matches_the_pd_law_and_loop_gaps_of_each_substep():
         np.testing.assert_allclose(peak, want_peak, rtol=1e-12)
         assert np.array_equal(clamped, want_clamped) and (k > 0 or clamped[0])
         assert residual == pytest.approx(max(gaps), rel=1e-9) and residual > 0.0
-        assert np.array_equal(contact[:, 0], np.arange(S) % 2 == 0) and np.array_equal(contact[:, 1], np.arange(S) % 3 == 0)
+        assert np.array_equal(contact[:, 0], np.arange(S) % 2 == 0)
+        assert np.array_equal(contact[:, 1], np.arange(S) % 3 == 0)
 
 
 def _keys(x, prefix=""):

@@ -34,7 +34,7 @@ from typing import Any, Optional, Sequence
 import mujoco
 import numpy as np
 
-from warp_humanoid.robot.loop_closures import LoopAnchors, connect_equalities, loop_gaps, loop_residual
+from warp_humanoid.robot.loop_closures import LoopAnchors, connect_equalities, loop_gaps
 from warp_humanoid.robot.motors import envelope_ratio, envelopes_for
 from warp_humanoid.robot.servos import PDParameters, limit_ratio, substep_torque_extremes, unclamped_pd_torque
 
@@ -259,6 +259,6 @@ def physics_rate_metrics(rec: PhysicsRateRecord, live: np.ndarray, steady: np.nd
 
 
 __all__ = ["DEBOUNCE_S", "SHORT_LIFTOFF_S", "PDParameters", "unclamped_pd_torque", "limit_ratio",
-           "substep_torque_extremes", "loop_residual", "connect_equalities", "PhysicsRateRecord",
+           "substep_torque_extremes", "loop_gaps", "connect_equalities", "PhysicsRateRecord",
            "MujocoSubstepRecorder", "true_runs", "merge_short_gaps", "FootEvents", "foot_events", "contact_metrics",
            "torque_limit_metrics", "envelope_hits", "physics_rate_metrics"]

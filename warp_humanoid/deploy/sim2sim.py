@@ -420,17 +420,16 @@ class FootSensors:
 
     def __init__(self, m: mujoco.MjModel):
         gid = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)
-        self.geom_foot = np.full(m.ngeom, -1, dtype=np.int64)
+        self.geom_foot = [-1] * m.ngeom                    # foot (0 left, 1 right) of each geom, -1: none
         for k, s in enumerate(SIDES):
             for n in sole_sphere_names(s):
                 self.geom_foot[gid(n)] = k
         self.foot_body = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{s}_foot") for s in SIDES])
         self.boxes = [[gid(n) for n in bounding_box_names(s)] for s in SIDES]
-        self._geom_foot = self.geom_foot.tolist()   # per-contact lookups on Python ints
         self._f = np.zeros(6)
 
     def normal_forces(self, m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
-        fn, foot = [0.0, 0.0], self._geom_foot
+        fn, foot = [0.0, 0.0], self.geom_foot
         for i, (g1, g2) in enumerate(d.contact.geom.tolist()):   # one read of the contact array
             side = foot[g1] if foot[g1] >= 0 else foot[g2]
             if side >= 0:
@@ -681,12 +680,14 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
                 perturb.push(d, k, v0, float(meta["clock_period"]))
             prev, targets = actions_to_targets(pol(obs[None])[0], meta)
             d.ctrl[ix.actuator_ids] = targets
+            fn = None
             for s in range(dec):
                 if perturb is not None:
                     d.ctrl[ix.actuator_ids] = perturb.ctrl(targets, s)
                 mujoco.mj_step(m, d)
                 if sub is not None:
-                    sub.record(d, s, feet.normal_forces(m, d) > 0.0)
+                    fn = feet.normal_forces(m, d)
+                    sub.record(d, s, fn > 0.0)
             if sub is not None:
                 (rec["peak_ratio"][k, w], rec["clamped"][k, w], rec["sub_contact"][k, w],
                  rec["loop_residual"][k, w]) = sub.finish()
@@ -695,7 +696,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
                 qpos_frames.append(d.qpos.copy())
             t = (k + 1) * dt
             euler, vx = pelvis_angles_and_vx(d.qpos[a0 + 3:a0 + 7], d.qvel[v0:v0 + 6], limits.yaw_free)
-            fn = feet.normal_forces(m, d)
+            fn = feet.normal_forces(m, d) if fn is None else fn   # the last substep's, recorded already
             rec["vx"][k, w], rec["vx_cmd"][k, w], rec["euler"][k, w] = vx, command_at(schedule, t), euler
             rec["motor_q"][k, w], rec["tau"][k, w] = d.qpos[ix.motor_qadr], d.actuator_force[ix.actuator_ids]
             rec["fn"][k, w], rec["contact"][k, w] = fn, fn > 0.0

@@ -1,13 +1,12 @@
 """The loop closures of the legs as a compiled MjModel declares them: its ``connect`` equalities.
 
 Each four-bar linkage of a knee or an ankle is closed by a ``connect`` equality that pins an anchor
-of one body to an anchor of another (Sect. 2); :func:`loop_residual` measures how far apart the
+of one body to an anchor of another (Sect. 2); :func:`loop_gaps` measures how far apart the
 anchors drifted [m], the check that the simulated linkages stay closed. NumPy only.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import mujoco
@@ -40,17 +39,9 @@ def loop_gaps(anchors: LoopAnchors, xpos: np.ndarray, xmat: np.ndarray) -> np.nd
     return np.sqrt((gap * gap).sum(axis=-1))
 
 
-def loop_residual(anchors: LoopAnchors, d: mujoco.MjData) -> float:
-    """Largest gap |p1 - p2| [m] of the loop closures ``anchors`` from ``d``'s body frames."""
-    if anchors.bodies.size == 0:
-        return 0.0
-    b = anchors.bodies
-    return float(loop_gaps(anchors, d.xpos[b], d.xmat[b]).max())
-
-
 def connect_equalities(mjm: mujoco.MjModel) -> np.ndarray:
     """Ids of the ``connect`` equality constraints (the loop closures)."""
     return np.array([e for e in range(mjm.neq) if mjm.eq_type[e] == mujoco.mjtEq.mjEQ_CONNECT], dtype=np.int64)
 
 
-__all__ = ["LoopAnchors", "loop_gaps", "loop_residual", "connect_equalities"]
+__all__ = ["LoopAnchors", "loop_gaps", "connect_equalities"]
