@@ -114,13 +114,16 @@ STEERING_REWARD = {"w_vy_tracking": 0.25, "w_yaw_rate_tracking": 0.25}
 """Weights of the v_y and yaw-rate tracking terms in the steering tasks: those of Table 2's v_x
 tracking (0.25), so each commanded axis counts alike."""
 
-LIMITS_REWARD = {"w_torque_limit": -1.0, "w_stance_liftoff": -0.1, "w_orientation_speed": -0.05}
+LIMITS_REWARD = {"w_torque_limit": -1.0, "w_orientation_speed": -0.05}
 """Weights of the motor-limit terms (beyond the paper) in the ``*_limits`` tasks; chosen, not tuned
 (the fine-tune measured with them is in docs/results.md, "Motor limits and contacts at the physics rate").
 torque_limit: one motor 20 % past its limit at any physics substep of a control step costs 0.09 per
 step, twice the power term at 2 kW;
-stance_liftoff: 0.1 per foot and step without contact in full stance;
-orientation_speed: the orientation weight grows from -0.07 to -0.21 at 10 km/h."""
+orientation_speed: the orientation weight grows from -0.07 to -0.21 at 10 km/h.
+The ``stance_liftoff`` term (a foot without contact in full stance) is left at 0: it suppresses the
+aerial phase that 10 km/h needs. Fine-tuning a 30 M-step ``sym10_limits`` policy with it at -0.1, two
+seeds kept an aerial phase in 0.4-1.1 % of control steps at 1 ms (bound: >= 2 %); without it, 3.8-4.2 %,
+with no touchdown inside stance either way (one H200, ``docs/data/sweeps/sym10_limits.json``)."""
 
 STEERING = Capability(
     "steering", "the (v_x, v_y, yaw rate) command generator (envs/commands.py, default ranges, with standing), "
@@ -147,8 +150,33 @@ HEIGHT_SCAN = Capability(
 """The terrain policy that sees the ground: the sensor-only observation's ``*_scan`` counterpart
 (``observation_layout.with_height_scan``); after ``ROBUST``, whose observation it extends."""
 
-LIMITS = Capability("limits", "the torque-limit (per physics substep), stance lift-off and speed-scaled "
-                    "orientation terms (LIMITS_REWARD)", reward=LIMITS_REWARD)
+LIMITS = Capability("limits", "the torque-limit (per physics substep) and speed-scaled orientation terms "
+                    "(LIMITS_REWARD)", reward=LIMITS_REWARD)
+
+
+def _implicit_above_model_step(recipes: dict) -> dict:
+    import dataclasses
+
+    from warp_humanoid.robot.spec import default_spec
+
+    model_step = default_spec().timestep
+
+    def implicit(env):
+        fields = {**env.fields, "integrator": "implicitfast"}
+        return env if env.timestep is None or env.timestep <= model_step else dataclasses.replace(env, fields=fields)
+
+    return {name: dataclasses.replace(r, env=implicit(r.env)) for name, r in recipes.items()}
+
+
+IMPLICIT_DAMPING = Capability(
+    "implicit_damping", "every training recipe coarser than the model's 1 ms step (the fast recipe's 2.5 ms) "
+    "integrates the damping implicitly (env.integrator=implicitfast)", recipes=_implicit_above_model_step)
+"""The fix for policies that hold only at the step they trained at: with explicit Euler at 2.5 ms
+the ankle servos ring (kd dt / I about 1.9, ``envs/integrator.py``), a 30 M-step ``sym10_limits``
+policy learnt that ringing and fell within 1.9 s at 1 ms in every world; the same task trained at
+2.5 ms with ``implicitfast`` survived at 0.5 ms, 1 ms and 2.5 ms in all six runs measured (two
+sweeps, one H100 and one H200, ``docs/data/sweeps/sym10_limits*.json``). The evaluation at the
+training step uses the training integrator (``sweep/evaluation.py``)."""
 
 MODEL_STEP = Capability(
     "model_step", "every training recipe at the model's 1 ms physics step (the evaluation step): the fast "
@@ -319,11 +347,13 @@ the one to measure the blind policy against."""
 
 def _limits(name: str) -> Scenario:
     return compose(name, f"{name}_limits", "beyond the paper (issue: motor limits)",
-                   f"{name} with the torque-limit, stance lift-off and speed-scaled orientation terms", LIMITS)
+                   f"{name} with the torque-limit and speed-scaled orientation terms, implicit damping at 2.5 ms",
+                   LIMITS, IMPLICIT_DAMPING)
 
 
 LIMITS_SCENARIOS: tuple[Scenario, ...] = (_limits("sym10"), _limits("wbc10"), _limits("wbc_varying"))
-"""Tasks with the motor-limit levers: their nominal task plus ``LIMITS_REWARD``."""
+"""Tasks with the motor-limit levers: their nominal task plus ``LIMITS_REWARD``, trained with
+``IMPLICIT_DAMPING`` so that a 2.5 ms policy holds at 1 ms."""
 
 DEPLOY_TARGETS = TaskTargets(GaitTargets(segment_tol=0.15, pelvis_rms_deg=2.5, limit_step_fraction=0.01,
                                          schedules=("wbc_varying_a", "wbc_varying_b", "wbc_varying_c",

@@ -165,3 +165,25 @@ def test_c_mujoco_evaluation_stays_on_euler_unless_told():
     assert integrator_name(policy_model(meta, DT)) == "euler"
     m = policy_model(meta, DT, integrator="implicitfast")
     assert integrator_name(m) == "implicitfast" and m.opt.timestep == DT
+
+
+def test_limits_tasks_train_implicitly_only_above_the_model_step():
+    """``IMPLICIT_DAMPING``: the ``*_limits`` tasks' fast recipe (2.5 ms) trains with implicitfast,
+    their 1 ms recipes and the nominal tasks keep the model's Euler, and the resolved run config of
+    ``train`` says so."""
+    from warp_humanoid.cli.run_config import resolve_run_config
+    from warp_humanoid.cli.train import parse_args
+    from warp_humanoid.envs.registry import task_recipe
+
+    for task in ("sym10_limits", "wbc10_limits", "wbc_varying_limits"):
+        fast, paper = task_recipe(task, "fast"), task_recipe(task, "paper")
+        assert fast.env.timestep == DT and fast.env.fields["integrator"] == "implicitfast"
+        assert paper.env.timestep is None and "integrator" not in paper.env.fields
+    assert "integrator" not in task_recipe("sym10", "fast").env.fields
+    assert "integrator" not in task_recipe("wbc_deploy", "fast").env.fields      # trains at the model's 1 ms
+    for preset, want in (("fast", "implicitfast"), ("paper", "euler")):
+        run = resolve_run_config(parse_args(["--task", "sym10_limits", "--preset", preset, "--device", "cpu"]), "cpu")
+        assert run.env_cfg.integrator == want, preset
+    argv = ["--task", "sym10_limits", "--preset", "fast", "--device", "cpu", "--env", "integrator=euler"]
+    run = resolve_run_config(parse_args(argv), "cpu")
+    assert run.env_cfg.integrator == "euler"                                     # the command line still wins
