@@ -1,9 +1,11 @@
 """A two-run sweep with a tiny budget, end to end on the CPU: train, export, C MuJoCo evaluation at
-two physics steps, leaderboard, promotion into a temporary folder, and a resume that redoes nothing."""
+two physics steps, leaderboard, promotion into a temporary folder, and a resume that redoes nothing,
+also after the sweep directory moved."""
 
 from __future__ import annotations
 
 import json
+import shutil
 import time
 
 
@@ -39,6 +41,11 @@ def test_two_run_sweep_end_to_end(script, tmp_path, capsys):
     assert "evaluated" not in capsys.readouterr().out and time.monotonic() - t0 < 60
     assert json.loads((out / "leaderboard.json").read_text())["rows"] == board
     _stages_on_a_finished_sweep(script, out, capsys)
+    moved = tmp_path / "moved"   # a sweep trained on a GPU host and evaluated here
+    shutil.move(out, moved)
+    assert script("sweep").main(["--resume", str(moved), "--stage", "eval", "--eval-workers", "2"]) == 0
+    assert "evaluated" not in capsys.readouterr().out
+    assert (moved / "runs" / "sym6_s0" / "eval" / "gait_sym6_1ms.json").is_file()
 
 
 def _stages_on_a_finished_sweep(script, out, capsys):

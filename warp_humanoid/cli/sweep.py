@@ -341,7 +341,10 @@ class Sweep:
         task = self.task_of(name)
         out = d / "export"
         stamp = out / "source.txt"
-        if not (stamp.exists() and stamp.read_text().strip() == str(ckpt) and (out / "policy.onnx").exists()):
+        # a run's own checkpoint is named relative to its directory, so a sweep moved whole (trained
+        # on a GPU host, evaluated elsewhere) keeps its exports and evaluations
+        source = str(ckpt.relative_to(d)) if ckpt.is_relative_to(d) else str(ckpt)
+        if not (stamp.exists() and stamp.read_text().strip() == source and (out / "policy.onnx").exists()):
             shutil.rmtree(out, ignore_errors=True)
             argv = export_argv(task, ckpt, out, self.eval_device)
             if meta is not None and (d / "config.json").exists():  # a baseline's run config, copied beside its row
@@ -353,7 +356,7 @@ class Sweep:
             if code != 0 or not (out / "policy.onnx").exists():
                 self.log(f"[sweep] export of {name} FAILED (exit {code}, see {d / 'export.log'})")
                 return None, ckpt
-            stamp.write_text(f"{ckpt}\n")
+            stamp.write_text(f"{source}\n")
             for old in (d / "eval").glob("*.json"):  # evaluations of an older checkpoint
                 old.unlink()
         return out / "policy.onnx", ckpt
