@@ -70,6 +70,25 @@ def test_resume_refusals(script_error, tmp_path):
     assert "drop --task" in err
 
 
+def test_resume_refuses_to_train_a_gpu_sweep_on_the_cpu(script_error, tmp_path, monkeypatch):
+    """A sweep brought back from a GPU host with runs its deadline stopped: ``--resume`` on a host
+    without CUDA refuses in one line (they would train on the CPU); ``--stage eval`` passes."""
+    from warp_humanoid.cli import sweep
+    from warp_humanoid.sweep.training import RunState
+
+    monkeypatch.setattr(sweep, "export_device", lambda device: "cpu")
+    runs = [{"name": "sym6_s0", "task": "sym6", "seed": 0, "timesteps": 1000, "overrides": {}, "device": None}]
+    desc = {"plan": {"tasks": ["sym6"]}, "runs": runs, "baselines": [], "eval_dts": ["0.001"], "card": "NVIDIA H200"}
+    (tmp_path / "sweep.json").write_text(json.dumps(desc))
+    RunState("stopped", 100).save(tmp_path / "runs" / "sym6_s0")
+    err = script_error("sweep", "--resume", tmp_path, "--promote")
+    assert "1 run(s) trained on NVIDIA H200 did not finish" in err and "--stage eval" in err, err
+    assert err.count("\n") == 1
+    assert sweep.validate(sweep.parse_args(["--resume", str(tmp_path), "--stage", "eval"]))["runs"] == runs
+    RunState("trained", 100).save(tmp_path / "runs" / "sym6_s0")   # nothing left to train: no refusal
+    assert sweep.validate(sweep.parse_args(["--resume", str(tmp_path)]))["card"] == "NVIDIA H200"
+
+
 def test_resume_adds_baselines_once(tmp_path):
     """``--resume DIR --baseline P`` adds P as a row to beat (checked as at a start), once."""
     from warp_humanoid.cli.sweep import parse_args, validate

@@ -6,6 +6,7 @@ promote the best.
     python scripts/sweep.py --task sym10_limits --seeds 0-1 --grid reward.w_torque_limit=-0.3,-1 timestep=0.001 \\
         --out sweeps/limits
     python scripts/sweep.py --resume DIR --promote           # a sweep's --out: finish what the deadline stopped, promote
+    python scripts/sweep.py --resume DIR --stage eval --promote   # a GPU host's sweep, brought back: evaluate here
     python scripts/sweep.py --from-sweep DIR --grid timestep=0.001 --timesteps 5000000 --out DIR_1ms   # a stage
     python scripts/sweep.py --task wbc_omni --baseline policies/wbc_omni/checkpoint.pt --timesteps 0 --out sweeps/b
 
@@ -187,6 +188,23 @@ def parent_runs(root: Path) -> tuple[list[tuple["RunSpec", Path]], list[str]]:
     return found, list(dict.fromkeys(r.task for r in runs))
 
 
+def refuse_cpu_training_of_a_gpu_sweep(root: Path, desc: dict) -> None:
+    """UserError when resuming ``root`` would continue, on a host without CUDA, runs that a GPU
+    trained (no device named): the CPU takes hours for what the card did in minutes, and a sweep
+    brought back from a GPU host to be evaluated wants ``--stage eval``."""
+    from warp_humanoid.sweep.training import RunState
+
+    card = desc.get("card") or ""
+    if not card or card.startswith("CPU"):
+        return
+    unfinished = [r["name"] for r in desc["runs"] if r.get("device") is None
+                  and RunState.load(root / "runs" / r["name"]).status in ("pending", "stopped")]
+    if unfinished and export_device(None) == "cpu":
+        raise UserError(f"--resume {str(root)!r}: {len(unfinished)} run(s) trained on {card} did not finish and this "
+                        "host has no CUDA device, so they would train on the CPU; add --stage eval to evaluate "
+                        "what they reached, or resume on a GPU host")
+
+
 def validate(args) -> dict:
     """Every input, before anything starts; returns the sweep description written to sweep.json."""
     from warp_humanoid.cli.validate import check_at_least, check_device, check_output_dir, check_positive, check_task
@@ -221,6 +239,8 @@ def validate(args) -> dict:
         if args.eval_dts:
             check_eval_dts(dts, desc["plan"]["tasks"])
             desc["eval_dts"] = list(dts)
+        if args.stage != "eval":
+            refuse_cpu_training_of_a_gpu_sweep(Path(args.resume), desc)
         known = {tuple(b) for b in desc["baselines"]}  # --baseline adds rows to the resumed sweep
         desc["baselines"] += [[t, str(p)] for t, p in parse_baselines(args.baseline, tuple(desc["plan"]["tasks"]))
                               if (t, str(p)) not in known]
