@@ -362,9 +362,11 @@ class Sweep:
         out = d / "export"
         stamp = out / "source.txt"
         # a run's own checkpoint is named relative to its directory, so a sweep moved whole (trained
-        # on a GPU host, evaluated elsewhere) keeps its exports and evaluations
+        # on a GPU host, evaluated elsewhere) keeps its exports and evaluations; an older stamp holds
+        # the absolute path
         source = str(ckpt.relative_to(d)) if ckpt.is_relative_to(d) else str(ckpt)
-        if not (stamp.exists() and stamp.read_text().strip() == source and (out / "policy.onnx").exists()):
+        stamped = stamp.read_text().strip() if stamp.exists() else None
+        if not (stamped in (source, str(ckpt)) and (out / "policy.onnx").exists()):
             shutil.rmtree(out, ignore_errors=True)
             argv = export_argv(task, ckpt, out, self.eval_device)
             if meta is not None and (d / "config.json").exists():  # a baseline's run config, copied beside its row
