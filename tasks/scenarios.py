@@ -123,7 +123,7 @@ orientation_speed: the orientation weight grows from -0.07 to -0.21 at 10 km/h.
 The ``stance_liftoff`` term (a foot without contact in full stance) is left at 0: it suppresses the
 aerial phase that 10 km/h needs. Fine-tuning a 30 M-step ``sym10_limits`` policy with it at -0.1, two
 seeds kept an aerial phase in 0.4-1.1 % of control steps at 1 ms (bound: >= 2 %); without it, 3.8-4.2 %,
-with no touchdown inside stance either way (one H200, ``docs/data/sweeps/sym10_limits.json``)."""
+with no touchdown inside stance either way (one H200, ``docs/data/sweeps/sym10_limits_liftoff.json``)."""
 
 STEERING = Capability(
     "steering", "the (v_x, v_y, yaw rate) command generator (envs/commands.py, default ranges, with standing), "

@@ -9,7 +9,7 @@ from warp_humanoid.analysis.targets import Check, GaitTargets, TerrainTest, gait
 from warp_humanoid.envs.terrain import TEST_TERRAINS
 from warp_humanoid.sweep.evaluation import eval_jobs, resolve_dts
 from warp_humanoid.sweep.leaderboard import Row, gathered_checks, rank, to_markdown, write_leaderboard
-from warp_humanoid.sweep.promote import decide
+from warp_humanoid.sweep.promote import decide, recipe_lines
 
 
 def _row(run, met: int, missed: int, ratio=0.5, task="sym6", source="sweep") -> Row:
@@ -167,3 +167,19 @@ def test_a_steering_run_drives_its_training_step_courses_with_the_training_integ
     for course in ("scripted", "combined", "random"):
         assert jobs[f"course_{course}_2.5ms"].argv[-2:] == ("--integrator", "implicitfast")
         assert "--integrator" not in jobs[f"course_{course}_1ms"].argv
+
+
+def test_a_promoted_recipe_names_no_path_of_the_machine_that_trained_it(tmp_path):
+    run = tmp_path / "gpu_host" / "runs" / "sym6_s0"
+    run.mkdir(parents=True)
+    argv = ["--task", "sym6", "--seed", "0", "--log-dir", str(run), "--init-from", "/scratch/ck/start_30M.pt"]
+    starts = [{"argv": argv, "exit": 130, "wall_s": 400.2},
+              {"argv": argv[:6] + ["--resume", str(run / "model_600.pt")], "exit": 0, "wall_s": 99.0}]
+    (run / "sweep_run.json").write_text(json.dumps({"status": "trained", "starts": starts}))
+    first, second = recipe_lines(run)
+    assert first == ("python scripts/train.py --task sym6 --seed 0 --log-dir <run dir> --init-from start_30M.pt"
+                     "   # exit 130, 400 s")
+    assert second.startswith("python scripts/train.py --task sym6 --seed 0 --log-dir <run dir> --resume "
+                             "<run dir>/model_600.pt   #")
+    assert str(tmp_path) not in first + second and "/scratch" not in first
+

@@ -84,13 +84,29 @@ def decide(rows: list[Row]) -> list[Decision]:
     return out
 
 
+def portable_argv(argv: list[str]) -> list[str]:
+    """``train`` arguments without the paths of the machine that ran them: the run directory
+    (``--log-dir``) becomes ``<run dir>``, a checkpoint in it ``<run dir>/<file>``, and any other
+    checkpoint (``--init-from``, ``--resume``) its file name."""
+    out, log_dir = list(argv), None
+    for i, a in enumerate(out[:-1]):
+        if a == "--log-dir":
+            log_dir, out[i + 1] = out[i + 1], "<run dir>"
+    for i, a in enumerate(out[:-1]):
+        if a in ("--init-from", "--resume"):
+            path = Path(out[i + 1])
+            out[i + 1] = f"<run dir>/{path.name}" if log_dir and path.parent == Path(log_dir) else path.name
+    return out
+
+
 def recipe_lines(run_dir: Path) -> list[str]:
     """The commands that trained the run: one ``python scripts/train.py ...`` per start
-    (``sweep_run.json``), or the source of a baseline checkpoint."""
+    (``sweep_run.json``, with :func:`portable_argv`), or the source of a baseline checkpoint."""
     state = run_dir / "sweep_run.json"
     if state.exists():
         starts = json.loads(state.read_text()).get("starts", [])
-        lines = [f"python scripts/train.py {' '.join(s['argv'])}   # exit {s['exit']}, {s['wall_s']:.0f} s" for s in starts]
+        lines = [f"python scripts/train.py {' '.join(portable_argv(s['argv']))}   # exit {s['exit']}, "
+                 f"{s['wall_s']:.0f} s" for s in starts]
         if lines:
             return lines
     src = run_dir / "source.json"
@@ -154,4 +170,4 @@ def promote(decision: Decision, run_dir: Path, checkpoint: Path, policy_dir: Pat
     return dest
 
 
-__all__ = ["committed_name", "write_robustness", "Decision", "decide", "recipe_lines", "promote"]
+__all__ = ["committed_name", "write_robustness", "Decision", "decide", "portable_argv", "recipe_lines", "promote"]
