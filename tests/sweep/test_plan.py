@@ -85,6 +85,8 @@ def test_resume_refuses_to_train_a_gpu_sweep_on_the_cpu(script_error, tmp_path, 
     assert "1 run(s) trained on NVIDIA H200 did not finish" in err and "--stage eval" in err, err
     assert err.count("\n") == 1
     assert sweep.validate(sweep.parse_args(["--resume", str(tmp_path), "--stage", "eval"]))["runs"] == runs
+    RunState("failed", 100).save(tmp_path / "runs" / "sym6_s0")    # a failed run is started again too
+    assert "did not finish" in script_error("sweep", "--resume", tmp_path)
     RunState("trained", 100).save(tmp_path / "runs" / "sym6_s0")   # nothing left to train: no refusal
     assert sweep.validate(sweep.parse_args(["--resume", str(tmp_path)]))["card"] == "NVIDIA H200"
 

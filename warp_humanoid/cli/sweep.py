@@ -197,8 +197,8 @@ def refuse_cpu_training_of_a_gpu_sweep(root: Path, desc: dict) -> None:
     card = desc.get("card") or ""
     if not card or card.startswith("CPU"):
         return
-    unfinished = [r["name"] for r in desc["runs"] if r.get("device") is None
-                  and RunState.load(root / "runs" / r["name"]).status in ("pending", "stopped")]
+    unfinished = [r["name"] for r in desc["runs"]
+                  if r.get("device") is None and RunState.load(root / "runs" / r["name"]).to_train]
     if unfinished and export_device(None) == "cpu":
         raise UserError(f"--resume {str(root)!r}: {len(unfinished)} run(s) trained on {card} did not finish and this "
                         "host has no CUDA device, so they would train on the CPU; add --stage eval to evaluate "

@@ -59,6 +59,11 @@ class RunState:
     def wall_s(self) -> float:
         return sum(s.get("wall_s", 0.0) for s in self.starts)
 
+    @property
+    def to_train(self) -> bool:
+        """Whether :func:`train_runs` (re)starts the run: every status but ``trained``."""
+        return self.status != "trained"
+
     @classmethod
     def load(cls, run_dir: Path) -> "RunState":
         p = run_dir / STATE_FILE
@@ -164,7 +169,7 @@ def train_runs(runs: list[RunSpec], run_dirs: dict[str, Path], concurrent: int, 
     the final state of every run. ``on_finished(run)`` is called as each training process ends;
     ``module`` is the training program (``python -m module ARGS``, ``train``'s command line)."""
     states = {r.name: RunState.load(run_dirs[r.name]) for r in runs}
-    queue = [r for r in runs if states[r.name].status != "trained"]
+    queue = [r for r in runs if states[r.name].to_train]
     active: list[_Active] = []
     last_progress = time.monotonic()
     try:
