@@ -182,4 +182,3 @@ def test_a_promoted_recipe_names_no_path_of_the_machine_that_trained_it(tmp_path
     assert second.startswith("python scripts/train.py --task sym6 --seed 0 --log-dir <run dir> --resume "
                              "<run dir>/model_600.pt   #")
     assert str(tmp_path) not in first + second and "/scratch" not in first
-
