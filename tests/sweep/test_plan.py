@@ -123,6 +123,34 @@ def test_a_finetune_stage_keeps_each_parents_task_seed_and_overrides_and_adds_th
     assert len(finetune_runs(parents[:1], ckpts, (), 500)) == 1   # no grid: one plain continuation per parent
 
 
+def test_init_from_gives_each_task_its_own_checkpoint(script_error, tmp_path):
+    """``--init-from TASK=CKPT ...``: each task's runs warm-start from its checkpoint, a task named
+    in none from scratch; one bare CKPT starts every task; bad combinations are refused in one line."""
+    from warp_humanoid.cli.sweep import parse_args, validate
+
+    root = Path(__file__).resolve().parents[2] / "policies"
+    sym6, wbc6 = str(root / "sym6" / "checkpoint.pt"), str(root / "wbc6" / "checkpoint.pt")
+
+    def runs(*argv):
+        desc = validate(parse_args(["--task", "sym6", "wbc6", "--seeds", "0-1", "--device", "cpu", "--timesteps",
+                                    "1000", "--out", str(tmp_path / "s"), *argv]))
+        return {(d["task"], d["seed"]): d["init_from"] for d in desc["runs"]}
+
+    assert runs("--init-from", f"sym6={sym6}", f"wbc6={wbc6}") == {
+        ("sym6", 0): sym6, ("sym6", 1): sym6, ("wbc6", 0): wbc6, ("wbc6", 1): wbc6}
+    assert runs("--init-from", f"wbc6={wbc6}") == {("sym6", 0): None, ("sym6", 1): None,
+                                                   ("wbc6", 0): wbc6, ("wbc6", 1): wbc6}
+    assert set(runs("--init-from", sym6).values()) == {sym6}
+    out = tmp_path / "refused"
+    for argv, message in ((["--init-from", sym6, wbc6], "name its task"),
+                          (["--init-from", f"sym6={sym6}", f"sym6={wbc6}"], "names a task twice"),
+                          (["--init-from", f"wbc10={wbc6}"], "'wbc10' is not a --task of this sweep"),
+                          (["--init-from", f"wbc6={tmp_path / 'missing.pt'}"], "--init-from")):
+        err = script_error("sweep", "--task", "sym6", "wbc6", "--device", "cpu", "--out", out, *argv)
+        assert message in err and err.count("\n") == 1, err
+        assert not out.exists()
+
+
 def _parent_sweep(root: Path, with_checkpoint: bool) -> RunSpec:
     import shutil
 

@@ -9,6 +9,8 @@ promote the best.
     python scripts/sweep.py --resume DIR --stage eval --promote   # a GPU host's sweep, brought back: evaluate here
     python scripts/sweep.py --from-sweep DIR --grid timestep=0.001 --timesteps 5000000 --out DIR_1ms   # a stage
     python scripts/sweep.py --task wbc_omni --baseline policies/wbc_omni/checkpoint.pt --timesteps 0 --out sweeps/b
+    python scripts/sweep.py --task wbc10_limits sym10_limits --seeds 0-3 --deadline-s 420 --out sweeps/fine \
+        --init-from wbc10_limits=policies/wbc10_limits/checkpoint.pt sym10_limits=policies/sym10_limits/checkpoint.pt
 
 Each run is an ordinary ``train`` run directory ``OUT/runs/<task>_s<seed>[_<field><value>...]``
 (``warp_humanoid/sweep/plan.py``); ``--concurrent`` of them train side by side on the device, and
@@ -19,7 +21,9 @@ task's own evaluation in C MuJoCo at every step of ``--eval-dts`` (1 ms and the 
 ``leaderboard.md`` are rewritten (``sweep/leaderboard.py``: targets met, then score).
 ``--from-sweep DIR`` is a stage after sweep DIR: every run of it, warm-started from its newest
 checkpoint, trains on with the grid's changes (a 1 ms fine-tune, another integrator or reward), one
-run per parent run and grid point (``plan.finetune_runs``).
+run per parent run and grid point (``plan.finetune_runs``). ``--init-from`` warm-starts every run
+from one checkpoint, or each task of a several-task sweep from its own (``TASK=CKPT``), so that one
+command (one GPU lease) fine-tunes several tasks side by side.
 ``--baseline CKPT`` adds an existing checkpoint (or ONNX) as a row to beat; ``--promote`` also
 evaluates the committed ``policies/<task>/policy.onnx`` and copies the best run of each task there
 unless it misses a target the committed policy meets (``sweep/promote.py``). ``--resume OUT``
@@ -69,7 +73,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--grid", nargs="+", default=[], metavar="KEY=V1,V2",
                     help="variants: reward.<field>, env.<field>, ppo.<field> (train's --reward / --env / --ppo) "
                          "or timestep, each with comma-separated values; every combination is a run")
-    ap.add_argument("--init-from", metavar="CKPT", help="warm start every run from this checkpoint (train --init-from)")
+    ap.add_argument("--init-from", nargs="+", default=[], metavar="[TASK=]CKPT",
+                    help="warm start from checkpoints (train --init-from): one CKPT for every run, or TASK=CKPT "
+                         "per task of a several-task sweep (a task named in none trains from scratch)")
     ap.add_argument("--from-sweep", metavar="DIR",
                     help="a stage after sweep DIR: each of its runs x each --grid point gets a run of the same task "
                          "and seed warm-started from that run's newest checkpoint, with its overrides and the "
@@ -142,21 +148,51 @@ def source_commit() -> str:
         return "unknown"
 
 
-def parse_baselines(items: list[str], tasks: tuple[str, ...]) -> list[tuple[str, Path]]:
-    """``[TASK=]PATH`` items -> (task, path); TASK may be left out when the sweep has one task."""
-    from warp_humanoid.cli.validate import check_policy, check_task
+def task_items(items: list[str], tasks: tuple[str, ...], flag: str) -> list[tuple[str, str]]:
+    """``[TASK=]PATH`` items -> (task, path); TASK may be left out when the sweep has one task and
+    must be a registered task (UserError naming ``flag`` otherwise)."""
+    from warp_humanoid.cli.validate import check_task
 
     out = []
     for item in items:
         task, sep, path = item.partition("=")
         if not sep:
             if len(tasks) != 1:
-                raise UserError(f"--baseline {item!r}: name its task (TASK=PATH) when the sweep has several tasks")
+                raise UserError(f"{flag} {item!r}: name its task (TASK=PATH) when the sweep has several tasks")
             task, path = tasks[0], item
-        check_task(task, "--baseline")
+        check_task(task, flag)
+        out.append((task, path))
+    return out
+
+
+def parse_baselines(items: list[str], tasks: tuple[str, ...]) -> list[tuple[str, Path]]:
+    """``--baseline`` items (:func:`task_items`), each checked as a policy of its task."""
+    from warp_humanoid.cli.validate import check_policy
+
+    out = []
+    for task, path in task_items(items, tasks, "--baseline"):
         check_policy(path, task, "--baseline")
         out.append((task, Path(path)))
     return out
+
+
+def parse_init_from(items: list[str], tasks: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
+    """``--init-from`` -> (task, checkpoint) of each warm-started task: one bare CKPT starts every
+    task from it; otherwise one ``TASK=CKPT`` per task of the sweep (:func:`task_items`). A run
+    directory stands for its newest checkpoint."""
+    from warp_humanoid.cli.validate import resolve_checkpoint
+
+    if len(items) == 1 and "=" not in items[0]:
+        ckpt = str(resolve_checkpoint(items[0], "--init-from"))
+        return tuple((t, ckpt) for t in tasks)
+    pairs = task_items(items, tasks, "--init-from")
+    named = [t for t, _ in pairs]
+    for t in named:
+        if t not in tasks:
+            raise UserError(f"--init-from {t}=...: {t!r} is not a --task of this sweep ({', '.join(tasks)})")
+    if len(set(named)) != len(named):
+        raise UserError("--init-from names a task twice: give one checkpoint per task")
+    return tuple((t, str(resolve_checkpoint(p, "--init-from"))) for t, p in pairs)
 
 
 def check_eval_dts(dts: tuple[str, ...], tasks) -> None:
@@ -272,10 +308,8 @@ def validate(args) -> dict:
     except ValueError as e:
         raise UserError(str(e)) from None
     baselines = parse_baselines(args.baseline, tuple(args.task))
-    if args.init_from:
-        from warp_humanoid.cli.validate import resolve_checkpoint
-        args.init_from = str(resolve_checkpoint(args.init_from, "--init-from"))
-    plan = SweepPlan(tuple(args.task), seeds, timesteps, grid, args.init_from, args.num_envs, args.device, args.preset)
+    init_from = parse_init_from(args.init_from, tuple(args.task)) if args.init_from else ()
+    plan = SweepPlan(tuple(args.task), seeds, timesteps, grid, init_from, args.num_envs, args.device, args.preset)
     if parents is None:
         runs = expand(plan) if timesteps > 0 else ()
     else:

@@ -75,7 +75,8 @@ class SweepPlan:
     seeds: tuple[int, ...]
     timesteps: int
     grid: tuple[tuple[str, tuple[str, ...]], ...] = ()
-    init_from: Optional[str] = None
+    init_from: tuple[tuple[str, str], ...] = ()
+    """(task, checkpoint) of each warm-started task; a task not in it trains from scratch."""
     num_envs: Optional[int] = None
     device: Optional[str] = None
     preset: Optional[str] = None
@@ -140,7 +141,7 @@ def expand(plan: SweepPlan) -> tuple[RunSpec, ...]:
             overrides = tuple(zip(keys, point))
             for seed in plan.seeds:
                 runs.append(RunSpec(run_name(task, seed, overrides), task, seed, plan.timesteps, overrides,
-                                    plan.init_from, plan.num_envs, plan.device, plan.preset))
+                                    dict(plan.init_from).get(task), plan.num_envs, plan.device, plan.preset))
     return tuple(runs)
 
 
