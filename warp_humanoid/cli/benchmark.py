@@ -21,8 +21,11 @@ count: what our loop closures cost.
   the solver more than the standing init pose does): the environment's own overhead.
 * step_*_ms: the control step's device work split into physics, our kernels and the reset,
   each part timed on its own (where the overhead goes).
-* policy_* (with ``--policy``): the same-state timing with a trained policy's deterministic
-  actions instead of random ones, i.e. on the states a training visits once the robot walks;
+* contacts_per_world_*, nefc_*: what the contact pool and the constraint rows hold per world
+  (mean, peak) against ``nconmax`` / ``njmax``, the sizes mujoco_warp launches its kernels over
+  (``--env nconmax=... njmax=...`` or ``size_safety_factor`` change them); untimed.
+* policy_* (with ``--policy``): the same-state timing and the constraint use with a trained
+  policy's deterministic actions instead of random ones, i.e. on the states a training visits once the robot walks;
   policy_ratio divides by the init-pose physics rate (the ratio's definition above), and
   policy_same_state_ratio by the bare physics on those states. Policy inference is not timed.
 * iter_*_s (with ``--train-split``): seconds per PPO iteration of the ``fast`` preset by part;
@@ -222,6 +225,30 @@ def same_state_rates(env, steps: int, act=None) -> tuple[float, float]:
     return n / t_env, n * env.cfg.decimation / t_phys
 
 
+def constraint_use(env, steps: int, act=None) -> dict:
+    """What the contact pool and the constraint rows hold over ``steps`` control steps (random
+    actions, or ``act(policy observation)``; untimed, one host read per step), against their sizes
+    (``nconmax`` / ``njmax``, which mujoco_warp's kernels are launched over): contacts per world
+    (the pool's mean and peak fill, divided by the world count) and constraint rows per world
+    (mean and largest). Loop closures, active joint limits and 4 pyramidal rows per contact."""
+    import numpy as np
+    import torch
+
+    gen = torch.Generator(device=env.device).manual_seed(3)
+    obs = env.get_observations()["policy"]
+    nacon, nefc = [], []
+    for _ in range(steps):
+        a = (torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2.0 - 1.0
+             if act is None else act(obs))
+        obs = env.step(a)[0]["policy"]
+        nacon.append(int(env.sim.d.nacon.numpy()[0]))
+        nefc.append(env.sim.d.nefc.numpy().copy())
+    env.check_overflow()
+    nacon, nefc = np.asarray(nacon, dtype=np.float64) / env.num_envs, np.asarray(nefc)
+    return {"contacts_per_world_mean": float(nacon.mean()), "contacts_per_world_peak": float(nacon.max()),
+            "nefc_mean": float(nefc.mean()), "nefc_max": int(nefc.max())}
+
+
 def step_split(env, steps: int) -> dict:
     """Seconds per control step of each part of ``env.step``'s device work, each part captured
     as its own graph and replayed in order with a device sync around it (so the parts add up):
@@ -343,6 +370,7 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     out["same_state_physics_steps_per_s"] = phys_ss
     out["same_state_ratio"] = env_ss * env.cfg.decimation / phys_ss
     out.update(step_split(env, steps))
+    out.update(constraint_use(env, steps))
     if policy:
         from warp_humanoid.deploy.policy_io import load_policy
 
@@ -352,6 +380,7 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
         out.update({"policy": str(policy), "policy_env_steps_per_s": env_p,
                     "policy_ratio": env_p * env.cfg.decimation / phys, "policy_physics_steps_per_s": phys_p,
                     "policy_same_state_ratio": env_p * env.cfg.decimation / phys_p})
+        out.update({f"policy_{k}": v for k, v in constraint_use(env, steps, act).items()})
     if compare_humanoid:
         hum = humanoid_physics_rate(num_envs, env.wp_device, env.cfg.decimation, steps, env.cfg.prune_kernels)
         out["humanoid_physics_steps_per_s"] = hum
