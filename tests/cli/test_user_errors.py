@@ -87,6 +87,7 @@ CASES = [
     ("benchmark", ["--device", "cuda"], "--device 'cuda'"),
     ("benchmark", ["--policy", "{bad}", "--device", "cpu"], "bad.onnx"),
     ("benchmark", ["--num-envs", "0"], "--num-envs"),
+    ("benchmark", ["--contact-steps", "0"], "--contact-steps"),
     ("reproduce", ["--task", "nope"], "--task 'nope'"),
     ("reproduce", ["--task", "sym6", "--skip-train", "--run-dir", "{empty}", "--out", "{tmp}/o"], "--run-dir '"),
     ("reproduce", ["--task", "sym6", "--eval-envs", "0"], "--eval-envs 0"),

@@ -515,7 +515,7 @@ def test_benchmark_script_runs_on_cpu(capsys, script):
     bench = script("benchmark")
     assert bench.main(["--device", "cpu", "--num-envs", "16", "--steps", "20", "--json", "--train-split", "1",
                        "--policy", str(ROOT / "policies" / "sym6" / "policy.onnx"),
-                       "--env", "size_safety_factor=1.0"]) == 0
+                       "--env", "size_safety_factor=1.0", "--contact-steps", "20"]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == 1  # one JSON line per world count, nothing else on stdout
     out = json.loads(lines[0])

@@ -68,6 +68,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help="checkpoint (.pt) or .onnx of --task: also time env.step driven by its deterministic "
                          "actions (policy_* keys). Prefer a .pt: with an .onnx the CPU env.step ran 1.5x slower "
                          "(2-core CPU, 16 worlds), probably onnxruntime's worker threads competing for the cores")
+    ap.add_argument("--contact-steps", type=int, default=200, metavar="N",
+                    help="control steps over which the contact and constraint-row use is taken (default 200: 5 s "
+                         "of walking at 25 ms; untimed)")
     ap.add_argument("--json", action="store_true", help="print one JSON line per world count instead of a table")
     add_verbose_option(ap)
     add_debug_option(ap)
@@ -76,8 +79,8 @@ def parse_args(argv=None) -> argparse.Namespace:
         args.num_envs = [int(n) for n in str(args.num_envs).split(",")]
     except ValueError:
         ap.error(f"--num-envs must be an int or a comma-separated list of ints, got {args.num_envs!r}")
-    if min(args.num_envs) < 1 or args.steps < 1:
-        ap.error("--num-envs and --steps must be >= 1")
+    if min(args.num_envs) < 1 or args.steps < 1 or args.contact_steps < 1:
+        ap.error("--num-envs, --steps and --contact-steps must be >= 1")
     from warp_humanoid.cli.run_config import ENV_FIELDS_SET_ELSEWHERE
     from warp_humanoid.envs.config import EnvConfig
     from warp_humanoid.cli.overrides import parse_overrides
@@ -335,9 +338,11 @@ def train_split(env, iterations: int, ppo_update: str = "rsl_rl") -> dict:
 
 
 def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool, split_iters: int = 0,
-            timestep: float | None = None, policy: str | None = None, env_fields: dict | None = None) -> dict:
+            timestep: float | None = None, policy: str | None = None, env_fields: dict | None = None,
+            contact_steps: int = 200) -> dict:
     """One row: physics and env rates (and the humanoid's) at ``num_envs`` worlds; ``env_fields``:
-    EnvConfig overrides (``--env``), applied after ``timestep``."""
+    EnvConfig overrides (``--env``), applied after ``timestep``; ``contact_steps``: the window of
+    :func:`constraint_use`."""
     import gc
 
     import warp as wp
@@ -370,7 +375,7 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     out["same_state_physics_steps_per_s"] = phys_ss
     out["same_state_ratio"] = env_ss * env.cfg.decimation / phys_ss
     out.update(step_split(env, steps))
-    out.update(constraint_use(env, steps))
+    out.update(constraint_use(env, contact_steps))
     if policy:
         from warp_humanoid.deploy.policy_io import load_policy
 
@@ -380,7 +385,7 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
         out.update({"policy": str(policy), "policy_env_steps_per_s": env_p,
                     "policy_ratio": env_p * env.cfg.decimation / phys, "policy_physics_steps_per_s": phys_p,
                     "policy_same_state_ratio": env_p * env.cfg.decimation / phys_p})
-        out.update({f"policy_{k}": v for k, v in constraint_use(env, steps, act).items()})
+        out.update({f"policy_{k}": v for k, v in constraint_use(env, contact_steps, act).items()})
     if compare_humanoid:
         hum = humanoid_physics_rate(num_envs, env.wp_device, env.cfg.decimation, steps, env.cfg.prune_kernels)
         out["humanoid_physics_steps_per_s"] = hum
@@ -423,7 +428,7 @@ def main(argv=None) -> int:
         wp.set_mempool_release_threshold(device, 0)  # freed worlds go back, so per-count memory deltas are real
     for n in args.num_envs:
         out = measure(args.task, n, device, args.steps, args.compare_humanoid, args.train_split, args.timestep,
-                      args.policy, args.env)
+                      args.policy, args.env, args.contact_steps)
         if args.json:
             print(json.dumps(out), flush=True)
         else:
