@@ -61,6 +61,42 @@ def test_report_config_refuses_what_it_cannot_run():
         ReportConfig("wbc_deploy", "model_0.pt")
 
 
+def test_items_at_the_training_step_step_with_the_training_integrator(monkeypatch):
+    """As the sweep judges a policy: 1 ms items step the model's Euler, items at the training step
+    the policy's training integrator, in both engines and for every kind of item."""
+    import warp_humanoid.analysis.course as course
+    import warp_humanoid.analysis.report as report
+    import warp_humanoid.analysis.robustness as robustness
+    import warp_humanoid.deploy.sim2sim as sim2sim
+
+    cfg = ReportConfig("wbc_deploy", "p.onnx", physics_dts=(0.001, 0.0025), training_integrator="implicitfast")
+    assert (cfg.integrator_at(0.001), cfg.integrator_at(0.0025)) == (None, "implicitfast")
+    assert ReportConfig("wbc_deploy", "p.onnx").integrator_at(0.0025) is None
+    with pytest.raises(ValueError, match="not an integrator"):
+        ReportConfig("wbc_deploy", "p.onnx", training_integrator="rk5")
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def capture(kind):
+        def fn(*args, **kwargs):
+            seen.append((kind, kwargs.get("integrator", args[-1] if kind == "robust" else None)))
+            raise Stop
+        return fn
+    monkeypatch.setattr(sim2sim, "rollout_mujoco", capture("schedule"))
+    monkeypatch.setattr(course, "run_course_mujoco", capture("course"))
+    monkeypatch.setattr(robustness, "run_mujoco", capture("robust"))
+    for dt in (0.001, 0.0025):
+        for run in (lambda: report.run_schedule(cfg, "mujoco", "wbc_varying_a", dt),
+                    lambda: report.run_course(cfg, "mujoco", dt, "scripted"),
+                    lambda: report.run_robustness(cfg, "mujoco", dt, print)):
+            with pytest.raises(Stop):
+                run()
+    assert seen == [("schedule", None), ("course", None), ("robust", None),
+                    ("schedule", "implicitfast"), ("course", "implicitfast"), ("robust", "implicitfast")]
+
+
 @pytest.fixture(scope="module")
 def onnx_path(tmp_path_factory):
     return export_wbc_deploy(tmp_path_factory.mktemp("wbc_deploy"))
@@ -95,4 +131,5 @@ def test_evaluate_report_writes_the_page_its_figures_and_jsons(onnx_path, tmp_pa
         assert set(robust["rows"]["friction_0.3"]["targets"]) == {"survival", "segments"}
     assert "| wbc_varying_d |" in page and "| friction_0.3 |" in page and "| random |" in page
     assert "training step 1 ms" in page and "segment_0" in page    # a 1 s rollout has no steady samples: missed
+    assert "items at 1 ms step the model's Euler" in page
     assert "already holds" in script_error("evaluate", *args)

@@ -70,8 +70,22 @@ class ReportConfig:
     """Commands per world of the random course (``commands.RANDOM_SEGMENT_S`` each)."""
     device: Optional[str] = None
     seed: int = 0
+    training_integrator: Optional[str] = None
+    """The integrator of every item at a step other than 1 ms (:func:`training_integrator`: the
+    policy's, at its training step, as the sweep judges it); None: the model's Euler there too.
+    1 ms items always step the model's Euler, the robot-independent judge."""
+
+    def integrator_at(self, physics_dt: float) -> Optional[str]:
+        """The integrator of the items at ``physics_dt`` [s] (None: the model's Euler)."""
+        if math.isclose(physics_dt, EVALUATION_STEP, rel_tol=1e-9):
+            return None
+        return self.training_integrator
 
     def __post_init__(self) -> None:
+        if self.training_integrator is not None:
+            from warp_humanoid.envs.integrator import check_integrator
+
+            check_integrator(self.training_integrator, "training_integrator")
         unknown = [e for e in self.engines if e not in ENGINES]
         if unknown or not self.engines:
             raise ValueError(f"engines {list(self.engines)}: allowed {', '.join(ENGINES)}")
@@ -106,6 +120,23 @@ def training_step(policy: str) -> Optional[float]:
     return run_physics_dt(policy)
 
 
+def training_integrator(policy: str) -> Optional[str]:
+    """The integrator ``policy`` was trained with: an ONNX's ``training_integrator``, a
+    checkpoint's run ``config.json``; None where unknown."""
+    if str(policy).endswith(".onnx"):
+        from warp_humanoid.deploy.sim2sim import read_policy_metadata
+
+        return read_policy_metadata(policy).get("training_integrator")
+    from warp_humanoid.rl.checkpoint import run_integrator
+
+    return run_integrator(policy)
+
+
+def _integrator_overrides(integrator: Optional[str]) -> dict:
+    """The Warp env's EnvConfig override of an item's integrator (none for the model's Euler)."""
+    return {} if integrator is None else {"integrator": integrator}
+
+
 def course_prefix(duration_s: Optional[float], course: Course | tuple[Course, ...] = COURSE):
     """The first ``duration_s`` seconds of ``course`` (or of each per-world course), the last
     segment cut short; None: all of it."""
@@ -137,7 +168,8 @@ def run_schedule(cfg: ReportConfig, engine: str, schedule: str, physics_dt: floa
 
         task_cfg = make_task_config(cfg.task, **schedule_overrides(schedule))
         rollout = rollout_mujoco(cfg.policy, duration, cfg.num_envs, task_cfg.command_schedule, seed=cfg.seed,
-                                 task=cfg.task, physics_rate=True, physics_dt=physics_dt)
+                                 task=cfg.task, physics_rate=True, physics_dt=physics_dt,
+                                 integrator=cfg.integrator_at(physics_dt))
         reward_cfg = task_cfg.reward
     else:
         from warp_humanoid.analysis.rollout import record_rollout
@@ -145,7 +177,8 @@ def run_schedule(cfg: ReportConfig, engine: str, schedule: str, physics_dt: floa
         from warp_humanoid.envs.config import timestep_overrides
 
         env, act, _ = policy_env(cfg.task, cfg.policy, cfg.num_envs, duration, cfg.device, schedule,
-                                 overrides=timestep_overrides(physics_dt))
+                                 overrides={**timestep_overrides(physics_dt),
+                                            **_integrator_overrides(cfg.integrator_at(physics_dt))})
         rollout = record_rollout(env, act, duration, physics_rate=True)
         reward_cfg = env.cfg.reward
         env.close()
@@ -188,14 +221,16 @@ def run_course(cfg: ReportConfig, engine: str, physics_dt: float, name: str) -> 
 
     course = report_course(cfg, name)
     if engine == "mujoco":
-        rec = run_course_mujoco(cfg.policy, cfg.num_envs, cfg.seed, course, physics_dt=physics_dt)
+        rec = run_course_mujoco(cfg.policy, cfg.num_envs, cfg.seed, course, physics_dt=physics_dt,
+                                integrator=cfg.integrator_at(physics_dt))
     else:
         from warp_humanoid.deploy.policy_io import policy_env
         from warp_humanoid.envs.commands import course_overrides
         from warp_humanoid.envs.config import timestep_overrides
 
         env, act, _ = policy_env(cfg.task, cfg.policy, cfg.num_envs, course_duration(course), cfg.device,
-                                 overrides={**course_overrides(course), **timestep_overrides(physics_dt)})
+                                 overrides={**course_overrides(course), **timestep_overrides(physics_dt),
+                                            **_integrator_overrides(cfg.integrator_at(physics_dt))})
         rec = run_course_warp(env, act, course)
         env.close()
     metrics = course_report(rec, cfg.task, engine, course, name)
@@ -219,7 +254,8 @@ def run_robustness(cfg: ReportConfig, engine: str, physics_dt: float, log: Calla
     schedule = (targets.schedules or (ROBUSTNESS_SCHEDULE,))[0]
     duration = cfg.duration_s or make_task_config(schedule).episode_length_s
     table = robustness_table(cfg.task, cfg.policy, cfg.perturbations, engine, cfg.num_envs, duration, schedule,
-                             cfg.device, cfg.seed, log=log, physics_dt=physics_dt)
+                             cfg.device, cfg.seed, log=log, physics_dt=physics_dt,
+                             integrator=cfg.integrator_at(physics_dt))
     for row in table["rows"].values():
         row["targets"] = {k: c.to_dict() for k, c in robustness_checks(row, targets).items()}
     return table
@@ -302,6 +338,7 @@ class _Block:
 
     engine: str
     physics_dt: float
+    integrator: Optional[str] = None
     schedules: dict = field(default_factory=dict)
     courses: dict = field(default_factory=dict)
     robustness: dict = field(default_factory=dict)
@@ -329,7 +366,8 @@ def _met(blocks: list[dict], key: Optional[str] = None) -> str:
 
 
 def _block_markdown(b: _Block) -> list[str]:
-    lines = [f"## {b.engine}, physics step {b.physics_dt * 1e3:g} ms", "", "### Velocity schedules a-d", "",
+    lines = [f"## {b.engine}, physics step {b.physics_dt * 1e3:g} ms{_integrator_label(b.integrator)}", "",
+             "### Velocity schedules a-d", "",
              "| schedule | segments: command / mean v_x [m/s] | survival | motor at limit [% steps, worst segment] | "
              "peak torque / limit | roll / pitch RMS [deg] | targets |", "|---|---|---|---|---|---|---|"]
     for name, m in b.schedules.items():
@@ -360,6 +398,10 @@ def _block_markdown(b: _Block) -> list[str]:
     return lines
 
 
+def _integrator_label(integrator: Optional[str]) -> str:
+    return "" if integrator is None else f" ({integrator})"
+
+
 def _summary(blocks: list[_Block]) -> list[str]:
     lines = ["| engine, step | schedule segments | motor at limit | pelvis | schedules (all targets) | courses | "
              "perturbations |", "|---|---|---|---|---|---|---|"]
@@ -367,7 +409,7 @@ def _summary(blocks: list[_Block]) -> list[str]:
         sched = [m["targets"]["task"] for m in b.schedules.values()]
         courses = [m["target_checks"] for m in b.courses.values()]
         robust = [r["targets"] for r in b.robustness.get("rows", {}).values()]
-        lines.append(f"| {b.engine}, {b.physics_dt * 1e3:g} ms | {_met(sched, 'segment')} | {_met(sched, 'limit_hits')} "
+        lines.append(f"| {b.engine}, {b.physics_dt * 1e3:g} ms{_integrator_label(b.integrator)} | {_met(sched, 'segment')} | {_met(sched, 'limit_hits')} "
                      f"| {_met(sched, 'pelvis')} | {_met(sched)} | {_met(courses)} | {_met(robust)} |")
     return lines
 
@@ -386,7 +428,7 @@ def build_report(cfg: ReportConfig, out_dir: str | Path, log: Callable[[str], No
     blocks = []
     for engine in cfg.engines:
         for dt in cfg.physics_dts:
-            b, runs, scripted = _Block(engine, dt), {}, None
+            b, runs, scripted = _Block(engine, dt, cfg.integrator_at(dt)), {}, None
             for name in cfg.schedules:
                 log(f"[report] {engine} {dt * 1e3:g} ms: schedule {name}")
                 runs[name], b.schedules[name] = run_schedule(cfg, engine, name, dt)
@@ -405,7 +447,8 @@ def build_report(cfg: ReportConfig, out_dir: str | Path, log: Callable[[str], No
     train = training_step(cfg.policy)
     lines = [f"# Sign-off report: `{cfg.task}`", "",
              f"Policy `{Path(cfg.policy).name}`; engines {', '.join(cfg.engines)}; physics steps {steps} (training "
-             f"step {'unknown' if train is None else f'{train * 1e3:g} ms'}); {cfg.num_envs} world(s); "
+             f"step {'unknown' if train is None else f'{train * 1e3:g} ms'}; items at 1 ms step the model's Euler, "
+             f"any other step {cfg.training_integrator or 'euler'}, the training integrator); {cfg.num_envs} world(s); "
              f"{'each item its full length' if cfg.duration_s is None else f'{cfg.duration_s:g} s per item'}; "
              f"seed {cfg.seed}. Each item is judged by the targets of task `{cfg.task}` (analysis/targets.py); a "
              "missing measurement (a rollout shorter than the steady-state window) is a missed target.", "",
@@ -419,6 +462,6 @@ def build_report(cfg: ReportConfig, out_dir: str | Path, log: Callable[[str], No
 
 
 __all__ = ["ReportConfig", "EVALUATION_STEP", "SCHEDULES", "ENGINES", "COURSES", "ROBUSTNESS_SCHEDULE",
-           "report_steps", "training_step", "course_prefix", "run_schedule", "limit_fraction_per_segment",
+           "report_steps", "training_step", "training_integrator", "course_prefix", "run_schedule", "limit_fraction_per_segment",
            "report_course", "run_course", "robustness_targets", "run_robustness", "verdict", "plot_velocity",
            "plot_torque_limits", "plot_contacts", "build_report"]

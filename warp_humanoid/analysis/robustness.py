@@ -171,9 +171,11 @@ class MujocoPerturbation:
 
 
 def run_warp(task: str, policy: str, perturbation: Perturbation, num_envs: int, duration_s: float,
-             schedule: Optional[str], device: Optional[str], seed: int = 0, physics_dt: Optional[float] = None):
+             schedule: Optional[str], device: Optional[str], seed: int = 0, physics_dt: Optional[float] = None,
+             integrator: Optional[str] = None):
     """Rollout (physics rate) of ``policy`` under ``perturbation`` in the Warp env, and its reward
-    config; ``physics_dt`` [s]: the physics step (None: the task's), T_s kept (``timestep_overrides``)."""
+    config; ``physics_dt`` [s]: the physics step (None: the task's), T_s kept (``timestep_overrides``);
+    ``integrator``: ``envs/integrator.py`` (None: the task's)."""
     from warp_humanoid.analysis.rollout import record_rollout
     from warp_humanoid.deploy.policy_io import load_policy
     from warp_humanoid.envs.config import timestep_overrides
@@ -181,6 +183,8 @@ def run_warp(task: str, policy: str, perturbation: Perturbation, num_envs: int, 
     from warp_humanoid.envs.registry import schedule_overrides
 
     steps = {} if physics_dt is None else timestep_overrides(physics_dt)
+    if integrator is not None:
+        steps["integrator"] = integrator
     env = make_env(task, num_envs=num_envs, device=device, episode_length_s=duration_s + 1.0, seed=seed,
                    randomization=perturbation.randomization(), **schedule_overrides(schedule), **steps)
     act, _ = load_policy(policy, env, task)
@@ -188,8 +192,10 @@ def run_warp(task: str, policy: str, perturbation: Perturbation, num_envs: int, 
 
 
 def run_mujoco(task: str, policy: str, perturbation: Perturbation, num_envs: int, duration_s: float,
-               schedule: Optional[str], seed: int = 0, physics_dt: Optional[float] = None):
-    """The same in C MuJoCo (``rollout_mujoco`` with a :class:`MujocoPerturbation`)."""
+               schedule: Optional[str], seed: int = 0, physics_dt: Optional[float] = None,
+               integrator: Optional[str] = None):
+    """The same in C MuJoCo (``rollout_mujoco`` with a :class:`MujocoPerturbation`; ``integrator``
+    None: the model's Euler)."""
     from warp_humanoid.deploy.sim2sim import OnnxRuntimePolicy, rollout_mujoco
     from warp_humanoid.envs.registry import make_task_config, schedule_overrides
 
@@ -197,24 +203,28 @@ def run_mujoco(task: str, policy: str, perturbation: Perturbation, num_envs: int
     pol = OnnxRuntimePolicy(policy)
     perturb = MujocoPerturbation(perturbation.randomization(), pol.metadata, seed, physics_dt)
     return rollout_mujoco(pol, duration_s, num_envs, cfg.command_schedule, seed=seed, task=task, physics_rate=True,
-                          perturb=perturb, physics_dt=physics_dt), cfg.reward
+                          perturb=perturb, physics_dt=physics_dt, integrator=integrator), cfg.reward
 
 
 def robustness_table(task: str, policy: str, names, engine: str, num_envs: int, duration_s: float,
                      schedule: Optional[str], device: Optional[str] = None, seed: int = 0,
-                     log: Callable[[str], None] = print, physics_dt: Optional[float] = None) -> dict:
+                     log: Callable[[str], None] = print, physics_dt: Optional[float] = None,
+                     integrator: Optional[str] = None) -> dict:
     """{perturbation name: row} for ``names`` in ``engine`` ("warp" or "mujoco"), at the physics
     step ``physics_dt`` [s] (None: the engine's default: the task's in Warp, the policy metadata's
-    in C MuJoCo); the table's ``physics_dt`` is the step the rollouts ran at."""
+    in C MuJoCo) with ``integrator`` (None: the default of each); the table's ``physics_dt`` is the
+    step the rollouts ran at, its ``integrator`` the one asked for."""
     from warp_humanoid.analysis.metrics import gait_metrics
 
     rows, used = {}, physics_dt
     for name in names:
         p = get_perturbation(name)
         if engine == "mujoco":
-            rollout, reward_cfg = run_mujoco(task, policy, p, num_envs, duration_s, schedule, seed, physics_dt)
+            rollout, reward_cfg = run_mujoco(task, policy, p, num_envs, duration_s, schedule, seed, physics_dt,
+                                             integrator)
         else:
-            rollout, reward_cfg = run_warp(task, policy, p, num_envs, duration_s, schedule, device, seed, physics_dt)
+            rollout, reward_cfg = run_warp(task, policy, p, num_envs, duration_s, schedule, device, seed, physics_dt,
+                                           integrator)
         used = rollout.physics.physics_dt
         rows[name] = {"description": p.description, **robustness_row(gait_metrics(rollout, reward_cfg))}
         r = rows[name]
@@ -222,7 +232,7 @@ def robustness_table(task: str, policy: str, names, engine: str, num_envs: int, 
             f"roll/pitch RMS {_fmt(r['roll_rms_deg'])}/{_fmt(r['pitch_rms_deg'])} deg  "
             f"|v err| per segment {[_fmt(e, 3) for e in r['segment_abs_error']]}")
     return {"task": task, "policy": str(policy), "engine": engine, "num_worlds": num_envs, "duration_s": duration_s,
-            "schedule": schedule, "seed": seed, "physics_dt": used, "rows": rows}
+            "schedule": schedule, "seed": seed, "physics_dt": used, "integrator": integrator, "rows": rows}
 
 
 def _fmt(x, nd: int = 2) -> str:

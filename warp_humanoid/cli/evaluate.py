@@ -311,7 +311,8 @@ def _terrain(ap, args) -> int:
 
 def _report(ap, args) -> int:
     """--report DIR: the sign-off page (analysis/report.py)."""
-    from warp_humanoid.analysis.report import ReportConfig, build_report, report_steps, training_step
+    from warp_humanoid.analysis.report import (ReportConfig, build_report, report_steps, training_integrator,
+                                               training_step)
     from warp_humanoid.analysis.robustness import PERTURBATION, PERTURBATIONS
 
     if args.perturb is not None and args.perturb not in PERTURBATION:
@@ -320,7 +321,8 @@ def _report(ap, args) -> int:
     cfg = ReportConfig(args.task, str(args.policy), ("warp", "mujoco") if onnx else ("warp",),
                        report_steps(training_step(args.policy)), args.num_envs, args.duration, args.steady_after,
                        perturbations=(args.perturb,) if args.perturb else tuple(p.name for p in PERTURBATIONS),
-                       draws=DEFAULT_DRAWS, device=args.device, seed=args.seed)
+                       draws=DEFAULT_DRAWS, device=args.device, seed=args.seed,
+                       training_integrator=training_integrator(args.policy))
     build_report(cfg, args.report)
     return 0
 
