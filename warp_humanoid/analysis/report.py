@@ -1,7 +1,8 @@
 """The sign-off report of a policy (``evaluate --report DIR``): one Markdown page with its figures and JSONs.
 
 For every engine (the batched Warp env, C MuJoCo) and every physics step (1 ms, the evaluation
-step, and the step the policy was trained at, where known and different) it runs:
+step, with the model's Euler; and the step the policy was trained at, where known and different,
+with its training integrator, as the sweep judges it) it runs:
 
 * the paper's velocity schedules a-d (``wbc_varying_a``..``d``): per-segment v_x tracking, pelvis
   tilt and, at the physics rate, the share of control steps with a motor at its force limit
