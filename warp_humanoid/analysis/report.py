@@ -410,8 +410,9 @@ def _summary(blocks: list[_Block]) -> list[str]:
         sched = [m["targets"]["task"] for m in b.schedules.values()]
         courses = [m["target_checks"] for m in b.courses.values()]
         robust = [r["targets"] for r in b.robustness.get("rows", {}).values()]
-        lines.append(f"| {b.engine}, {b.physics_dt * 1e3:g} ms{_integrator_label(b.integrator)} | {_met(sched, 'segment')} | {_met(sched, 'limit_hits')} "
-                     f"| {_met(sched, 'pelvis')} | {_met(sched)} | {_met(courses)} | {_met(robust)} |")
+        lines.append(f"| {b.engine}, {b.physics_dt * 1e3:g} ms{_integrator_label(b.integrator)} | "
+                     f"{_met(sched, 'segment')} | {_met(sched, 'limit_hits')} | {_met(sched, 'pelvis')} | "
+                     f"{_met(sched)} | {_met(courses)} | {_met(robust)} |")
     return lines
 
 
@@ -446,10 +447,12 @@ def build_report(cfg: ReportConfig, out_dir: str | Path, log: Callable[[str], No
             blocks.append(b)
     steps = ", ".join(f"{dt * 1e3:g} ms" for dt in cfg.physics_dts)
     train = training_step(cfg.policy)
+    ti = cfg.training_integrator
+    other_integrator = f"the training integrator, {ti}" if ti else "the model's Euler (training integrator unknown)"
     lines = [f"# Sign-off report: `{cfg.task}`", "",
              f"Policy `{Path(cfg.policy).name}`; engines {', '.join(cfg.engines)}; physics steps {steps} (training "
              f"step {'unknown' if train is None else f'{train * 1e3:g} ms'}; items at 1 ms step the model's Euler, "
-             f"any other step {cfg.training_integrator or 'euler'}, the training integrator); {cfg.num_envs} world(s); "
+             f"at any other step {other_integrator}); {cfg.num_envs} world(s); "
              f"{'each item its full length' if cfg.duration_s is None else f'{cfg.duration_s:g} s per item'}; "
              f"seed {cfg.seed}. Each item is judged by the targets of task `{cfg.task}` (analysis/targets.py); a "
              "missing measurement (a rollout shorter than the steady-state window) is a missed target.", "",
@@ -463,6 +466,6 @@ def build_report(cfg: ReportConfig, out_dir: str | Path, log: Callable[[str], No
 
 
 __all__ = ["ReportConfig", "EVALUATION_STEP", "SCHEDULES", "ENGINES", "COURSES", "ROBUSTNESS_SCHEDULE",
-           "report_steps", "training_step", "training_integrator", "course_prefix", "run_schedule", "limit_fraction_per_segment",
-           "report_course", "run_course", "robustness_targets", "run_robustness", "verdict", "plot_velocity",
-           "plot_torque_limits", "plot_contacts", "build_report"]
+           "report_steps", "training_step", "training_integrator", "course_prefix", "run_schedule",
+           "limit_fraction_per_segment", "report_course", "run_course", "robustness_targets", "run_robustness",
+           "verdict", "plot_velocity", "plot_torque_limits", "plot_contacts", "build_report"]
