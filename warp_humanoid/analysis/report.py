@@ -133,11 +133,6 @@ def training_integrator(policy: str) -> Optional[str]:
     return run_integrator(policy)
 
 
-def _integrator_overrides(integrator: Optional[str]) -> dict:
-    """The Warp env's EnvConfig override of an item's integrator (none for the model's Euler)."""
-    return {} if integrator is None else {"integrator": integrator}
-
-
 def course_prefix(duration_s: Optional[float], course: Course | tuple[Course, ...] = COURSE):
     """The first ``duration_s`` seconds of ``course`` (or of each per-world course), the last
     segment cut short; None: all of it."""
@@ -175,11 +170,10 @@ def run_schedule(cfg: ReportConfig, engine: str, schedule: str, physics_dt: floa
     else:
         from warp_humanoid.analysis.rollout import record_rollout
         from warp_humanoid.deploy.policy_io import policy_env
-        from warp_humanoid.envs.config import timestep_overrides
+        from warp_humanoid.envs.config import physics_overrides
 
         env, act, _ = policy_env(cfg.task, cfg.policy, cfg.num_envs, duration, cfg.device, schedule,
-                                 overrides={**timestep_overrides(physics_dt),
-                                            **_integrator_overrides(cfg.integrator_at(physics_dt))})
+                                 overrides=physics_overrides(physics_dt, cfg.integrator_at(physics_dt)))
         rollout = record_rollout(env, act, duration, physics_rate=True)
         reward_cfg = env.cfg.reward
         env.close()
@@ -227,11 +221,11 @@ def run_course(cfg: ReportConfig, engine: str, physics_dt: float, name: str) -> 
     else:
         from warp_humanoid.deploy.policy_io import policy_env
         from warp_humanoid.envs.commands import course_overrides
-        from warp_humanoid.envs.config import timestep_overrides
+        from warp_humanoid.envs.config import physics_overrides
 
         env, act, _ = policy_env(cfg.task, cfg.policy, cfg.num_envs, course_duration(course), cfg.device,
-                                 overrides={**course_overrides(course), **timestep_overrides(physics_dt),
-                                            **_integrator_overrides(cfg.integrator_at(physics_dt))})
+                                 overrides={**course_overrides(course),
+                                            **physics_overrides(physics_dt, cfg.integrator_at(physics_dt))})
         rec = run_course_warp(env, act, course)
         env.close()
     metrics = course_report(rec, cfg.task, engine, course, name)

@@ -178,15 +178,13 @@ def run_warp(task: str, policy: str, perturbation: Perturbation, num_envs: int, 
     ``integrator``: ``envs/integrator.py`` (None: the task's)."""
     from warp_humanoid.analysis.rollout import record_rollout
     from warp_humanoid.deploy.policy_io import load_policy
-    from warp_humanoid.envs.config import timestep_overrides
+    from warp_humanoid.envs.config import physics_overrides
     from warp_humanoid.envs.make import make_env
     from warp_humanoid.envs.registry import schedule_overrides
 
-    steps = {} if physics_dt is None else timestep_overrides(physics_dt)
-    if integrator is not None:
-        steps["integrator"] = integrator
     env = make_env(task, num_envs=num_envs, device=device, episode_length_s=duration_s + 1.0, seed=seed,
-                   randomization=perturbation.randomization(), **schedule_overrides(schedule), **steps)
+                   randomization=perturbation.randomization(), **schedule_overrides(schedule),
+                   **physics_overrides(physics_dt, integrator))
     act, _ = load_policy(policy, env, task)
     return record_rollout(env, act, duration_s, physics_rate=True), env.cfg.reward
 

@@ -87,6 +87,7 @@ def _course(ap, args) -> int:
                                     integrator=args.integrator)
     else:
         from warp_humanoid.deploy.policy_io import policy_env
+        from warp_humanoid.envs.config import physics_overrides
 
         with Progress("[evaluate]", "building the environment"):
             env, act, _ = policy_env(args.task, args.policy, args.num_envs, course_duration(course), args.device,
@@ -104,14 +105,6 @@ def _course(ap, args) -> int:
         Path(args.out).write_text(text + "\n")
         print(f"[evaluate] wrote {args.out}")
     return 0
-
-
-def physics_overrides(physics_dt: float | None, integrator: str | None = None) -> dict:
-    """The Warp env's EnvConfig overrides of ``--physics-dt`` and ``--integrator`` (none when not given)."""
-    from warp_humanoid.envs.config import timestep_overrides
-
-    return {**({} if physics_dt is None else timestep_overrides(physics_dt)),
-            **({"integrator": integrator} if integrator else {})}
 
 
 def check_course_arguments(args) -> None:
@@ -265,6 +258,7 @@ def main(argv=None) -> int:
     else:  # torch and the MuJoCo-Warp environment are imported only here (seconds per C MuJoCo evaluation)
         from warp_humanoid.analysis.rollout import record_rollout
         from warp_humanoid.deploy.policy_io import policy_env
+        from warp_humanoid.envs.config import physics_overrides
 
         with Progress("[evaluate]", "building the environment"):
             env, act, _ = policy_env(args.task, args.policy, args.num_envs, args.duration, args.device, args.schedule,

@@ -247,6 +247,13 @@ def timestep_overrides(timestep: float, control_dt: float | None = None) -> dict
     return {"timestep": float(timestep), "decimation": int(round(steps))}
 
 
+def physics_overrides(physics_dt: float | None, integrator: str | None = None) -> dict[str, Any]:
+    """EnvConfig overrides of an evaluation's physics: the step ``physics_dt`` [s] with T_s kept
+    (:func:`timestep_overrides`) and the ``integrator`` (``envs/integrator.py``); neither when None."""
+    return {**({} if physics_dt is None else timestep_overrides(physics_dt)),
+            **({"integrator": integrator} if integrator else {})}
+
+
 @dataclass(frozen=True)
 class EnvOverrides:
     """Typed changes to a task's EnvConfig, applied in this order: ``timestep`` (with the decimation
@@ -287,4 +294,5 @@ class EnvOverrides:
         return {"timestep": self.timestep, "fields": dict(self.fields), "reward": dict(self.reward)}
 
 
-__all__ = ["EnvConfig", "EnvOverrides", "VARIANTS", "SIX_KMH", "segment_command", "timestep_overrides"]
+__all__ = ["EnvConfig", "EnvOverrides", "VARIANTS", "SIX_KMH", "segment_command", "timestep_overrides",
+           "physics_overrides"]
