@@ -54,6 +54,8 @@ def test_expand_names_every_combination_and_maps_keys_to_train_flags():
     (["--task", "sym6", "--timesteps", "0"], "trains nothing"),
     (["--task", "sym6", "wbc6", "--baseline", "x.pt"], "name its task"),
     (["--task", "sym6", "--stage", "train", "--promote"], "needs the evaluation"),
+    (["--task", "sym6", "--eval-kinds", "gait,speed"], "unknown kind 'speed'"),
+    (["--task", "sym6", "--eval-kinds", "gait", "--promote"], "drop --eval-kinds"),
 ])
 def test_refusals_are_one_line_before_anything_starts(script_error, tmp_path, argv, message):
     out = tmp_path / "sweep"

@@ -49,14 +49,20 @@ def test_two_run_sweep_end_to_end(script, tmp_path, capsys):
 
 
 def _stages_on_a_finished_sweep(script, out, capsys):
-    """``--stage train`` evaluates nothing (a missing evaluation stays missing); ``--stage eval``
-    runs it again without starting a training process."""
+    """``--stage train`` evaluates nothing (a missing evaluation stays missing), nor does an
+    ``--eval-kinds`` pass without its kind (its targets show as missed); ``--stage eval`` runs it
+    again without starting a training process."""
     run = out / "runs" / "sym6_s1"
     (run / "eval" / "gait_sym6_1ms.json").unlink()
     mtime = max(p.stat().st_mtime for p in run.glob("model_*.pt"))
     assert script("sweep").main(["--resume", str(out), "--stage", "train", "--eval-workers", "2"]) == 0
     assert not (run / "eval" / "gait_sym6_1ms.json").exists()
     capsys.readouterr()
+    assert script("sweep").main(["--resume", str(out), "--stage", "eval", "--eval-kinds", "course,robustness"]) == 0
+    assert "evaluated" not in capsys.readouterr().out and not (run / "eval" / "gait_sym6_1ms.json").exists()
+    row = next(r for r in json.loads((out / "leaderboard.json").read_text())["rows"] if r["run"] == "sym6_s1")
+    assert row["targets"]["segments@1ms"]["value"] is None and not row["targets"]["segments@1ms"]["met"]
+    assert row["targets"]["survival@2.5ms"]["value"] is not None   # the job written before is still read
     assert script("sweep").main(["--resume", str(out), "--stage", "eval", "--eval-workers", "2"]) == 0
     printed = capsys.readouterr().out
     assert "start sym6_s1" not in printed and "evaluated sym6_s1 gait_sym6_1ms" in printed

@@ -101,6 +101,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--eval-dts",
                     help=f"physics steps of the evaluation, comma-separated seconds or 'training' (default "
                          f"{DEFAULT_EVAL_DTS}; --resume: the sweep's own)")
+    ap.add_argument("--eval-kinds", metavar="KIND[,KIND]",
+                    help="run only these kinds of evaluation job (gait, course, robustness, terrain; default: "
+                         "all): a screening pass, e.g. gait first, robustness later for the leaders; the targets "
+                         "of the jobs left out show as missed until a later --resume runs them")
     ap.add_argument("--eval-workers", type=int, default=os.cpu_count() or 1,
                     help="evaluation processes at a time (default: the CPU count)")
     ap.add_argument("--stage", choices=STAGES, default="all",
@@ -241,10 +245,23 @@ def refuse_cpu_training_of_a_gpu_sweep(root: Path, desc: dict) -> None:
                         "what they reached, or resume on a GPU host")
 
 
+def parse_eval_kinds(text) -> tuple[str, ...]:
+    """``--eval-kinds``: a comma-separated subset of ``EVAL_KINDS``, kept in their order; None: all."""
+    from warp_humanoid.sweep.evaluation import EVAL_KINDS
+
+    if text is None:
+        return EVAL_KINDS
+    kinds = {k.strip() for k in text.split(",")}
+    unknown = sorted(kinds - set(EVAL_KINDS))
+    if unknown:
+        raise UserError(f"--eval-kinds {text!r}: unknown kind {', '.join(unknown)!r}; known: {', '.join(EVAL_KINDS)}")
+    return tuple(k for k in EVAL_KINDS if k in kinds)
+
+
 def validate(args) -> dict:
     """Every input, before anything starts; returns the sweep description written to sweep.json."""
     from warp_humanoid.cli.validate import check_at_least, check_device, check_output_dir, check_positive, check_task
-    from warp_humanoid.sweep.evaluation import TRAINING_STEP
+    from warp_humanoid.sweep.evaluation import EVAL_KINDS, TRAINING_STEP
     from warp_humanoid.sweep.plan import SweepPlan, check_run, expand, finetune_runs, parse_grid, parse_seeds
 
     check_at_least(args.concurrent, "--concurrent")
@@ -255,6 +272,9 @@ def validate(args) -> dict:
         check_positive(args.deadline_s, "--deadline-s")
     if args.promote and args.stage == "train":
         raise UserError("--promote needs the evaluation: drop --stage train (promote later with --resume DIR --promote)")
+    args.eval_kinds = parse_eval_kinds(args.eval_kinds)
+    if args.promote and args.eval_kinds != EVAL_KINDS:
+        raise UserError("--promote judges every target: drop --eval-kinds")
     dts = tuple(d.strip() for d in (args.eval_dts or DEFAULT_EVAL_DTS).split(","))
     for d in dts:
         if d != TRAINING_STEP:
@@ -432,8 +452,9 @@ class Sweep:
         dts = resolve_dts(tuple(self.desc["eval_dts"]), train_dt)
         jobs = [] if onnx is None else eval_jobs(task, onnx, d / "eval", dts, self.args.eval_envs,
                                                  self.args.eval_duration, (train_dt, train_int))
-        self.jobs[name] = jobs
-        run_jobs([(name, j) for j in jobs], self.args.eval_workers, self.log, slots=self.slots)
+        self.jobs[name] = jobs  # every job's targets count; those of kinds left out stay missed
+        run_jobs([(name, j) for j in jobs if j.kind in self.args.eval_kinds], self.args.eval_workers, self.log,
+                 slots=self.slots)
         self.write_leaderboard()
 
     # -- leaderboard

@@ -32,6 +32,8 @@ COURSES = ("scripted", "combined", "random")
 """Steering courses a task with course targets is evaluated on (``evaluate --course``)."""
 TRAINING_STEP = "training"
 """``--eval-dts`` entry that stands for the run's own training step."""
+EVAL_KINDS = ("gait", "course", "robustness", "terrain")
+"""The kinds of evaluation job (``EvalJob.kind``), in the order :func:`eval_jobs` lists them."""
 
 
 @dataclass(frozen=True)
@@ -40,7 +42,7 @@ class EvalJob:
 
     name: str
     kind: str
-    """"gait", "course", "robustness" or "terrain"."""
+    """One of :data:`EVAL_KINDS`."""
     physics_dt: float
     argv: tuple[str, ...]
     schedule: Optional[str] = None
