@@ -32,6 +32,8 @@ def test_two_run_sweep_end_to_end(script, tmp_path, capsys):
     for name in ("policy.onnx", "policy.pt", "checkpoint.pt", "config.json", "README.md",
                  "metrics_mujoco.json", "metrics_mujoco_2.5ms.json", "metrics.json"):
         assert (promoted / name).is_file(), name
+    for name in ("metrics_mujoco.json", "metrics.json"):  # they describe the committed copy, not the run's
+        assert json.loads((promoted / name).read_text())["policy"] == (promoted / "policy.onnx").as_posix()
     readme = (promoted / "README.md").read_text()
     assert best in readme and "python scripts/train.py --task sym6" in readme and f"| 1 | {best} |" in readme
     assert f"promoted {best}" in printed and "[sweep] sym6" in printed

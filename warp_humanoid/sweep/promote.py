@@ -123,6 +123,17 @@ def recipe_lines(run_dir: Path) -> list[str]:
     return ["(no recipe recorded)"]
 
 
+def point_at_committed(directory: Path, policy: Path) -> None:
+    """Set the ``policy`` field of every evaluation in ``directory`` to ``policy``: the files were
+    written for the run's export (or the promotion's temporary copy), which is byte-identical to
+    the committed ONNX, and the run's path names the machine that ran it."""
+    for f in sorted(directory.glob("*.json")):
+        data = json.loads(f.read_text())
+        if isinstance(data, dict) and "policy" in data and f.name != "config.json":
+            data["policy"] = policy.as_posix()
+            f.write_text(json.dumps(data, indent=2) + "\n")
+
+
 def promote(decision: Decision, run_dir: Path, checkpoint: Path, policy_dir: Path, jobs: list[EvalJob],
             dest_root: Path, leaderboard: Path, device: str, log: Callable[[str], None] = print) -> Path:
     """Write ``dest_root/<task>/`` for ``decision.row`` (see the module docstring); the previous
@@ -164,10 +175,12 @@ def promote(decision: Decision, run_dir: Path, checkpoint: Path, policy_dir: Pat
         v = "-" if c.value is None else f"{c.value:.4g}"
         readme.append(f"- `{k}`: {'met' if c.met else 'MISSED'} ({v} {c.sense} {c.bound:g})")
     (tmp / "README.md").write_text("\n".join(readme) + "\n")
+    point_at_committed(tmp, dest / "policy.onnx")
     shutil.rmtree(dest, ignore_errors=True)
     tmp.rename(dest)
     log(f"[sweep] promoted {row.run} -> {dest}")
     return dest
 
 
-__all__ = ["committed_name", "write_robustness", "Decision", "decide", "portable_argv", "recipe_lines", "promote"]
+__all__ = ["committed_name", "write_robustness", "Decision", "decide", "portable_argv", "recipe_lines",
+           "point_at_committed", "promote"]
