@@ -27,7 +27,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
 
@@ -109,28 +109,28 @@ def report_steps(training_dt: Optional[float]) -> tuple[float, ...]:
     return (EVALUATION_STEP, float(training_dt))
 
 
-def training_step(policy: str) -> Optional[float]:
-    """The step [s] ``policy`` was trained at: an ONNX's ``training_physics_dt``, a checkpoint's
-    run ``config.json``; None where unknown."""
+def _trained_with(policy: str, metadata_key: str, run_config_value: Callable[[str], Any]):
+    """What ``policy`` was trained with: an ONNX's metadata ``metadata_key``, a checkpoint's run
+    ``config.json`` (``run_config_value``); None where unknown."""
     if str(policy).endswith(".onnx"):
         from warp_humanoid.deploy.sim2sim import read_policy_metadata
 
-        return read_policy_metadata(policy).get("training_physics_dt")
+        return read_policy_metadata(policy).get(metadata_key)
+    return run_config_value(policy)
+
+
+def training_step(policy: str) -> Optional[float]:
+    """The step [s] ``policy`` was trained at (ONNX ``training_physics_dt``); None where unknown."""
     from warp_humanoid.rl.checkpoint import run_physics_dt
 
-    return run_physics_dt(policy)
+    return _trained_with(policy, "training_physics_dt", run_physics_dt)
 
 
 def training_integrator(policy: str) -> Optional[str]:
-    """The integrator ``policy`` was trained with: an ONNX's ``training_integrator``, a
-    checkpoint's run ``config.json``; None where unknown."""
-    if str(policy).endswith(".onnx"):
-        from warp_humanoid.deploy.sim2sim import read_policy_metadata
-
-        return read_policy_metadata(policy).get("training_integrator")
+    """The integrator ``policy`` was trained with (ONNX ``training_integrator``); None where unknown."""
     from warp_humanoid.rl.checkpoint import run_integrator
 
-    return run_integrator(policy)
+    return _trained_with(policy, "training_integrator", run_integrator)
 
 
 def course_prefix(duration_s: Optional[float], course: Course | tuple[Course, ...] = COURSE):
