@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Iterable, Optional
 
 from warp_humanoid.cli.errors import UserError
+from warp_humanoid.sweep.evaluation import TRAINING_STEP
 
 POLICY_SUFFIXES = (".pt", ".onnx")
 
@@ -171,8 +172,18 @@ def check_policy(path: str | os.PathLike, task: str, flag: str = "--policy", onn
     return PolicyFile(p, "pt")
 
 
-TRAINING_STEP = "training"
-"""``--physics-dt training``: the step the policy was trained at (its metadata or run configuration)."""
+def _trained_with(policy: PolicyFile, metadata_key: str, flag: str):
+    """What ``policy`` was trained with, for ``FLAG training``: an ONNX's metadata ``metadata_key``,
+    a checkpoint's run ``config.json`` (``rl/checkpoint.py``); None where unknown."""
+    if policy.kind == "onnx":
+        return (policy.metadata or {}).get(metadata_key)
+    from warp_humanoid.rl.checkpoint import run_integrator, run_physics_dt
+
+    run_config_value = {"training_physics_dt": run_physics_dt, "training_integrator": run_integrator}[metadata_key]
+    try:
+        return run_config_value(policy.path)
+    except ValueError as e:
+        raise UserError(f"{flag} {TRAINING_STEP}: {e}") from None
 
 
 def check_physics_step(dt: float, task: str, flag: str = "--physics-dt", control_dt: Optional[float] = None) -> float:
@@ -196,18 +207,10 @@ def check_physics_dt(value: Optional[str], policy: PolicyFile, task: str, flag: 
     if value is None:
         return None
     if str(value).strip().lower() == TRAINING_STEP:
-        if policy.kind == "onnx":
-            dt = (policy.metadata or {}).get("training_physics_dt")
-            where = "its metadata names no training_physics_dt (exported before it was recorded, or from a " \
-                    "checkpoint without its run's config.json; play --export --training-physics-dt adds it)"
-        else:
-            from warp_humanoid.rl.checkpoint import run_physics_dt
-
-            try:
-                dt = run_physics_dt(policy.path)
-            except ValueError as e:
-                raise UserError(f"{flag} {TRAINING_STEP}: {e}") from None
-            where = "no config.json of its training run lies next to it"
+        dt = _trained_with(policy, "training_physics_dt", flag)
+        where = ("its metadata names no training_physics_dt (exported before it was recorded, or from a "
+                 "checkpoint without its run's config.json; play --export --training-physics-dt adds it)"
+                 if policy.kind == "onnx" else "no config.json of its training run lies next to it")
         if dt is None:
             raise UserError(f"{flag} {TRAINING_STEP}: the training step of {str(policy.path)!r} is unknown: {where}; "
                             "give the step in seconds (e.g. 0.0025)")
@@ -230,15 +233,7 @@ def check_integrator_option(value: Optional[str], policy: PolicyFile, flag: str 
     if value is None:
         return None
     if str(value).strip().lower() == TRAINING_STEP:
-        if policy.kind == "onnx":
-            name = (policy.metadata or {}).get("training_integrator")
-        else:
-            from warp_humanoid.rl.checkpoint import run_integrator
-
-            try:
-                name = run_integrator(policy.path)
-            except ValueError as e:
-                raise UserError(f"{flag} {TRAINING_STEP}: {e}") from None
+        name = _trained_with(policy, "training_integrator", flag)
         if name is None:
             raise UserError(f"{flag} {TRAINING_STEP}: the training integrator of {str(policy.path)!r} is unknown "
                             f"(no training_integrator in its metadata or run config.json); give one of "

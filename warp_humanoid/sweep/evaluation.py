@@ -31,7 +31,8 @@ EVAL_STEP = 0.001
 COURSES = ("scripted", "combined", "random")
 """Steering courses a task with course targets is evaluated on (``evaluate --course``)."""
 TRAINING_STEP = "training"
-"""``--eval-dts`` entry that stands for the run's own training step."""
+"""``--eval-dts`` entry, and ``evaluate --physics-dt`` / ``--integrator`` value, that stands for
+the policy's own training step or integrator (its ONNX metadata or run ``config.json``)."""
 EVAL_KINDS = ("gait", "course", "robustness", "terrain")
 """The kinds of evaluation job (``EvalJob.kind``), in the order :func:`eval_jobs` lists them."""
 
