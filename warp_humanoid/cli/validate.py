@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Iterable, Optional
 
 from warp_humanoid.cli.errors import UserError
-from warp_humanoid.sweep.evaluation import TRAINING_STEP
 
 POLICY_SUFFIXES = (".pt", ".onnx")
 
@@ -170,6 +169,11 @@ def check_policy(path: str | os.PathLike, task: str, flag: str = "--policy", onn
         raise UserError(f"{flag}: {e}" + ("; give a checkpoint of task " + repr(task) if "another task" in str(e)
                                           else "")) from None
     return PolicyFile(p, "pt")
+
+
+TRAINING_STEP = "training"
+"""``evaluate --physics-dt`` / ``--integrator`` and ``sweep --eval-dts`` value that stands for the
+policy's own training step or integrator (its ONNX metadata or run ``config.json``)."""
 
 
 def _trained_with(policy: PolicyFile, metadata_key: str, flag: str):

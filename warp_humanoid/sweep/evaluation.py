@@ -24,15 +24,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
 
+from warp_humanoid.cli.validate import TRAINING_STEP
 from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
 
 EVAL_STEP = 0.001
 """[s] The physics step every policy is judged at (the model's, Sect. 3.1)."""
 COURSES = ("scripted", "combined", "random")
 """Steering courses a task with course targets is evaluated on (``evaluate --course``)."""
-TRAINING_STEP = "training"
-"""``--eval-dts`` entry, and ``evaluate --physics-dt`` / ``--integrator`` value, that stands for
-the policy's own training step or integrator (its ONNX metadata or run ``config.json``)."""
 EVAL_KINDS = ("gait", "course", "robustness", "terrain")
 """The kinds of evaluation job (``EvalJob.kind``), in the order :func:`eval_jobs` lists them."""
 
