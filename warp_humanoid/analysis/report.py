@@ -27,7 +27,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -109,28 +109,26 @@ def report_steps(training_dt: Optional[float]) -> tuple[float, ...]:
     return (EVALUATION_STEP, float(training_dt))
 
 
-def _trained_with(policy: str, metadata_key: str, run_config_value: Callable[[str], Any]):
+def _trained_with(policy: str, metadata_key: str):
     """What ``policy`` was trained with: an ONNX's metadata ``metadata_key``, a checkpoint's run
-    ``config.json`` (``run_config_value``); None where unknown."""
+    ``config.json`` (``rl/checkpoint.TRAINED_WITH``); None where unknown."""
     if str(policy).endswith(".onnx"):
         from warp_humanoid.deploy.sim2sim import read_policy_metadata
 
         return read_policy_metadata(policy).get(metadata_key)
-    return run_config_value(policy)
+    from warp_humanoid.rl.checkpoint import TRAINED_WITH
+
+    return TRAINED_WITH[metadata_key](policy)
 
 
 def training_step(policy: str) -> Optional[float]:
     """The step [s] ``policy`` was trained at (ONNX ``training_physics_dt``); None where unknown."""
-    from warp_humanoid.rl.checkpoint import run_physics_dt
-
-    return _trained_with(policy, "training_physics_dt", run_physics_dt)
+    return _trained_with(policy, "training_physics_dt")
 
 
 def training_integrator(policy: str) -> Optional[str]:
     """The integrator ``policy`` was trained with (ONNX ``training_integrator``); None where unknown."""
-    from warp_humanoid.rl.checkpoint import run_integrator
-
-    return _trained_with(policy, "training_integrator", run_integrator)
+    return _trained_with(policy, "training_integrator")
 
 
 def course_prefix(duration_s: Optional[float], course: Course | tuple[Course, ...] = COURSE):

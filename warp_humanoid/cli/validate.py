@@ -181,11 +181,10 @@ def _trained_with(policy: PolicyFile, metadata_key: str, flag: str):
     a checkpoint's run ``config.json`` (``rl/checkpoint.py``); None where unknown."""
     if policy.kind == "onnx":
         return (policy.metadata or {}).get(metadata_key)
-    from warp_humanoid.rl.checkpoint import run_integrator, run_physics_dt
+    from warp_humanoid.rl.checkpoint import TRAINED_WITH
 
-    run_config_value = {"training_physics_dt": run_physics_dt, "training_integrator": run_integrator}[metadata_key]
     try:
-        return run_config_value(policy.path)
+        return TRAINED_WITH[metadata_key](policy.path)
     except ValueError as e:
         raise UserError(f"{flag} {TRAINING_STEP}: {e}") from None
 

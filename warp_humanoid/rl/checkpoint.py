@@ -84,5 +84,10 @@ def run_integrator(checkpoint: str | os.PathLike) -> Optional[str]:
     return str(env_cfg.get("integrator", DEFAULT_INTEGRATOR))
 
 
+TRAINED_WITH = {"training_physics_dt": run_physics_dt, "training_integrator": run_integrator}
+"""The exported ONNX metadata key (``deploy/export.py``) of what a run trained with -> the reader of
+the same fact from the run ``config.json`` next to a checkpoint."""
+
+
 __all__ = ["read_checkpoint", "checkpoint_dims", "check_checkpoint_matches", "RUN_CONFIG", "run_physics_dt",
-           "run_integrator"]
+           "run_integrator", "TRAINED_WITH"]
