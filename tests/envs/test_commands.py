@@ -72,6 +72,35 @@ def test_commands_are_reproducible_by_seed():
     e1.close(); e2.close()
 
 
+def test_fast_fraction_moves_only_v_x_into_the_top_band_and_leaves_the_other_draws_alone():
+    """The same seed with and without the top band: the redraw times, v_y, the yaw rate and the
+    standing draws are identical; each moving draw's v_x is either the uniform one or in
+    [fast_vx, vx_range[1]], and both kinds occur."""
+    base = CommandConfig(resample_s=(0.05, 0.15), standing_fraction=0.25)
+    fast = CommandConfig(resample_s=(0.05, 0.15), standing_fraction=0.25, fast_fraction=0.5, fast_vx=2.2)
+    envs = [omni_env(seed=3, commands=c) for c in (base, fast)]
+    a = torch.zeros(N, envs[0].num_actions)
+    seen = [[], []]
+    for e, out in zip(envs, seen):
+        e.reset()
+        for _ in range(20):
+            e.step(a)
+            out.append(e.command.numpy().copy())
+    u, f = (np.concatenate(x) for x in seen)
+    for e in envs:
+        e.close()
+    np.testing.assert_array_equal(f[:, 1:], u[:, 1:])
+    standing = np.all(u == 0.0, axis=1)
+    np.testing.assert_array_equal(np.all(f == 0.0, axis=1), standing)
+    moved = f[:, 0] != u[:, 0]
+    assert np.all((f[moved, 0] >= 2.2 - 1e-6) & (f[moved, 0] <= fast.vx_range[1] + 1e-6))
+    draws = np.unique(f[~standing], axis=0)  # each held command once
+    top = (draws[:, 0] >= 2.2)
+    assert 0 < top.sum() < len(draws) and np.any(moved)
+    with pytest.raises(ValueError, match="fast_vx"):
+        CommandConfig(vx_range=(-1.0, 2.0), fast_fraction=0.3, fast_vx=2.2)
+
+
 def test_set_command_holds_and_tracking_terms_match_numpy(env):
     env.reset()
     cmd = torch.tensor([[0.5, 0.2, -0.3], [0.0, -0.4, 0.8], [1.0, 0.0, 0.0], [-0.5, 0.1, 0.1]])

@@ -11,7 +11,10 @@ the device (``observations.command_kernel``, inside the captured control step):
   standing command (all zero);
 * with probability ``heading_fraction`` the draw is a target heading, uniform in [-pi, pi), and
   the yaw-rate command follows it every control step: clamp(heading_gain * wrap(target - psi),
-  +-max|yaw_rate_range|).
+  +-max|yaw_rate_range|);
+* with probability ``fast_fraction`` the draw's v_x is uniform in the top band [``fast_vx``,
+  ``vx_range[1]``] instead (v_y and the yaw rate as drawn): more practice at the top speeds, where
+  the steering policies track worst.
 
 The draws come from Warp's counter-based RNG with their own seed, derived from ``EnvConfig.seed``
 (:func:`command_seed`), so the reset noise stream is untouched.
@@ -49,6 +52,11 @@ class CommandConfig:
     """Probability that a draw is a target heading instead of a yaw rate (heading mode)."""
     heading_gain: float = 0.5
     """Heading mode: yaw-rate command per radian of heading error [1/s]."""
+    fast_fraction: float = 0.0
+    """Probability that a draw's v_x comes from the top band [fast_vx, vx_range[1]] (0: uniform only)."""
+    fast_vx: float = 2.2
+    """Lower end of the top v_x band [m/s]; inside ``vx_range`` where ``fast_fraction`` > 0. The
+    committed steering policies' random-command v_x errors grow past 2.2 m/s (docs/results.md)."""
 
     def __post_init__(self) -> None:
         for name in ("vx_range", "vy_range", "yaw_rate_range", "resample_s"):
@@ -62,13 +70,18 @@ class CommandConfig:
             object.__setattr__(self, name, (lo, hi))
         if not self.resample_s[0] > 0.0:
             raise ValueError(f"CommandConfig.resample_s must be > 0 s, got {self.resample_s!r}")
-        for name in ("standing_fraction", "heading_fraction"):
+        for name in ("standing_fraction", "heading_fraction", "fast_fraction"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
                 raise ValueError(f"CommandConfig.{name} is a probability in [0, 1], got {v!r}")
         if not (isinstance(self.heading_gain, (int, float)) and math.isfinite(self.heading_gain)
                 and self.heading_gain > 0.0):
             raise ValueError(f"CommandConfig.heading_gain must be a finite number > 0 [1/s], got {self.heading_gain!r}")
+        if not (isinstance(self.fast_vx, (int, float)) and math.isfinite(self.fast_vx)):
+            raise ValueError(f"CommandConfig.fast_vx must be a finite number [m/s], got {self.fast_vx!r}")
+        if self.fast_fraction > 0.0 and not self.vx_range[0] <= self.fast_vx <= self.vx_range[1]:
+            raise ValueError(f"CommandConfig.fast_vx {self.fast_vx!r} must lie in vx_range {self.vx_range!r} "
+                             f"when fast_fraction > 0 (the top band is [fast_vx, vx_range[1]])")
 
     @property
     def max_yaw_rate(self) -> float:

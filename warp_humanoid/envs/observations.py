@@ -190,6 +190,8 @@ class CommandParams:
     heading: float           # probability of a heading-mode draw
     gain: float              # heading mode [1/s]
     max_yaw_rate: float      # heading mode clamp [rad/s]
+    fast: float              # probability of a top-band v_x
+    fast_lo: float           # lower end of the top v_x band [m/s] (upper: hi[0])
     seed: int                # commands.command_seed(EnvConfig.seed)
     control_dt: float        # T_s [s]
     pelvis_qadr: int
@@ -202,8 +204,9 @@ def command_kernel(cp: CommandParams, mask: wp.array(dtype=wp.bool), redraw: int
                    cmd: wp.array2d(dtype=float)):
     """The command generator (``envs/commands.py``), one thread per world in ``mask``: a new draw
     if ``redraw`` (a reset) or the episode time t reached ``next_t``, then, in heading mode, the
-    yaw-rate command from the heading error. Every draw consumes the same eight numbers of the
-    world's stream (seed ``cp.seed``, offset draws * N + w), so it is reproducible by seed."""
+    yaw-rate command from the heading error. Every draw consumes the same nine numbers of the
+    world's stream (seed ``cp.seed``, offset draws * N + w), so it is reproducible by seed; the
+    top-band v_x numbers come last, so that the others do not depend on ``cp.fast``."""
     w = wp.tid()
     if not mask[w]:
         return
@@ -218,6 +221,10 @@ def command_kernel(cp: CommandParams, mask: wp.array(dtype=wp.bool), redraw: int
         heading = wp.randf(rng) < cp.heading
         target = (2.0 * wp.randf(rng) - 1.0) * wp.pi
         wait = cp.resample_lo + wp.randf(rng) * (cp.resample_hi - cp.resample_lo)
+        fast = wp.randf(rng) < cp.fast
+        vx_fast = cp.fast_lo + wp.randf(rng) * (cp.hi[0] - cp.fast_lo)
+        if fast:
+            c[0] = vx_fast
         on = int(0)
         if standing:
             c = wp.vec3(0.0)

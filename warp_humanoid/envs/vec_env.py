@@ -212,6 +212,7 @@ class HumanoidVecEnv(VecEnv):
         cp.resample_lo, cp.resample_hi = float(c.resample_s[0]), float(c.resample_s[1])
         cp.standing, cp.heading = float(c.standing_fraction), float(c.heading_fraction)
         cp.gain, cp.max_yaw_rate = float(c.heading_gain), float(c.max_yaw_rate)
+        cp.fast, cp.fast_lo = float(c.fast_fraction), float(c.fast_vx)
         cp.seed = command_seed(self.cfg.seed)
         cp.control_dt = float(self.control_dt)
         cp.pelvis_qadr = int(pelvis_qadr)
