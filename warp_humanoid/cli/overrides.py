@@ -3,7 +3,8 @@
 The fields and their types come from ``dataclasses.fields`` and the class's annotations, so a new
 field is settable from the command line without touching this module. Supported types: ``bool``
 (true/false/1/0), ``int``, ``float``, ``str``, ``tuple[T, ...]`` and ``tuple[T1, T2]`` of those
-(comma-separated), ``Optional[T]`` (``none`` for None). Every error is one line naming the flag,
+(comma-separated), ``Optional[T]`` (``none`` for None). A dotted key reaches a field of a nested
+configuration dataclass (``--env commands.fast_fraction=0.3``). Every error is one line naming the flag,
 the field and what is allowed, e.g. ``--reward w_foo=1: 'w_foo' is not a reward field; known: ...`` or
 ``--ppo init_std: 'abc' is not a float``.
 """
@@ -15,7 +16,7 @@ import types
 import typing
 from typing import Any, Union
 
-from warp_humanoid.envs.fields import refuse_unknown_fields, with_article
+from warp_humanoid.envs.fields import refuse_unknown_fields, replace_fields, with_article
 
 _TRUE, _FALSE = ("true", "1"), ("false", "0")
 
@@ -78,6 +79,29 @@ def parse_value(text: str, tp: Any) -> Any:
     raise ValueError(f"{with_article(type_name(tp))} cannot be set from the command line")
 
 
+def nested_dataclass(tp: Any) -> type | None:
+    """The configuration dataclass a field of type ``tp`` holds (``CommandConfig`` for
+    ``Optional[CommandConfig]``), or None if it holds none."""
+    if typing.get_origin(tp) in (Union, types.UnionType):
+        inner = [a for a in typing.get_args(tp) if a is not type(None)]
+        tp = inner[0] if len(inner) == 1 else None
+    return tp if isinstance(tp, type) and dataclasses.is_dataclass(tp) else None
+
+
+def key_type(cls: type, key: str, what: str, known: list[str], prefix: str) -> Any:
+    """The type of field ``key`` of dataclass ``cls``, a dotted key walking into nested
+    configuration dataclasses; ValueError (``prefix`` first) for a name that is not a field."""
+    head, dot, rest = key.partition(".")
+    refuse_unknown_fields(known, [head], what, prefix=prefix)
+    tp = field_types(cls)[head]
+    if not dot:
+        return tp
+    sub = nested_dataclass(tp)
+    if sub is None:
+        raise ValueError(f"{prefix}{head!r} is {with_article(type_name(tp))}, not a group of fields")
+    return key_type(sub, rest, f"{what}.{head}", list(field_types(sub)), prefix)
+
+
 def parse_overrides(cls: type, items: list[str], flag: str, what: str,
                     refused: dict[str, str] | None = None) -> dict[str, Any]:
     """Typed values of the ``KEY=VALUE`` strings ``items`` for fields of dataclass ``cls``.
@@ -85,9 +109,8 @@ def parse_overrides(cls: type, items: list[str], flag: str, what: str,
     ``flag`` (``--reward``) and ``what`` (``reward``) name them in errors; ``refused`` maps field
     names that are set another way to the hint shown when one is given (``{"seed": "use --seed"}``).
     A later item wins on the same key. Raises ValueError with a one-line message."""
-    types_by_name = field_types(cls)
     refused = refused or {}
-    known = [n for n in types_by_name if n not in refused]
+    known = [n for n in field_types(cls) if n not in refused]
     values: dict[str, Any] = {}
     for item in items:
         key, sep, text = item.partition("=")
@@ -95,9 +118,9 @@ def parse_overrides(cls: type, items: list[str], flag: str, what: str,
             raise ValueError(f"{flag} {item!r}: expected KEY=VALUE")
         if key in refused:
             raise ValueError(f"{flag} {key}: {refused[key]}")
-        refuse_unknown_fields(known, [key], what, prefix=f"{flag} {key}={text}: ")
+        tp = key_type(cls, key, what, known, prefix=f"{flag} {key}={text}: ")
         try:
-            values[key] = parse_value(text, types_by_name[key])
+            values[key] = parse_value(text, tp)
         except ValueError as e:
             raise ValueError(f"{flag} {key}: {e}") from None
     return values
@@ -109,9 +132,9 @@ def apply_overrides(obj: Any, items: list[str], flag: str, what: str,
     class's own validation (``__post_init__``) runs again, its ValueError prefixed with ``flag``."""
     values = parse_overrides(type(obj), items, flag, what, refused)
     try:
-        return dataclasses.replace(obj, **values)
+        return replace_fields(obj, values, what)
     except ValueError as e:
         raise ValueError(f"{flag}: {e}") from None
 
 
-__all__ = ["field_types", "type_name", "parse_value", "parse_overrides", "apply_overrides"]
+__all__ = ["field_types", "type_name", "parse_value", "nested_dataclass", "key_type", "parse_overrides", "apply_overrides"]

@@ -14,6 +14,7 @@ from typing import Any, Optional
 
 from warp_humanoid.cli.overrides import apply_overrides, parse_overrides
 from warp_humanoid.envs.config import EnvConfig, EnvOverrides, timestep_overrides
+from warp_humanoid.envs.fields import replace_fields
 from warp_humanoid.envs.registry import make_task_config, task_recipe
 from warp_humanoid.rl.presets import PPOPreset
 from warp_humanoid.rl.runner import resolve_ppo_update, train_config
@@ -85,7 +86,7 @@ def command_line_env_overrides(args: argparse.Namespace, task_cfg: EnvConfig) ->
     reward = parse_overrides(type(task_cfg.reward), args.reward, "--reward", "reward")
     for flag, target, values in (("--env", task_cfg, fields), ("--reward", task_cfg.reward, reward)):
         try:
-            dataclasses.replace(target, **values)
+            replace_fields(target, values, flag.lstrip("-"))
         except ValueError as e:
             raise ValueError(f"{flag}: {e}") from None
     return EnvOverrides(timestep=args.timestep, fields=fields, reward=reward)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any, Optional, Union
 
 from warp_humanoid.envs.commands import CommandConfig
-from warp_humanoid.envs.fields import field_names, refuse_unknown_fields
+from warp_humanoid.envs.fields import field_names, refuse_unknown_fields, replace_fields
 from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR, check_integrator
 from warp_humanoid.envs.observation_layout import check_observation
 from warp_humanoid.envs.randomization import RandomizationConfig
@@ -264,7 +264,8 @@ class EnvOverrides:
     timestep: Optional[float] = None
     """Physics timestep [s]; None keeps the task's (the model's 1 ms)."""
     fields: dict[str, Any] = field(default_factory=dict)
-    """Top-level EnvConfig fields by name (not ``reward``: that is ``EnvOverrides.reward``)."""
+    """EnvConfig fields by name (not ``reward``: that is ``EnvOverrides.reward``); a dotted name sets
+    one field of a nested configuration (``commands.fast_fraction``, ``fields.replace_fields``)."""
     reward: dict[str, Any] = field(default_factory=dict)
     """RewardConfig fields by name, e.g. ``{"w_orientation": -0.5}``."""
 
@@ -272,13 +273,16 @@ class EnvOverrides:
         if self.timestep is not None and (isinstance(self.timestep, bool)
                                           or not isinstance(self.timestep, (int, float))):
             raise ValueError(f"EnvOverrides.timestep must be None or a number [s], got {self.timestep!r}")
-        refuse_unknown_fields([n for n in field_names(EnvConfig) if n != "reward"], self.fields, "env")
+        refuse_unknown_fields([n for n in field_names(EnvConfig) if n != "reward"],
+                              [k.partition(".")[0] for k in self.fields], "env")
         refuse_unknown_fields(RewardConfig, self.reward, "reward")
 
     def merged(self, later: "EnvOverrides") -> "EnvOverrides":
-        """These overrides followed by ``later``'s, which win on the same key."""
+        """These overrides followed by ``later``'s, which win on the same key; a whole field of
+        ``later`` also replaces this one's dotted keys under it (``commands`` drops ``commands.*``)."""
+        fields = {k: v for k, v in self.fields.items() if k.partition(".")[0] not in later.fields}
         return EnvOverrides(timestep=self.timestep if later.timestep is None else later.timestep,
-                            fields={**self.fields, **later.fields}, reward={**self.reward, **later.reward})
+                            fields={**fields, **later.fields}, reward={**self.reward, **later.reward})
 
     def apply(self, cfg: EnvConfig) -> EnvConfig:
         """A new EnvConfig: ``cfg`` with these overrides (validated again by ``__post_init__``)."""
@@ -288,7 +292,7 @@ class EnvOverrides:
         changes.update(self.fields)
         if self.reward:
             changes["reward"] = dataclasses.replace(cfg.reward, **self.reward)
-        return dataclasses.replace(cfg, **changes) if changes else cfg
+        return replace_fields(cfg, changes, "env")
 
     def to_dict(self) -> dict[str, Any]:
         return {"timestep": self.timestep, "fields": dict(self.fields), "reward": dict(self.reward)}

@@ -10,12 +10,11 @@ The paper's scenarios live in the top-level ``tasks`` package; ``import warp_hum
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Callable, Optional
 
 from warp_humanoid.envs.config import EnvConfig
-from warp_humanoid.envs.fields import refuse_unknown_fields
+from warp_humanoid.envs.fields import replace_fields
 
 if TYPE_CHECKING:
     from warp_humanoid.rl.presets import TrainingRecipe
@@ -88,13 +87,13 @@ def task_recipe(name: str, preset: str) -> "TrainingRecipe":
 
 
 def make_task_config(name: str, **overrides) -> EnvConfig:
-    """A fresh EnvConfig of task ``name`` with top-level fields replaced by ``overrides``
-    (validated again by ``EnvConfig.__post_init__``)."""
+    """A fresh EnvConfig of task ``name`` with fields replaced by ``overrides`` (a dotted name, passed
+    as ``**{"commands.vx_range": ...}``, sets a nested field; ``fields.replace_fields``), validated
+    again by ``EnvConfig.__post_init__``."""
     cfg = task_spec(name).env()
     if not isinstance(cfg, EnvConfig):
         raise TypeError(f"factory of task {name!r} returned {type(cfg).__name__}, not EnvConfig")
-    refuse_unknown_fields(EnvConfig, overrides, "EnvConfig")
-    return dataclasses.replace(cfg, **overrides) if overrides else cfg
+    return replace_fields(cfg, overrides, "EnvConfig") if overrides else cfg
 
 
 def schedule_overrides(task: str | None) -> dict:
