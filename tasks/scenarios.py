@@ -366,12 +366,16 @@ each test perturbation survived with segments within 0.2 m/s (on schedule b: sta
 DEPLOY_SCENARIOS: tuple[Scenario, ...] = (
     compose("wbc_omni", "wbc_deploy", "beyond the paper (Sect. 6; issue: one policy to deploy)",
             "wbc, steerable (wbc_omni) + robust, sensor-only with the 3-axis command + motor-limit terms, "
-            "trained at 1 ms", ROBUST, LIMITS, MODEL_STEP, targets=DEPLOY_TARGETS),
+            "implicit damping at 2.5 ms", ROBUST, LIMITS, IMPLICIT_DAMPING, targets=DEPLOY_TARGETS),
 )
 """The policy to deploy: ``wbc_omni``'s command generator over its full ranges with standing, the
 robust tasks' randomization, noise, latency and pushes with the "sensor_omni" observation (IMU,
-encoders, previous actions, clock, (v_x, v_y, yaw rate) command), ``LIMITS_REWARD`` and every
-recipe at the 1 ms evaluation step (``MODEL_STEP``)."""
+encoders, previous actions, clock, (v_x, v_y, yaw rate) command), ``LIMITS_REWARD`` and the fast
+recipe's 2.5 ms step with the damping integrated implicitly (``IMPLICIT_DAMPING``), 2.5x cheaper per
+step than the 1 ms evaluation step (``MODEL_STEP``). It holds at 1 ms: four seeds trained on at 2.5 ms
+``implicitfast`` from the committed policy (14.6-18.4 M steps, one H100, sweep ``wbc_deploy_seeds``)
+survive every world of schedules a-d and of the three courses at 1 ms as at 2.5 ms, with tracking
+errors at the two steps within 0.06 m/s of each other."""
 
 
 def register_all() -> None:

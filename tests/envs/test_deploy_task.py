@@ -1,5 +1,5 @@
-"""``wbc_deploy`` is ``wbc_omni`` composed with the robust, motor-limit and 1 ms capabilities, and
-its sensor-only policy observes the 3-axis command the generator draws."""
+"""``wbc_deploy`` is ``wbc_omni`` composed with the robust, motor-limit and implicit-damping
+capabilities, and its sensor-only policy observes the 3-axis command the generator draws."""
 
 from __future__ import annotations
 
@@ -27,12 +27,16 @@ def test_wbc_deploy_is_the_composition_of_its_capabilities():
     assert deploy.timestep is None                                      # the model's 1 ms
 
 
-def test_every_wbc_deploy_recipe_trains_at_the_model_step_and_others_keep_theirs():
+def test_wbc_deploy_integrates_the_damping_implicitly_where_its_recipe_is_coarser_than_1_ms():
     assert set(task_spec("wbc_deploy").presets) == set(task_spec("wbc_omni").presets)
     for preset in task_spec("wbc_deploy").presets:
-        assert task_recipe("wbc_deploy", preset).env.timestep is None
-    assert task_recipe("wbc_omni", "fast").env.timestep == 0.0025
+        ours, omni = task_recipe("wbc_deploy", preset).env, task_recipe("wbc_omni", preset).env
+        assert ours.timestep == omni.timestep
+        coarse = ours.timestep is not None and ours.timestep > 0.001
+        assert ours.fields.get("integrator") == ("implicitfast" if coarse else omni.fields.get("integrator"))
     fast, omni_fast = task_recipe("wbc_deploy", "fast"), task_recipe("wbc_omni", "fast")
+    assert fast.env.timestep == 0.0025 and fast.env.fields["integrator"] == "implicitfast"
+    assert "integrator" not in omni_fast.env.fields
     assert (fast.agent, fast.env.reward) == (omni_fast.agent, omni_fast.env.reward)
 
 

@@ -180,7 +180,7 @@ def test_limits_tasks_train_implicitly_only_above_the_model_step():
         assert fast.env.timestep == DT and fast.env.fields["integrator"] == "implicitfast"
         assert paper.env.timestep is None and "integrator" not in paper.env.fields
     assert "integrator" not in task_recipe("sym10", "fast").env.fields
-    assert "integrator" not in task_recipe("wbc_deploy", "fast").env.fields      # trains at the model's 1 ms
+    assert task_recipe("wbc_deploy", "fast").env.fields["integrator"] == "implicitfast"
     for preset, want in (("fast", "implicitfast"), ("paper", "euler")):
         run = resolve_run_config(parse_args(["--task", "sym10_limits", "--preset", preset, "--device", "cpu"]), "cpu")
         assert run.env_cfg.integrator == want, preset
