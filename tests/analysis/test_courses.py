@@ -147,6 +147,29 @@ def test_per_world_metrics_are_one_row_per_world_and_draw_with_falls():
     assert m["max_mean_error"] == pytest.approx({"vx": 0.4, "vy": 0.2, "yaw_rate": 0.3})
 
 
+def test_errors_by_commanded_vx_group_the_measured_draws_into_bands():
+    from warp_humanoid.analysis.course import VX_BAND_EDGES, errors_by_commanded_vx
+
+    def row(vx_cmd, vx, ey, falls=0):
+        return {"command": [vx_cmd, 0.0, 0.0], "mean_vx": vx, "mean_error_vx": abs(vx - vx_cmd), "mean_error_vy": ey,
+                "mean_error_yaw_rate": 0.0, "falls": falls}
+
+    dead = {"command": [2.5, 0.0, 0.0], "mean_vx": None, "mean_error_vx": None, "mean_error_vy": None,
+            "mean_error_yaw_rate": None, "falls": 1}
+    rows = [row(-0.5, -0.4, 0.1), row(0.0, 0.05, 0.2), row(2.2, 1.9, 0.0), row(2.8, 2.2, 0.3, falls=1), dead]
+    bands = {tuple(b["band"]): b for b in errors_by_commanded_vx(rows)}
+    assert VX_BAND_EDGES[-1] == CommandConfig.fast_vx == 2.2
+    assert list(bands) == [(None, 0.0), (0.0, 1.0), (2.2, None)]          # empty bands left out; 0 and 2.2 go up
+    top = bands[(2.2, None)]
+    assert (top["draws"], top["falls"]) == (2, 1)                          # the dead draw is not measured
+    assert top["mean_vx_minus_command"] == pytest.approx(-0.45)
+    assert (top["mean_error_vx"], top["worst_error_vx"]) == pytest.approx((0.45, 0.6))
+    assert top["worst_error_vy"] == pytest.approx(0.3)
+    assert bands[(None, 0.0)]["mean_vx_minus_command"] == pytest.approx(0.1)
+    with pytest.raises(ValueError, match="must increase"):
+        errors_by_commanded_vx(rows, edges=(1.0, 0.5))
+
+
 def short(course, seconds: float):
     """``course`` with every segment ``seconds`` long (a quick run)."""
     return tuple(dataclasses.replace(s, duration=seconds) for s in course)

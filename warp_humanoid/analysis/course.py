@@ -21,9 +21,14 @@ from typing import Optional
 
 import numpy as np
 
-from warp_humanoid.envs.commands import (COMBINED_COURSE, COMMAND_AXES, COURSE, COURSE_DURATION, Course,
-                                         CourseSegment, course_command, course_duration, course_segment_at,
+from warp_humanoid.envs.commands import (COMBINED_COURSE, COMMAND_AXES, COURSE, COURSE_DURATION, CommandConfig,
+                                         Course, CourseSegment, course_command, course_duration, course_segment_at,
                                          world_courses, wrap_angle)
+
+VX_BAND_EDGES = (0.0, 1.0, 1.8, CommandConfig.fast_vx)
+"""Inner edges [m/s] of the commanded-v_x bands that random draws are grouped by
+(:func:`errors_by_commanded_vx`): backward, 0-1, 1-1.8, 1.8-2.2 and the generator's top band from
+``CommandConfig.fast_vx`` up, where the steering policies track worst."""
 
 
 @dataclass
@@ -181,6 +186,31 @@ def course_metrics(rec: CourseRecord, period: float = 0.5, settle_s: float = 1.0
     }
 
 
+def errors_by_commanded_vx(segments: list[dict], edges: tuple[float, ...] = VX_BAND_EDGES) -> list[dict]:
+    """The measured rows of ``segments`` (``course_metrics``; a row whose world was not alive after
+    its first second has no errors) grouped by commanded v_x into the bands between ``edges``
+    (lower edge inclusive; open-ended below the first and above the last): per band, ``band``
+    [lo, hi] (None: open), the number of ``draws``, their ``falls``, the mean signed v_x error
+    ``mean_vx_minus_command`` [m/s] (negative: slower than commanded), and per axis the mean and
+    the worst of the rows' mean absolute errors. Bands without a measured row are left out."""
+    if any(b <= a for a, b in zip(edges, edges[1:])):
+        raise ValueError(f"band edges must increase, got {edges!r}")
+    bounds = [None, *edges, None]
+    out = []
+    for lo, hi in zip(bounds, bounds[1:]):
+        rows = [r for r in segments if r["mean_error_vx"] is not None
+                and (lo is None or r["command"][0] >= lo) and (hi is None or r["command"][0] < hi)]
+        if not rows:
+            continue
+        band = {"band": [lo, hi], "draws": len(rows), "falls": int(sum(r["falls"] for r in rows)),
+                "mean_vx_minus_command": float(np.mean([r["mean_vx"] - r["command"][0] for r in rows]))}
+        for axis in COMMAND_AXES:
+            e = [r[f"mean_error_{axis}"] for r in rows]
+            band[f"mean_error_{axis}"], band[f"worst_error_{axis}"] = float(np.mean(e)), float(np.max(e))
+        out.append(band)
+    return out
+
+
 def course_targets(metrics: dict, targets=None) -> dict[str, bool]:
     """Met / missed of the course targets (``analysis/targets.CourseTargets``, default: survival
     100 %, segment errors <= 0.15 m/s (v_x, v_y) and <= 0.2 rad/s (yaw rate), tilt <= 2.5 deg RMS,
@@ -197,15 +227,18 @@ def course_report(rec: CourseRecord, task: str, engine: str, course: Course | tu
     """What a course run reports (``evaluate.py``, ``play.py``, ``--drive course``): the metrics
     of ``rec`` on ``course`` with their ``targets`` (the task's, ``analysis/targets.py``), the
     ``task``, the ``engine`` ("warp" or "mujoco"), the course's ``name`` ("scripted", "combined",
-    "random") and the ``physics_dt`` [s] it ran at."""
+    "random") and the ``physics_dt`` [s] it ran at; for per-world (random) courses also the errors
+    by commanded v_x band (``by_commanded_vx``, :func:`errors_by_commanded_vx`)."""
     from warp_humanoid.analysis.targets import task_targets
 
     metrics = course_metrics(rec, course=course)
+    if not (course and isinstance(course[0], CourseSegment)):   # per-world (random) courses
+        metrics["by_commanded_vx"] = errors_by_commanded_vx(metrics["segments"])
     metrics["targets"] = course_targets(metrics, task_targets(task).course)
     metrics["task"], metrics["engine"], metrics["course"] = task, engine, name
     metrics["physics_dt"] = rec.physics_dt
     return metrics
 
 
-__all__ = ["COURSE", "COURSE_DURATION", "COMBINED_COURSE", "CourseRecord", "run_course_mujoco", "run_course_warp",
-           "course_metrics", "course_targets", "course_report"]
+__all__ = ["COURSE", "COURSE_DURATION", "COMBINED_COURSE", "VX_BAND_EDGES", "CourseRecord", "run_course_mujoco",
+           "run_course_warp", "course_metrics", "errors_by_commanded_vx", "course_targets", "course_report"]

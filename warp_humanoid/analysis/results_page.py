@@ -651,6 +651,31 @@ def table_course_random(d: _Data) -> str:
                    "tilt RMS [deg]", "clock L / R"], rows)
 
 
+def _band_label(lo: float | None, hi: float | None) -> str:
+    return f"v_x < {hi:g}" if lo is None else (f"v_x >= {lo:g}" if hi is None else f"{lo:g} <= v_x < {hi:g}")
+
+
+def table_course_random_by_vx(d: _Data) -> str:
+    """The random draws of each steering policy and of ``wbc_deploy`` grouped by commanded v_x
+    (``course.errors_by_commanded_vx``, from the per-draw rows of ``course_random_<engine>.json``):
+    per band, the mean of measured minus commanded v_x (negative: slow) and the worst draw's mean
+    |v_x error|, with the number of draws."""
+    from warp_humanoid.analysis.course import VX_BAND_EDGES, errors_by_commanded_vx
+
+    bounds = [None, *VX_BAND_EDGES, None]
+    bands = list(zip(bounds, bounds[1:]))
+    rows = []
+    for policy in STEERING_POLICIES + ("wbc_deploy",):
+        for engine, key in ENGINES:
+            by = {tuple(b["band"]): b for b in errors_by_commanded_vx(d.get(f"policies/{policy}/course_random_{key}.json",
+                                                                           "segments"))}
+            rows.append([f"`{policy}`", engine] + [
+                "—" if band not in by else
+                f"{by[band]['mean_vx_minus_command']:+.2f} / {by[band]['worst_error_vx']:.2f} ({by[band]['draws']})"
+                for band in bands])
+    return _table(["policy", "engine"] + [f"{_band_label(lo, hi)} [m/s]" for lo, hi in bands], rows)
+
+
 def table_omni_schedules(d: _Data) -> str:
     rows = [_schedule_row(d, f"`wbc_omni` on {s[-1]}", f"policies/wbc_omni/metrics_mujoco_{s}.json") for s in SCHEDULES]
     return _table(SCHEDULE_HEAD, rows)
@@ -773,6 +798,7 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "course_combined": table_course_combined,
     "course_combined_segments": table_course_combined_segments,
     "course_random": table_course_random,
+    "course_random_by_vx": table_course_random_by_vx,
     "omni_schedules": table_omni_schedules,
     "sweeps": table_sweeps,
     "step_robustness": table_step_robustness,
