@@ -147,6 +147,17 @@ def test_per_world_metrics_are_one_row_per_world_and_draw_with_falls():
     assert m["max_mean_error"] == pytest.approx({"vx": 0.4, "vy": 0.2, "yaw_rate": 0.3})
 
 
+def test_evaluate_runs_every_fixed_course_and_the_top_speed_one_goes_past_the_range():
+    from warp_humanoid.cli.evaluate import COURSES
+    from warp_humanoid.envs.commands import FIXED_COURSES, TOP_SPEED_COURSE
+
+    assert COURSES == (*FIXED_COURSES, "random")
+    vx = [s.vx for s in TOP_SPEED_COURSE]
+    assert vx == sorted(vx) and vx[0] == 0.0 and 10.0 / 3.6 == pytest.approx(vx[3], abs=1e-3)
+    assert vx[-1] > CommandConfig().vx_range[1] >= vx[3]                  # past the range it trained on
+    assert all(s.vy == s.yaw_rate == 0.0 and s.heading is None for s in TOP_SPEED_COURSE)
+
+
 def test_errors_by_commanded_vx_group_the_measured_draws_into_bands():
     from warp_humanoid.analysis.course import VX_BAND_EDGES, errors_by_commanded_vx
 

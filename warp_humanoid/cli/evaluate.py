@@ -28,8 +28,10 @@ integrator in either engine instead of the model's Euler, the default and the ro
 judge; the JSON's ``integrator`` names the one it ran.
 A steering task (a command generator) runs a course instead (``analysis/course.py``), in either
 engine: ``--course`` (or none) the scripted 30 s one, ``--course combined`` the 33 s one of combined
-commands with a heading segment, ``--course random`` ``--draws`` commands per world drawn from the
-task's ranges (seed ``--seed``; the same draws in both engines), 4 s each.
+commands with a heading segment, ``--course top_speed`` the 25 s diagnostic that commands v_x past
+the training range (does the policy lack the speed or undershoot its range's edge?), ``--course
+random`` ``--draws`` commands per world drawn from the task's ranges (seed ``--seed``; the same draws
+in both engines), 4 s each.
 ``--report DIR`` writes the sign-off page ``DIR/report.md`` with its figures and JSONs
 (``analysis/report.py``): schedules a-d, the scripted, combined and random courses (a steering
 task) and the robustness set (``--perturb`` keeps one), judged by the task's targets, at 1 ms and
@@ -60,8 +62,8 @@ DEFAULT_DURATION = 20.0
 DEFAULT_DRAWS = 8
 """``--draws`` of ``--course random`` when not given."""
 
-COURSES = ("scripted", "combined", "random")
-"""The values of ``--course``: ``commands.COURSE``, ``commands.COMBINED_COURSE``, ``--draws``
+COURSES = ("scripted", "combined", "top_speed", "random")
+"""The values of ``--course``: the courses of ``commands.FIXED_COURSES`` by name, and ``--draws``
 random commands per world (``commands.random_courses``)."""
 
 
@@ -70,8 +72,8 @@ def _course(ap, args) -> int:
     from warp_humanoid.analysis.course import course_report, run_course_mujoco, run_course_warp
     from warp_humanoid.analysis.metrics import json_clean
     from warp_humanoid.cli.results_table import print_course
-    from warp_humanoid.envs.commands import (COMBINED_COURSE, COURSE, RANDOM_SEGMENT_S, course_duration,
-                                             course_overrides, random_courses)
+    from warp_humanoid.envs.commands import (FIXED_COURSES, RANDOM_SEGMENT_S, course_duration, course_overrides,
+                                             random_courses)
     from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
     from warp_humanoid.envs.registry import make_task_config
 
@@ -79,7 +81,7 @@ def _course(ap, args) -> int:
     if name == "random":
         course = random_courses(make_task_config(args.task).commands, args.num_envs, draws, args.seed)
     else:
-        course = COMBINED_COURSE if name == "combined" else COURSE
+        course = FIXED_COURSES[name]
     if args.engine == "mujoco":
         with Progress("[evaluate]", f"C MuJoCo {name} course of {course_duration(course):g} s x {args.num_envs} "
                       "instances"):
@@ -201,9 +203,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     add_rollout_arguments(ap, "--policy", "model_*.pt checkpoint or exported .onnx", num_envs=16, duration=None)
     ap.add_argument("--steady-after", type=float, default=3.0, help="start of the steady-state window [s]")
-    ap.add_argument("--course", nargs="?", const="scripted", metavar="{scripted,combined,random}",
+    ap.add_argument("--course", nargs="?", const="scripted", metavar="{" + ",".join(COURSES) + "}",
                     help="run a steering course (envs/commands.py; the scripted 30 s one, the default of tasks with "
-                    "a command generator; combined: 33 s of combined commands with a heading segment; random: "
+                    "a command generator; combined: 33 s of combined commands with a heading segment; top_speed: "
+                    "25 s straight ahead up to 10 km/h and past the v_x range, a diagnostic; random: "
                     "--draws commands per world from the task's ranges, 4 s each, seeded by --seed): tracking "
                     "error per axis and segment, falls")
     ap.add_argument("--draws", type=int, help=f"--course random: commands per world (default {DEFAULT_DRAWS})")

@@ -21,8 +21,9 @@ The draws come from Warp's counter-based RNG with their own seed, derived from `
 
 A course (:data:`Course`) is segments of held commands that the evaluation runs in both engines
 (``analysis/course.py``): the scripted one axis at a time (:data:`COURSE`), the combined one
-(:data:`COMBINED_COURSE`, with a heading segment) and random ones (:func:`random_courses`: per
-world, commands drawn on the host from the ranges). Light: neither Warp nor torch.
+(:data:`COMBINED_COURSE`, with a heading segment), random ones (:func:`random_courses`: per
+world, commands drawn on the host from the ranges) and the top-speed diagnostic
+(:data:`TOP_SPEED_COURSE`). Light: neither Warp nor torch.
 """
 
 from __future__ import annotations
@@ -157,6 +158,21 @@ ranges: a heading segment (1 m/s while turning to psi = +90 deg, world frame: fr
 psi ~ 0 the yaw-rate command starts at 0.79 rad/s), forward / sideways / backward while turning,
 diagonal, a 2 m/s curve and 2.5 m/s forward."""
 
+TOP_SPEED_COURSE: Course = (
+    CourseSegment("stand", 0.0, 0.0, 0.0, 2.0),
+    CourseSegment("6 km/h", 1.667, 0.0, 0.0, 4.0),
+    CourseSegment("8 km/h", 2.222, 0.0, 0.0, 4.0),
+    CourseSegment("10 km/h", 2.778, 0.0, 0.0, 5.0),
+    CourseSegment("3.0 m/s", 3.0, 0.0, 0.0, 5.0),
+    CourseSegment("3.3 m/s", 3.3, 0.0, 0.0, 5.0),
+)
+"""A 25 s diagnostic, not a bar: straight ahead up to 10 km/h and then past the default v_x range
+(3.0 and 3.3 m/s, commands the policy never trained on). A policy that runs faster when commanded
+past its range has the speed and undershoots the edge of its range; one that does not lacks it."""
+
+FIXED_COURSES: dict[str, Course] = {"scripted": COURSE, "combined": COMBINED_COURSE, "top_speed": TOP_SPEED_COURSE}
+"""The courses that are the same for every world, by the name ``evaluate --course`` takes."""
+
 RANDOM_SEGMENT_S = 4.0
 """How long each command of a random course is held [s]."""
 
@@ -267,7 +283,8 @@ def course_schedule(course: Course = COURSE) -> tuple[tuple[float, float, float,
     return tuple(out)
 
 
-__all__ = ["COMMAND_AXES", "COURSE", "COURSE_DURATION", "COMBINED_COURSE", "RANDOM_SEGMENT_S", "Course",
+__all__ = ["COMMAND_AXES", "COURSE", "COURSE_DURATION", "COMBINED_COURSE", "FIXED_COURSES", "RANDOM_SEGMENT_S",
+           "TOP_SPEED_COURSE", "Course",
            "CommandConfig", "CourseSegment", "command_seed", "course_command", "course_duration", "course_overrides",
            "course_schedule", "course_segment_at", "heading_yaw_rate", "random_course_commands", "random_courses",
            "world_courses", "wrap_angle"]
