@@ -676,6 +676,22 @@ def table_course_random_by_vx(d: _Data) -> str:
     return _table(["policy", "engine"] + [f"{_band_label(lo, hi)} [m/s]" for lo, hi in bands], rows)
 
 
+def table_course_top_speed(d: _Data) -> str:
+    """The top-speed diagnostic (``evaluate.py --course top_speed``, ``commands.TOP_SPEED_COURSE``)
+    of the steering policies and ``wbc_deploy`` in C MuJoCo: the mean measured v_x of each
+    straight-ahead segment, and survival."""
+    from warp_humanoid.envs.commands import TOP_SPEED_COURSE
+
+    moving = [s for s in TOP_SPEED_COURSE if s.vx > 0.0]
+    rows = []
+    for policy in STEERING_POLICIES + ("wbc_deploy",):
+        rel = f"policies/{policy}/course_top_speed_mujoco.json"
+        by = {r["name"]: r for r in d.get(rel, "segments")}
+        rows.append([f"`{policy}`", str(d.get(rel, "num_worlds"))] + [_f(by[s.name]["mean_vx"], 2) for s in moving]
+                    + [_pct(d.get(rel, "survival"))])
+    return _table(["policy", "worlds"] + [f"v_x at {s.vx:g} m/s" for s in moving] + ["survival"], rows)
+
+
 def table_omni_schedules(d: _Data) -> str:
     rows = [_schedule_row(d, f"`wbc_omni` on {s[-1]}", f"policies/wbc_omni/metrics_mujoco_{s}.json") for s in SCHEDULES]
     return _table(SCHEDULE_HEAD, rows)
@@ -799,6 +815,7 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "course_combined_segments": table_course_combined_segments,
     "course_random": table_course_random,
     "course_random_by_vx": table_course_random_by_vx,
+    "course_top_speed": table_course_top_speed,
     "omni_schedules": table_omni_schedules,
     "sweeps": table_sweeps,
     "step_robustness": table_step_robustness,
