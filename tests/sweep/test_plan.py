@@ -30,6 +30,22 @@ def test_grid_keys_and_values():
         parse_grid(["env.seed=1", "env.seed=2"])
 
 
+def test_a_tuple_value_goes_in_brackets_and_a_nested_env_key_reaches_train_as_a_dotted_env_override():
+    grid = parse_grid(["env.commands.vx_range=[-1.1,2.8],[-1.1, 3.3]", "env.commands.fast_fraction=0,0.3"])
+    assert grid == (("env.commands.vx_range", ("-1.1,2.8", "-1.1, 3.3")), ("env.commands.fast_fraction", ("0", "0.3")))
+    runs = expand(SweepPlan(("wbc_deploy",), (0,), 1000, grid))
+    assert len(runs) == 4
+    r = next(r for r in runs if dict(r.overrides) == {"env.commands.vx_range": "-1.1, 3.3",
+                                                      "env.commands.fast_fraction": "0.3"})
+    assert r.name == "wbc_deploy_s0_vx_range-1.1__3.3_fast_fraction0.3"
+    argv = r.train_argv("D")
+    assert argv[argv.index("--env") + 1:] == ["commands.vx_range=-1.1, 3.3", "commands.fast_fraction=0.3"]
+    for bad, what in (("env.commands.vx_range=[0,1", "without its ']'"), ("env.commands.vx_range=0,1]", "without its '\['"),
+                      ("env.commands.vx_range=[[0,1]]", "do not nest"), ("env.commands.vx_range=[0,1]x", "whole value")):
+        with pytest.raises(ValueError, match=what):
+            parse_grid([bad])
+
+
 def test_expand_names_every_combination_and_maps_keys_to_train_flags():
     plan = SweepPlan(("sym6", "wbc6"), (0, 1), 1000, parse_grid(["reward.w_power=-1,-2", "timestep=0.0025"]))
     runs = expand(plan)

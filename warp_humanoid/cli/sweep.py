@@ -71,8 +71,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                     help=f"environment steps of each run (default {DEFAULT_TIMESTEPS:,}; 0: train nothing, "
                          "only evaluate --baseline rows)")
     ap.add_argument("--grid", nargs="+", default=[], metavar="KEY=V1,V2",
-                    help="variants: reward.<field>, env.<field>, ppo.<field> (train's --reward / --env / --ppo) "
-                         "or timestep, each with comma-separated values; every combination is a run")
+                    help="variants: reward.<field>, env.<field> (env.commands.<field>: a nested one), ppo.<field> "
+                         "(train's --reward / --env / --ppo) or timestep, each with comma-separated values (a tuple "
+                         "value in brackets: env.commands.vx_range=[-1.1,2.8],[-1.1,3.3]); every combination is a run")
     ap.add_argument("--init-from", nargs="+", default=[], metavar="[TASK=]CKPT",
                     help="warm start from checkpoints (train --init-from): one CKPT for every run, or TASK=CKPT "
                          "per task of a several-task sweep (a task named in none trains from scratch)")

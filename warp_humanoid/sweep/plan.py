@@ -1,8 +1,9 @@
 """The runs of a sweep: tasks x seeds x the grid of typed overrides, each one ``train`` command.
 
 A grid key names where its value goes: ``reward.<field>`` (``train --reward``), ``env.<field>``
-(``--env``), ``ppo.<field>`` (``--ppo``), or ``timestep`` (``--timestep``, the physics step of
-training [s]). Every run is checked by ``train``'s own resolution of its command line
+(``--env``; dotted into a nested configuration: ``env.commands.fast_fraction``), ``ppo.<field>``
+(``--ppo``), or ``timestep`` (``--timestep``, the physics step of training [s]); a tuple value goes in
+brackets (``env.commands.vx_range=[-1.1,2.8],[-1.1,3.3]``). Every run is checked by ``train``'s own resolution of its command line
 (``cli/run_config.resolve_run_config``) before anything starts, so a bad key or value is one line.
 """
 
@@ -100,6 +101,36 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     return tuple(seeds)
 
 
+def split_grid_values(item: str, text: str) -> tuple[str, ...]:
+    """The comma-separated values of a grid item; a value in brackets is one value however many
+    commas it holds (a tuple field: ``[-1.1,2.8],[-1.1,3.3]`` -> ``-1.1,2.8`` and ``-1.1,3.3``)."""
+    values, depth, current = [], 0, ""
+    for ch in text:
+        if ch == "[":
+            depth += 1
+            if depth > 1:
+                raise ValueError(f"--grid {item!r}: brackets do not nest; one pair holds one tuple value")
+        elif ch == "]":
+            depth -= 1
+            if depth < 0:
+                raise ValueError(f"--grid {item!r}: a ']' without its '['")
+        elif ch == "," and depth == 0:
+            values.append(current)
+            current = ""
+            continue
+        current += ch
+    if depth:
+        raise ValueError(f"--grid {item!r}: a '[' without its ']'")
+    values.append(current)
+    out = []
+    for v in (v.strip() for v in values):
+        inner = v[1:-1].strip() if v.startswith("[") and v.endswith("]") else v
+        if "[" in inner or "]" in inner:
+            raise ValueError(f"--grid {item!r}: a bracketed value is the whole value, e.g. [-1.1,3.3]")
+        out.append(inner)
+    return tuple(out)
+
+
 def parse_grid(items: list[str]) -> tuple[tuple[str, tuple[str, ...]], ...]:
     """``["reward.w_torque_limit=-0.3,-1", "timestep=0.001"]`` -> ((key, values), ...); the
     key's group and field are checked later, against the task (:func:`check_plan`)."""
@@ -114,7 +145,7 @@ def parse_grid(items: list[str]) -> tuple[tuple[str, tuple[str, ...]], ...]:
                              f"{', '.join(GRID_SCALARS)}")
         if any(k == key for k, _ in grid):
             raise ValueError(f"--grid {key!r} is given twice; list its values once, comma-separated")
-        values = tuple(v.strip() for v in text.split(","))
+        values = split_grid_values(item, text)
         if any(not v for v in values) or len(set(values)) != len(values):
             raise ValueError(f"--grid {item!r}: values must be non-empty and distinct")
         grid.append((key, values))
@@ -179,5 +210,5 @@ def check_run(run: RunSpec) -> None:
     resolve_run_config(args, device if device.startswith("cuda") else "cpu")
 
 
-__all__ = ["GRID_GROUPS", "GRID_SCALARS", "RunSpec", "SweepPlan", "parse_seeds", "parse_grid", "run_name",
-           "expand", "finetune_runs", "check_run"]
+__all__ = ["GRID_GROUPS", "GRID_SCALARS", "RunSpec", "SweepPlan", "parse_seeds", "parse_grid", "split_grid_values",
+           "run_name", "expand", "finetune_runs", "check_run"]
