@@ -667,8 +667,8 @@ def table_course_random_by_vx(d: _Data) -> str:
     rows = []
     for policy in STEERING_POLICIES + ("wbc_deploy",):
         for engine, key in ENGINES:
-            by = {tuple(b["band"]): b for b in errors_by_commanded_vx(d.get(f"policies/{policy}/course_random_{key}.json",
-                                                                           "segments"))}
+            segments = d.get(f"policies/{policy}/course_random_{key}.json", "segments")
+            by = {tuple(b["band"]): b for b in errors_by_commanded_vx(segments)}
             rows.append([f"`{policy}`", engine] + [
                 "—" if band not in by else
                 f"{by[band]['mean_vx_minus_command']:+.2f} / {by[band]['worst_error_vx']:.2f} ({by[band]['draws']})"

@@ -3,7 +3,8 @@
 A grid key names where its value goes: ``reward.<field>`` (``train --reward``), ``env.<field>``
 (``--env``; dotted into a nested configuration: ``env.commands.fast_fraction``), ``ppo.<field>``
 (``--ppo``), or ``timestep`` (``--timestep``, the physics step of training [s]); a tuple value goes in
-brackets (``env.commands.vx_range=[-1.1,2.8],[-1.1,3.3]``). Every run is checked by ``train``'s own resolution of its command line
+brackets (``env.commands.vx_range=[-1.1,2.8],[-1.1,3.3]``). Every run is checked by ``train``'s own
+resolution of its command line
 (``cli/run_config.resolve_run_config``) before anything starts, so a bad key or value is one line.
 """
 
