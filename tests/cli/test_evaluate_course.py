@@ -30,6 +30,19 @@ def test_the_combined_course_in_c_mujoco_writes_its_json(script, tmp_path, capsy
     assert "heading left 90 deg" in capsys.readouterr().out
 
 
+def test_the_top_speed_course_runs_a_schedule_policy_through_its_v_x_command_in_c_mujoco(script, tmp_path):
+    from warp_humanoid.envs.commands import TOP_SPEED_COURSE
+
+    out = tmp_path / "top.json"
+    assert script("evaluate").main(["--task", "sym6", "--policy", str(ROOT / "policies/sym6/policy.onnx"), "--course",
+                                    "top_speed", "--engine", "mujoco", "--num-envs", "1", "--out", str(out)]) == 0
+    m = json.loads(out.read_text())
+    assert (m["course"], m["task"], m["duration_s"]) == ("top_speed", "sym6", 25.0)
+    rows = {r["name"]: r for r in m["segments"]}
+    assert list(rows) == [s.name for s in TOP_SPEED_COURSE] and "by_commanded_vx" not in m
+    assert rows["6 km/h"]["falls"] == 0 and abs(rows["6 km/h"]["mean_vx"] - 1.667) < 0.15   # its trained speed
+
+
 def test_random_draws_in_c_mujoco_report_each_draw_and_the_worst(script, tmp_path):
     out = tmp_path / "random.json"
     assert script("evaluate").main(["--task", "wbc_omni", "--policy", str(WBC_OMNI), "--course", "random",

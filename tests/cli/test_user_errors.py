@@ -73,6 +73,7 @@ CASES = [
     ("evaluate", ["--task", "wbc_omni", "--policy", str(OMNI_ONNX), "--course", "random", "--draws", "0"], "--draws 0"),
     ("evaluate", ["--task", "wbc_omni", "--policy", str(OMNI_ONNX), "--course", "random", "--seed", "-1"], "--seed -1"),
     ("evaluate", ["--task", "sym6", "--policy", str(SYM6_ONNX), "--course", "combined"], "--course needs a steering"),
+    ("evaluate", ["--task", "sym6", "--policy", str(SYM6_ONNX), "--course", "top_speed"], "with --engine mujoco"),
     ("evaluate", ["--task", "wbc_omni", "--policy", str(OMNI_ONNX), "--course", "--schedule", "wbc_varying_c"],
      "--schedule"),
     ("evaluate", ["--task", "wbc_omni", "--policy", str(OMNI_ONNX), "--course", "random", "--perturb", "mass_-20"],

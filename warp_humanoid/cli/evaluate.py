@@ -29,7 +29,8 @@ judge; the JSON's ``integrator`` names the one it ran.
 A steering task (a command generator) runs a course instead (``analysis/course.py``), in either
 engine: ``--course`` (or none) the scripted 30 s one, ``--course combined`` the 33 s one of combined
 commands with a heading segment, ``--course top_speed`` the 25 s diagnostic that commands v_x past
-the training range (does the policy lack the speed or undershoot its range's edge?), ``--course
+the training range (does the policy lack the speed or undershoot its range's edge?; in C MuJoCo it
+also takes a task that follows a schedule, through its v_x command), ``--course
 random`` ``--draws`` commands per world drawn from the task's ranges (seed ``--seed``; the same draws
 in both engines), 4 s each.
 ``--report DIR`` writes the sign-off page ``DIR/report.md`` with its figures and JSONs
@@ -122,9 +123,10 @@ def check_course_arguments(args) -> None:
         return
     if args.course not in COURSES:
         raise UserError(f"--course {args.course!r} is not a course; it is one of {', '.join(COURSES)}")
-    if make_task_config(args.task).commands is None:
+    if make_task_config(args.task).commands is None and not (args.course == "top_speed" and args.engine == "mujoco"):
         raise UserError(f"--course needs a steering task (a command generator: wbc_omni, legs_omni); task "
-                        f"{args.task!r} follows its command schedule")
+                        f"{args.task!r} follows its command schedule (its v_x command runs --course top_speed "
+                        "with --engine mujoco)")
     for flag, given in (("--schedule", args.schedule is not None), ("--perturb", args.perturb is not None),
                         ("--robustness", args.robustness), ("--plots", args.plots is not None)):
         if given:
