@@ -676,20 +676,27 @@ def table_course_random_by_vx(d: _Data) -> str:
     return _table(["policy", "engine"] + [f"{_band_label(lo, hi)} [m/s]" for lo, hi in bands], rows)
 
 
+TOP_SPEED_POLICIES = STEERING_POLICIES + ("wbc_deploy", "wbc_varying_robust", "wbc_varying_limits")
+"""The policies of the top-speed table: the steerable ones and the two whole-body schedule policies
+whose 10 km/h segment is short of or at the bar."""
+
+
 def table_course_top_speed(d: _Data) -> str:
     """The top-speed diagnostic (``evaluate.py --course top_speed``, ``commands.TOP_SPEED_COURSE``)
-    of the steering policies and ``wbc_deploy`` in C MuJoCo: the mean measured v_x of each
-    straight-ahead segment, and survival."""
+    of :data:`TOP_SPEED_POLICIES` in C MuJoCo: the mean measured v_x of each straight-ahead segment
+    (worlds alive after its first second), survival and where the falls were."""
     from warp_humanoid.envs.commands import TOP_SPEED_COURSE
 
     moving = [s for s in TOP_SPEED_COURSE if s.vx > 0.0]
     rows = []
-    for policy in STEERING_POLICIES + ("wbc_deploy",):
+    for policy in TOP_SPEED_POLICIES:
         rel = f"policies/{policy}/course_top_speed_mujoco.json"
-        by = {r["name"]: r for r in d.get(rel, "segments")}
+        segments = d.get(rel, "segments")
+        by = {r["name"]: r for r in segments}
+        falls = ", ".join(f"{r['falls']} at {r['name']}" for r in segments if r["falls"]) or "none"
         rows.append([f"`{policy}`", str(d.get(rel, "num_worlds"))] + [_f(by[s.name]["mean_vx"], 2) for s in moving]
-                    + [_pct(d.get(rel, "survival"))])
-    return _table(["policy", "worlds"] + [f"v_x at {s.vx:g} m/s" for s in moving] + ["survival"], rows)
+                    + [_pct(d.get(rel, "survival")), falls])
+    return _table(["policy", "worlds"] + [f"v_x at {s.vx:g} m/s" for s in moving] + ["survival", "falls"], rows)
 
 
 def table_omni_schedules(d: _Data) -> str:
