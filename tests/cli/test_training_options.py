@@ -48,3 +48,20 @@ def test_an_unreadable_run_config_is_refused_with_its_flag(tmp_path):
         check_integrator_option("training", policy)
     with pytest.raises(UserError, match=r"^--physics-dt training: .*config.json.* is not a run configuration"):
         check_physics_dt("training", policy, "sym6")
+
+
+def test_a_runs_trained_config_is_the_task_with_its_recorded_overrides(tmp_path):
+    from warp_humanoid.rl.checkpoint import run_trained_config
+
+    ckpt = tmp_path / "model_1.pt"
+    ckpt.write_bytes(b"")
+    assert run_trained_config(ckpt, "wbc_omni") is None                     # no config.json: unknown
+    (tmp_path / "config.json").write_text(json.dumps({"env_cfg": {}}))
+    assert run_trained_config(ckpt, "wbc_omni") is None                     # it records no overrides
+    overrides = {"timestep": 0.0025, "fields": {"commands.vx_range": [-1.0, 3.3]}, "reward": {}}
+    (tmp_path / "config.json").write_text(json.dumps({"env_overrides": overrides}))
+    cfg = run_trained_config(ckpt, "wbc_omni")
+    assert cfg.commands.vx_range == (-1.0, 3.3) and cfg.timestep == 0.0025
+    (tmp_path / "config.json").write_text(json.dumps({"env_overrides": {"fields": {"commands.vx_range": [3, 1]}}}))
+    with pytest.raises(ValueError, match=r"config.json.*env_overrides do not apply to task 'wbc_omni'"):
+        run_trained_config(ckpt, "wbc_omni")

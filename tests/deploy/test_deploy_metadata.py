@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deploy_policy import export_wbc_deploy
+from deploy_policy import TRAINED_VX_RANGE, export_wbc_deploy
 from warp_humanoid.deploy.sim2sim import read_policy_metadata
 from warp_humanoid.envs.registry import make_task_config
 
@@ -26,7 +26,8 @@ def onnx_path(tmp_path_factory):
 def test_the_metadata_carries_the_command_ranges_noise_latency_and_training_step(onnx_path):
     meta, cfg = read_policy_metadata(onnx_path), make_task_config("wbc_deploy")
     assert meta["observation"] == "sensor_omni" and meta["obs_layout"][-1][0] == "command"
-    assert meta["command_ranges"] == {"vx": list(cfg.commands.vx_range), "vy": list(cfg.commands.vy_range),
+    assert cfg.commands.vx_range != TRAINED_VX_RANGE                   # the ranges the run trained with
+    assert meta["command_ranges"] == {"vx": list(TRAINED_VX_RANGE), "vy": list(cfg.commands.vy_range),
                                       "yaw_rate": list(cfg.commands.yaw_rate_range)}
     assert meta["randomization"]["latency_s"] == list(cfg.randomization.latency_s)
     assert meta["randomization"]["obs_noise"] == dict(cfg.randomization.obs_noise)

@@ -15,7 +15,9 @@ every world and prints the per-segment tracking, as ``evaluate.py`` does.
 metadata) and ``DIR/policy.pt`` (TorchScript) from a ``.pt`` checkpoint, after checking that both
 reproduce the torch policy to 1e-5. The metadata's ``training_physics_dt`` is the step of the run
 that wrote the checkpoint (its ``config.json``), or ``--training-physics-dt`` for a checkpoint
-copied without one; ``training_integrator`` that run's integrator (unknown without the file).
+copied without one; ``training_integrator`` that run's integrator (unknown without the file);
+the command ranges and randomization those the run trained with (its ``env_overrides`` on the
+task's configuration; the task's own without the file).
 Every input is checked before the environment is built; existing outputs (``--json``, ``--video``,
 the export's files, PNGs in ``--plots``) are replaced only with ``--overwrite``; a refusal is one
 line and exit status 2.
@@ -64,6 +66,7 @@ def validate(args) -> None:
     check_output_dir(args.export, "--export", args.overwrite, writes=("policy.onnx", "policy.pt"))
     args.training_physics_dt = export_training_step(args)
     args.training_integrator = export_training_integrator(args)
+    args.trained_config = export_trained_config(args)
     check_output_file(args.json, "--json", args.overwrite)
     check_output_file(args.video, "--video", args.overwrite)
     if args.video:
@@ -114,6 +117,19 @@ def export_training_integrator(args) -> str | None:
         return None
     try:
         return run_integrator(args.checkpoint)
+    except ValueError as e:
+        raise UserError(f"--checkpoint: {e}") from None
+
+
+def export_trained_config(args):
+    """The EnvConfig the checkpoint's run trained with (``rl.checkpoint.run_trained_config``), for an
+    export's command ranges and randomization; None without --export or without a run config."""
+    from warp_humanoid.rl.checkpoint import run_trained_config
+
+    if not args.export:
+        return None
+    try:
+        return run_trained_config(args.checkpoint, args.task)
     except ValueError as e:
         raise UserError(f"--checkpoint: {e}") from None
 
@@ -189,7 +205,7 @@ def main(argv=None) -> int:
                                       args.schedule, min_episode_s=20.0, overrides=course_overrides() if course else None)
     if args.export:
         out = export_policy(runner, env, args.task, args.export, training_physics_dt=args.training_physics_dt,
-                            training_integrator=args.training_integrator)
+                            training_integrator=args.training_integrator, trained=args.trained_config)
         print(f"[play] exported {out['onnx']} and {out['torchscript']} (max |Δa| onnx {out['onnx_max_error']:.1e}, "
               f"torchscript {out['jit_max_error']:.1e})")
         step = args.training_physics_dt

@@ -75,7 +75,7 @@ def policy_env(task: str, policy: str | Path, num_envs: int, duration_s: float, 
 
 def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol: float = 1e-5,
                   training_physics_dt: float | None = None,
-                  training_integrator: str | None = None) -> dict[str, Path]:
+                  training_integrator: str | None = None, trained=None) -> dict[str, Path]:
     """Write ``policy.onnx`` (dynamic batch, normaliser, metadata) and ``policy.pt`` (TorchScript)
     and check that both reproduce the torch policy's actions on 64 seeded random inputs, to
     ``check_tol`` times the largest action magnitude (at least 1): float32 rounding of the
@@ -83,7 +83,8 @@ def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol
     ``training_physics_dt`` [s]: the step the checkpoint was trained at, for the metadata
     (``rl.checkpoint.run_physics_dt``; None: unknown); ``training_integrator`` its integrator
     (``rl.checkpoint.run_integrator``; None: unknown). The metadata's command ranges and
-    randomization are those of the registered task ``task`` (its training configuration)."""
+    randomization are those of ``trained``, the EnvConfig the run trained with
+    (``rl.checkpoint.run_trained_config``), or of the registered task ``task`` where it is None."""
     from tensordict import TensorDict
 
     from warp_humanoid.deploy.export import OnnxPolicy
@@ -92,7 +93,8 @@ def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol
 
     out_dir = Path(out_dir)
     policy = runner.get_inference_policy("cpu")
-    trained = make_task_config(task)   # the task as it trains (env may be an evaluation's: nominal model, one schedule)
+    if trained is None:   # the task as it trains (env may be an evaluation's: nominal model, one schedule)
+        trained = make_task_config(task)
     meta = deployment_metadata(task, env.cfg.variant, env.control_dt, env.cfg.reward.period, env.cfg.clock,
                                env.cfg.observation, training_physics_dt, trained.command_ranges, trained.randomization,
                                training_integrator)

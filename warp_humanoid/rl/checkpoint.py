@@ -84,10 +84,33 @@ def run_integrator(checkpoint: str | os.PathLike) -> Optional[str]:
     return str(env_cfg.get("integrator", DEFAULT_INTEGRATOR))
 
 
+def run_trained_config(checkpoint: str | os.PathLike, task: str):
+    """The EnvConfig that the run that wrote ``checkpoint`` trained ``task`` with: the task's
+    configuration with the run's ``env_overrides`` from its ``config.json`` (the recipe's and the
+    command line's: e.g. a wider ``commands.vx_range``); None without that file or for a run
+    configuration that records no overrides (ValueError for one that is not ``train``'s)."""
+    path = Path(checkpoint).parent / RUN_CONFIG
+    if not path.is_file():
+        return None
+    try:
+        overrides = json.loads(path.read_text()).get("env_overrides")
+    except (ValueError, AttributeError) as e:
+        raise ValueError(f"{str(path)!r} is not a run configuration of train ({type(e).__name__}: {e})") from None
+    if overrides is None:
+        return None
+    from warp_humanoid.envs.config import EnvOverrides
+    from warp_humanoid.envs.registry import make_task_config
+
+    try:
+        return EnvOverrides(**overrides).apply(make_task_config(task))
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{str(path)!r}: its env_overrides do not apply to task {task!r} ({e})") from None
+
+
 TRAINED_WITH = {"training_physics_dt": run_physics_dt, "training_integrator": run_integrator}
 """The exported ONNX metadata key (``deploy/export.py``) of what a run trained with -> the reader of
 the same fact from the run ``config.json`` next to a checkpoint."""
 
 
 __all__ = ["read_checkpoint", "checkpoint_dims", "check_checkpoint_matches", "RUN_CONFIG", "run_physics_dt",
-           "run_integrator", "TRAINED_WITH"]
+           "run_integrator", "run_trained_config", "TRAINED_WITH"]
