@@ -197,3 +197,26 @@ def test_a_paper_schedule_switches_the_generator_off():
     cfg = make_task_config("wbc_omni", **schedule_overrides("wbc_varying_a"))
     assert make_task_config("wbc_omni").commands is not None
     assert cfg.commands is None and cfg.command_schedule == make_task_config("wbc_varying_a").command_schedule
+
+
+def test_schedule_scale_multiplies_each_worlds_schedule_by_its_drawn_factor():
+    """``EnvConfig.schedule_scale``: every world's schedule command times a factor drawn at reset in
+    the range (at 1 the commands are the schedule's exactly); the command ranges span the scaled
+    schedules; a generator task refuses it."""
+    from warp_humanoid.envs.make import make_env
+
+    base = make_task_config("wbc_varying_a")
+    vx0 = base.command_schedule[0][1]
+    env = make_env("wbc_varying_a", 8, "cpu", schedule_scale=(0.8, 1.25))
+    env.reset()
+    env.step(torch.zeros(8, env.num_actions))
+    k = env.command.numpy()[:, 0] / vx0
+    assert np.all((k >= 0.8 - 1e-6) & (k <= 1.25 + 1e-6)) and len(np.unique(k.round(6))) == 8
+    np.testing.assert_allclose(k, env._ix.cmd_scale.numpy(), rtol=1e-6)
+    env.close()
+    assert env.cfg.command_ranges["vx"] == pytest.approx((0.8 * vx0, 1.25 * 10 / 3.6), rel=1e-3)
+    assert "schedule_scale" not in base.to_dict() and base.schedule_scale == (1.0, 1.0)
+    with pytest.raises(ValueError, match="draws its commands from a generator"):
+        make_task_config("wbc_omni", schedule_scale=(1.0, 1.2))
+    with pytest.raises(ValueError, match="0 < low <= high"):
+        make_task_config("wbc_varying_a", schedule_scale=(0.0, 1.2))

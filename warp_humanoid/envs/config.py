@@ -67,6 +67,11 @@ class EnvConfig:
     """Further schedules (same format). With any given, every episode draws its schedule
     uniformly from (command_schedule, *alt_command_schedules) at reset (one policy for several
     velocity profiles, the ``wbc_varying`` task)."""
+    schedule_scale: tuple[float, float] = (1.0, 1.0)
+    """(low, high) of a factor [1] drawn per world and episode at reset that multiplies every
+    command of its schedule: a training setting that commands past the schedules' top speed, so
+    that 10 km/h is not the edge of what the policy learns (evaluations keep 1). Only with
+    ``command_schedule`` (a generator's range is ``commands.vx_range``)."""
     reward: RewardConfig = field(default_factory=RewardConfig)
     """Reward weights and gait clock (Table 2); ``reward.control_dt`` must equal T_s."""
     init_noise_hip: float = 0.02
@@ -150,10 +155,20 @@ class EnvConfig:
         check_observation(self.observation)
         if self.geometry not in GEOMETRIES:
             raise ValueError(f"unknown geometry {self.geometry!r}; allowed: {', '.join(GEOMETRIES)}")
+        try:
+            lo, hi = (float(x) for x in self.schedule_scale)
+        except (TypeError, ValueError):
+            raise ValueError(f"EnvConfig.schedule_scale must be a (low, high) pair, got {self.schedule_scale!r}") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo <= hi):
+            raise ValueError(f"EnvConfig.schedule_scale must be finite with 0 < low <= high, got {self.schedule_scale!r}")
+        self.schedule_scale = (lo, hi)
         if isinstance(self.commands, dict):
             self.commands = CommandConfig(**self.commands)
         if self.commands is not None and not isinstance(self.commands, CommandConfig):
             raise ValueError(f"EnvConfig.commands must be None or a CommandConfig, got {type(self.commands).__name__}")
+        if self.commands is not None and self.schedule_scale != (1.0, 1.0):
+            raise ValueError("EnvConfig.schedule_scale scales the command schedule, but this task draws its commands "
+                             "from a generator; widen commands.vx_range instead")
         self.randomization = RandomizationConfig.of(self.randomization)
         try:
             self.terrain = TerrainConfig.of(self.terrain)
@@ -185,7 +200,8 @@ class EnvConfig:
             c = self.commands
             return dict(zip(COMMAND_AXES, (c.vx_range, c.vy_range, c.yaw_rate_range)))
         cmds = [segment_command(seg) for sched in self.command_schedules for seg in sched]
-        return {a: (min(c[i] for c in cmds), max(c[i] for c in cmds)) for i, a in enumerate(COMMAND_AXES)}
+        scaled = [[k * c[i] for c in cmds for k in self.schedule_scale] for i in range(len(COMMAND_AXES))]
+        return {a: (min(v), max(v)) for a, v in zip(COMMAND_AXES, scaled)}
 
     def max_episode_length(self, timestep: float) -> int:
         """Episode limit in control steps for a physics ``timestep`` [s]."""
@@ -193,11 +209,14 @@ class EnvConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (the RSL-RL logger stores it with the run); no ``randomization`` or
-        ``terrain`` key when it is None, so the paper's tasks write the keys they always wrote."""
+        ``terrain`` key when it is None and no ``schedule_scale`` at 1, so the paper's tasks write
+        the keys they always wrote."""
         out = dataclasses.asdict(self)
         for name in ("randomization", "terrain"):
             if getattr(self, name) is None:
                 out.pop(name)
+        if self.schedule_scale == (1.0, 1.0):
+            out.pop("schedule_scale")
         return out
 
 

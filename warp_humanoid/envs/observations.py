@@ -126,6 +126,7 @@ class ObsIndex:
     cmd_vy: wp.array2d(dtype=float)         # (P, S) [m/s] (zero for (start, vx) segments)
     cmd_wz: wp.array2d(dtype=float)         # (P, S) yaw rate [rad/s]
     cmd_choice: wp.array(dtype=wp.int32)    # (N,) schedule of each world's episode (drawn at reset)
+    cmd_scale: wp.array(dtype=float)        # (N,) factor on that schedule's commands (drawn at reset)
     cmd_gen: wp.array2d(dtype=float)        # (N, 3) generator command (vx, vy, yaw rate), cmd_source 1
     scan_offsets: wp.array(dtype=wp.vec2)   # (NUM_SCAN,) heading-frame (dx, dy) of the height scan points [m]
 
@@ -289,9 +290,10 @@ def observe_kernel(
     cmd_wz = float(0.0)
     if p.cmd_source == 0:
         row = ix.cmd_choice[w]
-        cmd = command_at(t, ix.cmd_start, ix.cmd_vx, row)
-        cmd_vy = command_at(t, ix.cmd_start, ix.cmd_vy, row)
-        cmd_wz = command_at(t, ix.cmd_start, ix.cmd_wz, row)
+        scale = ix.cmd_scale[w]
+        cmd = scale * command_at(t, ix.cmd_start, ix.cmd_vx, row)
+        cmd_vy = scale * command_at(t, ix.cmd_start, ix.cmd_vy, row)
+        cmd_wz = scale * command_at(t, ix.cmd_start, ix.cmd_wz, row)
     else:
         cmd = ix.cmd_gen[w, 0]
         cmd_vy = ix.cmd_gen[w, 1]

@@ -12,14 +12,16 @@ wp.set_module_options({"enable_backward": False})  # never differentiated: no ad
 def reset_init_kernel(mask: wp.array(dtype=wp.bool), key_qpos: wp.array(dtype=float), key_ctrl: wp.array(dtype=float),
                       hip_qadr: wp.array(dtype=wp.int32), hip_act: wp.array(dtype=wp.int32), noise_hip: float,
                       noise_yaw: float, pelvis_qadr: int, seed: int, rng_counter: wp.array(dtype=wp.int32),
-                      num_schedules: int, origin: wp.array(dtype=wp.vec3),
+                      num_schedules: int, scale_lo: float, scale_hi: float, origin: wp.array(dtype=wp.vec3),
                       qpos: wp.array2d(dtype=float), ctrl: wp.array2d(dtype=float), act: wp.array2d(dtype=float),
                       act1: wp.array2d(dtype=float), act2: wp.array2d(dtype=float), ep_steps: wp.array(dtype=wp.int32),
                       ep_len_buf: wp.array(dtype=wp.int32), ep_sum: wp.array2d(dtype=float),
-                      cmd_choice: wp.array(dtype=wp.int32)):
+                      cmd_choice: wp.array(dtype=wp.int32), cmd_scale: wp.array(dtype=float)):
     """Masked worlds (already cleared by mujoco_warp reset_data): init keyframe qpos and ctrl,
     uniform noise on the hip joints (PD targets follow) and the pelvis heading, zero action
-    history, episode counters and episode reward sums; draw the episode's command schedule.
+    history, episode counters and episode reward sums; draw the episode's command schedule and its
+    factor, uniform in [scale_lo, scale_hi] (``EnvConfig.schedule_scale``; drawn last, so the
+    other draws do not depend on it).
     The pelvis is moved by the world's spawn point ``origin`` (x, y and the ground height there
     [m]; zero without a terrain)."""
     w = wp.tid()
@@ -62,6 +64,7 @@ def reset_init_kernel(mask: wp.array(dtype=wp.bool), key_qpos: wp.array(dtype=fl
     cmd_choice[w] = 0
     if num_schedules > 1:
         cmd_choice[w] = wp.min(int(wp.randf(rng) * float(num_schedules)), num_schedules - 1)
+    cmd_scale[w] = scale_lo + wp.randf(rng) * (scale_hi - scale_lo)
 
 
 @wp.kernel

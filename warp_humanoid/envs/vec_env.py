@@ -181,6 +181,7 @@ class HumanoidVecEnv(VecEnv):
         ix.cmd_start = wp.array(start, dtype=float)
         ix.cmd_vx, ix.cmd_vy, ix.cmd_wz = (wp.array(v, dtype=float) for v in vel)
         ix.cmd_choice = wp.zeros(self.num_envs, dtype=wp.int32)
+        ix.cmd_scale = wp.ones(self.num_envs, dtype=float)
         ix.cmd_gen = wp.zeros((self.num_envs, 3), dtype=float)
         ix.scan_offsets = wp.array(scan_offsets().astype(np.float32), dtype=wp.vec2)
         self._ix = ix
@@ -314,9 +315,9 @@ class HumanoidVecEnv(VecEnv):
         wp.launch(rs.reset_init_kernel, self.num_envs,
                   inputs=[self._reset_mask, self._key_qpos, self._key_ctrl, self._hip_qadr, self._hip_act,
                           float(cfg.init_noise_hip), float(cfg.init_noise_yaw), self._p.pelvis_qadr, int(cfg.seed),
-                          self._rng_counter, len(cfg.command_schedules), self.terrain.origin],
+                          self._rng_counter, len(cfg.command_schedules), *cfg.schedule_scale, self.terrain.origin],
                   outputs=[sim.d.qpos, sim.d.ctrl, self._act, self._act1, self._act2, self._ep_steps,
-                           self._ep_len_buf, self._ep_sum, self._ix.cmd_choice])
+                           self._ep_len_buf, self._ep_sum, self._ix.cmd_choice, self._ix.cmd_scale])
         wp.launch(rs.advance_rng_kernel, 1, outputs=[self._rng_counter])
         if self.randomizer is not None:
             self.randomizer.after_reset(self._reset_mask)
