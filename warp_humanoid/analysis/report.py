@@ -36,16 +36,16 @@ from warp_humanoid.analysis.metrics import Rollout
 from warp_humanoid.analysis.robustness import PERTURBATION, PERTURBATIONS
 from warp_humanoid.analysis.targets import (CourseTargets, GaitTargets, RobustnessTargets, course_checks, gait_checks,
                                             robustness_checks, task_targets)
-from warp_humanoid.envs.commands import COMBINED_COURSE, COURSE, Course, CourseSegment
+from warp_humanoid.envs.commands import COURSE, FIXED_COURSES, JUDGED_COURSES, Course, CourseSegment
 
 EVALUATION_STEP = 0.001
 """The physics step [s] every policy is signed off at (the model's, Sect. 3.1)."""
 SCHEDULES = ("wbc_varying_a", "wbc_varying_b", "wbc_varying_c", "wbc_varying_d")
 """The paper's time-varying schedules (Fig. 21), by the task that holds each."""
 ENGINES = ("warp", "mujoco")
-COURSES = ("scripted", "combined", "random")
-"""The courses of a steering task: ``commands.COURSE``, ``commands.COMBINED_COURSE`` and
-``ReportConfig.draws`` random commands per world (``commands.random_courses``)."""
+COURSES = JUDGED_COURSES
+"""The courses of a steering task (``commands.JUDGED_COURSES``; the random one draws
+``ReportConfig.draws`` commands per world, ``commands.random_courses``)."""
 ROBUSTNESS_SCHEDULE = "wbc_varying_b"
 """The schedule the perturbations run on where the task's targets name none (0 / 2 / 4 / 6 km/h)."""
 
@@ -203,7 +203,7 @@ def report_course(cfg: ReportConfig, name: str):
     if name == "random":
         course = random_courses(make_task_config(cfg.task).commands, cfg.num_envs, cfg.draws, cfg.seed)
     else:
-        course = COMBINED_COURSE if name == "combined" else COURSE
+        course = FIXED_COURSES[name]
     return course_prefix(cfg.duration_s, course)
 
 

@@ -173,6 +173,11 @@ past its range has the speed and undershoots the edge of its range; one that doe
 FIXED_COURSES: dict[str, Course] = {"scripted": COURSE, "combined": COMBINED_COURSE, "top_speed": TOP_SPEED_COURSE}
 """The courses that are the same for every world, by the name ``evaluate --course`` takes."""
 
+JUDGED_COURSES = ("scripted", "combined", "random")
+"""The courses a steering task is judged on (the sweep's evaluation, the sign-off report): the
+scripted and combined ones of :data:`FIXED_COURSES` and the random draws; ``top_speed`` is a
+diagnostic, not a bar."""
+
 RANDOM_SEGMENT_S = 4.0
 """How long each command of a random course is held [s]."""
 
@@ -283,7 +288,8 @@ def course_schedule(course: Course = COURSE) -> tuple[tuple[float, float, float,
     return tuple(out)
 
 
-__all__ = ["COMMAND_AXES", "COURSE", "COURSE_DURATION", "COMBINED_COURSE", "FIXED_COURSES", "RANDOM_SEGMENT_S",
+__all__ = ["COMMAND_AXES", "COURSE", "COURSE_DURATION", "COMBINED_COURSE", "FIXED_COURSES", "JUDGED_COURSES",
+           "RANDOM_SEGMENT_S",
            "TOP_SPEED_COURSE", "Course",
            "CommandConfig", "CourseSegment", "command_seed", "course_command", "course_duration", "course_overrides",
            "course_schedule", "course_segment_at", "heading_yaw_rate", "random_course_commands", "random_courses",

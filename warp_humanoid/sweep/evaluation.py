@@ -25,11 +25,12 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from warp_humanoid.cli.validate import TRAINING_STEP
+from warp_humanoid.envs.commands import JUDGED_COURSES
 from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
 
 EVAL_STEP = 0.001
 """[s] The physics step every policy is judged at (the model's, Sect. 3.1)."""
-COURSES = ("scripted", "combined", "random")
+COURSES = JUDGED_COURSES
 """Steering courses a task with course targets is evaluated on (``evaluate --course``)."""
 EVAL_KINDS = ("gait", "course", "robustness", "terrain")
 """The kinds of evaluation job (``EvalJob.kind``), in the order :func:`eval_jobs` lists them."""
