@@ -186,18 +186,24 @@ def course_metrics(rec: CourseRecord, period: float = 0.5, settle_s: float = 1.0
     }
 
 
-def errors_by_commanded_vx(segments: list[dict], edges: tuple[float, ...] = VX_BAND_EDGES) -> list[dict]:
-    """The measured rows of ``segments`` (``course_metrics``; a row whose world was not alive after
-    its first second has no errors) grouped by commanded v_x into the bands between ``edges``
-    (lower edge inclusive; open-ended below the first and above the last): per band, ``band``
-    [lo, hi] (None: open), the number of ``draws``, their ``falls``, the mean signed v_x error
-    ``mean_vx_minus_command`` [m/s] (negative: slower than commanded), and per axis the mean and
-    the worst of the rows' mean absolute errors. Bands without a measured row are left out."""
+def commanded_vx_bands(edges: tuple[float, ...] = VX_BAND_EDGES) -> list[tuple[Optional[float], Optional[float]]]:
+    """(low, high) [m/s] of each band between the increasing ``edges``, open-ended (None) below the
+    first and above the last; ValueError for edges that do not increase."""
     if any(b <= a for a, b in zip(edges, edges[1:])):
         raise ValueError(f"band edges must increase, got {edges!r}")
     bounds = [None, *edges, None]
+    return list(zip(bounds, bounds[1:]))
+
+
+def errors_by_commanded_vx(segments: list[dict], edges: tuple[float, ...] = VX_BAND_EDGES) -> list[dict]:
+    """The measured rows of ``segments`` (``course_metrics``; a row whose world was not alive after
+    its first second has no errors) grouped by commanded v_x into the bands between ``edges``
+    (:func:`commanded_vx_bands`; lower edge inclusive): per band, ``band``
+    [lo, hi] (None: open), the number of ``draws``, their ``falls``, the mean signed v_x error
+    ``mean_vx_minus_command`` [m/s] (negative: slower than commanded), and per axis the mean and
+    the worst of the rows' mean absolute errors. Bands without a measured row are left out."""
     out = []
-    for lo, hi in zip(bounds, bounds[1:]):
+    for lo, hi in commanded_vx_bands(edges):
         rows = [r for r in segments if r["mean_error_vx"] is not None
                 and (lo is None or r["command"][0] >= lo) and (hi is None or r["command"][0] < hi)]
         if not rows:
@@ -241,4 +247,4 @@ def course_report(rec: CourseRecord, task: str, engine: str, course: Course | tu
 
 
 __all__ = ["COURSE", "COURSE_DURATION", "COMBINED_COURSE", "VX_BAND_EDGES", "CourseRecord", "run_course_mujoco",
-           "run_course_warp", "course_metrics", "errors_by_commanded_vx", "course_targets", "course_report"]
+           "run_course_warp", "course_metrics", "commanded_vx_bands", "errors_by_commanded_vx", "course_targets", "course_report"]

@@ -660,10 +660,9 @@ def table_course_random_by_vx(d: _Data) -> str:
     (``course.errors_by_commanded_vx``, from the per-draw rows of ``course_random_<engine>.json``):
     per band, the mean of measured minus commanded v_x (negative: slow) and the worst draw's mean
     |v_x error|, with the number of draws."""
-    from warp_humanoid.analysis.course import VX_BAND_EDGES, errors_by_commanded_vx
+    from warp_humanoid.analysis.course import commanded_vx_bands, errors_by_commanded_vx
 
-    bounds = [None, *VX_BAND_EDGES, None]
-    bands = list(zip(bounds, bounds[1:]))
+    bands = commanded_vx_bands()
     rows = []
     for policy in STEERING_POLICIES + ("wbc_deploy",):
         for engine, key in ENGINES:
