@@ -29,6 +29,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Callable
 
 from warp_humanoid.cli.errors import UserError, tool_main
 from warp_humanoid.cli.validate import add_output_argument
@@ -88,10 +89,7 @@ def export_training_step(args) -> float | None:
         return None
     if given is not None:
         check_physics_step(given, args.task, "--training-physics-dt")
-    try:
-        recorded = run_physics_dt(args.checkpoint)
-    except ValueError as e:
-        raise UserError(f"--checkpoint: {e}") from None
+    recorded = _from_run_config(args, run_physics_dt)
     if given is not None and recorded is not None and abs(given - recorded) > 1e-12:
         raise UserError(f"--training-physics-dt {given} disagrees with the run's config.json next to "
                         f"{str(args.checkpoint)!r}, which trained at {recorded} s; leave the flag out")
@@ -108,17 +106,23 @@ def check_video_rendering() -> None:
                         "MUJOCO_GL=egl (or osmesa) in the environment, or drop --video")
 
 
+def _from_run_config(args, read: Callable):
+    """``read(checkpoint)`` of the checkpoint's run configuration for an export; None without
+    --export; an unreadable run configuration is a UserError naming --checkpoint."""
+    if not args.export:
+        return None
+    try:
+        return read(args.checkpoint)
+    except ValueError as e:
+        raise UserError(f"--checkpoint: {e}") from None
+
+
 def export_training_integrator(args) -> str | None:
     """The training integrator an export's metadata names: the checkpoint's run configuration
     (``rl.checkpoint.run_integrator``); None without --export or without that file."""
     from warp_humanoid.rl.checkpoint import run_integrator
 
-    if not args.export:
-        return None
-    try:
-        return run_integrator(args.checkpoint)
-    except ValueError as e:
-        raise UserError(f"--checkpoint: {e}") from None
+    return _from_run_config(args, run_integrator)
 
 
 def export_trained_config(args):
@@ -126,12 +130,7 @@ def export_trained_config(args):
     export's command ranges and randomization; None without --export or without a run config."""
     from warp_humanoid.rl.checkpoint import run_trained_config
 
-    if not args.export:
-        return None
-    try:
-        return run_trained_config(args.checkpoint, args.task)
-    except ValueError as e:
-        raise UserError(f"--checkpoint: {e}") from None
+    return _from_run_config(args, lambda checkpoint: run_trained_config(checkpoint, args.task))
 
 
 def play_course(task: str, env, act, json_path: str | None) -> int:
