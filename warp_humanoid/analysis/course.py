@@ -47,6 +47,16 @@ class CourseRecord:
     physics_dt: Optional[float] = None
 
 
+def task_random_courses(task: str, num_worlds: int, draws: int, seed: int = 0) -> tuple[Course, ...]:
+    """The random courses ``task`` is judged on: ``draws`` commands per world from the registered
+    task's ranges (``commands.random_courses``), not from a run's overrides, so a policy trained on
+    a wider range meets the same draws."""
+    from warp_humanoid.envs.commands import random_courses
+    from warp_humanoid.envs.registry import make_task_config
+
+    return random_courses(make_task_config(task).commands, num_worlds, draws, seed)
+
+
 def _empty_record(K: int, W: int, dt: float, physics_dt: float) -> CourseRecord:
     return CourseRecord(np.arange(1, K + 1) * dt, np.zeros((K, W, 3)), np.zeros((K, W, 3)), np.zeros((K, W, 2)),
                         np.zeros((K, W, 2), bool), np.zeros((K, W), bool), np.zeros((K, W)), physics_dt)
@@ -247,4 +257,4 @@ def course_report(rec: CourseRecord, task: str, engine: str, course: Course | tu
 
 
 __all__ = ["COURSE", "COURSE_DURATION", "COMBINED_COURSE", "VX_BAND_EDGES", "CourseRecord", "run_course_mujoco",
-           "run_course_warp", "course_metrics", "commanded_vx_bands", "errors_by_commanded_vx", "course_targets", "course_report"]
+           "run_course_warp", "task_random_courses", "course_metrics", "commanded_vx_bands", "errors_by_commanded_vx", "course_targets", "course_report"]

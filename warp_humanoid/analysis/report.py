@@ -197,11 +197,10 @@ def limit_fraction_per_segment(rollout: Rollout, metrics: dict) -> list[Optional
 
 def report_course(cfg: ReportConfig, name: str):
     """The course ``name`` (of :data:`COURSES`) of ``cfg``, cut to ``cfg.duration_s``."""
-    from warp_humanoid.envs.commands import random_courses
-    from warp_humanoid.envs.registry import make_task_config
+    from warp_humanoid.analysis.course import task_random_courses
 
     if name == "random":
-        course = random_courses(make_task_config(cfg.task).commands, cfg.num_envs, cfg.draws, cfg.seed)
+        course = task_random_courses(cfg.task, cfg.num_envs, cfg.draws, cfg.seed)
     else:
         course = FIXED_COURSES[name]
     return course_prefix(cfg.duration_s, course)

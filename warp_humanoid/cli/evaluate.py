@@ -70,17 +70,15 @@ random commands per world (``commands.random_courses``)."""
 
 def _course(ap, args) -> int:
     """--course: a steering course in the chosen engine, metrics as JSON (analysis/course.py)."""
-    from warp_humanoid.analysis.course import course_report, run_course_mujoco, run_course_warp
+    from warp_humanoid.analysis.course import course_report, run_course_mujoco, run_course_warp, task_random_courses
     from warp_humanoid.analysis.metrics import json_clean
     from warp_humanoid.cli.results_table import print_course
-    from warp_humanoid.envs.commands import (FIXED_COURSES, RANDOM_SEGMENT_S, course_duration, course_overrides,
-                                             random_courses)
+    from warp_humanoid.envs.commands import FIXED_COURSES, RANDOM_SEGMENT_S, course_duration, course_overrides
     from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
-    from warp_humanoid.envs.registry import make_task_config
 
     name, draws = args.course or "scripted", args.draws or DEFAULT_DRAWS
     if name == "random":
-        course = random_courses(make_task_config(args.task).commands, args.num_envs, draws, args.seed)
+        course = task_random_courses(args.task, args.num_envs, draws, args.seed)
     else:
         course = FIXED_COURSES[name]
     if args.engine == "mujoco":
