@@ -1,5 +1,5 @@
 """The height scan (``envs/height_scan.py``): the Warp observation kernel's scan equals the sole
-centres' heights above the ground measured with C MuJoCo's ``mj_ray`` against the heightfield, and
+centres' heights above the ground measured with C MuJoCo's ``mj_ray`` against the ground geoms, and
 the C MuJoCo observation builder gives the Warp env's whole policy row on the same state; the
 mirror swaps the feet's points; ``wbc_terrain_scan`` is ``wbc_terrain`` plus the scan."""
 
@@ -49,20 +49,22 @@ def _heading(qpos_w: np.ndarray) -> float:
 
 
 def _mj_ray_ground(m: mujoco.MjModel, d: mujoco.MjData, x: float, y: float) -> float:
-    """World height [m] of the heightfield under (x, y): a ray cast straight down that sees only the floor."""
+    """World height [m] of the ground under (x, y): a ray cast straight down that sees only the ground geoms."""
+    from warp_humanoid.envs.terrain_model import ground_geom_ids
+
     geomgroup = np.array([0, 0, 0, 0, 0, 1], dtype=np.uint8)
     gid = np.zeros(1, dtype=np.int32)
     dist = mujoco.mj_ray(m, d, np.array([x, y, RAY_TOP]), np.array([0.0, 0.0, -1.0]), geomgroup, 1, -1, gid)
-    assert dist >= 0 and gid[0] == m.geom("floor").id, (x, y, dist)
+    assert dist >= 0 and gid[0] in ground_geom_ids(m), (x, y, dist)
     return RAY_TOP - dist
 
 
 def test_warp_height_scan_is_the_sole_height_above_the_mj_ray_ground(scan_state):
-    from warp_humanoid.envs.terrain_model import task_model
+    from warp_humanoid.envs.terrain_model import ground_geom_ids, task_model
 
     m = task_model("wbc", TERRAIN)
     m.geom_group[:] = 0
-    m.geom_group[m.geom("floor").id] = 5
+    m.geom_group[ground_geom_ids(m)] = 5
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     scan = scan_state["obs"][:, scan_state["layout"]["height_scan"]]

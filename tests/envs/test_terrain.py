@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 
@@ -10,9 +11,9 @@ import numpy as np
 import pytest
 
 from warp_humanoid.envs.terrain import (TERRAINS, TEST_TERRAINS, FlatPatch, RoughPatch, SlopePatch, StairsPatch,
-                                        TerrainConfig, curriculum_levels, generate_heights, initial_levels,
-                                        terrain_height, terrain_preset, world_columns)
-from warp_humanoid.envs.terrain_model import task_model, terrain_xml
+                                        TerrainConfig, curriculum_levels, generate_heights, ground_base,
+                                        initial_levels, terrain_height, terrain_preset, world_columns)
+from warp_humanoid.envs.terrain_model import friction_geom_ids, ground_geom_ids, task_model, terrain_xml
 from warp_humanoid.robot.mjcf import asset_path, load_model, model_xml
 
 # sha256 of robot.mjcf.model_xml(variant) at the terrain branch point (commit 5b0f173): the flat
@@ -73,7 +74,7 @@ def test_patch_profiles_match_their_formulas():
 @pytest.mark.parametrize("name", ["rough_3cm", "steps_down_6cm"])
 def test_height_query_matches_c_mujoco_ray_on_the_heightfield(name):
     """Independent reference: C MuJoCo's ray cast onto the compiled heightfield geom."""
-    cfg = terrain_preset(name)
+    cfg = dataclasses.replace(terrain_preset(name), geometry="heightfield")
     m = task_model("legs", cfg)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
@@ -87,8 +88,58 @@ def test_height_query_matches_c_mujoco_ray_on_the_heightfield(name):
         assert 10.0 - dist == pytest.approx(float(terrain_height(cfg, h, x, y)), abs=2e-6)
 
 
+def ray_heights(m: mujoco.MjModel, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(surface z [m], geom id) where a ray straight down from z = 10 m hits, at each (x, y)."""
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    geomid = np.zeros(1, np.int32)
+    z, ids = [], []
+    for x, y in xy:
+        z.append(10.0 - mujoco.mj_ray(m, d, np.array([x, y, 10.0]), np.array([0.0, 0.0, -1.0]), None, 1, -1, geomid))
+        ids.append(int(geomid[0]))
+    return np.array(z), np.array(ids)
+
+
+@pytest.mark.parametrize("name", ["training", "slope_up_10deg", "steps_down_6cm", "rough_3cm"])
+def test_box_terrain_surface_is_the_height_query_beside_vertical_steps(name):
+    """Independent reference: C MuJoCo's ray casts onto the boxes, tilted slabs and rough
+    heightfields of a ``geometry="boxes"`` terrain. The query samples the surface every
+    ``resolution``, so where a riser or a patch's y edge is a vertical face the ray may hit the
+    tread one sample spacing over; everywhere else it is the query to float precision."""
+    cfg = terrain_preset(name)
+    assert cfg.geometry == "boxes"
+    m = task_model("legs", cfg)
+    h, r = generate_heights(cfg), cfg.resolution
+    sx, sy = cfg.size
+    xy = np.random.default_rng(0).uniform([-0.5 * sx + r, -0.5 * sy + r], [0.5 * sx - r, 0.5 * sy - r], size=(600, 2))
+    z, ids = ray_heights(m, xy)
+    assert set(ids) <= set(ground_geom_ids(m)) and len(ground_geom_ids(m)) > 1
+    q = np.stack([terrain_height(cfg, h, xy[:, 0] + dx, xy[:, 1] + dy)
+                  for dx, dy in ((0, 0), (r, 0), (-r, 0), (0, r), (0, -r))])
+    err = np.abs(q - z)
+    assert np.all(err.min(axis=0) < 2e-6)
+    assert np.mean(err[0] < 2e-6) > 0.9
+
+
+def test_box_terrain_has_no_heightfield_without_rough_ground_and_keeps_the_plane_lowest():
+    cfg = terrain_preset("steps_up_6cm")
+    m = task_model("wbc", cfg)
+    assert m.nhfield == 0 and m.geom_type[m.geom("floor").id] == mujoco.mjtGeom.mjGEOM_PLANE
+    assert m.geom("floor").pos[2] == pytest.approx(ground_base(generate_heights(cfg))) == pytest.approx(-0.06 * 65)
+    boxes = [g for g in ground_geom_ids(m) if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
+    assert len(boxes) == len(ground_geom_ids(m)) - 1 > 100
+    floor = m.geom("floor").id
+    for g in boxes:                       # every ground geom contacts as the plane does
+        assert (m.geom_contype[g], m.geom_conaffinity[g], m.geom_condim[g]) == \
+            (m.geom_contype[floor], m.geom_conaffinity[floor], m.geom_condim[floor])
+    assert set(ground_geom_ids(m)) < set(friction_geom_ids(m))
+    assert len(friction_geom_ids(m)) == len(ground_geom_ids(m)) + 8
+    with pytest.raises(ValueError, match="geometry must be one of boxes, heightfield"):
+        TerrainConfig(geometry="mesh")
+
+
 def test_terrain_xml_is_readable_and_compiles():
-    xml = terrain_xml("wbc", TERRAINS["steps_up_6cm"])
+    xml = terrain_xml("wbc", dataclasses.replace(TERRAINS["steps_up_6cm"], geometry="heightfield"))
     assert "elevation" not in xml and len(xml) < 2 * len(asset_path("wbc").read_text())
     assert '<hfield name="terrain" nrow="161" ncol="1481"' in xml
     m = mujoco.MjModel.from_xml_string(xml)

@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from warp_humanoid.envs.randomization import NO_RANDOMIZATION, RandomizationConfig
+from warp_humanoid.envs.terrain_model import friction_geom_ids
 
 TRAINING_NOISE = RandomizationConfig().obs_noise
 """The training level of the observation noise (half-widths per entry)."""
@@ -107,9 +108,7 @@ class MujocoPerturbation:
 
     def apply_model(self, m: mujoco.MjModel) -> None:
         c = self.cfg
-        names = ["floor"] + [m.geom(i).name for i in range(m.ngeom) if "_sole_" in (m.geom(i).name or "")]
-        for n in names:
-            m.geom_friction[m.geom(n).id, 0] = c.friction[0]
+        m.geom_friction[friction_geom_ids(m), 0] = c.friction[0]
         m.body_mass[1:] *= c.mass_scale[0]
         m.body_inertia[1:] *= c.mass_scale[0]
         m.body_mass[m.body("pelvis").id] += c.payload[0]

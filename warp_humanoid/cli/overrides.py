@@ -81,9 +81,10 @@ def parse_value(text: str, tp: Any) -> Any:
 
 def nested_dataclass(tp: Any) -> type | None:
     """The configuration dataclass a field of type ``tp`` holds (``CommandConfig`` for
-    ``Optional[CommandConfig]``), or None if it holds none."""
+    ``Optional[CommandConfig]``, ``TerrainConfig`` for ``Union[TerrainConfig, str, None]``), or
+    None if it holds none or several."""
     if typing.get_origin(tp) in (Union, types.UnionType):
-        inner = [a for a in typing.get_args(tp) if a is not type(None)]
+        inner = [a for a in typing.get_args(tp) if isinstance(a, type) and dataclasses.is_dataclass(a)]
         tp = inner[0] if len(inner) == 1 else None
     return tp if isinstance(tp, type) and dataclasses.is_dataclass(tp) else None
 

@@ -25,6 +25,7 @@ from mujoco_warp._src.types import vec10
 
 from warp_humanoid.envs.mass_derived import MassDerived
 from warp_humanoid.envs.randomization import PRIVILEGED, TERMS, RandomizationConfig, stream_seed
+from warp_humanoid.envs.terrain_model import friction_geom_ids
 
 wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
 
@@ -79,7 +80,7 @@ def draw_kernel(p: DrawParams, mask: wp.array(dtype=wp.bool), counter: wp.array(
     if not mask[w]:
         return
     sub = counter[0] * mask.shape[0] + w
-    # friction: one coefficient per world on the floor and the soles
+    # friction: one coefficient per world on the ground geoms and the soles
     rng = wp.rand_init(p.seeds[0], sub)
     mu = _uniform(rng, p.friction)
     for j in range(friction_geoms.shape[0]):
@@ -276,9 +277,7 @@ class Randomizer:
         mjm, m, N = sim.mjm, sim.m, sim.num_envs
         self.num_envs = N
         i32 = lambda v: wp.array(np.asarray(v, dtype=np.int32), dtype=wp.int32)
-        G = mujoco.mjtObj.mjOBJ_GEOM
-        names = ["floor"] + [mjm.geom(i).name for i in range(mjm.ngeom) if "_sole_" in (mjm.geom(i).name or "")]
-        self._friction_geoms = i32([mujoco.mj_name2id(mjm, G, n) for n in names])
+        self._friction_geoms = i32(friction_geom_ids(mjm))
         hinge = [j for j in range(mjm.njnt) if mjm.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]
         self._hinge_dofs = i32([mjm.jnt_dofadr[j] for j in hinge])
         self._motor_act = i32([mjm.actuator(n).id for n in motor_names])

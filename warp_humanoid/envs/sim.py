@@ -89,6 +89,12 @@ HFIELD_CONTACTS_PER_PAIR = 4
 heightfield kernel: the deepest prism contact and up to three spread around it)."""
 
 
+GROUND_BOXES_TOUCHED = 4
+"""Most boxes of a box terrain (``terrain.ground_boxes``) that one sole sphere touches at once: the
+boxes tile the ground in strips at least a tread (0.3 m) wide, far wider than a sole sphere, so at
+most the four around a corner where two strips of two rows meet."""
+
+
 def _contacts_per_pair(t1: int, t2: int) -> int:
     """Upper bound of contacts MuJoCo generates for one geom pair of these types."""
     G = mujoco.mjtGeom
@@ -127,13 +133,24 @@ def colliding_pairs(mjm: mujoco.MjModel) -> list[tuple[int, int]]:
 
 def worst_case_sizes(mjm: mujoco.MjModel) -> tuple[int, int]:
     """(contacts, constraint rows) per world in the worst case: every colliding pair in contact,
-    every equality row, every joint limit active and every dof with friction loss."""
+    every equality row, every joint limit active and every dof with friction loss. Of the world's
+    box geoms (a box terrain's) a geom touches at most ``GROUND_BOXES_TOUCHED``."""
     ncon, nrows_con = 0, 0
+    boxes_touched: dict[int, list[int]] = {}                 # moving geom -> condims of its world-box pairs
     for i, j in colliding_pairs(mjm):
-        k = _contacts_per_pair(int(mjm.geom_type[i]), int(mjm.geom_type[j]))
         condim = max(int(mjm.geom_condim[i]), int(mjm.geom_condim[j]))
+        static = [g for g in (i, j) if mjm.body_weldid[mjm.geom_bodyid[g]] == 0
+                  and mjm.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
+        if len(static) == 1:
+            boxes_touched.setdefault(j if static[0] == i else i, []).append(condim)
+            continue
+        k = _contacts_per_pair(int(mjm.geom_type[i]), int(mjm.geom_type[j]))
         ncon += k
         nrows_con += k * _rows_per_contact(mjm, condim)
+    for condims in boxes_touched.values():
+        worst = sorted(condims, reverse=True)[:GROUND_BOXES_TOUCHED]
+        ncon += len(worst)
+        nrows_con += sum(_rows_per_contact(mjm, c) for c in worst)
     eq_rows = {int(mujoco.mjtEq.mjEQ_CONNECT): 3, int(mujoco.mjtEq.mjEQ_WELD): 6}
     neq_rows = sum(eq_rows.get(int(t), 1) for t in mjm.eq_type)
     nlimit = int(np.sum(mjm.jnt_limited)) + (int(np.sum(mjm.tendon_limited)) if mjm.ntendon else 0)
@@ -147,7 +164,7 @@ class Simulation:
     ``nconmax``/``njmax`` default to the model's worst case (see :func:`worst_case_sizes`:
     legs: 8 sole contacts; 18 loop-closure rows + 8 x 4 pyramidal contact rows + 30 joint limits
     = 80 rows; on a heightfield terrain up to 4 contacts per sole sphere, 32, of which walking on
-    +-3 cm rough ground used at most 10 per world) times ``safety``. Overflow is accumulated on device into a sticky flag by
+    +-3 cm rough ground used at most 10 per world; a box terrain adds up to 4 boxes per sphere) times ``safety``. Overflow is accumulated on device into a sticky flag by
     :meth:`record_overflow` (graph-capturable, no host sync) and raised by :meth:`check_overflow`.
     """
 

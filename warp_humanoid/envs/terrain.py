@@ -13,10 +13,20 @@ the patch's x edges (so neighbouring patches meet without a cliff): "up" patches
 (walking away from the centre, forwards or backwards, climbs), "down" patches are ridges. Along y
 a patch does not change, so neighbouring levels of one column meet with a step between them.
 
-Heights are sampled every ``resolution`` metres; between samples the surface is MuJoCo's
-triangulation of the heightfield (each cell split along its diagonal from sample (r, c) to
-(r + 1, c + 1)), which :func:`terrain_height` evaluates exactly, as the collision and
-``mj_ray`` see it. World frame: z up, heights in metres.
+How the physics sees the ground is ``TerrainConfig.geometry``. ``"boxes"`` (the default) builds
+flat ground, slopes and stairs from box geoms (:func:`ground_boxes`: one box per tread, one tilted
+box per slope flank) and each column of rough patches as its own heightfield
+(:func:`rough_blocks`), so a sole sphere on anything but rough ground has MuJoCo's closed-form
+sphere-box contact instead of mujoco_warp's GJK / EPA against every heightfield prism under it; a
+stair riser is a vertical face. ``"heightfield"`` makes the whole grid one heightfield, risers one
+sample spacing wide.
+
+The height query samples the surface every ``resolution`` metres (:func:`generate_heights`);
+between samples it is MuJoCo's triangulation of that grid (each cell split along its diagonal from
+sample (r, c) to (r + 1, c + 1)), which :func:`terrain_height` evaluates exactly, as the collision
+and ``mj_ray`` see a heightfield. On boxes it is exact on slopes, treads and rough ground, and
+within one sample spacing outboard of a riser it reads the ramp between the two treads. World
+frame: z up, heights in metres.
 
 Light: NumPy only (no Warp, no MuJoCo).
 """
@@ -31,6 +41,8 @@ from typing import Any, Mapping, Optional, Union
 import numpy as np
 
 Range = tuple[float, float]
+GEOMETRIES = ("boxes", "heightfield")
+"""``TerrainConfig.geometry`` values."""
 
 
 def _check_range(owner: str, name: str, r, lo: float, hi: float) -> Range:
@@ -171,6 +183,9 @@ class TerrainConfig:
     """Move a world one row harder / easier at its reset (``curriculum_levels``)."""
     max_init_level: int = 0
     """With ``curriculum``: worlds start on rows 0 .. max_init_level (``initial_levels``)."""
+    geometry: str = "boxes"
+    """The physics' ground (module docstring): ``"boxes"`` (rough patches as heightfields) or
+    ``"heightfield"`` (one heightfield for the whole grid). The height query is the same for both."""
 
     def __post_init__(self) -> None:
         patches = self.patches if isinstance(self.patches, (tuple, list)) else (self.patches,)
@@ -181,6 +196,8 @@ class TerrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "num_rows" else 0):
                 raise ValueError(f"TerrainConfig.{name} must be an int >= {1 if name == 'num_rows' else 0}, got {v!r}")
+        if self.geometry not in GEOMETRIES:
+            raise ValueError(f"TerrainConfig.geometry must be one of {', '.join(GEOMETRIES)}, got {self.geometry!r}")
         if self.max_init_level >= self.num_rows:
             raise ValueError(f"TerrainConfig.max_init_level = {self.max_init_level} must be < num_rows = {self.num_rows}")
         res = self.resolution
@@ -300,6 +317,129 @@ def generate_heights(cfg: TerrainConfig) -> np.ndarray:
     return h
 
 
+# ------------------------------------------------------------------ box geometry
+
+BOX_FLOOR_DEPTH = 0.1
+"""Depth [m] by which a box reaches below the ground plane (:func:`ground_base`): no gap under it."""
+SLAB_THICKNESS = 0.2
+"""Thickness [m] of the tilted box that carries a slope flank."""
+
+
+@dataclass(frozen=True)
+class GroundBox:
+    """One box of a ``geometry="boxes"`` terrain: world centre [m], half extents [m] along its own
+    axes, and its rotation ``pitch`` [rad] about world y (0 for treads and flat ground; a slope
+    flank's box is turned by -atan(dz/dx) of its surface, so its local +z is the surface normal)."""
+
+    centre: tuple[float, float, float]
+    half: tuple[float, float, float]
+    pitch: float = 0.0
+
+
+@dataclass(frozen=True)
+class RoughBlock:
+    """The samples of one column of rough patches, all rows (``heights[rows, cols]``), which a
+    ``geometry="boxes"`` terrain makes a heightfield of its own."""
+
+    rows: slice
+    cols: slice
+
+
+def ground_base(heights: np.ndarray) -> float:
+    """World z [m] of the ground plane under a box terrain: the surface's lowest point (0 at most),
+    so that ground at that height needs no box."""
+    return min(0.0, float(heights.min()))
+
+
+def _profile(p: Patch, level: int, cfg: TerrainConfig) -> Optional[list[tuple[float, float, float, float]]]:
+    """A patch's surface along x as pieces (u0, u1, z0, z1) [m], local u from the patch centre,
+    z linear from z0 at u0 to z1 at u1 over the patch's whole width; None for rough ground.
+    Neighbouring pieces of equal constant height are merged. The same surface as
+    :func:`_patch_heights`, with stair risers as vertical steps at edge = k * step_depth."""
+    half = 0.5 * cfg.patch_length
+    p2 = 0.5 * cfg.platform
+    if isinstance(p, RoughPatch):
+        return None
+    if isinstance(p, SlopePatch) and level_value(p.angle_deg, level, cfg.num_rows) > 0.0:
+        rise = math.tan(math.radians(level_value(p.angle_deg, level, cfg.num_rows))) * (half - p2)
+        top = -rise if p.up else rise
+        pieces = [(-half, -p2, 0.0, top), (-p2, p2, top, top), (p2, half, top, 0.0)]
+    elif isinstance(p, StairsPatch) and level_value(p.step_height, level, cfg.num_rows) > 0.0:
+        h = level_value(p.step_height, level, cfg.num_rows) * (-1.0 if p.up else 1.0)
+        steps = math.floor((half - p2) / p.step_depth + 1e-9)
+        inner = half - steps * p.step_depth
+        pieces = [(-half + k * p.step_depth, -half + (k + 1) * p.step_depth, h * k, h * k) for k in range(steps)]
+        pieces.append((-inner, inner, h * steps, h * steps))
+        pieces += [(half - (k + 1) * p.step_depth, half - k * p.step_depth, h * k, h * k) for k in reversed(range(steps))]
+    else:
+        return [(-half, half, 0.0, 0.0)]
+    merged = [pieces[0]]
+    for q in pieces[1:]:
+        last = merged[-1]
+        if last[2] == last[3] == q[2] == q[3]:
+            merged[-1] = (last[0], q[1], q[2], q[3])
+        else:
+            merged.append(q)
+    return merged
+
+
+def _piece_box(x0: float, x1: float, y0: float, y1: float, z0: float, z1: float, base: float) -> GroundBox:
+    """The box whose top face is the piece from (x0, z0) to (x1, z1) over y0 .. y1 (world metres):
+    a block down to below ``base`` where z0 == z1, else a tilted slab of SLAB_THICKNESS."""
+    yc, hy = 0.5 * (y0 + y1), 0.5 * (y1 - y0)
+    if z0 == z1:
+        bottom = base - BOX_FLOOR_DEPTH
+        return GroundBox((0.5 * (x0 + x1), yc, 0.5 * (z0 + bottom)), (0.5 * (x1 - x0), hy, 0.5 * (z0 - bottom)))
+    pitch = -math.atan2(z1 - z0, x1 - x0)
+    nx, nz = math.sin(pitch), math.cos(pitch)               # the surface normal: the box's local +z
+    t = 0.5 * SLAB_THICKNESS
+    return GroundBox((0.5 * (x0 + x1) - t * nx, yc, 0.5 * (z0 + z1) - t * nz),
+                     (0.5 * math.hypot(x1 - x0, z1 - z0), hy, t), pitch)
+
+
+def ground_boxes(cfg: TerrainConfig, heights: np.ndarray) -> tuple[GroundBox, ...]:
+    """The boxes of a ``geometry="boxes"`` terrain (``heights``: :func:`generate_heights` of
+    ``cfg``): each patch's pieces (:func:`_profile`), one box per piece spanning the patch's width,
+    a piece of consecutive rows of one column that is the same merged into one box; the flat border
+    and run-out; nothing where the surface is the ground plane's height (:func:`ground_base`) and
+    nothing on rough patches (:func:`rough_blocks`)."""
+    base = ground_base(heights)
+    sx, sy = cfg.size
+    x_grid, y_grid = -0.5 * sx + cfg.border + cfg.run_out, -0.5 * sy + cfg.border
+    boxes: list[GroundBox] = []
+    for col, p in enumerate(cfg.patches):
+        cx = x_grid + (col + 0.5) * cfg.patch_length
+        open_: dict[tuple, float] = {}                       # piece -> y where its run of rows began
+        for row in range(cfg.num_rows + 1):
+            pieces = set(_profile(p, row, cfg) or ()) if row < cfg.num_rows else set()
+            y = y_grid + row * cfg.patch_width
+            for q in [q for q in open_ if q not in pieces]:
+                u0, u1, z0, z1 = q
+                if not z0 == z1 == base:
+                    boxes.append(_piece_box(cx + u0, cx + u1, open_.pop(q), y, z0, z1, base))
+                else:
+                    open_.pop(q)
+            for q in sorted(pieces):
+                open_.setdefault(q, y)
+    if base < 0.0:
+        x_end = cfg.border + cfg.run_out
+        for y0, y1 in ((-0.5 * sy, y_grid), (-y_grid, 0.5 * sy)):
+            boxes.append(_piece_box(-0.5 * sx, 0.5 * sx, y0, y1, 0.0, 0.0, base))
+        for x0, x1 in ((-0.5 * sx, -0.5 * sx + x_end), (0.5 * sx - x_end, 0.5 * sx)):
+            boxes.append(_piece_box(x0, x1, y_grid, -y_grid, 0.0, 0.0, base))
+    return tuple(boxes)
+
+
+def rough_blocks(cfg: TerrainConfig) -> tuple[RoughBlock, ...]:
+    """One :class:`RoughBlock` per column of rough patches, in column order: its samples of
+    :func:`generate_heights`, edge samples included (they are the neighbours' edges, as the height
+    query has them)."""
+    b, bx = int(round(cfg.border / cfg.resolution)), int(round((cfg.border + cfg.run_out) / cfg.resolution))
+    pl, pw = int(round(cfg.patch_length / cfg.resolution)), int(round(cfg.patch_width / cfg.resolution))
+    return tuple(RoughBlock(slice(b, b + cfg.num_rows * pw + 1), slice(bx + col * pl, bx + (col + 1) * pl + 1))
+                 for col, p in enumerate(cfg.patches) if isinstance(p, RoughPatch))
+
+
 def terrain_height(cfg: TerrainConfig, heights: np.ndarray, x, y) -> np.ndarray:
     """Ground height [m] at world (x, y) (arrays broadcast), on MuJoCo's triangulation of the
     heightfield ``heights`` (:func:`generate_heights` of ``cfg``). Points outside the heightfield
@@ -403,5 +543,6 @@ def terrain_preset(name: str) -> TerrainConfig:
 
 
 __all__ = ["FlatPatch", "SlopePatch", "StairsPatch", "RoughPatch", "PATCH_TYPES", "TerrainConfig", "TERRAINS",
+           "GEOMETRIES", "GroundBox", "RoughBlock", "ground_base", "ground_boxes", "rough_blocks",
            "TEST_TERRAINS", "terrain_preset", "level_value", "generate_heights", "terrain_height", "initial_levels",
            "world_columns", "curriculum_levels", "Ground"]
