@@ -704,8 +704,9 @@ def table_omni_schedules(d: _Data) -> str:
 
 
 TERRAIN_DIR = "docs/data/terrain"
-"""``evaluate --terrain`` reports (C MuJoCo, 1 ms), ``<policy>/<terrain>.json``."""
-TERRAIN_HEAD = ["policy", "terrain", "worlds", "survival", "|mean v_x - v_x^cmd| at 2 / 4 / 6 km/h [m/s]",
+"""``evaluate --terrain`` reports (C MuJoCo, 1 ms), ``<policy>/<terrain>.json`` on the preset's
+ground and ``<policy>/<terrain>_heightfield.json`` with ``--terrain-geometry heightfield``."""
+TERRAIN_HEAD = ["policy", "terrain", "ground", "worlds", "survival", "|mean v_x - v_x^cmd| at 2 / 4 / 6 km/h [m/s]",
                 "pelvis roll / pitch RMS [deg]", "largest loop gap [mm]", "`wbc_terrain` targets"]
 
 
@@ -719,8 +720,8 @@ def table_terrain(d: _Data) -> str:
     rows = []
     folder = d.root / TERRAIN_DIR
     for policy in sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else ():
-        for terrain in TEST_TERRAINS:
-            rel = f"{TERRAIN_DIR}/{policy}/{terrain}.json"
+        for terrain, suffix in ((t, s) for t in TEST_TERRAINS for s in ("", "_heightfield")):
+            rel = f"{TERRAIN_DIR}/{policy}/{terrain}{suffix}.json"
             if not (d.root / rel).is_file():
                 continue
             report = d.load(rel)
@@ -730,7 +731,8 @@ def table_terrain(d: _Data) -> str:
                     err.setdefault(round(s["cmd"] * 3.6), abs(s["mean_vx"] - s["cmd"]))
             tilt = report["pelvis_tilt_deg"]
             gap = report["loop_residual_m"]["whole_rollout"]
-            rows.append([f"`{policy}`", terrain, str(d.get(rel, "gait_metrics.num_worlds")), _pct(report["survival"]),
+            rows.append([f"`{policy}`", terrain, report.get("geometry", "heightfield"),
+                         str(d.get(rel, "gait_metrics.num_worlds")), _pct(report["survival"]),
                          " / ".join(_f(err.get(k), 2) for k in (2, 4, 6)),
                          f"{_f(tilt['roll_rms_deg'], 1)} / {_f(tilt['pitch_rms_deg'], 1)}",
                          _f(None if gap is None else 1e3 * gap, 2), _yes(all_met(terrain_checks(report, tests[terrain])))])

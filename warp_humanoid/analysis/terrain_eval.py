@@ -1,27 +1,30 @@
 """A policy on a fixed test terrain (``envs.terrain.TEST_TERRAINS``), in either engine.
 
 ``evaluate --terrain NAME`` runs this: the task's rollout (Warp: ``policy_env`` with the terrain
-override; C MuJoCo: ``rollout_mujoco`` on the same heightfield model) recorded at the physics
+override; C MuJoCo: ``rollout_mujoco`` on the same terrain model) recorded at the physics
 rate, then :func:`terrain_report`: survival, forward speed against the command per segment,
 pelvis tilt (roll, pitch) and the loop-closure residual, next to the full gait metrics.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Optional
 
-from warp_humanoid.envs.terrain import terrain_preset
+from warp_humanoid.envs.terrain import GEOMETRIES, terrain_preset
 
 
-def terrain_report(metrics: dict, task: str, engine: str, terrain: str) -> dict:
-    """What a terrain evaluation reports, from ``gait_metrics``' dict: ``survival`` (fraction of
+def terrain_report(metrics: dict, task: str, engine: str, terrain: str, geometry: str) -> dict:
+    """What a terrain evaluation reports, from ``gait_metrics``' dict: ``geometry`` (the ground's
+    ``TerrainConfig.geometry``; a report without the key predates it: ``"heightfield"``),
+    ``survival`` (fraction of
     worlds alive at the end), ``mean_time_alive_s``, ``velocity`` (per command segment: cmd,
     mean_vx, mean_error [m/s]), ``pelvis_tilt_deg`` (roll / pitch RMS and max |.|),
     ``loop_residual_m`` (largest loop-closure gap over the steady window and over the whole
     rollout, ``analysis/physics_rate.py``), and the gait metrics under ``gait_metrics``."""
     pel, phys = metrics["pelvis"], metrics.get("physics_rate") or {}
     return {
-        "task": task, "engine": engine, "terrain": terrain,
+        "task": task, "engine": engine, "terrain": terrain, "geometry": geometry,
         "survival": metrics["survival"], "mean_time_alive_s": metrics["mean_time_alive_s"],
         "velocity": [{k: s[k] for k in ("start", "end", "cmd", "mean_vx", "mean_error")}
                      for s in metrics["velocity"]["segments"]],
@@ -35,21 +38,27 @@ def terrain_report(metrics: dict, task: str, engine: str, terrain: str) -> dict:
 
 def evaluate_terrain(task: str, policy: str, terrain: str, engine: str = "warp", num_envs: int = 16,
                      duration_s: float = 20.0, schedule: Optional[str] = None, device: Optional[str] = None,
-                     steady_after: float = 3.0, physics_dt: Optional[float] = None) -> dict:
+                     steady_after: float = 3.0, physics_dt: Optional[float] = None,
+                     geometry: Optional[str] = None) -> dict:
     """Roll ``policy`` out on the test terrain ``terrain`` (a name of ``envs.terrain.TERRAINS``) in
     ``engine`` ("warp" or "mujoco": an .onnx policy) at the physics step ``physics_dt`` [s] (None:
-    the engine's default, as in the gait evaluation; T_s kept) and return :func:`terrain_report`
-    (its ``physics_dt``: the step the rollout ran at)."""
+    the engine's default, as in the gait evaluation; T_s kept), its ground built as ``geometry``
+    (None: the preset's, ``TerrainConfig.geometry``), and return :func:`terrain_report` (its
+    ``physics_dt``: the step the rollout ran at)."""
     from warp_humanoid.analysis.metrics import gait_metrics
     from warp_humanoid.envs.registry import make_task_config, schedule_overrides
 
-    terrain_preset(terrain)  # refuses an unknown name before any work
+    ground = terrain_preset(terrain)  # refuses an unknown name before any work
+    if geometry is not None:
+        if geometry not in GEOMETRIES:
+            raise ValueError(f"unknown terrain geometry {geometry!r}; allowed: {', '.join(GEOMETRIES)}")
+        ground = dataclasses.replace(ground, geometry=geometry)
     if engine == "mujoco":
         from warp_humanoid.deploy.sim2sim import rollout_mujoco
 
         cfg = make_task_config(task, **schedule_overrides(schedule))
         rollout = rollout_mujoco(policy, duration_s, num_envs, cfg.command_schedule, task=task, physics_rate=True,
-                                 terrain=terrain, physics_dt=physics_dt)
+                                 terrain=ground, physics_dt=physics_dt)
         reward_cfg = cfg.reward
     elif engine == "warp":
         from warp_humanoid.analysis.rollout import record_rollout
@@ -58,13 +67,14 @@ def evaluate_terrain(task: str, policy: str, terrain: str, engine: str = "warp",
 
         steps = {} if physics_dt is None else timestep_overrides(physics_dt)
         env, act, _ = policy_env(task, policy, num_envs, duration_s, device, schedule,
-                                 overrides={"terrain": terrain, **steps})
+                                 overrides={"terrain": ground, **steps})
         rollout = record_rollout(env, act, duration_s, physics_rate=True)
         reward_cfg = env.cfg.reward
         env.close()
     else:
         raise ValueError(f"unknown engine {engine!r}; allowed: warp, mujoco")
-    report = terrain_report(gait_metrics(rollout, reward_cfg, steady_after=steady_after), task, engine, terrain)
+    report = terrain_report(gait_metrics(rollout, reward_cfg, steady_after=steady_after), task, engine, terrain,
+                            ground.geometry)
     report["physics_dt"] = rollout.physics.physics_dt
     return report
 

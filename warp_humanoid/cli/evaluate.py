@@ -52,6 +52,7 @@ from pathlib import Path
 from warp_humanoid.cli.errors import UserError, tool_main
 from warp_humanoid.cli.validate import add_output_argument
 from warp_humanoid.cli.output import Progress, configure_warp_output, rollout_progress
+from warp_humanoid.envs.terrain import GEOMETRIES
 from warp_humanoid.cli.rollout_options import (add_rollout_arguments, check_rollout_arguments,
                                                parse_rollout_command_line)
 
@@ -193,6 +194,8 @@ def validate(args) -> None:
             terrain_preset(args.terrain)
         except ValueError as e:
             raise UserError(f"--terrain: {e}") from None
+    elif args.terrain_geometry is not None:
+        raise UserError("--terrain-geometry needs --terrain NAME")
     check_output_file(args.out, "--out", args.overwrite)  # last: the output checks create missing parents
     check_output_dir(args.plots, "--plots", args.overwrite, writes=("*.png",))
     check_output_dir(args.report, "--report", args.overwrite, writes=("report.md", "*.png", "*.json"))
@@ -227,6 +230,8 @@ def main(argv=None) -> int:
                     "--course random's commands")
     ap.add_argument("--terrain", metavar="NAME", help="run on a fixed test terrain (envs/terrain.py: slope_up_10deg, "
                     "slope_down_10deg, steps_up_6cm, steps_down_6cm, rough_3cm): survival, speed, tilt, loop residual")
+    ap.add_argument("--terrain-geometry", choices=GEOMETRIES, help="with --terrain: build its ground as boxes or as "
+                    "one heightfield (default: the preset's, TerrainConfig.geometry)")
     add_output_argument(ap, "--report", "dir", metavar="DIR", help="write the sign-off page DIR/report.md (analysis/report.py)")
     args = parse_rollout_command_line(ap, argv)
     validate(args)
@@ -296,7 +301,8 @@ def _terrain(ap, args) -> int:
 
     with Progress("[evaluate]", f"{args.engine} rollout on {args.terrain}"):
         report = evaluate_terrain(args.task, args.policy, args.terrain, args.engine, args.num_envs, args.duration,
-                                  args.schedule, args.device, args.steady_after, args.physics_dt)
+                                  args.schedule, args.device, args.steady_after, args.physics_dt,
+                                  args.terrain_geometry)
     text = json.dumps(json_clean(report), indent=2, allow_nan=False)
     if args.out:
         Path(args.out).write_text(text + "\n")
