@@ -24,6 +24,7 @@ on the world origin, as ``TerrainConfig`` lays the grid out; a rough block's on 
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from typing import Optional
 
@@ -101,8 +102,8 @@ def terrain_xml(variant: str, terrain: TerrainConfig, heights: Optional[np.ndarr
         for i, b in enumerate(ground_boxes(terrain, heights)):
             attrs = {"name": f"{GROUND_PREFIX}box_{i}", "type": "box",
                      "pos": " ".join(f"{v:.9g}" for v in b.centre), "size": " ".join(f"{v:.9g}" for v in b.half)}
-            if b.pitch != 0.0:
-                attrs["euler"] = f"0 {b.pitch:.12g} 0"
+            if b.pitch != 0.0:   # a quaternion: independent of the asset's compiler angle unit
+                attrs["quat"] = f"{math.cos(0.5 * b.pitch):.12g} 0 {math.sin(0.5 * b.pitch):.12g} 0"
             shade = "0.6 0.62 0.66 1" if i % 2 else "0.52 0.56 0.6 1"
             worldbody.insert(at, ET.Element("geom", {**attrs, **contact, "rgba": shade}))
             at += 1
