@@ -1,7 +1,7 @@
-"""Terrain: typed configs of a grid of patches, its heightfield (NumPy) and the height query.
+"""Terrain: typed configs of a grid of patches, its sampled surface, its boxes (NumPy) and the height query.
 
 Beyond the paper (its Sect. 6 names slopes and stairs as the next environment). The terrain is
-one MuJoCo heightfield laid out as a grid of square-or-rectangular patches: **rows** (along world
+a grid of square-or-rectangular patches: **rows** (along world
 y) are difficulty levels, rising from row 0; **columns** (along world x, the walking direction)
 are patch types (:class:`FlatPatch`, :class:`SlopePatch`, :class:`StairsPatch`,
 :class:`RoughPatch`), one per entry of ``TerrainConfig.patches``. A flat border of
@@ -24,8 +24,9 @@ sample spacing wide.
 The height query samples the surface every ``resolution`` metres (:func:`generate_heights`);
 between samples it is MuJoCo's triangulation of that grid (each cell split along its diagonal from
 sample (r, c) to (r + 1, c + 1)), which :func:`terrain_height` evaluates exactly, as the collision
-and ``mj_ray`` see a heightfield. On boxes it is exact on slopes, treads and rough ground, and
-within one sample spacing outboard of a riser it reads the ramp between the two treads. World
+and ``mj_ray`` see a heightfield. On boxes it is exact on slopes, treads and rough ground; within
+one sample spacing of a vertical face (a riser, the step between two levels of a column) it reads
+a ramp between the two heights. World
 frame: z up, heights in metres.
 
 Light: NumPy only (no Warp, no MuJoCo).
