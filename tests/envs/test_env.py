@@ -542,12 +542,17 @@ def test_benchmark_script_runs_on_cpu(capsys, script):
     step_ms = 1e3 * 16 / out["env_steps_per_s"]
     assert step_ms / 3 < sum(parts_ms) < 3 * step_ms
     assert out["step_physics_ms"] > out["step_kernels_ms"] + out["step_reset_ms"]
+    from warp_humanoid.robot.mjcf import load_model
+
+    max_iters = int(load_model("legs").opt.iterations)
     # the pools' fill: the walking policy keeps 1-2 soles on the ground, so on average at least one
     # contact and the 18 loop-closure rows plus 4 rows a contact, and never more than allocated
     for prefix in ("", "policy_"):
         c_mean, c_peak = out[f"{prefix}contacts_per_world_mean"], out[f"{prefix}contacts_per_world_peak"]
         assert 0 <= c_mean <= c_peak <= out["nconmax"]
         assert 18 <= out[f"{prefix}nefc_mean"] <= out[f"{prefix}nefc_max"] <= out["njmax"]
+        # the loop closures keep the solver busy: at least one iteration, at most the model's limit
+        assert 1.0 <= out[f"{prefix}solver_iters_mean"] <= out[f"{prefix}solver_iters_max"] <= max_iters
     assert out["policy_contacts_per_world_mean"] >= 1.0
     assert out["policy_nefc_mean"] >= 18 + 4 * out["policy_contacts_per_world_mean"] - 1e-9
 

@@ -24,6 +24,9 @@ count: what our loop closures cost.
 * contacts_per_world_*, nefc_*: what the contact pool and the constraint rows hold per world
   (mean, peak) against ``nconmax`` / ``njmax``, the sizes mujoco_warp launches its kernels over
   (``--env nconmax=... njmax=...`` or ``size_safety_factor`` change them); untimed.
+* solver_iters_*: constraint-solver iterations of the last physics step of each control step,
+  the mean over worlds and the largest world's (mujoco_warp iterates every world's kernels until
+  the last world converges, so the largest is what the step pays); untimed.
 * policy_* (with ``--policy``): the same-state timing and the constraint use with a trained
   policy's deterministic actions instead of random ones, i.e. on the states a training visits once the robot walks;
   policy_ratio divides by the init-pose physics rate (the ratio's definition above), and
@@ -233,23 +236,28 @@ def constraint_use(env, steps: int, act=None) -> dict:
     actions, or ``act(policy observation)``; untimed, one host read per step), against their sizes
     (``nconmax`` / ``njmax``, which mujoco_warp's kernels are launched over): contacts per world
     (the pool's mean and peak fill, divided by the world count) and constraint rows per world
-    (mean and largest). Loop closures, active joint limits and 4 pyramidal rows per contact."""
+    (mean and largest). Loop closures, active joint limits and 4 pyramidal rows per contact. And the
+    solver iterations of each control step's last physics step: their mean over worlds and steps,
+    and the mean over steps of the largest world's (``solver_iters_mean`` / ``solver_iters_max``)."""
     import numpy as np
     import torch
 
     gen = torch.Generator(device=env.device).manual_seed(3)
     obs = env.get_observations()["policy"]
-    nacon, nefc = [], []
+    nacon, nefc, niter = [], [], []
     for _ in range(steps):
         a = (torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2.0 - 1.0
              if act is None else act(obs))
         obs = env.step(a)[0]["policy"]
         nacon.append(int(env.sim.d.nacon.numpy()[0]))
         nefc.append(env.sim.d.nefc.numpy().copy())
+        niter.append(env.sim.d.solver_niter.numpy().copy())
     env.check_overflow()
     nacon, nefc = np.asarray(nacon, dtype=np.float64) / env.num_envs, np.asarray(nefc)
+    niter = np.asarray(niter, dtype=np.float64)
     return {"contacts_per_world_mean": float(nacon.mean()), "contacts_per_world_peak": float(nacon.max()),
-            "nefc_mean": float(nefc.mean()), "nefc_max": int(nefc.max())}
+            "nefc_mean": float(nefc.mean()), "nefc_max": int(nefc.max()),
+            "solver_iters_mean": float(niter.mean()), "solver_iters_max": float(niter.max(axis=1).mean())}
 
 
 def step_split(env, steps: int) -> dict:
