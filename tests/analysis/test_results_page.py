@@ -187,12 +187,12 @@ def test_terrain_table_judges_each_report_by_the_terrain_targets(tmp_path):
     path.write_text(json.dumps(report))
     (row,) = table_terrain(_Data(tmp_path)).splitlines()[2:]
     assert row == "| `p` | slope_up_10deg | heightfield | 8 | 100 % | 0.05 / 0.15 / 0.40 | 1.2 / 2.5 | 0.80 | yes |"
-    (tmp_path / TERRAIN_DIR / "p" / "slope_up_10deg_heightfield.json").write_text(json.dumps(report))
+    boxes = tmp_path / TERRAIN_DIR / "p" / "slope_up_10deg_boxes.json"
     segs[2]["mean_vx"] -= 0.1
-    path.write_text(json.dumps({**report, "geometry": "boxes"}))
+    boxes.write_text(json.dumps({**report, "geometry": "boxes"}))
     rows = table_terrain(_Data(tmp_path)).splitlines()[2:]
-    assert [r.split(" | ")[2] for r in rows] == ["boxes", "heightfield"]     # the preset's ground first
-    assert rows[0].endswith("| **no** |") and rows[1].endswith("| yes |")
+    assert [r.split(" | ")[2] for r in rows] == ["heightfield", "boxes"]     # the preset's ground first
+    assert rows[0].endswith("| yes |") and rows[1].endswith("| **no** |")
 
 
 def test_step_robustness_counts_the_targets_of_each_step(tmp_path):

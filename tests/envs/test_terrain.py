@@ -74,7 +74,8 @@ def test_patch_profiles_match_their_formulas():
 @pytest.mark.parametrize("name", ["rough_3cm", "steps_down_6cm"])
 def test_height_query_matches_c_mujoco_ray_on_the_heightfield(name):
     """Independent reference: C MuJoCo's ray cast onto the compiled heightfield geom."""
-    cfg = dataclasses.replace(terrain_preset(name), geometry="heightfield")
+    cfg = terrain_preset(name)
+    assert cfg.geometry == "heightfield"
     m = task_model("legs", cfg)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
@@ -106,8 +107,7 @@ def test_box_terrain_surface_is_the_height_query_beside_vertical_steps(name):
     heightfields of a ``geometry="boxes"`` terrain. The query samples the surface every
     ``resolution``, so where a riser or a patch's y edge is a vertical face the ray may hit the
     tread one sample spacing over; everywhere else it is the query to float precision."""
-    cfg = terrain_preset(name)
-    assert cfg.geometry == "boxes"
+    cfg = dataclasses.replace(terrain_preset(name), geometry="boxes")
     m = task_model("legs", cfg)
     h, r = generate_heights(cfg), cfg.resolution
     sx, sy = cfg.size
@@ -122,7 +122,7 @@ def test_box_terrain_surface_is_the_height_query_beside_vertical_steps(name):
 
 
 def test_box_terrain_has_no_heightfield_without_rough_ground_and_keeps_the_plane_lowest():
-    cfg = terrain_preset("steps_up_6cm")
+    cfg = dataclasses.replace(terrain_preset("steps_up_6cm"), geometry="boxes")
     m = task_model("wbc", cfg)
     assert m.nhfield == 0 and m.geom_type[m.geom("floor").id] == mujoco.mjtGeom.mjGEOM_PLANE
     assert m.geom("floor").pos[2] == pytest.approx(ground_base(generate_heights(cfg))) == pytest.approx(-0.06 * 65)
@@ -139,7 +139,7 @@ def test_box_terrain_has_no_heightfield_without_rough_ground_and_keeps_the_plane
 
 
 def test_terrain_xml_is_readable_and_compiles():
-    xml = terrain_xml("wbc", dataclasses.replace(TERRAINS["steps_up_6cm"], geometry="heightfield"))
+    xml = terrain_xml("wbc", TERRAINS["steps_up_6cm"])
     assert "elevation" not in xml and len(xml) < 2 * len(asset_path("wbc").read_text())
     assert '<hfield name="terrain" nrow="161" ncol="1481"' in xml
     m = mujoco.MjModel.from_xml_string(xml)

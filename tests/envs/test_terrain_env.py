@@ -105,19 +105,23 @@ def test_settling_on_slope_stairs_and_rough_keeps_the_loops_closed(settled):
     assert ncon.max() <= 32 and ncon.min() >= 4          # 8 sole spheres, up to 4 contacts each on a heightfield
 
 
-def test_the_heightfield_geometry_settles_where_the_boxes_do(terrain_env, settled):
-    """The same terrain as one heightfield (``geometry="heightfield"``): each world spawns on its
-    flat platform, so both geometries hold the robot at the same height after settling."""
+def test_the_box_geometry_settles_where_the_heightfield_does(terrain_env, settled):
+    """The same terrain as boxes (``geometry="boxes"``; the rough patch its own heightfield): each
+    world spawns on its flat platform, so both geometries hold the robot at the same height after
+    settling, and the box worlds keep their loops closed."""
     import dataclasses
 
     from warp_humanoid import make_env
 
-    env = make_env("wbc6", 3, "cpu", terrain=dataclasses.replace(TERRAIN, geometry="heightfield"))
+    env = make_env("wbc6", 3, "cpu", terrain=dataclasses.replace(TERRAIN, geometry="boxes"))
     try:
-        assert env.sim.mjm.nhfield == 1 and env.sim.mjm.ngeom < terrain_env.sim.mjm.ngeom
+        assert env.sim.mjm.nhfield == 1 and env.sim.mjm.ngeom > terrain_env.sim.mjm.ngeom + 10
+        env.set_substep_recording(True)
         env.reset()
         for _ in range(SETTLE_STEPS):
             env.step(torch.zeros(env.num_envs, env.num_actions))
+            assert env.substep_recorder.loop_residual.numpy().max() < 1e-3
+        env.check_overflow()
         np.testing.assert_allclose(env.sim.d.qpos.numpy()[:, 2], terrain_env.sim.d.qpos.numpy()[:, 2], atol=2e-3)
     finally:
         env.close()

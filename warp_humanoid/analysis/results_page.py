@@ -705,7 +705,7 @@ def table_omni_schedules(d: _Data) -> str:
 
 TERRAIN_DIR = "docs/data/terrain"
 """``evaluate --terrain`` reports (C MuJoCo, 1 ms), ``<policy>/<terrain>.json`` on the preset's
-ground and ``<policy>/<terrain>_heightfield.json`` with ``--terrain-geometry heightfield``."""
+ground and ``<policy>/<terrain>_<geometry>.json`` with ``--terrain-geometry <geometry>``."""
 TERRAIN_HEAD = ["policy", "terrain", "ground", "worlds", "survival", "|mean v_x - v_x^cmd| at 2 / 4 / 6 km/h [m/s]",
                 "pelvis roll / pitch RMS [deg]", "largest loop gap [mm]", "`wbc_terrain` targets"]
 
@@ -714,13 +714,13 @@ def table_terrain(d: _Data) -> str:
     """Each policy of ``docs/data/terrain/`` on each fixed test terrain (schedule b: standing, 2, 4,
     6 km/h), judged by ``wbc_terrain``'s terrain targets (``tasks/scenarios.py``)."""
     from warp_humanoid.analysis.targets import all_met, task_targets, terrain_checks
-    from warp_humanoid.envs.terrain import TEST_TERRAINS
+    from warp_humanoid.envs.terrain import GEOMETRIES, TEST_TERRAINS
 
     tests = {t.terrain: t for t in task_targets("wbc_terrain").terrain.tests}
     rows = []
     folder = d.root / TERRAIN_DIR
     for policy in sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else ():
-        for terrain, suffix in ((t, s) for t in TEST_TERRAINS for s in ("", "_heightfield")):
+        for terrain, suffix in ((t, s) for t in TEST_TERRAINS for s in ("", *(f"_{g}" for g in GEOMETRIES))):
             rel = f"{TERRAIN_DIR}/{policy}/{terrain}{suffix}.json"
             if not (d.root / rel).is_file():
                 continue

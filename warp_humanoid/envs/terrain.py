@@ -13,13 +13,15 @@ the patch's x edges (so neighbouring patches meet without a cliff): "up" patches
 (walking away from the centre, forwards or backwards, climbs), "down" patches are ridges. Along y
 a patch does not change, so neighbouring levels of one column meet with a step between them.
 
-How the physics sees the ground is ``TerrainConfig.geometry``. ``"boxes"`` (the default) builds
-flat ground, slopes and stairs from box geoms (:func:`ground_boxes`: one box per tread, one tilted
-box per slope flank) and each column of rough patches as its own heightfield
-(:func:`rough_blocks`), so a sole sphere on anything but rough ground has MuJoCo's closed-form
-sphere-box contact instead of mujoco_warp's GJK / EPA against every heightfield prism under it; a
-stair riser is a vertical face. ``"heightfield"`` makes the whole grid one heightfield, risers one
-sample spacing wide.
+How the physics sees the ground is ``TerrainConfig.geometry``. ``"heightfield"`` (the default)
+makes the whole grid one heightfield, a stair riser a ramp one sample spacing wide. ``"boxes"``
+builds flat ground, slopes and stairs from box geoms (:func:`ground_boxes`: one box per tread, one
+tilted box per slope flank) and each column of rough patches as its own heightfield
+(:func:`rough_blocks`): a riser is a vertical face, and a sole sphere off the rough ground gets
+MuJoCo's closed-form sphere-box contact instead of mujoco_warp's GJK / EPA per heightfield prism.
+The boxes do not make training cheaper: each sole sphere is paired with every box in the broad
+phase (the training grid has 444 boxes), and `wbc_terrain` trained at 63.2 k steps/s on boxes
+against 69.7 k on the heightfield (H200, ``docs/performance.md``).
 
 The height query samples the surface every ``resolution`` metres (:func:`generate_heights`);
 between samples it is MuJoCo's triangulation of that grid (each cell split along its diagonal from
@@ -184,9 +186,9 @@ class TerrainConfig:
     """Move a world one row harder / easier at its reset (``curriculum_levels``)."""
     max_init_level: int = 0
     """With ``curriculum``: worlds start on rows 0 .. max_init_level (``initial_levels``)."""
-    geometry: str = "boxes"
-    """The physics' ground (module docstring): ``"boxes"`` (rough patches as heightfields) or
-    ``"heightfield"`` (one heightfield for the whole grid). The height query is the same for both."""
+    geometry: str = "heightfield"
+    """The physics' ground (module docstring): ``"heightfield"`` (one heightfield for the whole
+    grid) or ``"boxes"`` (rough patches as heightfields). The height query is the same for both."""
 
     def __post_init__(self) -> None:
         patches = self.patches if isinstance(self.patches, (tuple, list)) else (self.patches,)
