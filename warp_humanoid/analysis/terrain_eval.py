@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Optional
 
-from warp_humanoid.envs.terrain import GEOMETRIES, terrain_preset
+from warp_humanoid.envs.terrain import terrain_preset
 
 
 def terrain_report(metrics: dict, task: str, engine: str, terrain: str, geometry: str) -> dict:
@@ -49,9 +49,7 @@ def evaluate_terrain(task: str, policy: str, terrain: str, engine: str = "warp",
     from warp_humanoid.envs.registry import make_task_config, schedule_overrides
 
     ground = terrain_preset(terrain)  # refuses an unknown name before any work
-    if geometry is not None:
-        if geometry not in GEOMETRIES:
-            raise ValueError(f"unknown terrain geometry {geometry!r}; allowed: {', '.join(GEOMETRIES)}")
+    if geometry is not None:  # TerrainConfig refuses an unknown geometry
         ground = dataclasses.replace(ground, geometry=geometry)
     if engine == "mujoco":
         from warp_humanoid.deploy.sim2sim import rollout_mujoco

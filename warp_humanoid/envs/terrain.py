@@ -417,11 +417,10 @@ def ground_boxes(cfg: TerrainConfig, heights: np.ndarray) -> tuple[GroundBox, ..
             pieces = set(_profile(p, row, cfg) or ()) if row < cfg.num_rows else set()
             y = y_grid + row * cfg.patch_width
             for q in [q for q in open_ if q not in pieces]:
+                y0 = open_.pop(q)
                 u0, u1, z0, z1 = q
                 if not z0 == z1 == base:
-                    boxes.append(_piece_box(cx + u0, cx + u1, open_.pop(q), y, z0, z1, base))
-                else:
-                    open_.pop(q)
+                    boxes.append(_piece_box(cx + u0, cx + u1, y0, y, z0, z1, base))
             for q in sorted(pieces):
                 open_.setdefault(q, y)
     if base < 0.0:
