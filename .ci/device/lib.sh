@@ -6,7 +6,8 @@ LIMIT=${LIMIT:-560}
 if [ ! -d /tmp/site/warp ]; then
   t=$(date +%s)
   bash .gpu/part-2/unpack.sh /tmp/site /root/bundle/piece.00 .gpu/part-2/piece.01 >/dev/null 2>&1 || echo "UNPACK FAILED"
-  pip install -q --no-index --no-deps --no-compile --target /tmp/site .gpu/extra/*.whl >/dev/null 2>&1 || echo "EXTRA INSTALL FAILED"
+  # a subshell with globbing on: a caller's \`set -f\` (for --grid values in brackets) would leave *.whl unexpanded
+  (set +f; pip install -q --no-index --no-deps --no-compile --target /tmp/site .gpu/extra/*.whl >/dev/null 2>&1) || echo "EXTRA INSTALL FAILED"
   echo "unpacked in $(( $(date +%s) - t )) s"
 fi
 export PYTHONPATH=/tmp/site:$PWD
