@@ -95,3 +95,11 @@ def test_the_compact_line_shows_the_largest_reward_terms():
                          "termination": -0.6}, 75.0)
     assert line == ("[train] it 4/9 | 12,288 steps | 2,346 steps/s | reward -1.5 | ep len 123 | "
                     "termination -0.6 velocity_tracking +0.52 orientation -0.2 | ETA 0:01:15")
+
+
+def test_the_compact_line_shows_a_curriculum_level_before_the_eta():
+    from warp_humanoid.rl.train_log import compact_line
+
+    line = compact_line(4, 10, 12_288, 2345.6, None, None, {}, 75.0, {"terrain_level": 2.3125})
+    assert line == ("[train] it 4/9 | 12,288 steps | 2,346 steps/s | reward - | ep len - | "
+                    "terrain_level 2.31 | ETA 0:01:15")
