@@ -216,3 +216,13 @@ def test_step_robustness_counts_the_targets_of_each_step(tmp_path):
     (tmp_path / STEP_ROBUSTNESS).write_text(json.dumps({"rows": rows}))
     with pytest.raises(ValueError, match="sym6 is judged at 2.5ms, 5ms besides 1ms, 0.5ms"):
         table_step_robustness(_Data(tmp_path))
+
+
+def test_robust_side_by_side_refuses_tables_of_different_perturbations(tmp_path):
+    root = _copy_inputs(tmp_path)
+    path = root / "policies/sym6_robust/robustness_mujoco_sym6_robust.json"
+    t = json.loads(path.read_text())
+    del t["rows"]["kp_-30"]
+    path.write_text(json.dumps(t))
+    with pytest.raises(ValueError, match=r"robustness_mujoco_sym6_robust.json has the perturbations .*, not "):
+        render_results(root)

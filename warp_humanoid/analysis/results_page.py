@@ -539,6 +539,38 @@ def table_robustness(d: _Data) -> str:
     return _table(head, out)
 
 
+ROBUST_SIDE_BY_SIDE = (("`wbc_varying`, b", "policies/wbc_varying/robustness_mujoco.json"),
+                       ("`wbc_varying_robust`, b", "policies/wbc_varying_robust/robustness_mujoco_wbc_varying_b.json"),
+                       ("`wbc_varying_robust`, a", "policies/wbc_varying_robust/robustness_mujoco_wbc_varying_a.json"),
+                       ("`sym6_robust`", "policies/sym6_robust/robustness_mujoco_sym6_robust.json"))
+"""The C MuJoCo robustness tables of the nominal and the robust committed policies (label: policy,
+schedule), each on its own worlds (``num_worlds`` of the file)."""
+
+
+def table_robust_side_by_side(d: _Data) -> str:
+    """Per test perturbation, the nominal ``wbc_varying`` and the robust policies side by side (C
+    MuJoCo, 1 ms): survival and the worst per-segment |v_x error| [m/s] of each. Every table must
+    hold the same perturbations, in the same order."""
+    tables = [(label, rel, d.get(rel, "rows"), d.get(rel, "num_worlds")) for label, rel in ROBUST_SIDE_BY_SIDE]
+    names = list(tables[0][2])
+    for _, rel, rows, _ in tables[1:]:
+        if list(rows) != names:
+            raise ValueError(f"results page: {rel} has the perturbations {', '.join(rows)}, not "
+                             f"{', '.join(names)} as {tables[0][1]}")
+    out = []
+    for name in names:
+        cells = [f"`{name}`"]
+        for _, _, rows, _ in tables:
+            r = rows[name]
+            errors = [e for e in r["segment_abs_error"] if e is not None]
+            cells += [_pct(r["survival"]), _f(max(errors), 3) if errors else "—"]
+        out.append(cells)
+    head = ["perturbation"]
+    for label, _, _, worlds in tables:
+        head += [f"{label} ({worlds} worlds): survival", "worst segment \\|v err\\| [m/s]"]
+    return _table(head, out)
+
+
 def table_robust_scratch(d: _Data) -> str:
     """``wbc_varying_robust`` from scratch (not committed): its nominal schedule evaluations in C MuJoCo."""
     rows = [_schedule_row(d, f"`wbc_varying_robust` on {s[-1]}",
@@ -817,6 +849,7 @@ TABLES: dict[str, Callable[[_Data], str]] = {
     "robustness": table_robustness,
     "limits_scratch": table_limits_scratch,
     "robust_scratch": table_robust_scratch,
+    "robust_side_by_side": table_robust_side_by_side,
     "course": table_course,
     "course_segments": table_course_segments,
     "course_combined": table_course_combined,
