@@ -29,12 +29,17 @@ def _copy_inputs(tmp_path: Path) -> Path:
     return tmp_path
 
 
+def _rewrite_json(root: Path, rel: str, change) -> None:
+    """Apply ``change`` (a function that edits the parsed data in place) to the JSON file ``rel``."""
+    path = root / rel
+    data = json.loads(path.read_text())
+    change(data)
+    path.write_text(json.dumps(data))
+
+
 def test_missing_metrics_key_names_file_and_key(tmp_path):
     root = _copy_inputs(tmp_path)
-    path = root / "policies/wbc6/metrics.json"
-    m = json.loads(path.read_text())
-    del m["pelvis"]["yaw_rms_deg"]
-    path.write_text(json.dumps(m))
+    _rewrite_json(root, "policies/wbc6/metrics.json", lambda m: m["pelvis"].pop("yaw_rms_deg"))
     with pytest.raises(ValueError, match=r"policies/wbc6/metrics.json has no key 'pelvis.yaw_rms_deg'"):
         render_results(root)
 
@@ -220,9 +225,6 @@ def test_step_robustness_counts_the_targets_of_each_step(tmp_path):
 
 def test_robust_side_by_side_refuses_tables_of_different_perturbations(tmp_path):
     root = _copy_inputs(tmp_path)
-    path = root / "policies/sym6_robust/robustness_mujoco_sym6_robust.json"
-    t = json.loads(path.read_text())
-    del t["rows"]["kp_-30"]
-    path.write_text(json.dumps(t))
+    _rewrite_json(root, "policies/sym6_robust/robustness_mujoco_sym6_robust.json", lambda t: t["rows"].pop("kp_-30"))
     with pytest.raises(ValueError, match=r"robustness_mujoco_sym6_robust.json has the perturbations .*, not "):
         render_results(root)
