@@ -3,8 +3,7 @@
 :class:`TrainLogger` is RSL-RL 5.5's :class:`~rsl_rl.utils.logger.Logger` (TensorBoard scalars
 unchanged) whose console output is one line per iteration (iteration, total steps, steps/s, mean
 reward and episode length, the largest reward terms, any curriculum's mean level, ETA); with
-``verbose`` it prints RSL-RL's
-40-line block instead, without its ANSI escape codes when stdout is not a terminal. It keeps the
+``verbose`` it prints RSL-RL's 40-line block instead, without its ANSI escape codes when stdout is not a terminal. It keeps the
 mean reward of every iteration, for the run's summary (:meth:`TrainLogger.best`).
 """
 
@@ -138,5 +137,5 @@ class TrainLogger(Logger):
         return max(scored, key=lambda r: r.mean_reward) if scored else None
 
 
-__all__ = ["ANSI_ESCAPE", "KEY_TERMS", "REWARD_PREFIX", "CURRICULUM_PREFIX", "strip_ansi", "stdout_is_terminal", "rsl_console", "IterationRecord",
-           "compact_line", "TrainLogger"]
+__all__ = ["ANSI_ESCAPE", "KEY_TERMS", "REWARD_PREFIX", "CURRICULUM_PREFIX", "strip_ansi", "stdout_is_terminal",
+           "rsl_console", "IterationRecord", "compact_line", "TrainLogger"]
