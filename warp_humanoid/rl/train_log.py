@@ -3,8 +3,9 @@
 :class:`TrainLogger` is RSL-RL 5.5's :class:`~rsl_rl.utils.logger.Logger` (TensorBoard scalars
 unchanged) whose console output is one line per iteration (iteration, total steps, steps/s, mean
 reward and episode length, the largest reward terms, any curriculum's mean level, ETA); with
-``verbose`` it prints RSL-RL's 40-line block instead, without its ANSI escape codes when stdout is not a terminal. It keeps the
-mean reward of every iteration, for the run's summary (:meth:`TrainLogger.best`).
+``verbose`` it prints RSL-RL's 40-line block instead, without its ANSI escape codes when stdout is
+not a terminal. It keeps the mean reward of every iteration, for the run's summary
+(:meth:`TrainLogger.best`).
 """
 
 from __future__ import annotations
