@@ -93,18 +93,26 @@ def test_bad_input_is_refused(wbc6):
 
 
 def test_a_sensor_only_checkpoint_names_its_columns_in_its_own_layout():
-    """The committed robust policy's critic saw one randomization input as constant (column 77 of
-    85): it is named in the sensor-only layout, which the paper layout (72 critic columns) lacks."""
+    """A robust checkpoint whose critic saw a randomization input as constant (made so here, in the
+    committed robust policy's critic normaliser): the column is named in the sensor-only layout,
+    which the paper layout (72 critic columns) lacks."""
     from warp_humanoid.envs import make_task_config
     from warp_humanoid.envs.observation_layout import observation_layout
-    from warp_humanoid.rl.warm_start import neutralised_column_names
+    from warp_humanoid.rl.warm_start import NORM_PREFIX, neutralised_column_names
 
-    ckpt = read_checkpoint(ROOT / "policies/wbc_varying_robust/checkpoint.pt")
-    _, changed = neutralise_constant_inputs(ckpt)
     cfg = make_task_config("wbc_varying_robust")
     lay = observation_layout(motor_names("wbc"), cfg.clock, cfg.observation)
+    col = max(i for i, n in enumerate(lay.critic_columns()) if n.startswith("randomization["))
+    ckpt = read_checkpoint(ROOT / "policies/wbc_varying_robust/checkpoint.pt")
+    critic = dict(ckpt["critic_state_dict"])
+    assert critic[NORM_PREFIX + "_std"].numel() == len(lay.critic_columns())
+    for buf in ("_std", "_var"):
+        critic[NORM_PREFIX + buf] = critic[NORM_PREFIX + buf].clone()
+        critic[NORM_PREFIX + buf][..., col] = 0.0
+    _, changed = neutralise_constant_inputs({**ckpt, "critic_state_dict": critic})
     names = neutralised_column_names(changed, lay.policy_columns(), lay.critic_columns())
-    assert names["critic"] and all(n.startswith("randomization[") for n in names["critic"])
+    assert lay.critic_columns()[col] in names["critic"]
+    assert all(n.startswith("randomization[") for n in names["critic"])
     paper = observation_layout(motor_names("wbc"), cfg.clock)
     with pytest.raises(ValueError, match="lie outside the task's"):
         neutralised_column_names(changed, paper.policy_columns(), paper.critic_columns())
