@@ -515,6 +515,13 @@ ROBUSTNESS_FILES = (("MuJoCo-Warp", "policies/wbc_varying/robustness_warp.json")
 """The robustness evaluations shown on the page (``evaluate.py --robustness``), one per engine."""
 
 
+def _worst_segment(row: dict) -> str:
+    """The largest per-segment |v_x error| [m/s] of a robustness row; a dash where no segment had a
+    world alive (every error None)."""
+    errors = [e for e in row["segment_abs_error"] if e is not None]
+    return _f(max(errors), 3) if errors else "—"
+
+
 def table_robustness(d: _Data) -> str:
     """One row per test perturbation of ``analysis/robustness.py``: survival, falls, the worst
     per-segment |v_x error| and pelvis roll / pitch RMS, for each engine side by side."""
@@ -528,9 +535,7 @@ def table_robustness(d: _Data) -> str:
         cells = [f"`{name}`"]
         for _, rows in runs:
             r = rows[name]
-            errors = [e for e in r["segment_abs_error"] if e is not None]
-            worst = _f(max(errors), 3) if errors else "—"
-            cells += [_pct(r["survival"]), str(r["falls"]), worst,
+            cells += [_pct(r["survival"]), str(r["falls"]), _worst_segment(r),
                       f"{_f(r['roll_rms_deg'], 2)} / {_f(r['pitch_rms_deg'], 2)}"]
         out.append(cells)
     head = ["perturbation"]
@@ -561,9 +566,7 @@ def table_robust_side_by_side(d: _Data) -> str:
     for name in names:
         cells = [f"`{name}`"]
         for _, _, rows, _ in tables:
-            r = rows[name]
-            errors = [e for e in r["segment_abs_error"] if e is not None]
-            cells += [_pct(r["survival"]), _f(max(errors), 3) if errors else "—"]
+            cells += [_pct(rows[name]["survival"]), _worst_segment(rows[name])]
         out.append(cells)
     head = ["perturbation"]
     for label, _, _, worlds in tables:
