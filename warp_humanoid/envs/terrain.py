@@ -20,8 +20,9 @@ tilted box per slope flank) and each column of rough patches as its own heightfi
 (:func:`rough_blocks`): a riser is a vertical face, and a sole sphere off the rough ground gets
 MuJoCo's closed-form sphere-box contact instead of mujoco_warp's GJK / EPA per heightfield prism.
 The boxes do not make training cheaper: each sole sphere is paired with every box in the broad
-phase (the training grid has 444 boxes), and `wbc_terrain` trained at 63.2 k steps/s on boxes
-against 69.7 k on the heightfield (H200, ``docs/performance.md``).
+phase (the training grid has 444 boxes): measured side by side, `wbc_terrain` trains at 62.6 k
+steps/s on boxes against 65.1 k on the heightfield and 82.9 k on the plane (H200,
+``docs/performance.md``).
 
 The height query samples the surface every ``resolution`` metres (:func:`generate_heights`);
 between samples it is MuJoCo's triangulation of that grid (each cell split along its diagonal from
