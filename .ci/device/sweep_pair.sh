@@ -23,6 +23,6 @@ for s in $outs; do
     echo "$(basename $d): ${newest:-no checkpoint}"
   done
 done
-tail -4 $OUT/logs/a_$MODE.log $OUT/logs/b_$MODE.log | cut -c1-300
+tail -n 4 $OUT/logs/a_$MODE.log $OUT/logs/b_$MODE.log | cut -c1-300
 tar czf /tmp/pair_$MODE.tgz --exclude='events.*' $outs 2>/dev/null && split -b 15000000 /tmp/pair_$MODE.tgz $OUT/pair_$MODE.tgz.part
 ls -la $OUT
