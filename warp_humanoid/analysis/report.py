@@ -109,13 +109,16 @@ def report_steps(training_dt: Optional[float]) -> tuple[float, ...]:
     return (EVALUATION_STEP, float(training_dt))
 
 
-def _trained_with(policy: str, metadata_key: str):
-    """What ``policy`` was trained with: an ONNX's metadata ``metadata_key``, a checkpoint's run
-    ``config.json`` (``rl/checkpoint.TRAINED_WITH``); None where unknown."""
+def trained_with(policy, metadata_key: str, metadata: Optional[dict] = None):
+    """What ``policy`` (a path) was trained with: an ONNX's metadata ``metadata_key`` (``metadata``
+    where the caller has read it already), a checkpoint's run ``config.json``
+    (``rl/checkpoint.TRAINED_WITH``, ValueError on a broken one); None where unknown."""
     if str(policy).endswith(".onnx"):
-        from warp_humanoid.deploy.sim2sim import read_policy_metadata
+        if metadata is None:
+            from warp_humanoid.deploy.sim2sim import read_policy_metadata
 
-        return read_policy_metadata(policy).get(metadata_key)
+            metadata = read_policy_metadata(policy)
+        return metadata.get(metadata_key)
     from warp_humanoid.rl.checkpoint import TRAINED_WITH
 
     return TRAINED_WITH[metadata_key](policy)
@@ -123,12 +126,12 @@ def _trained_with(policy: str, metadata_key: str):
 
 def training_step(policy: str) -> Optional[float]:
     """The step [s] ``policy`` was trained at (ONNX ``training_physics_dt``); None where unknown."""
-    return _trained_with(policy, "training_physics_dt")
+    return trained_with(policy, "training_physics_dt")
 
 
 def training_integrator(policy: str) -> Optional[str]:
     """The integrator ``policy`` was trained with (ONNX ``training_integrator``); None where unknown."""
-    return _trained_with(policy, "training_integrator")
+    return trained_with(policy, "training_integrator")
 
 
 def course_prefix(duration_s: Optional[float], course: Course | tuple[Course, ...] = COURSE):
@@ -456,7 +459,7 @@ def build_report(cfg: ReportConfig, out_dir: str | Path, log: Callable[[str], No
     return page
 
 
-__all__ = ["ReportConfig", "EVALUATION_STEP", "SCHEDULES", "ENGINES", "COURSES", "ROBUSTNESS_SCHEDULE",
+__all__ = ["ReportConfig", "trained_with", "EVALUATION_STEP", "SCHEDULES", "ENGINES", "COURSES", "ROBUSTNESS_SCHEDULE",
            "report_steps", "training_step", "training_integrator", "course_prefix", "run_schedule",
            "limit_fraction_per_segment", "report_course", "run_course", "robustness_targets", "run_robustness",
            "verdict", "plot_velocity", "plot_torque_limits", "plot_contacts", "build_report"]

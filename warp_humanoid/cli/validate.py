@@ -177,14 +177,12 @@ policy's own training step or integrator (its ONNX metadata or run ``config.json
 
 
 def _trained_with(policy: PolicyFile, metadata_key: str, flag: str):
-    """What ``policy`` was trained with, for ``FLAG training``: an ONNX's metadata ``metadata_key``,
-    a checkpoint's run ``config.json`` (``rl/checkpoint.py``); None where unknown."""
-    if policy.kind == "onnx":
-        return (policy.metadata or {}).get(metadata_key)
-    from warp_humanoid.rl.checkpoint import TRAINED_WITH
+    """``analysis.report.trained_with`` of ``policy`` for ``FLAG training``, a broken run
+    ``config.json`` a UserError naming the flag."""
+    from warp_humanoid.analysis.report import trained_with
 
     try:
-        return TRAINED_WITH[metadata_key](policy.path)
+        return trained_with(policy.path, metadata_key, policy.metadata if policy.kind == "onnx" else None)
     except ValueError as e:
         raise UserError(f"{flag} {TRAINING_STEP}: {e}") from None
 
