@@ -270,20 +270,13 @@ class TerrainConfig:
 # ------------------------------------------------------------------ generation
 
 def _patch_heights(p: Patch, u: np.ndarray, v: np.ndarray, level: int, cfg: TerrainConfig, col: int) -> np.ndarray:
-    """Heights [m] of one patch at local coordinates u (x), v (y) relative to its centre."""
+    """Heights [m] of one patch at local coordinates u (x), v (y) relative to its centre: flat
+    ground, slopes and stairs sample their :func:`_profile`, rough ground its random knots."""
+    shape = np.broadcast(u, v).shape
+    pieces = _profile(p, level, cfg)
+    if pieces is not None:
+        return np.broadcast_to(_profile_heights(pieces, u), shape).copy()
     half = 0.5 * cfg.patch_length
-    edge = half - np.abs(u)                           # distance to the patch's x edge [m]
-    run = half - 0.5 * cfg.platform                   # length of the slope / stairs on each side
-    if isinstance(p, FlatPatch):
-        return np.zeros(np.broadcast(u, v).shape)
-    if isinstance(p, SlopePatch):
-        rise = math.tan(math.radians(level_value(p.angle_deg, level, cfg.num_rows))) * np.minimum(edge, run)
-        return np.broadcast_to(-rise if p.up else rise, np.broadcast(u, v).shape).copy()
-    if isinstance(p, StairsPatch):
-        steps = math.floor(run / p.step_depth + 1e-9)
-        k = np.minimum(np.floor(edge / p.step_depth + 1e-9), steps)
-        h = level_value(p.step_height, level, cfg.num_rows) * k
-        return np.broadcast_to(-h if p.up else h, np.broadcast(u, v).shape).copy()
     # rough: knots on a grid of knot_spacing over the patch, linear interpolation between them
     amp = level_value(p.amplitude, level, cfg.num_rows)
     nx = int(round(cfg.patch_length / p.knot_spacing)) + 1
@@ -358,8 +351,8 @@ def ground_base(heights: np.ndarray) -> float:
 def _profile(p: Patch, level: int, cfg: TerrainConfig) -> Optional[list[tuple[float, float, float, float]]]:
     """A patch's surface along x as pieces (u0, u1, z0, z1) [m], local u from the patch centre,
     z linear from z0 at u0 to z1 at u1 over the patch's whole width; None for rough ground.
-    Neighbouring pieces of equal constant height are merged. The same surface as
-    :func:`_patch_heights`, with stair risers as vertical steps at edge = k * step_depth."""
+    Neighbouring pieces of equal constant height are merged. Stair risers are vertical steps at
+    edge = k * step_depth; the heightfield samples this surface (:func:`_profile_heights`)."""
     half = 0.5 * cfg.patch_length
     p2 = 0.5 * cfg.platform
     if isinstance(p, RoughPatch):
@@ -385,6 +378,17 @@ def _profile(p: Patch, level: int, cfg: TerrainConfig) -> Optional[list[tuple[fl
         else:
             merged.append(q)
     return merged
+
+
+def _profile_heights(pieces: list[tuple[float, float, float, float]], u: np.ndarray) -> np.ndarray:
+    """A :func:`_profile` (symmetric about u = 0) sampled at local u [m]: each sample, mirrored onto
+    the half u <= 0, takes the piece whose left end it has reached, so the sample on a riser reads
+    the tread above it on the outer side (the ``edge = k * step_depth`` of the profile's risers)."""
+    w = -np.abs(np.asarray(u, dtype=np.float64))
+    u0 = np.array([q[0] for q in pieces])
+    i = np.clip(np.searchsorted(u0, w + 1e-9, side="right") - 1, 0, len(pieces) - 1)
+    a, b, z0, z1 = (np.array([q[k] for q in pieces])[i] for k in range(4))
+    return z0 + (z1 - z0) * (w - a) / (b - a)
 
 
 def _piece_box(x0: float, x1: float, y0: float, y1: float, z0: float, z1: float, base: float) -> GroundBox:
