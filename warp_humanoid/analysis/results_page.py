@@ -522,14 +522,22 @@ def _worst_segment(row: dict) -> str:
     return _f(max(errors), 3) if errors else "—"
 
 
+def _same_perturbations(tables: list[tuple[str, dict]]) -> list[str]:
+    """The perturbation names of robustness tables (file, rows) that must list the same ones in the
+    same order, the first table's; ValueError naming the file that differs."""
+    names = list(tables[0][1])
+    for rel, rows in tables[1:]:
+        if list(rows) != names:
+            raise ValueError(f"results page: {rel} has the perturbations {', '.join(rows)}, not "
+                             f"{', '.join(names)} as {tables[0][0]}")
+    return names
+
+
 def table_robustness(d: _Data) -> str:
     """One row per test perturbation of ``analysis/robustness.py``: survival, falls, the worst
     per-segment |v_x error| and pelvis roll / pitch RMS, for each engine side by side."""
     runs = [(engine, d.get(rel, "rows")) for engine, rel in ROBUSTNESS_FILES]
-    names = list(runs[0][1])
-    for engine, rows in runs[1:]:
-        if list(rows) != names:
-            raise ValueError(f"results page: the {engine} robustness rows differ from the {runs[0][0]} ones")
+    names = _same_perturbations([(rel, rows) for (_, rel), (_, rows) in zip(ROBUSTNESS_FILES, runs)])
     out = []
     for name in names:
         cells = [f"`{name}`"]
@@ -557,11 +565,7 @@ def table_robust_side_by_side(d: _Data) -> str:
     MuJoCo, 1 ms): survival and the worst per-segment |v_x error| [m/s] of each. Every table must
     hold the same perturbations, in the same order."""
     tables = [(label, rel, d.get(rel, "rows"), d.get(rel, "num_worlds")) for label, rel in ROBUST_SIDE_BY_SIDE]
-    names = list(tables[0][2])
-    for _, rel, rows, _ in tables[1:]:
-        if list(rows) != names:
-            raise ValueError(f"results page: {rel} has the perturbations {', '.join(rows)}, not "
-                             f"{', '.join(names)} as {tables[0][1]}")
+    names = _same_perturbations([(rel, rows) for _, rel, rows, _ in tables])
     out = []
     for name in names:
         cells = [f"`{name}`"]
