@@ -175,7 +175,7 @@ def test_robustness_table_reads_both_engines_and_refuses_mismatched_rows(tmp_pat
     mujoco = json.loads((root / "policies/wbc_varying/robustness_mujoco.json").read_text())
     assert row.split(" | ")[5] == f"{100 * mujoco['rows']['kp_-30']['survival']:.0f} %", row
     _edit(warp, lambda m: m["rows"].pop("latency_30ms"))
-    with pytest.raises(ValueError, match="robustness rows differ"):
+    with pytest.raises(ValueError, match=r"robustness_mujoco.json has the perturbations .*, not "):
         render_results(root)
 
 
