@@ -9,7 +9,7 @@ from warp_humanoid.analysis.targets import Check, GaitTargets, TerrainTest, gait
 from warp_humanoid.envs.terrain import TEST_TERRAINS
 from warp_humanoid.sweep.evaluation import eval_jobs, resolve_dts
 from warp_humanoid.sweep.leaderboard import Row, gathered_checks, rank, to_markdown, write_leaderboard
-from warp_humanoid.sweep.promote import decide, recipe_lines
+from warp_humanoid.sweep.promote import decide, recipe_lines, warp_targets_lost
 
 
 def _row(run, met: int, missed: int, ratio=0.5, task="sym6", source="sweep") -> Row:
@@ -49,6 +49,27 @@ def test_promotion_never_loses_a_target_the_committed_policy_meets():
     [dec] = decide(rank([_row("committed_sym6", 9, 0, 0.1, source="committed"), _row("s1", 2, 5)]))
     assert dec.row is None and "committed policy ranks first" in dec.reason
 
+
+
+def test_promotion_never_loses_a_target_the_committed_policy_meets_in_mujoco_warp(tmp_path):
+    """The Warp side of the rule: the candidate's MuJoCo-Warp course files against the committed
+    directory's, by the course targets of the task (the steering bar: survival 100 %, 0.15 m/s)."""
+    jobs = eval_jobs("legs_omni", tmp_path / "policy.onnx", tmp_path, (0.001, 0.0025), 4, 20.0)
+    committed, candidate = tmp_path / "committed", tmp_path / "candidate"
+    good = {"survival": 1.0, "max_mean_error": {"vx": 0.1, "vy": 0.1, "yaw_rate": 0.1}, "tilt_rms_deg": 1.0,
+            "clock_agreement": [0.9, 0.9]}
+    for d in (committed, candidate):
+        d.mkdir()
+        for name in ("course_warp.json", "course_random_warp.json"):
+            (d / name).write_text(json.dumps(good))
+    (candidate / "course_combined_warp.json").write_text(json.dumps({**good, "survival": 0.5}))
+    assert warp_targets_lost("legs_omni", jobs, candidate, committed) == []   # no committed file: not compared
+    fell = {**good, "survival": 0.875, "max_mean_error": {**good["max_mean_error"], "vx": 0.3}}
+    (candidate / "course_random_warp.json").write_text(json.dumps(fell))
+    assert warp_targets_lost("legs_omni", jobs, candidate, committed) == ["course_random_survival@1ms",
+                                                                         "course_random_vx@1ms"]
+    (committed / "course_random_warp.json").write_text(json.dumps(fell))     # the committed one missed them too
+    assert warp_targets_lost("legs_omni", jobs, candidate, committed) == []
 
 def test_gathered_checks_read_each_jobs_json(tmp_path):
     """sym6's jobs at 1 ms and 2.5 ms: segments@<dt> is the worst segment of that step; a job that

@@ -2,7 +2,9 @@
 
 The best run is rank 1 of its task (``leaderboard.rank``). It is promoted only if it misses no
 target that the committed policy of the task meets (the sweep evaluates the committed policy as a
-row of its own, ``source="committed"``); if the committed policy ranks first, it stays. A promoted
+row of its own, ``source="committed"``); if the committed policy ranks first, it stays. The same
+rule holds in MuJoCo-Warp: the run's Warp evaluations, made while promoting, must meet every target
+that the committed directory's Warp files meet (:func:`warp_targets_lost`), else nothing changes. A promoted
 directory holds the policy (``policy.onnx``, ``policy.pt``), its checkpoint and run
 ``config.json``, every C MuJoCo evaluation of the sweep and the MuJoCo-Warp evaluations at 1 ms of
 its schedules or courses, under the names the rest of the repository reads (:func:`committed_name`:
@@ -13,6 +15,7 @@ and its leaderboard row.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as dt
 import json
 import shutil
@@ -21,7 +24,7 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from warp_humanoid.sweep.evaluation import EVAL_STEP, EvalJob, dt_label, run_tool
-from warp_humanoid.sweep.leaderboard import Row, to_markdown
+from warp_humanoid.sweep.leaderboard import Row, gathered_checks, to_markdown
 
 
 def committed_name(job: EvalJob, task: str, engine: str) -> str:
@@ -134,10 +137,34 @@ def point_at_committed(directory: Path, policy: Path) -> None:
             f.write_text(json.dumps(data, indent=2) + "\n")
 
 
+def _writing_to(job: EvalJob, out: Path) -> EvalJob:
+    argv = list(job.argv)
+    argv[argv.index("--out") + 1] = str(out)
+    return dataclasses.replace(job, argv=tuple(argv))
+
+
+def warp_jobs(jobs: list[EvalJob]) -> list[EvalJob]:
+    """The jobs whose MuJoCo-Warp counterpart a promotion runs: schedules and courses at the
+    evaluation step."""
+    return [j for j in jobs if j.kind in ("gait", "course") and abs(j.physics_dt - EVAL_STEP) < 1e-12]
+
+
+def warp_targets_lost(task: str, jobs: list[EvalJob], candidate: Path, committed: Path) -> list[str]:
+    """The targets (``leaderboard.gathered_checks`` names) that the committed policy's MuJoCo-Warp
+    files in ``committed`` meet and the candidate's in ``candidate`` miss, for the Warp
+    counterparts of ``jobs`` (:func:`committed_name`); a file the committed directory lacks is
+    not compared."""
+    pairs = [(j, committed_name(j, task, "warp")) for j in warp_jobs(jobs)]
+    before = gathered_checks(task, [_writing_to(j, committed / n) for j, n in pairs if (committed / n).exists()])
+    after = gathered_checks(task, [_writing_to(j, candidate / n) for j, n in pairs])
+    return sorted(k for k, c in before.items() if c.met and not (k in after and after[k].met))
+
+
 def promote(decision: Decision, run_dir: Path, checkpoint: Path, policy_dir: Path, jobs: list[EvalJob],
-            dest_root: Path, leaderboard: Path, device: str, log: Callable[[str], None] = print) -> Path:
+            dest_root: Path, leaderboard: Path, device: str, log: Callable[[str], None] = print) -> Optional[Path]:
     """Write ``dest_root/<task>/`` for ``decision.row`` (see the module docstring); the previous
-    content of that directory is replaced. Returns the directory."""
+    content of that directory is replaced. Returns the directory, or None where the run's
+    MuJoCo-Warp evaluations miss a target the committed ones meet (the directory stays)."""
     row, task = decision.row, decision.task
     dest = dest_root / task
     tmp = dest_root / f".{task}.promoting"
@@ -152,16 +179,21 @@ def promote(decision: Decision, run_dir: Path, checkpoint: Path, policy_dir: Pat
         if job.out.exists() and job.kind != "robustness":
             shutil.copy2(job.out, tmp / committed_name(job, task, "mujoco"))
     write_robustness(jobs, task, tmp)
-    for job in jobs:  # the same schedules / course in MuJoCo-Warp, at the evaluation step
-        if job.kind in ("gait", "course") and abs(job.physics_dt - EVAL_STEP) < 1e-12:
-            argv = list(job.argv)
-            i = argv.index("--engine")
-            argv[i + 1] = "warp"
-            argv[argv.index("--policy") + 1] = str(tmp / "policy.onnx")
-            argv[argv.index("--out") + 1] = str(tmp / committed_name(job, task, "warp"))
-            argv += ["--device", device]
-            code = run_tool("evaluate", argv, run_dir / "eval" / "evaluate_warp.log")
-            log(f"[sweep] promote {task}: MuJoCo-Warp {job.name}" + ("" if code == 0 else f" FAILED (exit {code})"))
+    for job in warp_jobs(jobs):  # the same schedules / course in MuJoCo-Warp
+        argv = list(job.argv)
+        i = argv.index("--engine")
+        argv[i + 1] = "warp"
+        argv[argv.index("--policy") + 1] = str(tmp / "policy.onnx")
+        argv[argv.index("--out") + 1] = str(tmp / committed_name(job, task, "warp"))
+        argv += ["--device", device]
+        code = run_tool("evaluate", argv, run_dir / "eval" / "evaluate_warp.log")
+        log(f"[sweep] promote {task}: MuJoCo-Warp {job.name}" + ("" if code == 0 else f" FAILED (exit {code})"))
+    lost = warp_targets_lost(task, jobs, tmp, dest)
+    if lost:
+        shutil.rmtree(tmp)
+        log(f"[sweep] {task}: not promoted: in MuJoCo-Warp {row.run} misses {', '.join(lost)}, which the "
+            f"committed policy meets")
+        return None
     row_md = to_markdown([row]).split("\n")
     table = [ln for ln in row_md if ln.startswith("|")]
     readme = [f"# {task}", "",
@@ -182,5 +214,5 @@ def promote(decision: Decision, run_dir: Path, checkpoint: Path, policy_dir: Pat
     return dest
 
 
-__all__ = ["committed_name", "write_robustness", "Decision", "decide", "portable_argv", "recipe_lines",
-           "point_at_committed", "promote"]
+__all__ = ["committed_name", "write_robustness", "Decision", "decide", "warp_jobs", "warp_targets_lost",
+           "portable_argv", "recipe_lines", "point_at_committed", "promote"]
