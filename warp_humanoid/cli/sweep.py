@@ -26,7 +26,8 @@ from one checkpoint, or each task of a several-task sweep from its own (``TASK=C
 command (one GPU lease) fine-tunes several tasks side by side.
 ``--baseline CKPT`` adds an existing checkpoint (or ONNX) as a row to beat; ``--promote`` also
 evaluates the committed ``policies/<task>/policy.onnx`` and copies the best run of each task there
-unless it misses a target the committed policy meets (``sweep/promote.py``). ``--resume OUT``
+unless it misses a target the committed policy meets, in C MuJoCo or in the MuJoCo-Warp files of
+its directory (``sweep/promote.py``). ``--resume OUT``
 continues a sweep: unfinished runs resume from their newest checkpoint, evaluations already
 written are kept. Every input is checked before anything starts; a refusal is one line, exit 2.
 """
