@@ -9,7 +9,7 @@ from warp_humanoid.analysis.targets import Check, GaitTargets, TerrainTest, gait
 from warp_humanoid.envs.terrain import TEST_TERRAINS
 from warp_humanoid.sweep.evaluation import eval_jobs, resolve_dts
 from warp_humanoid.sweep.leaderboard import Row, gathered_checks, rank, to_markdown, write_leaderboard
-from warp_humanoid.sweep.promote import decide, recipe_lines, warp_targets_lost
+from warp_humanoid.sweep.promote import decide, dropped_files, recipe_lines, warp_targets_lost
 
 
 def _row(run, met: int, missed: int, ratio=0.5, task="sym6", source="sweep") -> Row:
@@ -203,3 +203,14 @@ def test_a_promoted_recipe_names_no_path_of_the_machine_that_trained_it(tmp_path
     assert second.startswith("python scripts/train.py --task sym6 --seed 0 --log-dir <run dir> --resume "
                              "<run dir>/model_600.pt   #")
     assert str(tmp_path) not in first + second and "/scratch" not in first
+
+
+def test_a_promotion_names_the_committed_files_it_does_not_replace(tmp_path):
+    old, new = tmp_path / "old", tmp_path / "new"
+    for d, names in ((old, ("policy.onnx", "course_top_speed_mujoco.json", "report/page.md", "metrics_a.json")),
+                     (new, ("policy.onnx", "metrics_a.json", "README.md"))):
+        for n in names:
+            (d / n).parent.mkdir(parents=True, exist_ok=True)
+            (d / n).write_text("x")
+    assert dropped_files(old, new) == ["course_top_speed_mujoco.json", "report/page.md"]
+    assert dropped_files(tmp_path / "none", new) == []     # a task promoted for the first time

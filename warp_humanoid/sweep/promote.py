@@ -208,11 +208,24 @@ def promote(decision: Decision, run_dir: Path, checkpoint: Path, policy_dir: Pat
         readme.append(f"- `{k}`: {'met' if c.met else 'MISSED'} ({v} {c.sense} {c.bound:g})")
     (tmp / "README.md").write_text("\n".join(readme) + "\n")
     point_at_committed(tmp, dest / "policy.onnx")
+    dropped = dropped_files(dest, tmp)
     shutil.rmtree(dest, ignore_errors=True)
     tmp.rename(dest)
     log(f"[sweep] promoted {row.run} -> {dest}")
+    if dropped:
+        log(f"[sweep] {task}: the previous policy's {', '.join(dropped)} are gone (this sweep does not evaluate "
+            f"them); measure them again for the new policy")
     return dest
 
 
-__all__ = ["committed_name", "write_robustness", "Decision", "decide", "warp_jobs", "warp_targets_lost",
+def dropped_files(old: Path, new: Path) -> list[str]:
+    """The files of the committed directory ``old`` that its replacement ``new`` does not hold
+    (evaluations the sweep does not make, e.g. a steering policy's schedule runs), sorted."""
+    if not old.is_dir():
+        return []
+    return sorted(p.relative_to(old).as_posix() for p in old.rglob("*")
+                  if p.is_file() and not (new / p.relative_to(old)).exists())
+
+
+__all__ = ["committed_name", "write_robustness", "Decision", "decide", "warp_jobs", "warp_targets_lost", "dropped_files",
            "portable_argv", "recipe_lines", "point_at_committed", "promote"]
