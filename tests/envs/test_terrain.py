@@ -203,3 +203,23 @@ def test_box_terrain_pools_count_four_boxes_per_sole_sphere():
     per_sphere = GROUND_BOXES_TOUCHED + 1 + HFIELD_CONTACTS_PER_PAIR
     assert worst_case_sizes(m) == (8 * per_sphere, flat_rows + 4 * 8 * (per_sphere - 1))
     assert flat_con == 8
+
+
+SPHERE_ON_GROUND = """<mujoco><asset><hfield name="hf" nrow="161" ncol="161" size="4 4 0.01 0.1"/></asset>
+<worldbody><geom type="{ground}" {ground_attr}/><body pos="{x} {y} 0.0095"><freejoint/>
+<geom type="sphere" size="0.01" mass="0.1"/></body></worldbody></mujoco>"""
+
+
+@pytest.mark.parametrize("x, y, contacts", [(0.0, 0.0, 6), (0.02, 0.0, 2), (0.0125, 0.03, 1)])
+def test_c_mujoco_repeats_a_sole_contact_on_a_flat_heightfield(x, y, contacts):
+    """The C MuJoCo behaviour behind the ``flat_heightfield`` control (docs/results.md, Terrain): a
+    sole-sized sphere (1 cm) 0.5 mm into a heightfield of zeros (5 cm samples) gets one contact per
+    prism it reaches, all at the same point: 6 on a sample, 2 on a cell edge, 1 inside a triangle;
+    on the plane, 1 wherever it stands."""
+    for ground, attr, expected in (("hfield", 'hfield="hf"', contacts), ("plane", 'size="4 4 0.1"', 1)):
+        m = mujoco.MjModel.from_xml_string(SPHERE_ON_GROUND.format(ground=ground, ground_attr=attr, x=x, y=y))
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        assert d.ncon == expected, ground
+        for c in d.contact[:d.ncon]:
+            assert c.pos[:2] == pytest.approx([x, y], abs=1e-6) and c.dist == pytest.approx(-0.0005, abs=1e-6)

@@ -531,13 +531,16 @@ TERRAINS: dict[str, TerrainConfig] = {
     "steps_up_6cm": _test(StairsPatch(step_height=(0.06, 0.06), step_depth=0.3, up=True)),
     "steps_down_6cm": _test(StairsPatch(step_height=(0.06, 0.06), step_depth=0.3, up=False)),
     "rough_3cm": _test(RoughPatch(amplitude=(0.03, 0.03))),
+    "flat_heightfield": _test(FlatPatch()),
     "training": TerrainConfig(
         patches=(FlatPatch(), SlopePatch(up=True), SlopePatch(up=False), StairsPatch(up=True),
                  StairsPatch(up=False), RoughPatch()),
         num_rows=10, patch_length=8.0, patch_width=8.0, border=2.0, run_out=40.0, curriculum=True, max_init_level=2),
 }
 """Named terrains (``EnvConfig.terrain`` / ``--env terrain=NAME``): the fixed test terrains of
-evaluations (one patch, full difficulty) and the training grid of ``wbc_terrain`` (10 levels:
+evaluations (one patch, full difficulty); ``flat_heightfield``, their layout at height 0, the
+control that separates what a heightfield's contacts do from what the terrain's shape does (as
+``geometry="boxes"`` it is the plane); and the training grid of ``wbc_terrain`` (10 levels:
 slopes 0-10 deg, steps 0-6 cm, rough +-0-3 cm; curriculum on)."""
 TEST_TERRAINS = ("slope_up_10deg", "slope_down_10deg", "steps_up_6cm", "steps_down_6cm", "rough_3cm")
 
