@@ -185,19 +185,32 @@ def test_terrain_table_judges_each_report_by_the_terrain_targets(tmp_path):
     from warp_humanoid.analysis.results_page import TERRAIN_DIR, _Data, table_terrain
 
     segs = [{"cmd": c / 3.6, "mean_vx": c / 3.6 + e} for c, e in ((0, 0.01), (2, -0.05), (4, -0.15), (6, -0.4))]
-    report = {"terrain": "slope_up_10deg", "survival": 1.0, "velocity": segs, "gait_metrics": {"num_worlds": 8},
-              "pelvis_tilt_deg": {"roll_rms_deg": 1.23, "pitch_rms_deg": 2.5}, "loop_residual_m": {"whole_rollout": 8e-4}}
+    report = {"terrain": "slope_up_10deg", "engine": "mujoco", "survival": 1.0, "velocity": segs,
+              "gait_metrics": {"num_worlds": 8}, "pelvis_tilt_deg": {"roll_rms_deg": 1.23, "pitch_rms_deg": 2.5},
+              "loop_residual_m": {"whole_rollout": 8e-4}}
     path = tmp_path / TERRAIN_DIR / "p" / "slope_up_10deg.json"
     path.parent.mkdir(parents=True)
     path.write_text(json.dumps(report))
     (row,) = table_terrain(_Data(tmp_path)).splitlines()[2:]
-    assert row == "| `p` | slope_up_10deg | heightfield | 8 | 100 % | 0.05 / 0.15 / 0.40 | 1.2 / 2.5 | 0.80 | yes |"
+    assert row == ("| `p` | slope_up_10deg | heightfield | C MuJoCo | 8 | 100 % | 0.05 / 0.15 / 0.40 | 1.2 / 2.5 | 0.80 "
+                   "| yes |")
     boxes = tmp_path / TERRAIN_DIR / "p" / "slope_up_10deg_boxes.json"
     segs[2]["mean_vx"] -= 0.1
     boxes.write_text(json.dumps({**report, "geometry": "boxes"}))
     rows = table_terrain(_Data(tmp_path)).splitlines()[2:]
     assert [r.split(" | ")[2] for r in rows] == ["heightfield", "boxes"]     # the preset's ground first
     assert rows[0].endswith("| yes |") and rows[1].endswith("| **no** |")
+    # the MuJoCo-Warp file of the same terrain, then the control (no target), after the test terrains
+    (tmp_path / TERRAIN_DIR / "p" / "slope_up_10deg_warp.json").write_text(json.dumps({**report, "engine": "warp"}))
+    (tmp_path / TERRAIN_DIR / "p" / "flat_heightfield.json").write_text(json.dumps({**report, "terrain": "flat"}))
+    rows = table_terrain(_Data(tmp_path)).splitlines()[2:]
+    assert [tuple(r.split(" | ")[1:4]) for r in rows] == [
+        ("slope_up_10deg", "heightfield", "C MuJoCo"), ("slope_up_10deg", "heightfield", "MuJoCo-Warp"),
+        ("slope_up_10deg", "boxes", "C MuJoCo"), ("flat_heightfield", "heightfield", "C MuJoCo")]
+    assert rows[1].endswith("| 0.05 / 0.25 / 0.40 | 1.2 / 2.5 | 0.80 | **no** |") and rows[3].endswith("| — |")
+    (tmp_path / TERRAIN_DIR / "p" / "slope_up_10deg_warp.json").write_text(json.dumps(report))   # a C MuJoCo file
+    with pytest.raises(ValueError, match=r"slope_up_10deg_warp.json is a mujoco evaluation, but its name says"):
+        table_terrain(_Data(tmp_path))
 
 
 def test_step_robustness_counts_the_targets_of_each_step(tmp_path):

@@ -745,36 +745,47 @@ def table_omni_schedules(d: _Data) -> str:
 TERRAIN_DIR = "docs/data/terrain"
 """``evaluate --terrain`` reports (C MuJoCo, 1 ms), ``<policy>/<terrain>.json`` on the preset's
 ground and ``<policy>/<terrain>_<geometry>.json`` with ``--terrain-geometry <geometry>``."""
-TERRAIN_HEAD = ["policy", "terrain", "ground", "worlds", "survival", "|mean v_x - v_x^cmd| at 2 / 4 / 6 km/h [m/s]",
-                "pelvis roll / pitch RMS [deg]", "largest loop gap [mm]", "`wbc_terrain` targets"]
+TERRAIN_HEAD = ["policy", "terrain", "ground", "engine", "worlds", "survival",
+                "|mean v_x - v_x^cmd| at 2 / 4 / 6 km/h [m/s]", "pelvis roll / pitch RMS [deg]", "largest loop gap [mm]",
+                "`wbc_terrain` targets"]
+TERRAIN_CONTROL = "flat_heightfield"
+"""The terrain of the table's control rows: the test layout at height 0 (no target)."""
+TERRAIN_ENGINES = {"": "C MuJoCo", "_warp": "MuJoCo-Warp"}
+"""File-name suffix of a terrain evaluation -> its engine (``<terrain>[_<geometry>][_warp].json``)."""
 
 
 def table_terrain(d: _Data) -> str:
-    """Each policy of ``docs/data/terrain/`` on each fixed test terrain (schedule b: standing, 2, 4,
-    6 km/h), judged by ``wbc_terrain``'s terrain targets (``tasks/scenarios.py``)."""
+    """Each policy of ``docs/data/terrain/`` on each fixed test terrain and the control
+    (:data:`TERRAIN_CONTROL`) (schedule b: standing, 2, 4, 6 km/h), per ground and engine, judged by
+    ``wbc_terrain``'s terrain targets (``tasks/scenarios.py``; the control has none)."""
     from warp_humanoid.analysis.targets import all_met, task_targets, terrain_checks
     from warp_humanoid.envs.terrain import GEOMETRIES, TEST_TERRAINS
 
     tests = {t.terrain: t for t in task_targets("wbc_terrain").terrain.tests}
     rows = []
     folder = d.root / TERRAIN_DIR
+    suffixes = [(g, e) for g in ("", *(f"_{g}" for g in GEOMETRIES)) for e in TERRAIN_ENGINES]
     for policy in sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else ():
-        for terrain, suffix in ((t, s) for t in TEST_TERRAINS for s in ("", *(f"_{g}" for g in GEOMETRIES))):
-            rel = f"{TERRAIN_DIR}/{policy}/{terrain}{suffix}.json"
+        for terrain, (geometry, engine) in ((t, s) for t in (*TEST_TERRAINS, TERRAIN_CONTROL) for s in suffixes):
+            rel = f"{TERRAIN_DIR}/{policy}/{terrain}{geometry}{engine}.json"
             if not (d.root / rel).is_file():
                 continue
             report = d.load(rel)
+            if report.get("engine") != dict(ENGINES)[TERRAIN_ENGINES[engine]]:
+                raise ValueError(f"results page: {rel} is a {report.get('engine')} evaluation, but its name says "
+                                 f"{TERRAIN_ENGINES[engine]}")
             err: dict[int, float] = {}  # per speed, its first segment with a world alive
             for s in report["velocity"]:
                 if s["mean_vx"] is not None:
                     err.setdefault(round(s["cmd"] * 3.6), abs(s["mean_vx"] - s["cmd"]))
             tilt = report["pelvis_tilt_deg"]
             gap = report["loop_residual_m"]["whole_rollout"]
-            rows.append([f"`{policy}`", terrain, report.get("geometry", "heightfield"),
+            judged = "—" if terrain not in tests else _yes(all_met(terrain_checks(report, tests[terrain])))
+            rows.append([f"`{policy}`", terrain, report.get("geometry", "heightfield"), TERRAIN_ENGINES[engine],
                          str(d.get(rel, "gait_metrics.num_worlds")), _pct(report["survival"]),
                          " / ".join(_f(err.get(k), 2) for k in (2, 4, 6)),
                          f"{_f(tilt['roll_rms_deg'], 1)} / {_f(tilt['pitch_rms_deg'], 1)}",
-                         _f(None if gap is None else 1e3 * gap, 2), _yes(all_met(terrain_checks(report, tests[terrain])))])
+                         _f(None if gap is None else 1e3 * gap, 2), judged])
     return _table(TERRAIN_HEAD, rows)
 
 
