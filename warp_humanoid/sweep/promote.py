@@ -4,8 +4,8 @@ The best run is rank 1 of its task (``leaderboard.rank``). It is promoted only i
 target that the committed policy of the task meets (the sweep evaluates the committed policy as a
 row of its own, ``source="committed"``); if the committed policy ranks first, it stays. The same
 rule holds in MuJoCo-Warp: the run's Warp evaluations, made while promoting, must meet every target
-that the committed directory's Warp files meet (:func:`warp_targets_lost`), else nothing changes. A promoted
-directory holds the policy (``policy.onnx``, ``policy.pt``), its checkpoint and run
+that the committed directory's Warp files meet (:func:`warp_targets_lost`), else nothing changes.
+A promoted directory holds the policy (``policy.onnx``, ``policy.pt``), its checkpoint and run
 ``config.json``, every C MuJoCo evaluation of the sweep and the MuJoCo-Warp evaluations at 1 ms of
 its schedules or courses, under the names the rest of the repository reads (:func:`committed_name`:
 ``metrics_mujoco.json``, ``metrics_<schedule>.json``, ``course_combined_warp.json``,
