@@ -13,7 +13,8 @@ def test_unknown_terrain_is_refused_in_one_line(script_error):
     err = script_error("evaluate", "--task", "wbc_varying", "--policy", POLICY, "--schedule", "wbc_varying_b",
                        "--terrain", "moon", "--engine", "mujoco")
     assert err.strip().splitlines() == ["error: --terrain: unknown terrain 'moon'; known: slope_up_10deg, "
-                                        "slope_down_10deg, steps_up_6cm, steps_down_6cm, rough_3cm, training"]
+                                        "slope_down_10deg, steps_up_6cm, steps_down_6cm, rough_3cm, flat_heightfield, "
+                                        "training"]
 
 
 def test_terrain_report_in_c_mujoco(script, tmp_path):

@@ -229,7 +229,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="seed of the perturbations' draws (pushes, noise) and of "
                     "--course random's commands")
     ap.add_argument("--terrain", metavar="NAME", help="run on a fixed test terrain (envs/terrain.py: slope_up_10deg, "
-                    "slope_down_10deg, steps_up_6cm, steps_down_6cm, rough_3cm): survival, speed, tilt, loop residual")
+                    "slope_down_10deg, steps_up_6cm, steps_down_6cm, rough_3cm; flat_heightfield, their layout at height 0, "
+                    "the control): survival, speed, tilt, loop residual")
     ap.add_argument("--terrain-geometry", choices=GEOMETRIES, help="with --terrain: build its ground as boxes or as "
                     "one heightfield (default: the preset's, TerrainConfig.geometry)")
     add_output_argument(ap, "--report", "dir", metavar="DIR", help="write the sign-off page DIR/report.md (analysis/report.py)")
