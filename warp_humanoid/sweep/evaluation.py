@@ -20,6 +20,7 @@ import subprocess
 import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Optional
@@ -54,6 +55,12 @@ class EvalJob:
     def out(self) -> Path:
         """The JSON file the job writes (its ``--out``)."""
         return Path(self.argv[self.argv.index("--out") + 1])
+
+    def writing_to(self, out: Path) -> "EvalJob":
+        """The same job with ``--out`` ``out`` (e.g. another directory's file of the same evaluation)."""
+        argv = list(self.argv)
+        argv[argv.index("--out") + 1] = str(out)
+        return dataclasses.replace(self, argv=tuple(argv))
 
 
 def dt_label(dt: float) -> str:

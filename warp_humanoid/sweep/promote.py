@@ -15,7 +15,6 @@ and its leaderboard row.
 
 from __future__ import annotations
 
-import dataclasses
 import datetime as dt
 import json
 import shutil
@@ -137,12 +136,6 @@ def point_at_committed(directory: Path, policy: Path) -> None:
             f.write_text(json.dumps(data, indent=2) + "\n")
 
 
-def _writing_to(job: EvalJob, out: Path) -> EvalJob:
-    argv = list(job.argv)
-    argv[argv.index("--out") + 1] = str(out)
-    return dataclasses.replace(job, argv=tuple(argv))
-
-
 def warp_jobs(jobs: list[EvalJob]) -> list[EvalJob]:
     """The jobs whose MuJoCo-Warp counterpart a promotion runs: schedules and courses at the
     evaluation step."""
@@ -155,8 +148,8 @@ def warp_targets_lost(task: str, jobs: list[EvalJob], candidate: Path, committed
     counterparts of ``jobs`` (:func:`committed_name`); a file the committed directory lacks is
     not compared."""
     pairs = [(j, committed_name(j, task, "warp")) for j in warp_jobs(jobs)]
-    before = gathered_checks(task, [_writing_to(j, committed / n) for j, n in pairs if (committed / n).exists()])
-    after = gathered_checks(task, [_writing_to(j, candidate / n) for j, n in pairs])
+    before = gathered_checks(task, [j.writing_to(committed / n) for j, n in pairs if (committed / n).exists()])
+    after = gathered_checks(task, [j.writing_to(candidate / n) for j, n in pairs])
     return sorted(k for k, c in before.items() if c.met and not (k in after and after[k].met))
 
 
@@ -180,11 +173,9 @@ def promote(decision: Decision, run_dir: Path, checkpoint: Path, policy_dir: Pat
             shutil.copy2(job.out, tmp / committed_name(job, task, "mujoco"))
     write_robustness(jobs, task, tmp)
     for job in warp_jobs(jobs):  # the same schedules / course in MuJoCo-Warp
-        argv = list(job.argv)
-        i = argv.index("--engine")
-        argv[i + 1] = "warp"
+        argv = list(job.writing_to(tmp / committed_name(job, task, "warp")).argv)
+        argv[argv.index("--engine") + 1] = "warp"
         argv[argv.index("--policy") + 1] = str(tmp / "policy.onnx")
-        argv[argv.index("--out") + 1] = str(tmp / committed_name(job, task, "warp"))
         argv += ["--device", device]
         code = run_tool("evaluate", argv, run_dir / "eval" / "evaluate_warp.log")
         log(f"[sweep] promote {task}: MuJoCo-Warp {job.name}" + ("" if code == 0 else f" FAILED (exit {code})"))
