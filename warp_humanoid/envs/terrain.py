@@ -385,9 +385,9 @@ def _profile_heights(pieces: list[tuple[float, float, float, float]], u: np.ndar
     the half u <= 0, takes the piece whose left end it has reached, so the sample on a riser reads
     the tread above it on the outer side (the ``edge = k * step_depth`` of the profile's risers)."""
     w = -np.abs(np.asarray(u, dtype=np.float64))
-    u0 = np.array([q[0] for q in pieces])
-    i = np.clip(np.searchsorted(u0, w + 1e-9, side="right") - 1, 0, len(pieces) - 1)
-    a, b, z0, z1 = (np.array([q[k] for q in pieces])[i] for k in range(4))
+    table = np.asarray(pieces, dtype=np.float64)               # rows (u0, u1, z0, z1)
+    i = np.clip(np.searchsorted(table[:, 0], w + 1e-9, side="right") - 1, 0, len(pieces) - 1)
+    a, b, z0, z1 = np.moveaxis(table[i], -1, 0)
     return z0 + (z1 - z0) * (w - a) / (b - a)
 
 
