@@ -61,6 +61,7 @@ def test_c_mujoco_observation_and_termination_on_terrain_match_warp():
     try:
         obs_w = env.reset()["policy"].numpy()
         q_w = env.sim.d.qpos.numpy()
+        q_w[:, :2] += env.terrain.offset.numpy()[:, :2]   # each Warp world's frame -> the terrain's (C MuJoCo's)
     finally:
         env.close()
     meta = read_policy_metadata(ROOT / "policies" / "wbc6" / "policy.onnx")

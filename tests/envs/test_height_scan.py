@@ -23,7 +23,8 @@ RAY_TOP = 2.0  # [m] start height of the downward rays, above every ground point
 @pytest.fixture(scope="module")
 def scan_state():
     """A reset ``wbc_terrain_scan`` env on TERRAIN, headings drawn +-0.6 rad, no randomization: the
-    policy row, qpos and the sole-sphere positions of the forward pass the observation read."""
+    policy row, qpos and the sole-sphere positions of the forward pass the observation read, the
+    last two moved from each world's frame into the terrain's (C MuJoCo's)."""
     from warp_humanoid import make_env
     from warp_humanoid.robot.names import SIDES, sole_sphere_names
 
@@ -33,6 +34,9 @@ def scan_state():
         obs = env.reset()["policy"].numpy().copy()
         qpos = env.sim.d.qpos.numpy().copy()
         xpos = env.sim.d.geom_xpos.numpy().copy()
+        offset = env.terrain.offset.numpy()
+        qpos[:, :2] += offset[:, :2]
+        xpos += offset[:, None, :]
         m = env.sim.mjm
         soles = np.array([[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in sole_sphere_names(s)]
                           for s in SIDES])

@@ -51,34 +51,72 @@ def settled(terrain_env):
 
 
 def test_warp_ground_height_is_the_numpy_height_query(terrain_env):
+    """The Warp query under a point of world w's frame is the NumPy height at that point + w's offset."""
     from warp_humanoid.envs.terrain_kernels import ground_height_kernel
 
+    terrain_env.reset()
+    offset = terrain_env.terrain.offset.numpy()
     h = generate_heights(TERRAIN)
     xy = np.random.default_rng(1).uniform([-8.5, -2.5], [8.5, 2.5], size=(400, 2))
     xy = np.concatenate([xy, [[-20.0, 0.0], [0.0, 5.0]]])   # outside: the edge's height (0)
+    world = np.arange(len(xy)) % 3
+    sim_xy = (xy - offset[world, :2]).astype(np.float32)
     out = wp.zeros(len(xy), dtype=float, device="cpu")
-    wp.launch(ground_height_kernel, len(xy), inputs=[terrain_env.terrain.grid, wp.array(xy.astype(np.float32),
-                                                                                      dtype=float, device="cpu")],
+    wp.launch(ground_height_kernel, len(xy), inputs=[terrain_env.terrain.grid,
+                                                     wp.array(world.astype(np.int32), dtype=wp.int32, device="cpu"),
+                                                     wp.array(sim_xy, dtype=float, device="cpu")],
               outputs=[out], device="cpu")
     ref = terrain_height(TERRAIN, h, xy[:, 0].astype(np.float32), xy[:, 1].astype(np.float32))
     np.testing.assert_allclose(out.numpy(), ref, atol=2e-5)
     assert out.numpy()[-2:].tolist() == [0.0, 0.0]
 
 
-def test_reset_spawns_on_the_patch_centre_at_the_ground_height(terrain_env):
+def test_reset_spawns_each_world_at_its_origin_with_its_patch_moved_there(terrain_env):
+    """A world's frame has its patch centre at the origin: the pelvis spawns at x = y = 0, the
+    offset is the patch centre, and every ground geom sits at its ``make_data`` position minus it."""
+    from warp_humanoid.envs.terrain_model import ground_geom_ids
+
     env = terrain_env
     obs = env.reset()
     q = env.sim.d.qpos.numpy()
     key_z = float(env.sim.mjm.key("init").qpos[2])
     ground = Ground(TERRAIN)
+    offset = env.terrain.offset.numpy()
+    ids = ground_geom_ids(env.sim.mjm)
+    xpos = env.sim.d.geom_xpos.numpy()[:, ids]
     for w in range(3):
         spawn = ground.spawn(w, 3)
-        np.testing.assert_allclose(q[w, :2], TERRAIN.patch_centre(0, w), atol=1e-6)
+        np.testing.assert_allclose(q[w, :2], 0.0, atol=1e-6)
+        np.testing.assert_allclose(offset[w], [*TERRAIN.patch_centre(0, w), 0.0], atol=1e-6)
+        np.testing.assert_allclose(xpos[w], env.sim.mjm.geom_pos[ids] - offset[w], atol=1e-5)
         assert q[w, 2] == pytest.approx(key_z + spawn[2], abs=1e-6)
     assert [round(ground.spawn(w, 3)[2], 6) for w in range(3)] == [round(np.tan(np.radians(10.0)) * 1.5, 6), -0.3, 0.0]
     lay = env.policy_layout
     np.testing.assert_allclose(obs["policy"][:, lay["dz"]].numpy(), 0.0, atol=1e-6)  # dz above the local ground
     np.testing.assert_allclose(obs["policy"][:, lay["y"]].numpy(), 0.0, atol=1e-6)   # y from the spawn point
+
+
+def test_worlds_far_apart_on_the_grid_step_alike():
+    """Three identical worlds on flat patches at x = -30, 0 and 30 m start at their own origins and
+    stay within 3 um of each other over 8 control steps of the same random actions. Only the
+    heightfield collision still sees the 30 m (in the heightfield's frame); simulated at their
+    patches, the worlds drifted 1.2e-5 m apart (float32, Warp CPU device)."""
+    from warp_humanoid import make_env
+
+    cfg = TerrainConfig(patches=(FlatPatch(),) * 3, patch_length=30.0, patch_width=2.0, border=1.0, resolution=0.5)
+    env = make_env("sym6", 3, "cpu", terrain=cfg, init_noise_hip=0.0, init_noise_yaw=0.0)
+    try:
+        env.reset()
+        assert env.terrain.offset.numpy()[:, 0].tolist() == [-30.0, 0.0, 30.0]
+        g = torch.Generator().manual_seed(0)
+        for _ in range(8):
+            a = 0.5 * torch.randn(1, env.num_actions, generator=g).expand(3, -1)
+            env.step(a.contiguous())
+        q = env.sim.d.qpos.numpy()
+        assert np.abs(q[:, :2]).max() > 1e-3          # they moved
+        assert np.abs(q[[0, 2]] - q[1]).max() < 3e-6
+    finally:
+        env.close()
 
 
 def test_termination_uses_height_above_the_local_ground(terrain_env):
@@ -182,9 +220,9 @@ def test_curriculum_moves_levels_at_reset_and_logs_them():
     try:
         env.reset()
         assert env.terrain.level.numpy().tolist() == [0, 1]
-        q = env.sim.d.qpos.numpy()
         y_row1 = cfg.patch_centre(1, 0)[1]
-        assert q[1, 1] == pytest.approx(y_row1, abs=1e-6)
+        assert env.terrain.offset.numpy()[1, 1] == pytest.approx(y_row1, abs=1e-6)
+        q = env.sim.d.qpos.numpy()
         q[0, 0] += 1.5     # world 0 "walked" 1.5 m > half the patch: one row harder at its time-out
         env.sim.d.qpos.assign(q)
         zero = torch.zeros(2, env.num_actions)
@@ -193,7 +231,7 @@ def test_curriculum_moves_levels_at_reset_and_logs_them():
         assert done.tolist() == [1, 1] and extras["time_outs"].tolist() == [True, True]
         # world 0: 1.5 m -> row 1; world 1 stood (0 m of 2 x 25 ms x 1.67 m/s commanded: short) -> row 0
         assert env.terrain.level.numpy().tolist() == [1, 0]
-        assert env.sim.d.qpos.numpy()[0, 1] == pytest.approx(y_row1, abs=1e-6)
+        assert env.terrain.offset.numpy()[0, 1] == pytest.approx(y_row1, abs=1e-6)
         assert float(extras["log"]["Curriculum/terrain_level"]) == pytest.approx(0.5)
     finally:
         env.close()

@@ -274,7 +274,7 @@ def observe_kernel(
     d0 = p.pelvis_dadr
     # on a terrain: y from the spawn point, dz from the ground under the pelvis (flat: both 0)
     y = qpos[w, a0 + 1] - origin[w][1]
-    dz = qpos[w, a0 + 2] - ground_height(grid, qpos[w, a0], qpos[w, a0 + 1]) - p.init_z
+    dz = qpos[w, a0 + 2] - ground_height(grid, w, qpos[w, a0], qpos[w, a0 + 1]) - p.init_z
     e = cardan_xyz_from_quat(quat_from_wxyz(qpos[w, a0 + 3], qpos[w, a0 + 4], qpos[w, a0 + 5], qpos[w, a0 + 6]))
     R = pelvis_rotation(qpos[w, a0 + 3], qpos[w, a0 + 4], qpos[w, a0 + 5], qpos[w, a0 + 6])
     h = heading_tilt(R)
@@ -361,7 +361,7 @@ def observe_kernel(
                 o = ix.scan_offsets[k]
                 gx = c[0] + ch * o[0] - sh * o[1]
                 gy = c[1] + sh * o[0] + ch * o[1]
-                obs_policy[w, p.o_height_scan + k] = c[2] - ground_height(grid, gx, gy)
+                obs_policy[w, p.o_height_scan + k] = c[2] - ground_height(grid, w, gx, gy)
 
     finite = int(1)
     for i in range(p.n_policy):
@@ -379,7 +379,7 @@ def observe_kernel(
         zmin = float(1.0e10)
         for j in range(4):
             gp = geom_xpos[w, ix.sole_geom[4 * s + j]]
-            zmin = wp.min(zmin, gp[2] - ix.sole_radius[4 * s + j] - ground_height(grid, gp[0], gp[1]))
+            zmin = wp.min(zmin, gp[2] - ix.sole_radius[4 * s + j] - ground_height(grid, w, gp[0], gp[1]))
         c = sole_centre(ix, geom_xpos, w, s)
         b = ix.foot_body[s]
         cv = cvel[w, b]

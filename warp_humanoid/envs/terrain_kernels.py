@@ -8,11 +8,22 @@ tasks compute exactly what they computed before (x - 0.0 == x).
 :class:`TerrainState` holds each world's patch (row = level, column = type), its spawn point and
 the commanded distance of its episode, and moves a world's level at its reset
 (``terrain.curriculum_levels`` is the NumPy reference of :func:`curriculum_kernel`).
+
+Each world simulates in its own frame, the terrain's moved by ``offset`` (the terrain-frame
+position of the simulation origin: its patch centre), so a robot spawns at x = y = 0 on every
+patch. mujoco_warp works in float32, and a state tens of metres from the origin is rounded more
+coarsely: three identical worlds on flat patches at x = -30, 0 and 30 m drifted 1.2e-5 m apart in
+8 control steps when simulated at their patches, 1.3e-6 m in their own frames (Warp CPU device;
+``tests/envs/test_terrain_env.py``). A heightfield's collision still works in the heightfield's
+own frame (``terrain.py``: why ``geometry="boxes"`` gives each rough patch its own). The ground
+geoms are static, so mujoco_warp computes their ``geom_xpos`` once (``make_data``);
+:meth:`TerrainState.place_ground` rewrites them per world at a reset, and the height queries add
+the offset. C MuJoCo (float64) keeps the terrain's frame.
 """
 
 from __future__ import annotations
 
-from typing import Optional
+from typing import Optional, Sequence
 
 import numpy as np
 import warp as wp
@@ -35,13 +46,17 @@ class TerrainGrid:
     patch_length: float
     patch_width: float
     num_rows: int
+    offset: wp.array(dtype=wp.vec3)  # per world: terrain-frame position of its simulation origin [m] (z 0)
 
 
 @wp.func
-def ground_height(g: TerrainGrid, x: float, y: float) -> float:
-    """Ground height [m] at world (x, y): 0 without a terrain; outside the heightfield the nearest edge's."""
+def ground_height(g: TerrainGrid, w: int, x: float, y: float) -> float:
+    """Ground height [m] under point (x, y) of world ``w``'s simulation frame (the terrain's at
+    (x, y) + offset): 0 without a terrain; outside the heightfield the nearest edge's."""
     if g.on == 0:
         return 0.0
+    x = x + g.offset[w][0]
+    y = y + g.offset[w][1]
     nr = g.heights.shape[0]
     nc = g.heights.shape[1]
     fx = wp.clamp((x - g.x0) * g.inv_res, 0.0, float(nc - 1))
@@ -60,9 +75,11 @@ def ground_height(g: TerrainGrid, x: float, y: float) -> float:
 
 
 @wp.kernel
-def ground_height_kernel(g: TerrainGrid, xy: wp.array2d(dtype=float), out: wp.array(dtype=float)):
+def ground_height_kernel(g: TerrainGrid, world: wp.array(dtype=wp.int32), xy: wp.array2d(dtype=float),
+                         out: wp.array(dtype=float)):
+    """Point i: the ground height under ``xy[i]`` of world ``world[i]``'s simulation frame."""
     i = wp.tid()
-    out[i] = ground_height(g, xy[i, 0], xy[i, 1])
+    out[i] = ground_height(g, world[i], xy[i, 0], xy[i, 1])
 
 
 @wp.kernel
@@ -90,16 +107,29 @@ def curriculum_kernel(mask: wp.array(dtype=wp.bool), judge: int, qpos: wp.array2
 
 @wp.kernel
 def spawn_kernel(mask: wp.array(dtype=wp.bool), g: TerrainGrid, level: wp.array(dtype=wp.int32),
-                 column: wp.array(dtype=wp.int32), origin: wp.array(dtype=wp.vec3),
+                 column: wp.array(dtype=wp.int32), origin: wp.array(dtype=wp.vec3), offset: wp.array(dtype=wp.vec3),
                  commanded: wp.array(dtype=float)):
-    """Masked worlds: spawn point = their patch centre at the ground height there; commanded distance 0."""
+    """Masked worlds: the frame offset = their patch centre, so the spawn point ``origin`` is the
+    simulation origin at the ground height there; commanded distance 0. ``offset`` is ``g.offset``."""
     w = wp.tid()
     if not mask[w]:
         return
     x = g.cx0 + float(column[w]) * g.patch_length
     y = g.cy0 + float(level[w]) * g.patch_width
-    origin[w] = wp.vec3(x, y, ground_height(g, x, y))
+    offset[w] = wp.vec3(x, y, 0.0)
+    origin[w] = wp.vec3(0.0, 0.0, ground_height(g, w, 0.0, 0.0))
     commanded[w] = 0.0
+
+
+@wp.kernel
+def place_ground_kernel(mask: wp.array(dtype=wp.bool), geoms: wp.array(dtype=wp.int32),
+                        terrain_xpos: wp.array(dtype=wp.vec3), offset: wp.array(dtype=wp.vec3),
+                        geom_xpos: wp.array2d(dtype=wp.vec3)):
+    """Masked worlds: each ground geom k at its terrain-frame position minus the world's offset."""
+    w, k = wp.tid()
+    if not mask[w]:
+        return
+    geom_xpos[w, geoms[k]] = terrain_xpos[k] - offset[w]
 
 
 @wp.kernel
@@ -109,9 +139,11 @@ def commanded_distance_kernel(cmd: wp.array2d(dtype=float), dt: float, commanded
     commanded[w] = commanded[w] + wp.sqrt(cmd[w, 0] * cmd[w, 0] + cmd[w, 1] * cmd[w, 1]) * dt
 
 
-def terrain_grid(cfg: Optional[TerrainConfig]) -> TerrainGrid:
-    """The device grid of ``cfg`` (None: off, heights 0); allocate under the target device's scope."""
+def terrain_grid(cfg: Optional[TerrainConfig], num_envs: int = 1) -> TerrainGrid:
+    """The device grid of ``cfg`` (None: off, heights 0) for ``num_envs`` worlds (offsets 0);
+    allocate under the target device's scope."""
     g = TerrainGrid()
+    g.offset = wp.zeros(num_envs, dtype=wp.vec3)
     if cfg is None:
         g.heights = wp.zeros((2, 2), dtype=float)
         g.x0 = g.y0 = g.cx0 = g.cy0 = 0.0
@@ -131,15 +163,25 @@ def terrain_grid(cfg: Optional[TerrainConfig]) -> TerrainGrid:
 
 
 class TerrainState:
-    """Per-world terrain state of an environment: ``level``, ``column`` (int32 (N,)), ``origin``
-    (vec3 (N,): spawn x, y and its ground height [m]) and ``commanded`` (commanded distance of
-    the episode so far [m]). Allocate under the device's scope."""
+    """Per-world terrain state of an environment: ``level``, ``column`` (int32 (N,)), ``offset``
+    (vec3 (N,): terrain-frame position of the world's simulation origin, its patch centre [m]),
+    ``origin`` (vec3 (N,): the spawn point in the simulation frame, (0, 0, its ground height) [m])
+    and ``commanded`` (commanded distance of the episode so far [m]). ``ground_geoms`` (ids) and
+    ``ground_xpos`` ((n, 3) [m], their ``geom_xpos`` of ``make_data``: the terrain frame) are the
+    ground geoms :meth:`place_ground` moves. Allocate under the device's scope."""
 
-    def __init__(self, cfg: Optional[TerrainConfig], num_envs: int, control_dt: float) -> None:
+    def __init__(self, cfg: Optional[TerrainConfig], num_envs: int, control_dt: float,
+                 ground_geoms: Sequence[int] = (), ground_xpos: Optional[np.ndarray] = None) -> None:
         self.cfg = cfg
         self.num_envs = num_envs
         self.control_dt = float(control_dt)
-        self.grid = terrain_grid(cfg)
+        self.grid = terrain_grid(cfg, num_envs)
+        self.offset = self.grid.offset
+        self._ground_geoms = wp.array(np.asarray(ground_geoms, dtype=np.int32), dtype=wp.int32)
+        self._ground_xpos = wp.array(np.asarray(ground_xpos if ground_xpos is not None else np.zeros((0, 3)),
+                                                dtype=np.float32).reshape(-1, 3), dtype=wp.vec3)
+        if len(ground_geoms) != self._ground_xpos.shape[0]:
+            raise ValueError(f"{len(ground_geoms)} ground geoms but {self._ground_xpos.shape[0]} positions")
         self.origin = wp.zeros(num_envs, dtype=wp.vec3)
         self.commanded = wp.zeros(num_envs, dtype=float)
         if cfg is None:
@@ -170,7 +212,16 @@ class TerrainState:
                               float(self.cfg.patch_length), self.cfg.num_rows],
                       outputs=[self.origin, self.level])
         wp.launch(spawn_kernel, self.num_envs, inputs=[mask, self.grid, self.level, self.column],
-                  outputs=[self.origin, self.commanded])
+                  outputs=[self.origin, self.offset, self.commanded])
+
+    def place_ground(self, mask: wp.array, geom_xpos: wp.array) -> None:
+        """Masked worlds, after ``reset_data`` (and the non-finite scrub, which restores
+        ``make_data``'s positions): their ground geoms in their own frame (the offsets
+        ``before_reset`` set). No-op without a terrain."""
+        if self.cfg is None or self._ground_geoms.shape[0] == 0:
+            return
+        wp.launch(place_ground_kernel, (self.num_envs, self._ground_geoms.shape[0]),
+                  inputs=[mask, self._ground_geoms, self._ground_xpos, self.offset], outputs=[geom_xpos])
 
     def after_step(self, cmd: wp.array) -> None:
         """Accumulate the commanded distance (curriculum only)."""
@@ -180,4 +231,4 @@ class TerrainState:
 
 
 __all__ = ["TerrainGrid", "ground_height", "ground_height_kernel", "curriculum_kernel", "spawn_kernel",
-           "commanded_distance_kernel", "terrain_grid", "TerrainState"]
+           "place_ground_kernel", "commanded_distance_kernel", "terrain_grid", "TerrainState"]

@@ -12,8 +12,9 @@ as a CUDA graph on CUDA, called directly on CPU) and wrap the result buffers as 
 4. per-foot contact forces, fused observation / termination kernel, leg-box overlap;
 5. rewards (RewardComputer), reward of non-finite worlds set to 0, episode statistics;
 6. masked reset of ended worlds: on a terrain first the curriculum's level move and the new
-   spawn points (``envs/terrain_kernels.py``), then ``reset_data(mask)``, init keyframe + noise
-   (moved to the spawn point), reward state,
+   spawn points (``envs/terrain_kernels.py``), then ``reset_data(mask)``, the ground geoms moved
+   into each world's frame (its patch centre at the origin), init keyframe + noise (moved to the
+   spawn point), reward state,
    kinematics and body velocities of the new states (``mjw.kinematics``, ``com_pos``,
    ``com_vel``: what the observation reads), observations of the reset worlds. No collision or
    constraint solve here (a full ``mjw.forward`` costs about one of the 25 substeps): the next
@@ -52,7 +53,7 @@ from warp_humanoid.envs.config import EnvConfig, segment_command
 from warp_humanoid.envs.height_scan import scan_offsets
 from warp_humanoid.envs.sim import ControlStepGraph, Simulation, preload_step_modules
 from warp_humanoid.envs.kernel_pruning import select_kernels
-from warp_humanoid.envs.terrain_model import task_model
+from warp_humanoid.envs.terrain_model import ground_geom_ids, task_model
 from warp_humanoid.envs.terrain_kernels import TerrainState
 
 
@@ -117,7 +118,8 @@ class HumanoidVecEnv(VecEnv):
         with wp.ScopedDevice(self.wp_device):
             self._build_indices()
             self._allocate(N, M)
-            self.terrain = TerrainState(cfg.terrain, N, self.control_dt)
+            ground = ground_geom_ids(mjm) if cfg.terrain is not None else []
+            self.terrain = TerrainState(cfg.terrain, N, self.control_dt, ground, sim.d.geom_xpos.numpy()[0, ground])
             self.randomizer = None if rz_cfg is None else Randomizer(
                 rz_cfg, sim, self.motor_names, cfg.seed, cfg.decimation, self.control_dt, cfg.reward.period,
                 *randomization_columns(self.obs_layout, rz_cfg))
@@ -310,6 +312,7 @@ class HumanoidVecEnv(VecEnv):
                                   self._time_out)
         mjw.reset_data(sim.m, sim.d, reset=self._reset_mask)
         sim.scrub_nonfinite(self._reset_mask, self._nonfinite)
+        self.terrain.place_ground(self._reset_mask, sim.d.geom_xpos)
         if self.randomizer is not None:
             self.randomizer.draw(self._reset_mask)   # the reset worlds sit at qpos0 here
         wp.launch(rs.reset_init_kernel, self.num_envs,
