@@ -192,15 +192,17 @@ def test_env_config_takes_a_terrain_by_name_from_the_command_line():
 
 def test_box_terrain_pools_count_four_boxes_per_sole_sphere():
     """``sim.worst_case_sizes`` on boxes: a sole sphere meets at most GROUND_BOXES_TOUCHED of the
-    hundreds of boxes, plus the plane and up to 4 contacts on the rough heightfield; 4 pyramidal
-    rows a contact (condim 3) on top of the flat model's other rows."""
-    from warp_humanoid.envs.sim import GROUND_BOXES_TOUCHED, HFIELD_CONTACTS_PER_PAIR, worst_case_sizes
+    hundreds of boxes, plus the plane and up to 4 contacts on each of GROUND_HFIELDS_TOUCHED of the
+    ten rough heightfields (one per rough patch); 4 pyramidal rows a contact (condim 3) on top of
+    the flat model's other rows."""
+    from warp_humanoid.envs.sim import (GROUND_BOXES_TOUCHED, GROUND_HFIELDS_TOUCHED, HFIELD_CONTACTS_PER_PAIR,
+                                        worst_case_sizes)
 
     flat_con, flat_rows = worst_case_sizes(task_model("legs", None))
     boxes = dataclasses.replace(TERRAINS["training"], geometry="boxes")
     m = task_model("legs", boxes)
-    assert len(ground_geom_ids(m)) > 400
-    per_sphere = GROUND_BOXES_TOUCHED + 1 + HFIELD_CONTACTS_PER_PAIR
+    assert len(ground_geom_ids(m)) > 400 and m.nhfield == 10
+    per_sphere = GROUND_BOXES_TOUCHED + 1 + GROUND_HFIELDS_TOUCHED * HFIELD_CONTACTS_PER_PAIR
     assert worst_case_sizes(m) == (8 * per_sphere, flat_rows + 4 * 8 * (per_sphere - 1))
     assert flat_con == 8
 

@@ -94,6 +94,11 @@ GROUND_BOXES_TOUCHED = 4
 boxes tile the ground in strips at least a tread (0.3 m) wide, far wider than a sole sphere, so at
 most the four around a corner where two strips of two rows meet."""
 
+GROUND_HFIELDS_TOUCHED = 4
+"""Most of the world's heightfields that one sole sphere touches at once: a box terrain gives each
+rough patch its own (``terrain.rough_blocks``), and patches are metres wide, so at most the four
+around a patch corner."""
+
 
 def _contacts_per_pair(t1: int, t2: int) -> int:
     """Upper bound of contacts MuJoCo generates for one geom pair of these types."""
@@ -134,23 +139,27 @@ def colliding_pairs(mjm: mujoco.MjModel) -> list[tuple[int, int]]:
 def worst_case_sizes(mjm: mujoco.MjModel) -> tuple[int, int]:
     """(contacts, constraint rows) per world in the worst case: every colliding pair in contact,
     every equality row, every joint limit active and every dof with friction loss. Of the world's
-    box geoms (a box terrain's) a geom touches at most ``GROUND_BOXES_TOUCHED``."""
+    box geoms (a box terrain's) a geom touches at most ``GROUND_BOXES_TOUCHED``, of its
+    heightfields at most ``GROUND_HFIELDS_TOUCHED``."""
+    G = mujoco.mjtGeom
+    caps = {int(G.mjGEOM_BOX): GROUND_BOXES_TOUCHED, int(G.mjGEOM_HFIELD): GROUND_HFIELDS_TOUCHED}
     ncon, nrows_con = 0, 0
-    boxes_touched: dict[int, list[int]] = {}                 # moving geom -> condims of its world-box pairs
+    touched: dict[tuple[int, int], list[tuple[int, int]]] = {}   # (moving geom, static type) -> (contacts, rows)
     for i, j in colliding_pairs(mjm):
         condim = max(int(mjm.geom_condim[i]), int(mjm.geom_condim[j]))
-        static = [g for g in (i, j) if mjm.body_weldid[mjm.geom_bodyid[g]] == 0
-                  and mjm.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
-        if len(static) == 1:
-            boxes_touched.setdefault(j if static[0] == i else i, []).append(condim)
-            continue
         k = _contacts_per_pair(int(mjm.geom_type[i]), int(mjm.geom_type[j]))
+        rows = k * _rows_per_contact(mjm, condim)
+        static = [g for g in (i, j) if mjm.body_weldid[mjm.geom_bodyid[g]] == 0 and int(mjm.geom_type[g]) in caps]
+        if len(static) == 1:
+            moving = j if static[0] == i else i
+            touched.setdefault((moving, int(mjm.geom_type[static[0]])), []).append((k, rows))
+            continue
         ncon += k
-        nrows_con += k * _rows_per_contact(mjm, condim)
-    for condims in boxes_touched.values():
-        worst = sorted(condims, reverse=True)[:GROUND_BOXES_TOUCHED]
-        ncon += len(worst)
-        nrows_con += sum(_rows_per_contact(mjm, c) for c in worst)
+        nrows_con += rows
+    for (_, kind), pairs in touched.items():
+        worst = sorted(pairs, reverse=True)[:caps[kind]]
+        ncon += sum(k for k, _ in worst)
+        nrows_con += sum(r for _, r in worst)
     eq_rows = {int(mujoco.mjtEq.mjEQ_CONNECT): 3, int(mujoco.mjtEq.mjEQ_WELD): 6}
     neq_rows = sum(eq_rows.get(int(t), 1) for t in mjm.eq_type)
     nlimit = int(np.sum(mjm.jnt_limited)) + (int(np.sum(mjm.tendon_limited)) if mjm.ntendon else 0)
@@ -164,7 +173,8 @@ class Simulation:
     ``nconmax``/``njmax`` default to the model's worst case (see :func:`worst_case_sizes`:
     legs: 8 sole contacts; 18 loop-closure rows + 8 x 4 pyramidal contact rows + 30 joint limits
     = 80 rows; on a heightfield terrain up to 4 contacts per sole sphere, 32, of which walking on
-    +-3 cm rough ground used at most 10 per world; a box terrain adds up to 4 boxes per sphere) times ``safety``. Overflow is accumulated on device into a sticky flag by
+    +-3 cm rough ground used at most 10 per world; a box terrain adds up to 4 boxes and 4 rough
+    patches' heightfields per sphere) times ``safety``. Overflow is accumulated on device into a sticky flag by
     :meth:`record_overflow` (graph-capturable, no host sync) and raised by :meth:`check_overflow`.
     """
 

@@ -16,7 +16,7 @@ a patch does not change, so neighbouring levels of one column meet with a step b
 How the physics sees the ground is ``TerrainConfig.geometry``. ``"heightfield"`` (the default)
 makes the whole grid one heightfield, a stair riser a ramp one sample spacing wide. ``"boxes"``
 builds flat ground, slopes and stairs from box geoms (:func:`ground_boxes`: one box per tread, one
-tilted box per slope flank) and each column of rough patches as its own heightfield
+tilted box per slope flank) and each rough patch as its own heightfield
 (:func:`rough_blocks`): a riser is a vertical face, and a sole sphere off the rough ground gets
 MuJoCo's closed-form sphere-box contact instead of mujoco_warp's GJK / EPA per heightfield prism.
 The boxes do not make training cheaper: each sole sphere is paired with every box in the broad
@@ -335,8 +335,8 @@ class GroundBox:
 
 @dataclass(frozen=True)
 class RoughBlock:
-    """The samples of one column of rough patches, all rows (``heights[rows, cols]``), which a
-    ``geometry="boxes"`` terrain makes a heightfield of its own."""
+    """The samples of one rough patch (``heights[rows, cols]``), which a ``geometry="boxes"``
+    terrain makes a heightfield of its own."""
 
     rows: slice
     cols: slice
@@ -438,13 +438,14 @@ def ground_boxes(cfg: TerrainConfig, heights: np.ndarray) -> tuple[GroundBox, ..
 
 
 def rough_blocks(cfg: TerrainConfig) -> tuple[RoughBlock, ...]:
-    """One :class:`RoughBlock` per column of rough patches, in column order: its samples of
-    :func:`generate_heights`, edge samples included (they are the neighbours' edges, as the height
-    query has them)."""
+    """One :class:`RoughBlock` per rough patch, column by column and row by row within a column:
+    its samples of :func:`generate_heights`, edge samples included (they are the neighbours'
+    edges, as the height query has them). A heightfield per patch, not per column, keeps a sole's
+    collision within half a patch of its heightfield's centre (module docstring)."""
     b, bx = int(round(cfg.border / cfg.resolution)), int(round((cfg.border + cfg.run_out) / cfg.resolution))
     pl, pw = int(round(cfg.patch_length / cfg.resolution)), int(round(cfg.patch_width / cfg.resolution))
-    return tuple(RoughBlock(slice(b, b + cfg.num_rows * pw + 1), slice(bx + col * pl, bx + (col + 1) * pl + 1))
-                 for col, p in enumerate(cfg.patches) if isinstance(p, RoughPatch))
+    return tuple(RoughBlock(slice(b + row * pw, b + (row + 1) * pw + 1), slice(bx + col * pl, bx + (col + 1) * pl + 1))
+                 for col, p in enumerate(cfg.patches) if isinstance(p, RoughPatch) for row in range(cfg.num_rows))
 
 
 def terrain_height(cfg: TerrainConfig, heights: np.ndarray, x, y) -> np.ndarray:

@@ -8,8 +8,8 @@ terrain in place of the plane (``TerrainConfig.geometry``):
 - ``"heightfield"``: ``floor`` becomes one heightfield (asset ``terrain``) of the whole grid;
 - ``"boxes"``: ``floor`` stays a plane, moved down to the surface's lowest point
   (``terrain.ground_base``), with one box geom ``terrain_box_<i>`` per ``terrain.ground_boxes``
-  entry and one heightfield geom ``terrain_rough_<k>`` (asset ``terrain_<k>``) per column of rough
-  patches (``terrain.rough_blocks``).
+  entry and one heightfield geom ``terrain_rough_<k>`` (asset ``terrain_<k>``) per rough patch
+  (``terrain.rough_blocks``).
 
 Every ground geom collides as ``floor`` does (the same contype, conaffinity, condim and
 friction): :func:`ground_geom_ids` lists them for the friction randomization. The MJCF
