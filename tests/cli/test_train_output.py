@@ -103,3 +103,24 @@ def test_the_compact_line_shows_a_curriculum_level_before_the_eta():
     line = compact_line(4, 10, 12_288, 2345.6, None, None, {}, 75.0, {"terrain_level": 2.3125})
     assert line == ("[train] it 4/9 | 12,288 steps | 2,346 steps/s | reward - | ep len - | "
                     "terrain_level 2.31 | ETA 0:01:15")
+
+
+def test_resume_continues_the_terrain_curriculum_where_the_checkpoint_left_it(train, tmp_path):
+    """A checkpoint keeps every world's terrain level (``infos``); --resume restarts the worlds at
+    those levels, and the resumed run's checkpoints keep them (no episode ends in 8 steps here)."""
+    import torch
+
+    from warp_humanoid.rl.runner import CURRICULUM_KEY
+
+    status, out = train("--max-iterations", 1, "--log-dir", tmp_path / "a", "--env", "terrain=training")
+    assert status == 0, out
+    ckpt = torch.load(tmp_path / "a" / "model_0.pt", weights_only=False)
+    assert ckpt["infos"][CURRICULUM_KEY] == [0, 1]          # initial_levels of 2 worlds
+    ckpt["infos"][CURRICULUM_KEY] = [4, 7]                   # as if the curriculum had moved them
+    torch.save(ckpt, tmp_path / "a" / "model_0.pt")
+    status, out = train("--max-iterations", 1, "--log-dir", tmp_path / "b", "--resume", tmp_path / "a" / "model_0.pt",
+                        "--env", "terrain=training")
+    assert status == 0, out
+    assert "terrain levels restored (mean 5.50)" in out
+    resumed = torch.load(tmp_path / "b" / "model_1.pt", weights_only=False)
+    assert resumed["infos"][CURRICULUM_KEY] == [4, 7]

@@ -237,6 +237,35 @@ def test_curriculum_moves_levels_at_reset_and_logs_them():
         env.close()
 
 
+def test_resume_curriculum_respawns_every_world_on_its_level_and_refuses_levels_that_do_not_fit():
+    from warp_humanoid import make_env
+
+    cfg = TerrainConfig(patches=(FlatPatch(),), num_rows=3, patch_length=2.0, patch_width=2.0, border=1.0,
+                        resolution=0.1, curriculum=True, max_init_level=0)
+    env = make_env("sym6", 2, "cpu", terrain=cfg)
+    try:
+        env.reset()
+        assert env.curriculum_state().tolist() == [0, 0]
+        env.resume_curriculum(np.array([2, 1]))
+        assert env.curriculum_state().tolist() == [2, 1]
+        np.testing.assert_allclose(env.terrain.offset.numpy()[:, 1], cfg.patch_centre([2, 1], 0)[:, 1], atol=1e-6)
+        env.reset()                                   # a later full reset starts there too
+        assert env.curriculum_state().tolist() == [2, 1]
+        for bad, match in ((np.array([0, 3]), "outside the grid's rows 0..2"), (np.array([0, 1, 2]), "2 ints"),
+                           (np.array([0.0, 1.0]), "2 ints")):
+            with pytest.raises(ValueError, match=match):
+                env.resume_curriculum(bad)
+    finally:
+        env.close()
+    flat = make_env("sym6", 1, "cpu")
+    try:
+        assert flat.curriculum_state() is None
+        with pytest.raises(ValueError, match="has no curriculum"):
+            flat.resume_curriculum(np.array([0]))
+    finally:
+        flat.close()
+
+
 def _flat_snapshot() -> dict[str, np.ndarray]:
     """Observations (policy, critic) and rewards of 6 steps of seeded random actions after a
     reset, 2 worlds of sym6 and of wbc_varying_robust, one row per world. ``tests/data/

@@ -20,8 +20,9 @@ agent preset, env overrides, EnvConfig, RSL-RL train config) and the wall clock 
 is refused unless ``--overwrite`` (or it is the directory of the ``--resume`` checkpoint).
 
 ``--resume CKPT|RUN_DIR`` continues a run (of a run directory: its newest ``model_<it>.pt``): it
-keeps the actor and critic weights, their observation normalisers, the optimizer state and the
-iteration count (the next iteration is the checkpoint's + 1), and writes the continued run to a new
+keeps the actor and critic weights, their observation normalisers, the optimizer state, the
+iteration count (the next iteration is the checkpoint's + 1) and, on a terrain with a curriculum,
+every world's level (its episodes restart at that level), and writes the continued run to a new
 directory ``logs/<task>/<timestamp>/`` unless ``--log-dir`` names one (e.g. the original run
 directory). ``--init-from`` keeps only the weights.
 
@@ -239,7 +240,9 @@ def build_runner(run, env, ckpt: dict | None, args: argparse.Namespace, log_dir:
     """The RSL-RL runner of ``run`` on ``env``, continued from ``--resume`` or warm-started from
     ``--init-from``, with ``--action-std-scale`` applied."""
     from warp_humanoid.rl.distributed import DistributedRunner
-    from warp_humanoid.rl.runner import Runner, scale_action_std
+    import numpy as np
+
+    from warp_humanoid.rl.runner import CURRICULUM_KEY, Runner, scale_action_std
 
     runner = (DistributedRunner if args.distributed else Runner)(env, run.train_cfg, log_dir=str(log_dir),
                                                                   device=run.device, verbose=args.verbose)
@@ -247,12 +250,18 @@ def build_runner(run, env, ckpt: dict | None, args: argparse.Namespace, log_dir:
     if logger is not None:  # rsl_rl stores the git diff of these; an installed package has none to store
         logger.git_status_repos = [p for p in logger.git_status_repos if in_git_work_tree(p)]
     if args.resume:
-        runner.load(args.resume, map_location=run.device)
+        infos = runner.load(args.resume, map_location=run.device) or {}
         runner.current_learning_iteration += 1  # continue at the next iteration
+        levels = infos.get(CURRICULUM_KEY)
+        curriculum = env.curriculum_state() is not None
+        if levels is not None and curriculum:  # the curriculum goes on where it was
+            env.resume_curriculum(np.asarray(levels))
         if is_main:
+            note = "" if levels is None else (f"; terrain levels restored (mean {np.mean(levels):.2f})" if curriculum
+                                              else "; its terrain levels unused (this run's terrain has no curriculum)")
             print(f"[train] --resume: loaded {args.resume} (iteration {runner.current_learning_iteration - 1}, "
                   f"{runner.logger.tot_timesteps:,} steps); continuing at iteration "
-                  f"{runner.current_learning_iteration}")
+                  f"{runner.current_learning_iteration}{note}")
     elif args.init_from:  # weights only: the optimizer and the iteration count start afresh
         load_warm_start(runner, ckpt, env, log_dir if is_main else None)
     if args.action_std_scale is not None:

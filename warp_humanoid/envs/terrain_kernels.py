@@ -188,7 +188,8 @@ class TerrainState:
             self.level = wp.zeros(num_envs, dtype=wp.int32)
             self.column = wp.zeros(num_envs, dtype=wp.int32)
             return
-        self.level = wp.array(initial_levels(cfg, num_envs), dtype=wp.int32)
+        self._start_levels = initial_levels(cfg, num_envs)
+        self.level = wp.array(self._start_levels, dtype=wp.int32)
         self.column = wp.array(world_columns(cfg, num_envs), dtype=wp.int32)
 
     @property
@@ -196,9 +197,25 @@ class TerrainState:
         return self.cfg is not None
 
     def restart(self) -> None:
-        """Back to the initial levels (a full ``reset`` of the environment)."""
+        """Back to the start levels (a full ``reset`` of the environment): ``initial_levels``, or
+        those :meth:`resume_levels` set."""
         if self.cfg is not None:
-            self.level.assign(initial_levels(self.cfg, self.num_envs))
+            self.level.assign(self._start_levels)
+
+    def resume_levels(self, levels) -> None:
+        """Start from ``levels`` (one int per world, rows of the grid) at the next full reset: a
+        resumed run continues its curriculum. ValueError for a terrain without a curriculum or
+        levels that do not fit this grid and world count."""
+        if self.cfg is None or not self.cfg.curriculum:
+            raise ValueError("terrain levels to resume, but this environment's terrain has no curriculum")
+        lv = np.asarray(levels)
+        if lv.shape != (self.num_envs,) or not np.issubdtype(lv.dtype, np.integer):
+            raise ValueError(f"terrain levels to resume must be {self.num_envs} ints (one per world), got shape "
+                             f"{lv.shape} of {lv.dtype}; resume with the --num-envs the run had")
+        if lv.min() < 0 or lv.max() >= self.cfg.num_rows:
+            raise ValueError(f"terrain levels to resume lie in [{lv.min()}, {lv.max()}], outside the grid's rows "
+                             f"0..{self.cfg.num_rows - 1}")
+        self._start_levels = lv.astype(np.int32)
 
     def before_reset(self, mask: wp.array, judge: bool, qpos: wp.array, pelvis_qadr: int, done: wp.array,
                      time_out: wp.array) -> None:

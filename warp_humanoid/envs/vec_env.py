@@ -446,6 +446,19 @@ class HumanoidVecEnv(VecEnv):
             self._run_on_device(fn)
         return self.get_observations()
 
+    def curriculum_state(self):
+        """The terrain level of every world (int32 NumPy (N,)) on a terrain with a curriculum, else
+        None: what a checkpoint keeps so that ``--resume`` continues the curriculum."""
+        if not (self.terrain.on and self.terrain.cfg.curriculum):
+            return None
+        return self.terrain.level.numpy().copy()
+
+    def resume_curriculum(self, levels) -> TensorDict:
+        """Restart every world at ``levels`` (``curriculum_state`` of a checkpoint; validated by
+        ``TerrainState.resume_levels``) and return the observations of the new episodes."""
+        self.terrain.resume_levels(levels)
+        return self.reset()
+
     def reset_worlds(self, mask: torch.Tensor) -> TensorDict:
         """Reset only the worlds where ``mask`` (bool (N,)) is True, as an ended episode would be
         reset inside ``step``; the other worlds are untouched. Returns the observations."""

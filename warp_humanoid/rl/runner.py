@@ -67,6 +67,9 @@ def train_config(preset: PPOPreset, num_envs: int | None = None, device: str = "
 
 TOTAL_STEPS_KEY = "total_steps"
 """Key of a checkpoint's ``infos``: environment steps of the run (all ranks) up to that checkpoint."""
+CURRICULUM_KEY = "terrain_levels"
+"""Key of a checkpoint's ``infos``: the terrain level of every world (this rank's) at that
+checkpoint, on a terrain with a curriculum (``HumanoidVecEnv.curriculum_state``)."""
 
 
 class Runner(OnPolicyRunner):
@@ -74,7 +77,8 @@ class Runner(OnPolicyRunner):
     Ctrl-C never leaves a truncated ``model_*.pt``; whose console output is
     :class:`~warp_humanoid.rl.train_log.TrainLogger`'s (one line per iteration unless ``verbose``;
     RSL-RL's model printout only when ``verbose``); which records the checkpoints it wrote
-    (``saved``) and keeps the total step count across ``--resume`` (in the checkpoint's ``infos``)."""
+    (``saved``) and keeps the total step count and the terrain levels across ``--resume`` (in the
+    checkpoint's ``infos``; ``train`` restores the levels)."""
 
     def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu",
                  verbose: bool = False) -> None:
@@ -93,6 +97,9 @@ class Runner(OnPolicyRunner):
 
     def save(self, path: str, infos: dict | None = None) -> None:
         infos = {**(infos or {}), TOTAL_STEPS_KEY: self.logger.tot_timesteps}
+        levels = getattr(self.env, "curriculum_state", lambda: None)()
+        if levels is not None:
+            infos[CURRICULUM_KEY] = levels.tolist()
         tmp = f"{path}.tmp"
         super().save(tmp, infos)
         os.replace(tmp, path)
