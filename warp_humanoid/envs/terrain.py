@@ -24,6 +24,16 @@ phase (the training grid has 444 boxes): measured side by side, `wbc_terrain` tr
 steps/s on boxes against 65.1 k on the heightfield and 82.9 k on the plane (H200,
 ``docs/performance.md``).
 
+The whole-grid heightfield loses accuracy far from its centre: mujoco_warp builds each prism a sole
+sphere meets in the heightfield's frame, in float32. With ``patch_length=16`` (the outer columns'
+centres 40 m from the grid's centre) and exploration noise (std 1.16), 33 of 192 worlds of
+``wbc_terrain``'s warm start fell within 1 s on all-flat patches, 13 and 12 of the 32 in the two
+outer columns; on boxes, where each rough patch is its own heightfield (:func:`rough_blocks`), 5 of
+192 fell on flat and 4 of 192 on rough patches, evenly across the columns (Warp CPU device). Trained
+40 M steps from that warm start (H200), ``patch_length=16`` on the heightfield kept a mean episode of
+at most 100 control steps (2.5 s) after its first 150 iterations, on level 0, while the default 8 m
+climbed to level 4.2. A grid wider than the default wants boxes.
+
 The height query samples the surface every ``resolution`` metres (:func:`generate_heights`);
 between samples it is MuJoCo's triangulation of that grid (each cell split along its diagonal from
 sample (r, c) to (r + 1, c + 1)), which :func:`terrain_height` evaluates exactly, as the collision
