@@ -241,3 +241,28 @@ def test_robust_side_by_side_refuses_tables_of_different_perturbations(tmp_path)
     _rewrite_json(root, "policies/sym6_robust/robustness_mujoco_sym6_robust.json", lambda t: t["rows"].pop("kp_-30"))
     with pytest.raises(ValueError, match=r"robustness_mujoco_sym6_robust.json has the perturbations .*, not "):
         render_results(root)
+
+
+def test_sweeps_table_marks_the_run_of_the_readmes_commit_when_two_sweeps_share_a_run_name(tmp_path):
+    """A sweep continued from another keeps its run names: the README's commit (``+dirty`` aside)
+    decides which sweep's row ``policies/<task>/`` holds; the committed baseline row of the later
+    sweep is then the committed policy."""
+    import json
+
+    from warp_humanoid.analysis.results_page import SWEEPS_DIR, _Data, table_sweeps
+
+    def row(run, source, commit, rank):
+        return {"rank": rank, "run": run, "task": "t", "steps": None if source == "committed" else 4e7,
+                "commit": commit, "source": source, "targets_met": 1, "targets_total": 2, "score": 0.5,
+                "targets": {"a": {"met": True}, "b": {"met": False}}}
+
+    (tmp_path / SWEEPS_DIR).mkdir(parents=True)
+    (tmp_path / SWEEPS_DIR / "first.json").write_text(json.dumps({"rows": [row("t_s2", "sweep", "aaa1111+dirty", 1)]}))
+    (tmp_path / SWEEPS_DIR / "later.json").write_text(json.dumps(
+        {"rows": [row("committed_t", "committed", None, 1), row("t_s2", "sweep", "bbb2222", 2)]}))
+    (tmp_path / "policies" / "t").mkdir(parents=True)
+    (tmp_path / "policies" / "t" / "README.md").write_text("Promoted: run `t_s2` ranked first; commit aaa1111.\n")
+    marks = {(cells[0], cells[3]): cells[-1] for cells in
+             ([c.strip() for c in line.strip("|").split("|")] for line in table_sweeps(_Data(tmp_path)).splitlines()[2:])}
+    assert marks == {("`first`", "`t_s2`"): "yes", ("`later`", "`committed_t`"): "yes",
+                     ("`later`", "`t_s2`"): "**no**"}

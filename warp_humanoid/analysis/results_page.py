@@ -796,8 +796,15 @@ SWEEPS_DIR = "docs/data/sweeps"
 def table_sweeps(d: _Data) -> str:
     """Every committed leaderboard (``docs/data/sweeps/<name>.json``): per task and row, its rank,
     source, steps, targets met and score, the missed targets, and whether ``policies/<task>/``
-    holds that row's policy (its README names the run, or the row is the committed policy and no
-    row of the leaderboard was promoted over it)."""
+    holds that row's policy (its README names the run and the commit it trained at, or the row is
+    the committed policy and no row of the leaderboard was promoted over it). The commit (``+dirty``
+    aside) tells apart runs of one name in two sweeps (a sweep continued from another keeps its run
+    names); a baseline row's commit is its evaluation's, so its name alone decides."""
+    def names(text: str, row: dict) -> bool:
+        commit = (row.get("commit") or "").removesuffix("+dirty")
+        return f"`{row['run']}`" in text and (row["source"] == "baseline" or not commit
+                                              or f"commit {commit}" in text.replace("+dirty", ""))
+
     rows = []
     for f in sorted((d.root / SWEEPS_DIR).glob("*.json")):
         rel = f"{SWEEPS_DIR}/{f.name}"
@@ -805,8 +812,8 @@ def table_sweeps(d: _Data) -> str:
         for r in board:
             readme = d.root / "policies" / r["task"] / "README.md"
             text = readme.read_text() if readme.is_file() else ""
-            promoted = any(f"`{o['run']}`" in text for o in board if o["task"] == r["task"])
-            committed = f"`{r['run']}`" in text or (r["source"] == "committed" and not promoted)
+            promoted = any(names(text, o) for o in board if o["task"] == r["task"])
+            committed = names(text, r) or (r["source"] == "committed" and not promoted)
             missed = [k for k, c in sorted(r["targets"].items()) if not c["met"]]
             steps = "-" if r["steps"] is None else f"{r['steps'] / 1e6:.1f}"
             rows.append([f"`{f.stem}`", r["task"], str(r["rank"]), f"`{r['run']}`", r["source"], steps,
