@@ -245,8 +245,8 @@ def test_robust_side_by_side_refuses_tables_of_different_perturbations(tmp_path)
 
 def test_sweeps_table_marks_the_run_of_the_readmes_commit_when_two_sweeps_share_a_run_name(tmp_path):
     """A sweep continued from another keeps its run names: the README's commit (``+dirty`` aside)
-    decides which sweep's row ``policies/<task>/`` holds; the committed baseline row of the later
-    sweep is then the committed policy."""
+    decides which sweep's row ``policies/<task>/`` came from, and only that row is marked (not the
+    later sweep's committed baseline, the same policy evaluated again)."""
     import json
 
     from warp_humanoid.analysis.results_page import SWEEPS_DIR, _Data, table_sweeps
@@ -264,5 +264,9 @@ def test_sweeps_table_marks_the_run_of_the_readmes_commit_when_two_sweeps_share_
     (tmp_path / "policies" / "t" / "README.md").write_text("Promoted: run `t_s2` ranked first; commit aaa1111.\n")
     marks = {(cells[0], cells[3]): cells[-1] for cells in
              ([c.strip() for c in line.strip("|").split("|")] for line in table_sweeps(_Data(tmp_path)).splitlines()[2:])}
-    assert marks == {("`first`", "`t_s2`"): "yes", ("`later`", "`committed_t`"): "yes",
+    assert marks == {("`first`", "`t_s2`"): "yes", ("`later`", "`committed_t`"): "**no**",
                      ("`later`", "`t_s2`"): "**no**"}
+    (tmp_path / "policies" / "t" / "README.md").write_text("Committed by hand.\n")   # from no listed sweep
+    marks = {(cells[0], cells[3]): cells[-1] for cells in
+             ([c.strip() for c in line.strip("|").split("|")] for line in table_sweeps(_Data(tmp_path)).splitlines()[2:])}
+    assert marks[("`later`", "`committed_t`")] == "yes" and marks[("`first`", "`t_s2`")] == "**no**"

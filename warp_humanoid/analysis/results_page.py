@@ -796,24 +796,28 @@ SWEEPS_DIR = "docs/data/sweeps"
 def table_sweeps(d: _Data) -> str:
     """Every committed leaderboard (``docs/data/sweeps/<name>.json``): per task and row, its rank,
     source, steps, targets met and score, the missed targets, and whether ``policies/<task>/``
-    holds that row's policy (its README names the run and the commit it trained at, or the row is
-    the committed policy and no row of the leaderboard was promoted over it). The commit (``+dirty``
-    aside) tells apart runs of one name in two sweeps (a sweep continued from another keeps its run
+    holds that row's policy: its README names the run and the commit it trained at, or the row is
+    a committed baseline and the README names no run of any leaderboard (a policy from no listed
+    sweep). So the row a promoted policy came from is marked, once. The commit (``+dirty`` aside)
+    tells apart runs of one name in two sweeps (a sweep continued from another keeps its run
     names); a baseline row's commit is its evaluation's, so its name alone decides."""
     def names(text: str, row: dict) -> bool:
         commit = (row.get("commit") or "").removesuffix("+dirty")
         return f"`{row['run']}`" in text and (row["source"] == "baseline" or not commit
                                               or f"commit {commit}" in text.replace("+dirty", ""))
 
+    boards = {f: d.get(f"{SWEEPS_DIR}/{f.name}", "rows") for f in sorted((d.root / SWEEPS_DIR).glob("*.json"))}
+
+    def readme(task: str) -> str:
+        path = d.root / "policies" / task / "README.md"
+        return path.read_text() if path.is_file() else ""
+
+    from_sweep = {r["task"] for board in boards.values() for r in board if names(readme(r["task"]), r)}
     rows = []
-    for f in sorted((d.root / SWEEPS_DIR).glob("*.json")):
-        rel = f"{SWEEPS_DIR}/{f.name}"
-        board = d.get(rel, "rows")
+    for f, board in boards.items():
         for r in board:
-            readme = d.root / "policies" / r["task"] / "README.md"
-            text = readme.read_text() if readme.is_file() else ""
-            promoted = any(names(text, o) for o in board if o["task"] == r["task"])
-            committed = names(text, r) or (r["source"] == "committed" and not promoted)
+            text = readme(r["task"])
+            committed = names(text, r) or (r["source"] == "committed" and r["task"] not in from_sweep)
             missed = [k for k, c in sorted(r["targets"].items()) if not c["met"]]
             steps = "-" if r["steps"] is None else f"{r['steps'] / 1e6:.1f}"
             rows.append([f"`{f.stem}`", r["task"], str(r["rank"]), f"`{r['run']}`", r["source"], steps,
