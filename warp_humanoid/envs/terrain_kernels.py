@@ -125,11 +125,13 @@ def spawn_kernel(mask: wp.array(dtype=wp.bool), g: TerrainGrid, level: wp.array(
 def place_ground_kernel(mask: wp.array(dtype=wp.bool), geoms: wp.array(dtype=wp.int32),
                         terrain_xpos: wp.array(dtype=wp.vec3), offset: wp.array(dtype=wp.vec3),
                         geom_xpos: wp.array2d(dtype=wp.vec3)):
-    """Masked worlds: each ground geom k at its terrain-frame position minus the world's offset."""
-    w, k = wp.tid()
+    """Masked worlds: each ground geom k at its terrain-frame position minus the world's offset.
+    One thread per world: a control step resets few worlds, and a box terrain has hundreds of geoms."""
+    w = wp.tid()
     if not mask[w]:
         return
-    geom_xpos[w, geoms[k]] = terrain_xpos[k] - offset[w]
+    for k in range(geoms.shape[0]):
+        geom_xpos[w, geoms[k]] = terrain_xpos[k] - offset[w]
 
 
 @wp.kernel
@@ -167,7 +169,7 @@ class TerrainState:
     (vec3 (N,): terrain-frame position of the world's simulation origin, its patch centre [m]),
     ``origin`` (vec3 (N,): the spawn point in the simulation frame, (0, 0, its ground height) [m])
     and ``commanded`` (commanded distance of the episode so far [m]). ``ground_geoms`` (ids) and
-    ``ground_xpos`` ((n, 3) [m], their ``geom_xpos`` of ``make_data``: the terrain frame) are the
+    ``ground_xpos`` ((n, 3) [m], their model ``geom_pos``: world-body geoms, so the terrain frame) are the
     ground geoms :meth:`place_ground` moves. Allocate under the device's scope."""
 
     def __init__(self, cfg: Optional[TerrainConfig], num_envs: int, control_dt: float,
@@ -233,11 +235,11 @@ class TerrainState:
 
     def place_ground(self, mask: wp.array, geom_xpos: wp.array) -> None:
         """Masked worlds, after ``reset_data`` (and the non-finite scrub, which restores
-        ``make_data``'s positions): their ground geoms in their own frame (the offsets
+        ``make_data``'s positions, the model's): their ground geoms in their own frame (the offsets
         ``before_reset`` set). No-op without a terrain."""
         if self.cfg is None or self._ground_geoms.shape[0] == 0:
             return
-        wp.launch(place_ground_kernel, (self.num_envs, self._ground_geoms.shape[0]),
+        wp.launch(place_ground_kernel, self.num_envs,
                   inputs=[mask, self._ground_geoms, self._ground_xpos, self.offset], outputs=[geom_xpos])
 
     def after_step(self, cmd: wp.array) -> None:

@@ -119,7 +119,7 @@ class HumanoidVecEnv(VecEnv):
             self._build_indices()
             self._allocate(N, M)
             ground = ground_geom_ids(mjm) if cfg.terrain is not None else []
-            self.terrain = TerrainState(cfg.terrain, N, self.control_dt, ground, sim.d.geom_xpos.numpy()[0, ground])
+            self.terrain = TerrainState(cfg.terrain, N, self.control_dt, ground, mjm.geom_pos[ground])
             self.randomizer = None if rz_cfg is None else Randomizer(
                 rz_cfg, sim, self.motor_names, cfg.seed, cfg.decimation, self.control_dt, cfg.reward.period,
                 *randomization_columns(self.obs_layout, rz_cfg))
