@@ -262,11 +262,12 @@ def test_sweeps_table_marks_the_run_of_the_readmes_commit_when_two_sweeps_share_
         {"rows": [row("committed_t", "committed", None, 1), row("t_s2", "sweep", "bbb2222", 2)]}))
     (tmp_path / "policies" / "t").mkdir(parents=True)
     (tmp_path / "policies" / "t" / "README.md").write_text("Promoted: run `t_s2` ranked first; commit aaa1111.\n")
-    marks = {(cells[0], cells[3]): cells[-1] for cells in
-             ([c.strip() for c in line.strip("|").split("|")] for line in table_sweeps(_Data(tmp_path)).splitlines()[2:])}
-    assert marks == {("`first`", "`t_s2`"): "yes", ("`later`", "`committed_t`"): "**no**",
+    def marks() -> dict:
+        """(leaderboard, run) -> the committed cell of each table row."""
+        return {(cells[0], cells[3]): cells[-1] for cells in
+                ([c.strip() for c in line.strip("|").split("|")] for line in table_sweeps(_Data(tmp_path)).splitlines()[2:])}
+
+    assert marks() == {("`first`", "`t_s2`"): "yes", ("`later`", "`committed_t`"): "**no**",
                      ("`later`", "`t_s2`"): "**no**"}
     (tmp_path / "policies" / "t" / "README.md").write_text("Committed by hand.\n")   # from no listed sweep
-    marks = {(cells[0], cells[3]): cells[-1] for cells in
-             ([c.strip() for c in line.strip("|").split("|")] for line in table_sweeps(_Data(tmp_path)).splitlines()[2:])}
-    assert marks[("`later`", "`committed_t`")] == "yes" and marks[("`first`", "`t_s2`")] == "**no**"
+    assert marks()[("`later`", "`committed_t`")] == "yes" and marks()[("`first`", "`t_s2`")] == "**no**"

@@ -801,23 +801,21 @@ def table_sweeps(d: _Data) -> str:
     sweep). So the row a promoted policy came from is marked, once. The commit (``+dirty`` aside)
     tells apart runs of one name in two sweeps (a sweep continued from another keeps its run
     names); a baseline row's commit is its evaluation's, so its name alone decides."""
-    def names(text: str, row: dict) -> bool:
-        commit = (row.get("commit") or "").removesuffix("+dirty")
-        return f"`{row['run']}`" in text and (row["source"] == "baseline" or not commit
-                                              or f"commit {commit}" in text.replace("+dirty", ""))
-
     boards = {f: d.get(f"{SWEEPS_DIR}/{f.name}", "rows") for f in sorted((d.root / SWEEPS_DIR).glob("*.json"))}
-
-    def readme(task: str) -> str:
+    readmes = {}   # task -> its README, "+dirty" removed
+    for task in {r["task"] for board in boards.values() for r in board}:
         path = d.root / "policies" / task / "README.md"
-        return path.read_text() if path.is_file() else ""
+        readmes[task] = path.read_text().replace("+dirty", "") if path.is_file() else ""
 
-    from_sweep = {r["task"] for board in boards.values() for r in board if names(readme(r["task"]), r)}
+    def names(row: dict) -> bool:
+        text, commit = readmes[row["task"]], (row.get("commit") or "").removesuffix("+dirty")
+        return f"`{row['run']}`" in text and (row["source"] == "baseline" or not commit or f"commit {commit}" in text)
+
+    from_sweep = {r["task"] for board in boards.values() for r in board if names(r)}
     rows = []
     for f, board in boards.items():
         for r in board:
-            text = readme(r["task"])
-            committed = names(text, r) or (r["source"] == "committed" and r["task"] not in from_sweep)
+            committed = names(r) or (r["source"] == "committed" and r["task"] not in from_sweep)
             missed = [k for k, c in sorted(r["targets"].items()) if not c["met"]]
             steps = "-" if r["steps"] is None else f"{r['steps'] / 1e6:.1f}"
             rows.append([f"`{f.stem}`", r["task"], str(r["rank"]), f"`{r['run']}`", r["source"], steps,
