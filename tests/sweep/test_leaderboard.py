@@ -4,8 +4,11 @@ gathering of evaluation JSONs into a row's targets."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
-from warp_humanoid.analysis.targets import Check, GaitTargets, TerrainTest, gait_checks, terrain_checks
+import pytest
+
+from warp_humanoid.analysis.targets import Check, GaitTargets, TerrainTargets, TerrainTest, gait_checks, terrain_checks
 from warp_humanoid.envs.terrain import TEST_TERRAINS
 from warp_humanoid.sweep.evaluation import eval_jobs, resolve_dts
 from warp_humanoid.sweep.leaderboard import Row, gathered_checks, rank, to_markdown, write_leaderboard
@@ -144,6 +147,32 @@ def test_committed_names_are_the_ones_the_repository_reads(tmp_path):
     assert committed_name(steer["combined"], "wbc_omni", "warp") == "course_combined_warp.json"
     [sym6] = eval_jobs("sym6", tmp_path / "p.onnx", tmp_path, (0.001,), 1, 2.0)
     assert committed_name(sym6, "sym6", "mujoco") == "metrics_mujoco.json"
+
+
+def test_a_terrain_judge_on_another_ground_names_it(tmp_path, monkeypatch):
+    """TerrainTargets.geometry reaches evaluate (--terrain-geometry), the job's file and the committed
+    file name, so an evaluation on one ground is never read as one on another; an unknown ground is
+    refused."""
+    import warp_humanoid.analysis.targets as targets
+    from warp_humanoid.sweep.promote import committed_name
+
+    base = targets.task_targets("wbc_terrain")
+    own = [j for j in eval_jobs("wbc_terrain", tmp_path / "p.onnx", tmp_path, (0.001,), 1, 2.0) if j.kind == "terrain"]
+    judge = {g: replace(base, terrain=replace(base.terrain, geometry=g)) for g in ("boxes", None)}
+    for g, t in judge.items():
+        monkeypatch.setattr(targets, "task_targets", lambda task, t=t: t)
+        jobs = [j for j in eval_jobs("wbc_terrain", tmp_path / "p.onnx", tmp_path, (0.001,), 1, 2.0)
+                if j.kind == "terrain"]
+        assert [j.terrain for j in jobs] == list(TEST_TERRAINS) and all(j.geometry == g for j in jobs)
+        if g is None:
+            assert [j.name for j in jobs] == [j.name for j in own] and "--terrain-geometry" not in jobs[0].argv
+            assert committed_name(jobs[0], "wbc_terrain", "warp") == "terrain_slope_up_10deg_warp.json"
+        else:
+            assert jobs[0].argv[jobs[0].argv.index("--terrain-geometry") + 1] == g
+            assert jobs[0].name == f"terrain_slope_up_10deg_{g}_1ms" and jobs[0].out.name != own[0].out.name
+            assert committed_name(jobs[0], "wbc_terrain", "mujoco") == f"terrain_slope_up_10deg_{g}_mujoco.json"
+    with pytest.raises(ValueError, match="TerrainTargets.geometry must be one of boxes, heightfield"):
+        TerrainTargets((), geometry="sand")
 
 
 def test_running_targets_need_an_aerial_phase_and_no_stance_touchdown():

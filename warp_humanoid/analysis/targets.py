@@ -148,6 +148,16 @@ class TerrainTargets:
     tests: tuple[TerrainTest, ...]
     schedule: str = "wbc_varying_b"
     """The task whose schedule every terrain test follows (b: standing, then 2, 4 and 6 km/h for 5 s each)."""
+    geometry: Optional[str] = None
+    """The ground the judge builds (``evaluate --terrain-geometry``; ``envs.terrain.GEOMETRIES``); None: each
+    test terrain's own (``TerrainConfig.geometry``)."""
+
+    def __post_init__(self):
+        from warp_humanoid.envs.terrain import GEOMETRIES
+
+        if self.geometry is not None and self.geometry not in GEOMETRIES:
+            raise ValueError(f"TerrainTargets.geometry must be one of {', '.join(GEOMETRIES)} or None, "
+                             f"got {self.geometry!r}")
 
 
 @dataclass(frozen=True)

@@ -50,6 +50,8 @@ class EvalJob:
     perturbation: Optional[str] = None
     course: Optional[str] = None
     terrain: Optional[str] = None
+    geometry: Optional[str] = None
+    """A terrain job's ground (``--terrain-geometry``); None: the test terrain's own."""
 
     @property
     def out(self) -> Path:
@@ -133,11 +135,12 @@ def eval_jobs(task: str, policy: Path, out_dir: Path, physics_dts: tuple[float, 
                 job(f"robust_{sched}_{p.name}_{dt_label(dt)}", "robustness", dt, (*extra, "--perturb", p.name),
                     schedule=sched, perturbation=p.name)
     if targets.terrain is not None:
-        dt = physics_dts[0]
-        for test in targets.terrain.tests:
-            job(f"terrain_{test.terrain}_{dt_label(dt)}", "terrain", dt,
-                ("--terrain", test.terrain, "--schedule", targets.terrain.schedule), schedule=targets.terrain.schedule,
-                terrain=test.terrain)
+        dt, ground = physics_dts[0], targets.terrain.geometry
+        geometry, tag = ((), "") if ground is None else (("--terrain-geometry", ground), f"_{ground}")
+        for test in targets.terrain.tests:  # a judge's ground is in its file name: no reuse across grounds
+            job(f"terrain_{test.terrain}{tag}_{dt_label(dt)}", "terrain", dt,
+                ("--terrain", test.terrain, "--schedule", targets.terrain.schedule, *geometry),
+                schedule=targets.terrain.schedule, terrain=test.terrain, geometry=ground)
     return jobs
 
 

@@ -30,13 +30,16 @@ def committed_name(job: EvalJob, task: str, engine: str) -> str:
     """The file name of a job's evaluation in ``policies/<task>/``: ``metrics[_mujoco][_<schedule>]``
     for a schedule (no schedule part for the task's own), ``course[_<course>]_<engine>`` for a
     course (no course part for the scripted one), ``robustness_<engine>_<schedule>`` for the rows
-    of the robustness set; a step other than the 1 ms evaluation step adds ``_<step>``
-    (``metrics_mujoco_2.5ms.json``)."""
+    of the robustness set, ``terrain_<terrain>[_<geometry>]_<engine>`` for a test terrain (no
+    geometry part on the terrain's own ground); a step other than the 1 ms evaluation step adds
+    ``_<step>`` (``metrics_mujoco_2.5ms.json``)."""
     at = "" if abs(job.physics_dt - EVAL_STEP) < 1e-12 else f"_{dt_label(job.physics_dt)}"
     if job.kind == "gait":
         parts = ["metrics"] + (["mujoco"] if engine == "mujoco" else []) + ([job.schedule] if job.schedule != task else [])
     elif job.kind == "course":
         parts = ["course"] + ([job.course] if job.course != "scripted" else []) + [engine]
+    elif job.kind == "terrain":
+        parts = ["terrain", job.terrain] + ([job.geometry] if job.geometry else []) + [engine]
     else:
         parts = ["robustness", engine, job.schedule]
     return "_".join(parts) + at + ".json"
