@@ -324,11 +324,14 @@ TERRAIN_TARGETS = TerrainTargets((
     TerrainTest("steps_up_6cm", survival=0.95),
     TerrainTest("steps_down_6cm", survival=0.95),
     TerrainTest("rough_3cm", pelvis_rms_deg=3.0),
-))
+), geometry="boxes")
 """The blind terrain bar (issue 47), each test on schedule b (standing, 2, 4, 6 km/h): 10 deg slopes up
 and down survived with the 4 km/h segment within 0.2 m/s; 6 cm steps up and down (2 and 4 km/h, and
 the rest of b) survived by >= 95 % of worlds; +-3 cm rough ground survived with pelvis roll and
-pitch < 3 deg RMS."""
+pitch < 3 deg RMS. Judged on ``boxes``: a riser is a vertical face, as on real stairs, and C MuJoCo
+gives a sole sphere one contact per box, where on a heightfield it gives one per prism it reaches
+(up to 6 at one point, so the support's stiffness depends on where a foot lands; docs/results.md,
+"Terrain"). Rough ground is a heightfield on either ground."""
 
 _WBC_TERRAIN = replace(ROBUST_SCENARIOS[0], name="wbc_terrain", terrain="training",
                        targets=replace(ROBUST_SCENARIOS[0].targets, terrain=TERRAIN_TARGETS),

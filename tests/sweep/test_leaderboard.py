@@ -157,15 +157,18 @@ def test_a_terrain_judge_on_another_ground_names_it(tmp_path, monkeypatch):
     from warp_humanoid.sweep.promote import committed_name
 
     base = targets.task_targets("wbc_terrain")
-    own = [j for j in eval_jobs("wbc_terrain", tmp_path / "p.onnx", tmp_path, (0.001,), 1, 2.0) if j.kind == "terrain"]
-    judge = {g: replace(base, terrain=replace(base.terrain, geometry=g)) for g in ("boxes", None)}
-    for g, t in judge.items():
+    assert base.terrain.geometry == "boxes"  # the committed judge: vertical risers, no per-prism contacts
+    jobs_of = {}
+    for g in (None, "boxes", "heightfield"):
+        t = replace(base, terrain=replace(base.terrain, geometry=g))
         monkeypatch.setattr(targets, "task_targets", lambda task, t=t: t)
-        jobs = [j for j in eval_jobs("wbc_terrain", tmp_path / "p.onnx", tmp_path, (0.001,), 1, 2.0)
-                if j.kind == "terrain"]
+        jobs_of[g] = [j for j in eval_jobs("wbc_terrain", tmp_path / "p.onnx", tmp_path, (0.001,), 1, 2.0)
+                      if j.kind == "terrain"]
+    own = jobs_of[None]
+    for g, jobs in jobs_of.items():
         assert [j.terrain for j in jobs] == list(TEST_TERRAINS) and all(j.geometry == g for j in jobs)
         if g is None:
-            assert [j.name for j in jobs] == [j.name for j in own] and "--terrain-geometry" not in jobs[0].argv
+            assert jobs[0].name == "terrain_slope_up_10deg_1ms" and "--terrain-geometry" not in jobs[0].argv
             assert committed_name(jobs[0], "wbc_terrain", "warp") == "terrain_slope_up_10deg_warp.json"
         else:
             assert jobs[0].argv[jobs[0].argv.index("--terrain-geometry") + 1] == g

@@ -580,7 +580,7 @@ def table_robust_side_by_side(d: _Data) -> str:
 
 def table_robust_scratch(d: _Data) -> str:
     """``wbc_varying_robust`` from scratch (not committed): its nominal schedule evaluations in C MuJoCo."""
-    rows = [_schedule_row(d, f"`wbc_varying_robust` on {s[-1]}",
+    rows = [_schedule_row(d, f"`wbc_varying_robust` from scratch (not committed) on {s[-1]}",
                           f"docs/data/wbc_varying_robust_scratch/metrics_mujoco_{s}.json")
             for s in ("wbc_varying_a", "wbc_varying_b")]
     return _table(SCHEDULE_HEAD, rows)
