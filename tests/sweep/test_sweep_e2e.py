@@ -71,3 +71,15 @@ def _stages_on_a_finished_sweep(script, out, capsys):
     assert max(p.stat().st_mtime for p in run.glob("model_*.pt")) == mtime
     assert (run / "eval" / "gait_sym6_1ms.json").is_file()
 
+
+
+def test_a_baseline_without_a_recorded_training_step_says_so(script, tmp_path, capsys):
+    """The committed ``sym6`` ONNX predates ``training_physics_dt``: 'training' is judged at 1 ms and the
+    log says so, rather than passing the 1 ms row off as the training step's."""
+    out = tmp_path / "sweep"
+    argv = ["--task", "sym6", "--baseline", "policies/sym6/policy.onnx", "--timesteps", "0", "--eval-envs", "1",
+            "--eval-duration", "1", "--eval-dts", "0.001,training", "--eval-kinds", "gait", "--out", str(out)]
+    assert script("sweep").main(argv) == 0
+    assert "its training step is not recorded" in capsys.readouterr().out
+    (row,) = json.loads((out / "leaderboard.json").read_text())["rows"]
+    assert sorted(p.name for p in (out / "runs" / row["run"] / "eval").glob("*.json")) == ["gait_sym6_1ms.json"]

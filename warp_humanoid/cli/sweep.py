@@ -16,7 +16,7 @@ Each run is an ordinary ``train`` run directory ``OUT/runs/<task>_s<seed>[_<fiel
 (``warp_humanoid/sweep/plan.py``); ``--concurrent`` of them train side by side on the device, and
 ``--deadline-s`` stops every run with a final checkpoint before that many seconds
 (``sweep/training.py``). As each run ends it is exported (ONNX + TorchScript) and evaluated with its
-task's own evaluation in C MuJoCo at every step of ``--eval-dts`` (1 ms and the training step),
+task's own evaluation in C MuJoCo at every step of ``--eval-dts`` (1 ms, 0.5 ms and the training step),
 ``--eval-workers`` processes at a time (``sweep/evaluation.py``), and ``OUT/leaderboard.json`` /
 ``leaderboard.md`` are rewritten (``sweep/leaderboard.py``: targets met, then score).
 ``--from-sweep DIR`` is a stage after sweep DIR: every run of it, warm-started from its newest
@@ -54,8 +54,10 @@ steps/s together against 155 k for one alone (docs/performance.md), so side by s
 throughput and overlaps each run's start-up and evaluation with the others' training."""
 DEFAULT_TIMESTEPS = 30_000_000
 """The hard tasks (robust, 10 km/h, steering) needed about 30 M steps, not 10 M (docs/results.md)."""
-DEFAULT_EVAL_DTS = "0.001,training"
-"""The evaluation step and the run's training step (``sweep/evaluation.py``)."""
+DEFAULT_EVAL_DTS = "0.001,0.0005,training"
+"""The evaluation step, a finer one and the run's training step (``sweep/evaluation.py``): a real robot
+has no physics step, so a policy should hold as the step shrinks (the robustness set runs at the first
+only). ``--eval-dts 0.001,training`` screens at about half the evaluation time."""
 SWEEP_FILE = "sweep.json"
 
 
@@ -440,17 +442,24 @@ class Sweep:
         return out / "policy.onnx", ckpt
 
     def evaluate(self, name: str) -> None:
-        from warp_humanoid.sweep.evaluation import eval_jobs, resolve_dts, run_jobs, training_integrator, training_step
+        from warp_humanoid.rl.checkpoint import RUN_CONFIG
+        from warp_humanoid.sweep.evaluation import (TRAINING_STEP, dt_label, eval_jobs, resolve_dts, run_jobs,
+                                                    training_integrator, training_step)
 
         task = self.task_of(name)
         onnx, _ = self.policy_of(name)
         d = self.run_dir(name)
         train_dt, train_int = training_step(d), training_integrator(d)
+        recorded = (d / RUN_CONFIG).is_file()
         if onnx is not None and name in self.meta and self.meta[name]["path"].suffix == ".onnx":
             from warp_humanoid.deploy.sim2sim import read_policy_metadata
             meta = read_policy_metadata(onnx)
+            recorded = recorded or meta.get("training_physics_dt") is not None
             train_dt = float(meta.get("training_physics_dt") or train_dt)
             train_int = meta.get("training_integrator") or train_int
+        if not recorded and TRAINING_STEP in self.desc["eval_dts"]:
+            self.log(f"[sweep] {name}: its training step is not recorded (no {RUN_CONFIG}, no training_physics_dt "
+                     f"in its ONNX): '{TRAINING_STEP}' is judged at {dt_label(train_dt)}")
         dts = resolve_dts(tuple(self.desc["eval_dts"]), train_dt)
         jobs = [] if onnx is None else eval_jobs(task, onnx, d / "eval", dts, self.args.eval_envs,
                                                  self.args.eval_duration, (train_dt, train_int))
