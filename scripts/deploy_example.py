@@ -6,6 +6,11 @@ A steerable policy (``wbc_deploy``, ``wbc_omni``: its observation holds the ``co
 takes ``--vy`` [m/s, left positive, heading frame] and ``--yaw-rate`` [rad/s about world z,
 counter-clockwise positive]; a command outside the metadata's ``command_ranges`` (what the policy
 was trained on) is refused, as are ``--vy`` / ``--yaw-rate`` for a policy that observes v_x alone.
+``--heading RAD`` (instead of ``--yaw-rate``) steers it to a target heading [rad, about world z,
+counter-clockwise positive, the frame of the pelvis heading psi]: every control step the yaw-rate
+command follows the heading law of the metadata (``heading_gain``, ``heading_max_yaw_rate``;
+``commands.heading_yaw_rate``, the training generator's heading mode) from psi as the IMU
+quaternion gives it, so the whole command comes from the sensors and the operator's target.
 
 Every control period (T_s from the ONNX metadata, 25 ms):
 
@@ -35,7 +40,9 @@ Nothing imported here pulls in Warp or torch (``--check-imports`` asserts it).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional
 
@@ -45,8 +52,10 @@ import numpy as np
 from warp_humanoid.analysis.robustness import MujocoPerturbation
 from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
 from warp_humanoid.deploy.sim2sim import (ModelIndex, actions_to_targets, build_observation, check_model_matches,
-                                          heading_velocity, height_scan_from_mujoco, layout_of, metadata_from_session,
-                                          open_onnx_session, policy_inputs, reset_to_init, rotation_from_quat_wxyz)
+                                          heading_tilt, heading_velocity, height_scan_from_mujoco, layout_of,
+                                          metadata_from_session, open_onnx_session, policy_inputs, reset_to_init,
+                                          rotation_from_quat_wxyz)
+from warp_humanoid.envs.commands import heading_yaw_rate
 from warp_humanoid.envs.randomization import NO_RANDOMIZATION, RandomizationConfig
 from warp_humanoid.envs.terrain import Ground
 from warp_humanoid.robot.kinematics import LegKinematics
@@ -141,6 +150,56 @@ def check_command(meta: dict, command: tuple[float, float, float]) -> tuple[floa
     return tuple(float(c) for c in command)
 
 
+def imu_heading(quat_wxyz) -> float:
+    """The pelvis heading psi [rad] about world z, counter-clockwise positive, in [-pi, pi], of the
+    IMU's body-to-world quaternion (w, x, y, z): the yaw of R = Rz(psi) Rx(roll) Ry(pitch), the psi
+    the training's heading frame and heading mode use (``sim2sim.heading_tilt``)."""
+    return float(heading_tilt(rotation_from_quat_wxyz(quat_wxyz))[2])
+
+
+@dataclass(frozen=True)
+class HeadingCommand:
+    """Heading mode: a held (v_x, v_y) [m/s, heading frame] and a target heading [rad, world z,
+    counter-clockwise positive] whose yaw-rate command [rad/s] follows the heading law of the
+    policy's metadata each control step."""
+
+    vx: float
+    vy: float
+    target: float
+    gain: float
+    """``heading_gain`` [1/s]: yaw-rate command per radian of heading error."""
+    max_yaw_rate: float
+    """``heading_max_yaw_rate`` [rad/s]: the clamp of the yaw-rate command."""
+
+    def command(self, quat_wxyz) -> tuple[float, float, float]:
+        """(v_x, v_y, yaw rate) for a robot whose IMU reads ``quat_wxyz``:
+        ``heading_yaw_rate(target, imu_heading(quat_wxyz), gain, max_yaw_rate)``."""
+        return (self.vx, self.vy, heading_yaw_rate(self.target, imu_heading(quat_wxyz), self.gain,
+                                                   self.max_yaw_rate))
+
+
+def heading_command(meta: dict, vx: float, vy: float, target: float) -> HeadingCommand:
+    """The heading mode of ``--heading target`` [rad] with ``--vx`` / ``--vy`` for the policy of
+    ``meta``; UserError for a non-finite target, a policy observing v_x alone, a metadata without
+    ``heading_gain`` / ``heading_max_yaw_rate`` (exported before they were recorded, or a task
+    without a command generator) or with invalid ones, or a (v_x, v_y) outside ``command_ranges``."""
+    if not math.isfinite(target):
+        raise UserError(f"--heading {target!r} must be a finite angle [rad]")
+    if "command" not in [b.name for b in layout_of(meta).policy]:
+        raise UserError(f"--heading: the policy of task {meta['task']!r} observes v_x alone; heading mode needs a "
+                        "steerable policy (its observation holds the command entry)")
+    gain, clamp = meta.get("heading_gain"), meta.get("heading_max_yaw_rate")
+    if gain is None or clamp is None:
+        raise UserError(f"--heading: the metadata of the policy of task {meta['task']!r} has no heading_gain / "
+                        "heading_max_yaw_rate (exported before they were recorded, or trained without a command "
+                        "generator); re-export it, or give --yaw-rate")
+    if not (math.isfinite(gain) and gain > 0.0 and math.isfinite(clamp) and clamp >= 0.0):
+        raise UserError(f"--heading: the metadata's heading_gain {gain!r} must be finite and > 0 [1/s] and its "
+                        f"heading_max_yaw_rate {clamp!r} finite and >= 0 [rad/s]")
+    vx, vy, _ = check_command(meta, (vx, vy, 0.0))
+    return HeadingCommand(vx, vy, float(target), float(gain), float(clamp))
+
+
 @tool_main
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -149,8 +208,12 @@ def main(argv=None) -> int:
     ap.add_argument("--vx", type=float, default=6.0 / 3.6, help="forward velocity command [m/s], heading frame")
     ap.add_argument("--vy", type=float, default=0.0, help="lateral velocity command [m/s], left positive "
                     "(steerable policies only)")
-    ap.add_argument("--yaw-rate", type=float, default=0.0, help="yaw-rate command [rad/s] about world z, "
-                    "counter-clockwise positive (steerable policies only)")
+    ap.add_argument("--yaw-rate", type=float, default=None, help="yaw-rate command [rad/s] about world z, "
+                    "counter-clockwise positive (steerable policies only; default 0)")
+    ap.add_argument("--heading", type=float, default=None, metavar="RAD",
+                    help="target heading [rad] about world z, counter-clockwise positive: the yaw-rate command "
+                    "follows the metadata's heading law from the IMU heading each step (steerable policies only; "
+                    "not with --yaw-rate)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the simulated robot's initial pose (and sensor) noise")
     ap.add_argument("--sensor-noise", action="store_true",
                     help="the simulated sensors add the uniform noise the policy was trained with (metadata)")
@@ -166,12 +229,17 @@ def main(argv=None) -> int:
         ap.error("--print-every must be >= 1")
     if not args.policy.endswith(".onnx"):
         raise UserError(f"--policy {args.policy!r} is not an .onnx file; give an exported policy.onnx")
+    if args.heading is not None and args.yaw_rate is not None:
+        raise UserError("--heading and --yaw-rate both command the yaw rate; give one of them")
 
     with user_input("--policy: "):
         session = open_onnx_session(args.policy)
     with user_input(f"--policy {args.policy!r}: "):
         meta = metadata_from_session(session)
-    command = check_command(meta, (args.vx, args.vy, args.yaw_rate))
+    if args.heading is None:
+        fixed, heading = check_command(meta, (args.vx, args.vy, args.yaw_rate or 0.0)), None
+    else:
+        fixed, heading = None, heading_command(meta, args.vx, args.vy, args.heading)
     input_name = session.get_inputs()[0].name
     robot = SimulatedRobot(meta, args.seed, imperfections(meta, args.sensor_noise, args.latency_ms, args.seed))
     names = meta["motor_names"]
@@ -179,9 +247,14 @@ def main(argv=None) -> int:
     dt = float(meta["control_dt"])
     prev = np.zeros(int(meta["num_actions"]))
     fk_err = 0.0
+    if heading is None:
+        said = (f"command (vx, vy, yaw rate) = ({fixed[0]:.3f}, {fixed[1]:.3f}, {fixed[2]:.3f}) (m/s, m/s, rad/s)")
+    else:
+        said = (f"command (vx, vy) = ({heading.vx:.3f}, {heading.vy:.3f}) m/s, target heading {heading.target:+.3f} "
+                f"rad: yaw rate = clip({heading.gain:g} * wrap(target - psi), +-{heading.max_yaw_rate:g}) rad/s, "
+                "psi from the IMU quaternion")
     print(f"[deploy] {meta['task']} ({meta['variant']}): {meta['num_obs']} observations, {len(names)} motors, "
-          f"T_s = {dt * 1e3:.0f} ms, command (vx, vy, yaw rate) = ({command[0]:.3f}, {command[1]:.3f}, "
-          f"{command[2]:.3f}) (m/s, m/s, rad/s)")
+          f"T_s = {dt * 1e3:.0f} ms, {said}")
     measured = [key for key in policy_inputs(meta) if key in robot.read_sensors()]   # only what the policy reads
     print(f"[deploy] the policy reads: {', '.join(measured)}")
     if meta.get("randomization"):
@@ -194,6 +267,7 @@ def main(argv=None) -> int:
           f"actuation latency {args.latency_ms:g} ms")
     for k in range(args.steps):
         s = robot.read_sensors()
+        command = fixed if heading is None else heading.command(s["quat_wxyz"])
         obs = build_observation(meta, prev_actions=prev, t=k * dt, vx_cmd=command[0], command=command,
                                 **{key: s[key] for key in measured})
         raw = session.run(None, {input_name: robot.sense(obs)[None]})[0][0]
@@ -205,9 +279,11 @@ def main(argv=None) -> int:
         if k % args.print_every == 0 or k == args.steps - 1:
             j = " ".join(f"{side}: knee {joints[side][0]:+.3f} ankle {joints[side][1]:+.3f}/{joints[side][2]:+.3f}"
                          for side in SIDES)
+            steer = "" if heading is None else (f"psi {imu_heading(s['quat_wxyz']):+.3f} rad, yaw-rate command "
+                                                f"{command[2]:+.3f} rad/s  ")
             s = robot.read_sensors()   # simulation truth, for the printout only
             v = heading_velocity(rotation_from_quat_wxyz(s["quat_wxyz"]), s["lin_vel_world"], s["ang_vel_body"])
-            print(f"[deploy] t={(k + 1) * dt:6.3f} s  v (heading) = ({v[0]:+.3f}, {v[1]:+.3f}) m/s, "
+            print(f"[deploy] t={(k + 1) * dt:6.3f} s  {steer}v (heading) = ({v[0]:+.3f}, {v[1]:+.3f}) m/s, "
                   f"yaw rate {v[2]:+.3f} rad/s  dz={s['dz']:+.3f} m  {j} rad")
     print(f"[deploy] max |FK(motor) - simulated joint| = {fk_err:.2e} rad over {args.steps} steps")
     heavy = sorted(m for m in ("warp", "torch") if m in sys.modules)

@@ -2,12 +2,14 @@
 metadata) and TorchScript, and read the metadata back.
 
 The metadata is what a robot controller needs besides the network (see
-``scripts/deploy_example.py``): observation layout, action scaling of Eq. (7), motor names and
-limits, PD gains of Eq. (8), control period, clock period, the command ranges and the
-randomization (sensor noise, latency, model ranges) the policy was trained with. The robot
-quantities are read from the compiled MJCF, the observation layout from
-``envs/observation_layout.py`` and the command ranges and randomization from the task's EnvConfig
-(each the single source of truth), never typed here. torch is imported only by the export functions,
+``scripts/deploy_example.py``): observation layout with each entry's unit and frame (the network
+takes the raw observation: RSL-RL's observation normaliser is part of the exported graph), action
+scaling of Eq. (7), motor names and limits, PD gains of Eq. (8), control period, clock period, the
+command ranges, the heading mode's gain and yaw-rate clamp, and the randomization (sensor noise,
+latency, model ranges) the policy was trained with. The robot quantities are read from the
+compiled MJCF, the observation layout, units and frames from ``envs/observation_layout.py`` and the
+command ranges, heading law and randomization from the task's EnvConfig (each the single source
+of truth), never typed here. torch is imported only by the export functions,
 so the C MuJoCo side (``sim2sim``, the deployment example) can share ``META_KEY`` without it.
 """
 
@@ -19,23 +21,49 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from warp_humanoid.envs.commands import CommandConfig
 from warp_humanoid.envs.height_scan import scan_offsets
-from warp_humanoid.envs.observation_layout import observation_layout
+from warp_humanoid.envs.observation_layout import ObservationLayout, observation_layout
 from warp_humanoid.envs.randomization import RandomizationConfig
 from warp_humanoid.robot.mjcf import load_model
 from warp_humanoid.robot.names import motor_names
 
 META_KEY = "warp_humanoid"
+OBS_NORMALIZER_EMBEDDED = "embedded"
+"""The metadata's ``obs_normalizer``: the network normalises its input itself (RSL-RL's running
+mean / std, exported with the actor by :func:`export_onnx`), so a controller feeds the raw
+observation, each entry in the unit and frame of ``obs_units``."""
+
+
+def observation_units(layout: ObservationLayout) -> list[list[str]]:
+    """The metadata's ``obs_units``: [name, unit, frame] of each policy entry of ``layout``, in
+    the order of its ``obs_layout`` (``ObsEntry.unit`` / ``.frame``, ``envs/observation_layout.py``)."""
+    return [[b.name, b.entry.unit, b.entry.frame] for b in layout.policy]
+
+
+def heading_law(commands: CommandConfig | None) -> dict:
+    """The metadata's heading-mode keys of the command generator ``commands``: ``heading_gain``
+    [1/s] and ``heading_max_yaw_rate`` [rad/s], the yaw-rate command for a target heading being
+    clip(heading_gain * wrap(target - psi), -heading_max_yaw_rate, heading_max_yaw_rate)
+    (``commands.heading_yaw_rate``; psi = atan2(-R01, R11) the heading about world z,
+    counter-clockwise positive, of the pelvis body-to-world rotation R = Rz(psi) Rx Ry,
+    ``sim2sim.heading_tilt``; wrap to [-pi, pi)); both None for a task without a generator
+    (command schedules)."""
+    if commands is None:
+        return {"heading_gain": None, "heading_max_yaw_rate": None}
+    return {"heading_gain": float(commands.heading_gain), "heading_max_yaw_rate": float(commands.max_yaw_rate)}
 
 
 def deployment_metadata(task: str, variant: str, control_dt: float, clock_period: float, clock: bool,
                         observation: str = "paper", training_physics_dt: float | None = None,
                         command_ranges: dict | None = None, randomization: RandomizationConfig | None = None,
-                        training_integrator: str | None = None) -> dict:
+                        training_integrator: str | None = None, commands: CommandConfig | None = None) -> dict:
     """Everything besides the weights that a controller needs to run the policy of ``task``
     (model ``variant``, control period [s], gait clock period T [s], clock observed or not).
     ``obs_layout`` lists the policy entries of the observation layout as [name, start, stop]:
     exactly what a deployment builds (``sim2sim.policy_inputs``: the measurements they read);
+    ``obs_units`` gives [name, unit, frame] of the same entries (:func:`observation_units`) and
+    ``obs_normalizer`` = ``"embedded"`` says the network takes them raw (:data:`OBS_NORMALIZER_EMBEDDED`);
     ``observation`` names the selection (``observation_layout.OBSERVATIONS``).
     ``physics_dt`` is the model's step (1 ms), the default step of a simulated evaluation;
     ``training_physics_dt`` the step the policy was trained at [s] (None: unknown). They may differ
@@ -45,7 +73,9 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
     evaluation steps the model's Euler unless told otherwise (``evaluate --integrator``).
     ``command_ranges``: (low, high) per command axis the policy was trained on
     (``EnvConfig.command_ranges``: v_x, v_y [m/s] heading frame, yaw rate [rad/s] about world z,
-    counter-clockwise positive); ``randomization``: what it was trained to tolerate (sensor noise
+    counter-clockwise positive); ``heading_gain`` [1/s], ``heading_max_yaw_rate`` [rad/s]: the
+    heading law of the task's command generator ``commands`` (:func:`heading_law`; None without
+    one); ``randomization``: what it was trained to tolerate (sensor noise
     half-widths ``obs_noise`` per observation entry, actuation ``latency_s`` range, encoder offsets,
     model and gain ranges; ``envs/randomization.py``); None where unknown or absent.
     ``height_scan_offsets``: the heading-frame (dx, dy) [m] of each height-scan column from its
@@ -68,15 +98,22 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
         "training_integrator": training_integrator,
         "clock_period": clock_period, "clock": clock,
         "observation": observation, "obs_layout": layout.metadata(), "num_obs": layout.num_policy,
+        "obs_units": observation_units(layout), "obs_normalizer": OBS_NORMALIZER_EMBEDDED,
         "num_actions": len(names),
         "height_scan_offsets": scan_offsets().tolist() if "height_scan" in layout.policy_slices() else None,
         "command_ranges": None if command_ranges is None else {k: [float(lo), float(hi)]
                                                                for k, (lo, hi) in command_ranges.items()},
+        **heading_law(commands),
         "randomization": None if randomization is None else randomization.to_dict(),
-        "notes": "target = action_offset + action_scale * clip(a, -1, 1) (Eq. 7); "
+        "notes": "input: the raw observation in obs_layout order, units and frames of obs_units (SI); the "
+                 "observation normaliser is inside the network; "
+                 "target = action_offset + action_scale * clip(a, -1, 1) (Eq. 7); "
                  "tau = kp (target - q) - kd qdot, limited to +-torque_limit (Eq. 8); "
                  "command: vx, vy [m/s] in the heading frame, yaw_rate [rad/s] about world z, counter-clockwise "
-                 "positive; obs_noise: uniform half-widths in the entry's unit; latency_s: actuation delay [s]",
+                 "positive; heading mode: yaw_rate = clip(heading_gain * wrap(target - psi), "
+                 "+-heading_max_yaw_rate), psi = atan2(-R[0][1], R[1][1]) of the pelvis body-to-world rotation R "
+                 "(the heading about world z), wrap to [-pi, pi); obs_noise: uniform half-widths in the entry's unit; "
+                 "latency_s: actuation delay [s]",
     }
 
 
@@ -90,13 +127,18 @@ def _onnx_module(policy: torch.nn.Module) -> torch.nn.Module:
 
 
 def export_onnx(policy: torch.nn.Module, path: str | Path, metadata: dict) -> Path:
-    """Write the actor (with RSL-RL's observation normaliser) as ONNX with a dynamic batch axis."""
+    """Write the actor (with RSL-RL's observation normaliser) as ONNX with a dynamic batch axis.
+    ValueError if ``metadata`` says the normaliser is embedded (``obs_normalizer``) and the
+    exported module has none."""
     import onnx
     import torch
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     model = _onnx_module(policy).to("cpu").eval()
+    if metadata.get("obs_normalizer") == OBS_NORMALIZER_EMBEDDED and not hasattr(model, "obs_normalizer"):
+        raise ValueError(f"the metadata says the observation normaliser is embedded, but the ONNX module "
+                         f"{type(model).__name__} has no obs_normalizer")
+    path.parent.mkdir(parents=True, exist_ok=True)
     dummy = model.get_dummy_inputs()
     torch.onnx.export(model, dummy, str(path), export_params=True, opset_version=18, dynamo=False,
                       input_names=model.input_names, output_names=model.output_names,
