@@ -1,12 +1,21 @@
-"""evaluate --terrain NAME: refused names, and the C MuJoCo report's fields (the tool's main in this process)."""
+"""evaluate --terrain NAME: refused names, the report's fields in both engines (the tool's main in this
+process; Warp on its CPU device), and how the terrain targets judge the report's loop residual."""
 
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
+
+import pytest
+
+from warp_humanoid.analysis.targets import TerrainTest, terrain_checks
 
 ROOT = Path(__file__).resolve().parents[2]
 POLICY = ROOT / "policies" / "wbc_varying" / "policy.onnx"
+# 2 s of schedule c (standing first) on the rough ground, one world at 2.5 ms (the sweep evaluates at 1 ms)
+ROUGH = ["--task", "wbc_varying", "--policy", str(POLICY), "--schedule", "wbc_varying_c", "--terrain", "rough_3cm",
+         "--num-envs", "1", "--duration", "2", "--steady-after", "0.5", "--physics-dt", "0.0025"]
 
 
 def test_unknown_terrain_is_refused_in_one_line(script_error):
@@ -17,15 +26,39 @@ def test_unknown_terrain_is_refused_in_one_line(script_error):
                                         "training"]
 
 
-def test_terrain_report_in_c_mujoco(script, tmp_path):
+@pytest.mark.parametrize("engine", ["mujoco", "warp"])
+def test_terrain_report_in_either_engine(script, tmp_path, engine):
     out = tmp_path / "rough.json"
-    assert script("evaluate").main(["--task", "wbc_varying", "--policy", str(POLICY), "--schedule", "wbc_varying_c",
-                                    "--terrain", "rough_3cm", "--engine", "mujoco", "--num-envs", "1",
-                                    "--duration", "2", "--steady-after", "0.5", "--physics-dt", "0.0025",
-                                    "--out", str(out)]) == 0
+    device = ["--device", "cpu"] if engine == "warp" else []
+    assert script("evaluate").main([*ROUGH, "--engine", engine, *device, "--out", str(out)]) == 0
     r = json.loads(out.read_text())
-    assert r["physics_dt"] == 0.0025  # the step it ran at (the sweep evaluates terrain at 1 ms)
-    assert (r["task"], r["engine"], r["terrain"]) == ("wbc_varying", "mujoco", "rough_3cm")
+    assert r["physics_dt"] == 0.0025  # the step it ran at
+    assert (r["task"], r["engine"], r["terrain"], r["geometry"]) == ("wbc_varying", engine, "rough_3cm", "heightfield")
     assert r["survival"] == 1.0 and r["velocity"][0]["cmd"] == 0.0
     assert set(r["pelvis_tilt_deg"]) == {"roll_rms_deg", "roll_max_abs_deg", "pitch_rms_deg", "pitch_max_abs_deg"}
-    assert 0.0 < r["loop_residual_m"]["whole_rollout"] < 1e-3
+    gap = r["loop_residual_m"]
+    assert 0.0 < gap["whole_rollout"] < 1e-3 and gap["survivors"] == gap["whole_rollout"]   # no world fell
+    checks = terrain_checks(r, TerrainTest("rough_3cm"))
+    assert set(checks) == {"survival", "loop_residual"} and checks["loop_residual"].met
+    assert checks["loop_residual"].value == pytest.approx(1e3 * gap["survivors"])
+
+
+def test_the_loop_residual_target_judges_the_worlds_that_survived():
+    """``TerrainTest.max_loop_residual_mm`` (1 mm) on the survivors' gap, whatever the fallen worlds'
+    gap; no survivor is a missed target; a report older than the key is judged on its whole rollout
+    only where no world fell."""
+    test = TerrainTest("steps_up_6cm", survival=0.5)
+
+    def check(survival: float, **gap):
+        return terrain_checks({"survival": survival, "loop_residual_m": gap}, test).get("loop_residual")
+
+    fell = {"steady": 4e-3, "whole_rollout": 4e-3}           # a fall's 4 mm in the whole rollout
+    assert check(0.5, **fell, survivors=0.9e-3).met and check(0.5, **fell, survivors=0.9e-3).value == pytest.approx(0.9)
+    assert not check(0.5, **fell, survivors=1.2e-3).met
+    assert not check(0.0, **fell, survivors=None).met and check(0.0, **fell, survivors=None).value is None
+    assert check(1.0, steady=0.8e-3, whole_rollout=0.9e-3).met                 # older report, nobody fell
+    assert check(0.5, steady=0.8e-3, whole_rollout=0.9e-3).value is None      # older report with a fall
+    assert terrain_checks({"survival": 1.0}, TerrainTest("rough_3cm", max_loop_residual_mm=None)).keys() == {"survival"}
+    for bad in (0.0, -1.0, math.nan, True, "1"):
+        with pytest.raises(ValueError, match="max_loop_residual_mm must be a finite bound > 0"):
+            TerrainTest("rough_3cm", max_loop_residual_mm=bad)

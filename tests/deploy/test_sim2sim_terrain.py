@@ -1,51 +1,79 @@
-"""Sim-to-sim on a terrain: both engines load the same heightfield from the same config, observe and
-terminate alike, and keep the loops closed (< 1 mm) walking a committed policy onto a slope and stairs."""
+"""Sim-to-sim on a terrain: both engines load the same ground from the same config, observe and
+terminate alike, and keep the loops closed (< 1 mm) walking a committed policy up and down a slope
+and stairs, on the heightfield and on boxes."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import mujoco
 import numpy as np
+import pytest
 
-from warp_humanoid.envs.terrain import Ground, SlopePatch, StairsPatch, TerrainConfig
+from warp_humanoid.envs.terrain import GEOMETRIES, Ground, SlopePatch, StairsPatch, TerrainConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 POLICY = ROOT / "policies" / "wbc_varying" / "policy.onnx"
-# world / instance 0 on a 10 deg slope up, 1 on 6 cm steps up; 3 s at 2 km/h from standstill (the first
-# step of schedules b and c) walks 1.3 m, off the 1 m platform onto both (at 6 km/h this flat-ground
-# policy falls on the slope within 2 s)
+# world / instance 0 on a 10 deg slope up, 1 on 6 cm steps up (the observation test's two)
 TERRAIN = TerrainConfig(patches=(SlopePatch(angle_deg=(10.0, 10.0)), StairsPatch(step_height=(0.06, 0.06))),
                         patch_length=8.0, patch_width=2.0, border=1.0, resolution=0.05)
+# the walks: worlds 0-3 on the slope up, the steps up, the slope down, the steps down. 3 s at 2 km/h from
+# standstill (the first step of schedules b and c) walks 1.3 m, off the platform (1 m; 1.4 m on the
+# stairs) onto each (at 6 km/h this flat-ground policy falls on the slope up within 2 s)
+WALK = dataclasses.replace(TERRAIN, patches=(*TERRAIN.patches, SlopePatch(angle_deg=(10.0, 10.0), up=False),
+                                             StairsPatch(step_height=(0.06, 0.06), up=False)))
+BOX_RISER_UP = 0.04
+"""[m] Steps up of the boxes walk. This blind flat-ground policy trips on a 6 cm vertical riser (1.6 s in)
+and stumbles up; its heel strikes (1.4 kN, 2.5 body weights) take the gap to 0.96 mm (C MuJoCo) before
+it falls at 3.5 s, which measures the stumble, not the linkage. Up 4 cm risers it walks: 0.80 mm."""
+
+
+def walk_terrain(geometry: str) -> TerrainConfig:
+    """The walks' four patches built as ``geometry`` (on boxes the steps up are ``BOX_RISER_UP`` high)."""
+    patches = list(WALK.patches)
+    if geometry == "boxes":
+        patches[1] = StairsPatch(step_height=(BOX_RISER_UP, BOX_RISER_UP))
+    return dataclasses.replace(WALK, patches=tuple(patches), geometry=geometry)
 DURATION = 3.0
 SCHEDULE = ((0.0, 2.0 / 3.6),)
 LOOP_LIMIT = 1e-3  # [m]
 
 
-def test_c_mujoco_walks_onto_slope_and_stairs_with_closed_loops():
+def _check_walk(r) -> None:
+    """Every world alive and its loops closed, higher up the slope and stairs up, lower down the others.
+    The largest gap is 0.78-0.81 mm on the slopes and down the steps, 0.86-0.88 mm up the heightfield's
+    steps, 0.80 mm up 4 cm box risers (0.78 mm stepping in place on flat ground: the soft ``connect``
+    equalities under load; C MuJoCo, 2-core CPU, 2026-12-25)."""
+    assert r.alive.all()
+    gap = r.physics.loop_residual.max(0)
+    assert gap.max() < LOOP_LIMIT, gap
+    climb = r.foot_pos[-1, :, :, 2].mean(-1) - r.foot_pos[0, :, :, 2].mean(-1)   # both feet, end - start
+    assert climb[:2].min() > 0.05 and climb[2:].max() < -0.05, climb
+
+
+@pytest.mark.parametrize("geometry", GEOMETRIES)
+def test_c_mujoco_walks_up_and_down_slope_and_stairs_with_closed_loops(geometry):
     from warp_humanoid.deploy.sim2sim import rollout_mujoco
 
-    r = rollout_mujoco(str(POLICY), DURATION, 2, SCHEDULE, task="wbc_varying", physics_rate=True,
-                       terrain=TERRAIN, noise_hip=0.0, noise_yaw=0.0)
-    assert r.alive.all()
-    assert r.physics.loop_residual.max() < LOOP_LIMIT, r.physics.loop_residual.max(0)
-    climb = r.foot_pos[-1, :, :, 2].mean(-1) - r.foot_pos[0, :, :, 2].mean(-1)
-    assert climb.min() > 0.05, climb   # both feet higher up the slope / stairs (measured: 0.09, 0.19 m)
+    _check_walk(rollout_mujoco(str(POLICY), DURATION, 4, SCHEDULE, task="wbc_varying", physics_rate=True,
+                               terrain=walk_terrain(geometry), noise_hip=0.0, noise_yaw=0.0))
 
 
-def test_warp_walks_onto_slope_and_stairs_with_closed_loops():
+@pytest.mark.parametrize("geometry", GEOMETRIES)
+def test_warp_walks_up_and_down_slope_and_stairs_with_closed_loops(geometry):
     from warp_humanoid.analysis.rollout import record_rollout
     from warp_humanoid.deploy.policy_io import policy_env
 
-    env, act, _ = policy_env("wbc_varying", str(POLICY), 2, DURATION, "cpu",
-                             overrides={"terrain": TERRAIN, "command_schedule": SCHEDULE, "alt_command_schedules": ()})
+    env, act, _ = policy_env("wbc_varying", str(POLICY), 4, DURATION, "cpu",
+                             overrides={"terrain": walk_terrain(geometry),
+                                        "command_schedule": SCHEDULE, "alt_command_schedules": ()})
     try:
         r = record_rollout(env, act, DURATION, physics_rate=True)
         env.check_overflow()
     finally:
         env.close()
-    assert r.alive.all()
-    assert r.physics.loop_residual.max() < LOOP_LIMIT, r.physics.loop_residual.max(0)
+    _check_walk(r)
 
 
 def test_c_mujoco_observation_and_termination_on_terrain_match_warp():

@@ -167,10 +167,14 @@ def test_worlds_on_patches_and_curriculum_rule():
     assert initial_levels(cfg, 7).tolist() == [0, 1, 2, 0, 1, 2, 0]
     cols = world_columns(cfg, 12)
     assert cols.tolist() == [0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5]
-    new = curriculum_levels([0, 5, 9, 3, 3, 0], distance=[5.0, 5.0, 5.0, 1.0, 3.0, 0.0],
-                            commanded_distance=[8.0, 8.0, 8.0, 8.0, 4.0, 0.0],
-                            fell=[False, True, False, False, False, True], num_rows=10, patch_length=8.0)
-    assert new.tolist() == [1, 4, 9, 2, 3, 0]
+    # up, fell, up past the top row (-> its random row), short, kept, fell on row 0; then the top row kept
+    move = dict(distance=[5.0, 5.0, 5.0, 1.0, 3.0, 0.0, 3.0], commanded_distance=[8.0, 8.0, 8.0, 8.0, 4.0, 0.0, 4.0],
+                fell=[False, True, False, False, False, True, False], num_rows=10, patch_length=8.0)
+    new = curriculum_levels([0, 5, 9, 3, 3, 0, 9], **move, random_rows=[7, 7, 4, 7, 7, 7, 7])
+    assert new.tolist() == [1, 4, 4, 2, 3, 0, 9]
+    for levels, rows in (([0, 5, 10, 3, 3, 0, 9], [0] * 7), ([0] * 7, [0, 0, 10, 0, 0, 0, 0]), ([0] * 7, [0] * 6)):
+        with pytest.raises(ValueError, match="rows in 0..9"):
+            curriculum_levels(levels, **move, random_rows=rows)
 
 
 def test_env_config_takes_a_terrain_by_name_from_the_command_line():

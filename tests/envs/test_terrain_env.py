@@ -187,28 +187,47 @@ def test_c_mujoco_settles_where_warp_does(terrain_env, settled):
         assert d.qpos[2] == pytest.approx(q_warp[w, 2], abs=3e-3)
 
 
-def test_curriculum_kernel_matches_the_numpy_rule():
+def _curriculum_step(levels, dist, cmd, fell, num_rows: int, draws: int = 0, seed: int = 0):
+    """One launch of the curriculum kernel on worlds spawned at x = 10 m whose pelvis moved ``dist``
+    [m] along x (every world masked and judged): (new levels, the rows they drew)."""
     from warp_humanoid.envs.terrain_kernels import curriculum_kernel
 
-    n = 6
-    levels = np.array([0, 5, 9, 3, 3, 0], np.int32)
-    dist = np.array([5.0, 5.0, 5.0, 1.0, 3.0, 0.0])
-    cmd = np.array([8.0, 8.0, 8.0, 8.0, 4.0, 0.0])
-    fell = np.array([0, 1, 0, 0, 0, 1], bool)
+    n, dev = len(levels), "cpu"
     qpos = np.zeros((n, 7), np.float32)
-    qpos[:, 0] = 10.0 + dist      # spawned at x = 10
+    qpos[:, 0] = 10.0 + np.asarray(dist, np.float32)
     origin = np.zeros((n, 3), np.float32)
     origin[:, 0] = 10.0
-    dev = "cpu"
-    lv = wp.array(levels, dtype=wp.int32, device=dev)
+    lv = wp.array(np.asarray(levels, np.int32), dtype=wp.int32, device=dev)
+    drawn = wp.zeros(n, dtype=wp.int32, device=dev)
     wp.launch(curriculum_kernel, n, inputs=[wp.array(np.ones(n, bool), dtype=wp.bool, device=dev), 1,
                                             wp.array(qpos, dtype=float, device=dev), 0,
                                             wp.array(np.ones(n, np.int32), dtype=wp.int32, device=dev),
-                                            wp.array((~fell).astype(np.int32), dtype=wp.int32, device=dev),
-                                            wp.array(cmd.astype(np.float32), dtype=float, device=dev), 8.0, 10],
-              outputs=[wp.array(origin, dtype=wp.vec3, device=dev), lv], device=dev)
-    ref = curriculum_levels(levels, dist, cmd, fell, 10, 8.0)
-    assert lv.numpy().tolist() == ref.tolist() == [1, 4, 9, 2, 3, 0]
+                                            wp.array((~np.asarray(fell, bool)).astype(np.int32), dtype=wp.int32,
+                                                     device=dev),
+                                            wp.array(np.asarray(cmd, np.float32), dtype=float, device=dev), 8.0,
+                                            num_rows, seed, wp.array([draws], dtype=wp.int32, device=dev)],
+              outputs=[wp.array(origin, dtype=wp.vec3, device=dev), lv, drawn], device=dev)
+    return lv.numpy(), drawn.numpy()
+
+
+def test_curriculum_kernel_matches_the_numpy_rule_and_draws_uniform_rows():
+    """The kernel against ``curriculum_levels`` given the rows it drew: world 2 solved the top row and
+    takes its draw, world 6 (top row, no promotion) stays. 20 000 worlds promoted past the top row
+    land on each of the 10 rows 10 +- 1 % of the time; the next draw is another row for ~90 % of them."""
+    levels = np.array([0, 5, 9, 3, 3, 0, 9], np.int32)
+    dist = np.array([5.0, 5.0, 5.0, 1.0, 3.0, 0.0, 3.0])
+    cmd = np.array([8.0, 8.0, 8.0, 8.0, 4.0, 0.0, 4.0])
+    fell = np.array([0, 1, 0, 0, 0, 1, 0], bool)
+    new, drawn = _curriculum_step(levels, dist, cmd, fell, 10)
+    assert new.tolist() == curriculum_levels(levels, dist, cmd, fell, 10, 8.0, drawn).tolist()
+    assert new.tolist() == [1, 4, drawn[2], 2, 3, 0, 9] and drawn[2] != 9   # (seed 0 draws row 5 for world 2)
+    n = 20_000
+    top = (np.full(n, 9), np.full(n, 5.0), np.full(n, 8.0), np.zeros(n, bool), 10)
+    first, drawn0 = _curriculum_step(*top)
+    second, _ = _curriculum_step(*top, draws=1)
+    assert (first == drawn0).all()
+    np.testing.assert_allclose(np.bincount(first, minlength=10) / n, 0.1, atol=0.01)
+    assert 0.88 < (first != second).mean() < 0.92
 
 
 def test_curriculum_moves_levels_at_reset_and_logs_them():
@@ -232,7 +251,20 @@ def test_curriculum_moves_levels_at_reset_and_logs_them():
         # world 0: 1.5 m -> row 1; world 1 stood (0 m of 2 x 25 ms x 1.67 m/s commanded: short) -> row 0
         assert env.terrain.level.numpy().tolist() == [1, 0]
         assert env.terrain.offset.numpy()[0, 1] == pytest.approx(y_row1, abs=1e-6)
-        assert float(extras["log"]["Curriculum/terrain_level"]) == pytest.approx(0.5)
+        log = extras["log"]
+        assert float(log["Curriculum/terrain_level"]) == pytest.approx(0.5)
+        assert (float(log["Curriculum/terrain_level_max"]), float(log["Curriculum/terrain_top_fraction"])) == (1.0, 0.0)
+        # both on the top row: world 0 solves it again and goes to the row it drew, world 1 stands (one row down)
+        env.resume_curriculum(np.array([2, 2]))
+        q = env.sim.d.qpos.numpy()
+        q[0, 0] += 1.5
+        env.sim.d.qpos.assign(q)
+        env.step(zero)
+        _, _, done, extras = env.step(zero)
+        drawn = int(env.terrain.drawn.numpy()[0])
+        assert done.tolist() == [1, 1] and env.terrain.level.numpy().tolist() == [drawn, 1]
+        assert float(extras["log"]["Curriculum/terrain_top_fraction"]) == (0.5 if drawn == 2 else 0.0)
+        assert float(extras["log"]["Curriculum/terrain_level_max"]) == max(drawn, 1)
     finally:
         env.close()
 

@@ -115,7 +115,10 @@ def test_terrain_checks_follow_each_test(tmp_path):
     job.out.write_text(json.dumps({"survival": 1.0, "velocity": segs,
                                    "pelvis_tilt_deg": {"roll_rms_deg": 4.0, "pitch_rms_deg": 1.0}}))
     checks = gathered_checks("wbc_terrain", [job])
-    assert set(checks) == {"terrain_slope_up_10deg_survival@1ms", "terrain_slope_up_10deg_speed@1ms"}
+    assert set(checks) == {"terrain_slope_up_10deg_survival@1ms", "terrain_slope_up_10deg_speed@1ms",
+                           "terrain_slope_up_10deg_loop_residual@1ms"}
+    assert checks["terrain_slope_up_10deg_loop_residual@1ms"].value is None  # not measured: missed
+    assert not checks["terrain_slope_up_10deg_loop_residual@1ms"].met
     assert checks["terrain_slope_up_10deg_speed@1ms"].met
     assert abs(checks["terrain_slope_up_10deg_speed@1ms"].value - 0.15) < 1e-9
     rough = TerrainTest("rough_3cm", pelvis_rms_deg=3.0)

@@ -139,6 +139,21 @@ class TerrainTest:
     survival: float = 1.0
     pelvis_rms_deg: Optional[float] = None
     """[deg] Pelvis roll and pitch RMS strictly below this; None: not a target."""
+    max_loop_residual_mm: Optional[float] = 1.0
+    """[mm] Largest loop-closure gap of the worlds that survived, over their whole rollout (the
+    report's ``loop_residual_m.survivors``; issue 47: < 1 mm on slopes and stairs, in both engines);
+    None: not a target. A world that fell counts for ``survival`` only, its whole episode excluded:
+    the heel strikes of the stumble before a fall stretch the loops past 1 mm (C MuJoCo, the committed
+    ``wbc_varying_robust`` on ``steps_down_6cm`` boxes, schedule b: up to 1.13 mm in the worlds that
+    fell, at most 0.94 mm in those that survived ``slope_down_10deg``; 2-core CPU, 2026-12-25), a gap
+    of the failure, not of the linkage. No survivor is no measurement: a missed target. A report
+    without the key (older) is judged on its whole-rollout gap where every world survived, else missed."""
+
+    def __post_init__(self):
+        v = self.max_loop_residual_mm
+        if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                                  and v > 0):
+            raise ValueError(f"TerrainTest.max_loop_residual_mm must be a finite bound > 0 [mm] or None, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -244,7 +259,8 @@ def robustness_checks(row: dict, t: RobustnessTargets) -> dict[str, Check]:
 
 
 def terrain_checks(report: dict, t: TerrainTest) -> dict[str, Check]:
-    """The checks of ``t`` on a terrain evaluation's report (``analysis/terrain_eval.terrain_report``)."""
+    """The checks of ``t`` on a terrain evaluation's report (``analysis/terrain_eval.terrain_report``);
+    ``loop_residual`` in mm (``TerrainTest.max_loop_residual_mm``)."""
     out = {"survival": Check(report.get("survival"), t.survival, ">=")}
     if t.speeds_kmh and t.speed_tol is not None:
         wanted = [v / 3.6 for v in t.speeds_kmh]
@@ -255,6 +271,13 @@ def terrain_checks(report: dict, t: TerrainTest) -> dict[str, Check]:
         tilt = report.get("pelvis_tilt_deg") or {}
         vals = [tilt.get("roll_rms_deg"), tilt.get("pitch_rms_deg")]
         out["pelvis"] = Check(None if None in vals else max(vals), t.pelvis_rms_deg)
+    if t.max_loop_residual_mm is not None:
+        gap = report.get("loop_residual_m") or {}
+        if "survivors" in gap:
+            m = gap["survivors"]
+        else:   # an older report: its whole rollout is the survivors' only where no world fell
+            m = gap.get("whole_rollout") if report.get("survival") == 1.0 else None
+        out["loop_residual"] = Check(None if m is None else 1e3 * m, t.max_loop_residual_mm)
     return out
 
 

@@ -3,7 +3,9 @@
 ``evaluate --terrain NAME`` runs this: the task's rollout (Warp: ``policy_env`` with the terrain
 override; C MuJoCo: ``rollout_mujoco`` on the same terrain model) recorded at the physics
 rate, then :func:`terrain_report`: survival, forward speed against the command per segment,
-pelvis tilt (roll, pitch) and the loop-closure residual, next to the full gait metrics.
+pelvis tilt (roll, pitch) and the loop-closure residual (of all worlds, and of the worlds that
+survived: ``analysis/targets.TerrainTest.max_loop_residual_mm`` judges the latter), next to the full
+gait metrics.
 """
 
 from __future__ import annotations
@@ -14,14 +16,28 @@ from typing import Optional
 from warp_humanoid.envs.terrain import terrain_preset
 
 
-def terrain_report(metrics: dict, task: str, engine: str, terrain: str, geometry: str) -> dict:
+def survivors_loop_residual(rollout) -> Optional[float]:
+    """Largest loop-closure gap [m] over the whole rollout of the worlds alive at its end
+    (``metrics.live_mask``), its start included; None without a survivor or a physics-rate record."""
+    from warp_humanoid.analysis.metrics import live_mask
+
+    if rollout.physics is None:
+        return None
+    survived = live_mask(rollout)[-1]
+    return float(rollout.physics.loop_residual[:, survived].max()) if survived.any() else None
+
+
+def terrain_report(metrics: dict, task: str, engine: str, terrain: str, geometry: str,
+                   survivors_residual_m: Optional[float]) -> dict:
     """What a terrain evaluation reports, from ``gait_metrics``' dict: ``geometry`` (the ground's
     ``TerrainConfig.geometry``; a report without the key predates it: ``"heightfield"``),
     ``survival`` (fraction of
     worlds alive at the end), ``mean_time_alive_s``, ``velocity`` (per command segment: cmd,
     mean_vx, mean_error [m/s]), ``pelvis_tilt_deg`` (roll / pitch RMS and max |.|),
     ``loop_residual_m`` (largest loop-closure gap over the steady window and over the whole
-    rollout, ``analysis/physics_rate.py``), and the gait metrics under ``gait_metrics``."""
+    rollout, ``analysis/physics_rate.py``, and over the whole rollout of the worlds that survived
+    it, ``survivors_residual_m`` of :func:`survivors_loop_residual`; a report without that key
+    predates it), and the gait metrics under ``gait_metrics``."""
     pel, phys = metrics["pelvis"], metrics.get("physics_rate") or {}
     return {
         "task": task, "engine": engine, "terrain": terrain, "geometry": geometry,
@@ -31,7 +47,8 @@ def terrain_report(metrics: dict, task: str, engine: str, terrain: str, geometry
         "pelvis_tilt_deg": {k: pel[k] for k in ("roll_rms_deg", "roll_max_abs_deg", "pitch_rms_deg",
                                                 "pitch_max_abs_deg")},
         "loop_residual_m": {"steady": phys.get("loop_residual_m"),
-                            "whole_rollout": (phys.get("whole_rollout") or {}).get("loop_residual_m")},
+                            "whole_rollout": (phys.get("whole_rollout") or {}).get("loop_residual_m"),
+                            "survivors": survivors_residual_m},
         "gait_metrics": metrics,
     }
 
@@ -72,9 +89,9 @@ def evaluate_terrain(task: str, policy: str, terrain: str, engine: str = "warp",
     else:
         raise ValueError(f"unknown engine {engine!r}; allowed: warp, mujoco")
     report = terrain_report(gait_metrics(rollout, reward_cfg, steady_after=steady_after), task, engine, terrain,
-                            ground.geometry)
+                            ground.geometry, survivors_loop_residual(rollout))
     report["physics_dt"] = rollout.physics.physics_dt
     return report
 
 
-__all__ = ["terrain_report", "evaluate_terrain"]
+__all__ = ["survivors_loop_residual", "terrain_report", "evaluate_terrain"]

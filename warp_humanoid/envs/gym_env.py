@@ -102,6 +102,7 @@ def _final_obs_env_class():
                 self._cmd_params.seed = command_seed(self.cfg.seed)
             if self.randomizer is not None:    # and so are the randomization streams
                 self.randomizer.set_seed(self.cfg.seed)
+            self.terrain.seed = self.cfg.seed  # and the curriculum's random rows
             if self._graph.captured:
                 self._graph.graph = None
                 self._graph.capture()

@@ -194,7 +194,8 @@ class TerrainConfig:
     seed: int = 0
     """Seed of the rough patches."""
     curriculum: bool = False
-    """Move a world one row harder / easier at its reset (``curriculum_levels``)."""
+    """Move a world one row harder / easier at its reset, one that solved the top row to a random row
+    (``curriculum_levels``)."""
     max_init_level: int = 0
     """With ``curriculum``: worlds start on rows 0 .. max_init_level (``initial_levels``)."""
     geometry: str = "heightfield"
@@ -492,18 +493,29 @@ def world_columns(cfg: TerrainConfig, num_envs: int) -> np.ndarray:
     return (np.arange(num_envs) * cfg.num_cols // num_envs).astype(np.int32)
 
 
-def curriculum_levels(levels, distance, commanded_distance, fell, num_rows: int, patch_length: float) -> np.ndarray:
+def curriculum_levels(levels, distance, commanded_distance, fell, num_rows: int, patch_length: float,
+                      random_rows) -> np.ndarray:
     """New rows at a reset (NumPy reference of the Warp kernel): one row harder where the world got
     farther than ``patch_length / 2`` [m] from its spawn point without falling; one row easier where
     it fell or covered less than half its ``commanded_distance`` (integral of |commanded planar
-    speed| over the episode [m]); else unchanged. Rows stay in [0, num_rows - 1] (the top row keeps
-    a world that keeps succeeding, row 0 one that keeps failing)."""
+    speed| over the episode [m]); else unchanged. A world promoted past the top row goes to its
+    entry of ``random_rows`` (one row per world, drawn uniformly in 0 .. num_rows - 1: the kernel's
+    draws), as legged_gym and Isaac Lab send a robot that solved the last row, so that solved worlds
+    spread over the grid instead of piling up on the top row; row 0 keeps a world that keeps
+    failing. ValueError for rows outside the grid."""
     levels = np.asarray(levels, dtype=np.int64)
+    random_rows = np.asarray(random_rows, dtype=np.int64)
+    for name, rows in (("levels", levels), ("random_rows", random_rows)):
+        if rows.shape != levels.shape or (rows.size and (rows.min() < 0 or rows.max() >= num_rows)):
+            got = f"[{rows.min()}, {rows.max()}]" if rows.size else "none"
+            raise ValueError(f"curriculum {name} must be {levels.shape} rows in 0..{num_rows - 1}, got shape "
+                             f"{rows.shape} in {got}")
     distance = np.asarray(distance, dtype=np.float64)
     fell = np.asarray(fell, dtype=bool)
     up = (distance > 0.5 * patch_length) & ~fell
     down = ~up & (fell | (distance < 0.5 * np.asarray(commanded_distance, dtype=np.float64)))
-    return np.clip(levels + up.astype(np.int64) - down.astype(np.int64), 0, num_rows - 1).astype(np.int32)
+    new = np.maximum(levels + up.astype(np.int64) - down.astype(np.int64), 0)
+    return np.where(new >= num_rows, random_rows, new).astype(np.int32)
 
 
 class Ground:

@@ -7,7 +7,8 @@ tasks compute exactly what they computed before (x - 0.0 == x).
 
 :class:`TerrainState` holds each world's patch (row = level, column = type), its spawn point and
 the commanded distance of its episode, and moves a world's level at its reset
-(``terrain.curriculum_levels`` is the NumPy reference of :func:`curriculum_kernel`).
+(``terrain.curriculum_levels`` is the NumPy reference of :func:`curriculum_kernel`, given the
+rows the kernel drew for worlds promoted past the top row, :attr:`TerrainState.drawn`).
 
 Each world simulates in its own frame, the terrain's moved by ``offset`` (the terrain-frame
 position of the simulation origin: its patch centre), so a robot spawns at x = y = 0 on every
@@ -29,6 +30,9 @@ import numpy as np
 import warp as wp
 
 from warp_humanoid.envs.terrain import TerrainConfig, generate_heights, initial_levels, world_columns
+
+CURRICULUM_STREAM = 0x2C1B3C6D
+"""Mixed into the environment's seed for the curriculum's random rows (:func:`curriculum_seed`)."""
 
 wp.set_module_options({"enable_backward": False})
 
@@ -82,14 +86,25 @@ def ground_height_kernel(g: TerrainGrid, world: wp.array(dtype=wp.int32), xy: wp
     out[i] = ground_height(g, world[i], xy[i, 0], xy[i, 1])
 
 
+@wp.func
+def random_row(seed: int, draws: int, num_worlds: int, w: int, num_rows: int) -> int:
+    """World ``w``'s row, uniform in 0 .. num_rows - 1, of the curriculum's ``draws``-th draw
+    (stream ``seed``; subsequence draws * num_worlds + w, as the reset noise keys its draws)."""
+    rng = wp.rand_init(seed, draws * num_worlds + w)
+    return wp.min(int(wp.randf(rng) * float(num_rows)), num_rows - 1)
+
+
 @wp.kernel
 def curriculum_kernel(mask: wp.array(dtype=wp.bool), judge: int, qpos: wp.array2d(dtype=float), pelvis_qadr: int,
                       done: wp.array(dtype=wp.int32), time_out: wp.array(dtype=wp.int32),
-                      commanded: wp.array(dtype=float), patch_length: float, num_rows: int,
-                      origin: wp.array(dtype=wp.vec3), level: wp.array(dtype=wp.int32)):
+                      commanded: wp.array(dtype=float), patch_length: float, num_rows: int, seed: int,
+                      draws: wp.array(dtype=wp.int32), origin: wp.array(dtype=wp.vec3),
+                      level: wp.array(dtype=wp.int32), drawn: wp.array(dtype=wp.int32)):
     """Masked worlds, before their reset (``judge`` 1): one row harder when the pelvis got
     farther than patch_length / 2 from the spawn point without falling, one row easier when it
-    fell or covered less than half the commanded distance; rows kept in [0, num_rows - 1]."""
+    fell or covered less than half the commanded distance, at least row 0; a world promoted past
+    the top row takes the row it drew (:func:`random_row`, ``draws[0]``-th draw), which every
+    judged world draws and writes to ``drawn``."""
     w = wp.tid()
     if not mask[w] or judge == 0:
         return
@@ -97,12 +112,22 @@ def curriculum_kernel(mask: wp.array(dtype=wp.bool), judge: int, qpos: wp.array2
     dy = qpos[w, pelvis_qadr + 1] - origin[w][1]
     dist = wp.sqrt(dx * dx + dy * dy)
     fell = done[w] != 0 and time_out[w] == 0
+    row = random_row(seed, draws[0], level.shape[0], w, num_rows)
+    drawn[w] = row
     lv = level[w]
     if dist > 0.5 * patch_length and not fell:
         lv = lv + 1
     elif fell or dist < 0.5 * commanded[w]:
         lv = lv - 1
-    level[w] = wp.clamp(lv, 0, num_rows - 1)
+    if lv >= num_rows:
+        lv = row
+    level[w] = wp.max(lv, 0)
+
+
+@wp.kernel
+def advance_draws_kernel(draws: wp.array(dtype=wp.int32)):
+    """The curriculum's next draw (one thread)."""
+    draws[0] = draws[0] + 1
 
 
 @wp.kernel
@@ -141,6 +166,12 @@ def commanded_distance_kernel(cmd: wp.array2d(dtype=float), dt: float, commanded
     commanded[w] = commanded[w] + wp.sqrt(cmd[w, 0] * cmd[w, 0] + cmd[w, 1] * cmd[w, 1]) * dt
 
 
+def curriculum_seed(env_seed: int) -> int:
+    """Seed (int32) of the curriculum's random-row stream for an environment seed: an odd-multiplier
+    hash, so it differs from the reset noise's (``env_seed``) and the command stream's."""
+    return int((int(env_seed) * 2246822519 + CURRICULUM_STREAM) % (2 ** 31 - 1))
+
+
 def terrain_grid(cfg: Optional[TerrainConfig], num_envs: int = 1) -> TerrainGrid:
     """The device grid of ``cfg`` (None: off, heights 0) for ``num_envs`` worlds (offsets 0);
     allocate under the target device's scope."""
@@ -170,11 +201,15 @@ class TerrainState:
     ``origin`` (vec3 (N,): the spawn point in the simulation frame, (0, 0, its ground height) [m])
     and ``commanded`` (commanded distance of the episode so far [m]). ``ground_geoms`` (ids) and
     ``ground_xpos`` ((n, 3) [m], their model ``geom_pos``: world-body geoms, so the terrain frame) are the
-    ground geoms :meth:`place_ground` moves. Allocate under the device's scope."""
+    ground geoms :meth:`place_ground` moves. With the curriculum, ``drawn`` (int32 (N,)) holds the row
+    each world judged at its last reset drew for a promotion past the top row (:func:`random_row`,
+    stream :func:`curriculum_seed` of ``seed``, the environment's seed; ``draws`` counts the
+    curriculum's launches, one per control step). Allocate under the device's scope."""
 
     def __init__(self, cfg: Optional[TerrainConfig], num_envs: int, control_dt: float,
-                 ground_geoms: Sequence[int] = (), ground_xpos: Optional[np.ndarray] = None) -> None:
+                 ground_geoms: Sequence[int] = (), ground_xpos: Optional[np.ndarray] = None, seed: int = 0) -> None:
         self.cfg = cfg
+        self.seed = int(seed)
         self.num_envs = num_envs
         self.control_dt = float(control_dt)
         self.grid = terrain_grid(cfg, num_envs)
@@ -186,6 +221,8 @@ class TerrainState:
             raise ValueError(f"{len(ground_geoms)} ground geoms but {self._ground_xpos.shape[0]} positions")
         self.origin = wp.zeros(num_envs, dtype=wp.vec3)
         self.commanded = wp.zeros(num_envs, dtype=float)
+        self.draws = wp.zeros(1, dtype=wp.int32)
+        self.drawn = wp.zeros(num_envs, dtype=wp.int32)
         if cfg is None:
             self.level = wp.zeros(num_envs, dtype=wp.int32)
             self.column = wp.zeros(num_envs, dtype=wp.int32)
@@ -200,9 +237,11 @@ class TerrainState:
 
     def restart(self) -> None:
         """Back to the start levels (a full ``reset`` of the environment): ``initial_levels``, or
-        those :meth:`resume_levels` set."""
+        those :meth:`resume_levels` set; the random rows' stream rewound (the same seed draws the
+        same rows again)."""
         if self.cfg is not None:
             self.level.assign(self._start_levels)
+            self.draws.zero_()
 
     def resume_levels(self, levels) -> None:
         """Start from ``levels`` (one int per world, rows of the grid) at the next full reset: a
@@ -222,14 +261,16 @@ class TerrainState:
     def before_reset(self, mask: wp.array, judge: bool, qpos: wp.array, pelvis_qadr: int, done: wp.array,
                      time_out: wp.array) -> None:
         """Masked worlds, before ``reset_data``: the curriculum's level move (with ``judge`` and
-        ``TerrainConfig.curriculum``), then their new spawn points. No-op without a terrain."""
+        ``TerrainConfig.curriculum``; the next draw of the random rows), then their new spawn
+        points. No-op without a terrain."""
         if self.cfg is None:
             return
         if self.cfg.curriculum and judge:
             wp.launch(curriculum_kernel, self.num_envs,
                       inputs=[mask, 1, qpos, pelvis_qadr, done, time_out, self.commanded,
-                              float(self.cfg.patch_length), self.cfg.num_rows],
-                      outputs=[self.origin, self.level])
+                              float(self.cfg.patch_length), self.cfg.num_rows, curriculum_seed(self.seed), self.draws],
+                      outputs=[self.origin, self.level, self.drawn])
+            wp.launch(advance_draws_kernel, 1, outputs=[self.draws])
         wp.launch(spawn_kernel, self.num_envs, inputs=[mask, self.grid, self.level, self.column],
                   outputs=[self.origin, self.offset, self.commanded])
 
@@ -249,5 +290,6 @@ class TerrainState:
                       outputs=[self.commanded])
 
 
-__all__ = ["TerrainGrid", "ground_height", "ground_height_kernel", "curriculum_kernel", "spawn_kernel",
-           "place_ground_kernel", "commanded_distance_kernel", "terrain_grid", "TerrainState"]
+__all__ = ["TerrainGrid", "ground_height", "ground_height_kernel", "random_row", "curriculum_kernel",
+           "advance_draws_kernel", "spawn_kernel", "place_ground_kernel", "commanded_distance_kernel",
+           "CURRICULUM_STREAM", "curriculum_seed", "terrain_grid", "TerrainState"]

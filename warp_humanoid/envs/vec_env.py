@@ -119,7 +119,7 @@ class HumanoidVecEnv(VecEnv):
             self._build_indices()
             self._allocate(N, M)
             ground = ground_geom_ids(mjm) if cfg.terrain is not None else []
-            self.terrain = TerrainState(cfg.terrain, N, self.control_dt, ground, mjm.geom_pos[ground])
+            self.terrain = TerrainState(cfg.terrain, N, self.control_dt, ground, mjm.geom_pos[ground], seed=cfg.seed)
             self.randomizer = None if rz_cfg is None else Randomizer(
                 rz_cfg, sim, self.motor_names, cfg.seed, cfg.decimation, self.control_dt, cfg.reward.period,
                 *randomization_columns(self.obs_layout, rz_cfg))
@@ -633,8 +633,11 @@ class HumanoidVecEnv(VecEnv):
         log["nonfinite_resets"] = counts[4]
         log["Metrics/leg_overlap_rate"] = self._t_overlap.float().mean()
         log["Metrics/nonfinite_actions"] = self._t_nonfinite_actions[0].float()
-        if self._t_terrain_level is not None:
-            log["Curriculum/terrain_level"] = self._t_terrain_level.float().mean()
+        if self._t_terrain_level is not None:   # the level distribution: mean, highest row, share on the top row
+            level = self._t_terrain_level
+            log["Curriculum/terrain_level"] = level.float().mean()
+            log["Curriculum/terrain_level_max"] = level.max().float()
+            log["Curriculum/terrain_top_fraction"] = (level == self.terrain.cfg.num_rows - 1).float().mean()
         return log
 
     @property
