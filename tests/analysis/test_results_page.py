@@ -236,6 +236,19 @@ def test_step_robustness_counts_the_targets_of_each_step(tmp_path):
         table_step_robustness(_Data(tmp_path))
 
 
+def test_step_robustness_has_a_row_for_every_committed_policy():
+    """The three-step table covers every policy in ``policies/`` (issue 44: every committed policy at
+    1 ms, 0.5 ms and its training step), each at those three steps."""
+    from warp_humanoid.analysis.results_page import STEP_ROBUSTNESS
+
+    rows = {r["task"]: r for r in json.loads((ROOT / STEP_ROBUSTNESS).read_text())["rows"]}
+    committed = {p.parent.name for p in (ROOT / "policies").glob("*/policy.onnx")}
+    assert committed - set(rows) == set(), "no three-step row"
+    for task in committed:
+        steps = {k.rpartition("@")[2] for k in rows[task]["targets"]}
+        assert {"1ms", "0.5ms"} < steps, (task, steps)
+
+
 def test_robust_side_by_side_refuses_tables_of_different_perturbations(tmp_path):
     root = _copy_inputs(tmp_path)
     _rewrite_json(root, "policies/sym6_robust/robustness_mujoco_sym6_robust.json", lambda t: t["rows"].pop("kp_-30"))
