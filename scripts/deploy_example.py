@@ -31,9 +31,16 @@ Every control period (T_s from the ONNX metadata, 25 ms):
 Here a C MuJoCo simulation of the robot stands in for the hardware (``SimulatedRobot``): its
 position actuators are the motor drivers, and its passive joint angles check the kinematics.
 ``--sensor-noise`` adds the uniform noise the policy was trained with to what it observes (the
-metadata's ``randomization.obs_noise``, per observed entry) and ``--latency-ms L`` makes the drivers
-apply each new target L ms late (``analysis/robustness.MujocoPerturbation``, the robustness
-evaluation's code), so the loop runs as imperfectly as the training's sensors and drivers.
+metadata's ``randomization.obs_noise``, per observed entry), ``--encoder-offsets`` gives each motor
+encoder a constant offset b drawn once per run uniformly within the metadata's
++-``randomization.encoder_offset`` [rad] (the policy reads q + b, the drivers drive q + b to the
+target) and ``--latency-ms L`` makes the drivers apply each new target L ms late; ``--latency-ms
+training`` draws L once per run as the training draws it per world (``randomization.latency_s``
+rounded to physics steps, ``RandomizationConfig.latency_steps``, a whole number of steps drawn
+uniformly between). ``--imperfect training`` is all three at once: the robot runs as imperfectly
+as the training's sensors and drivers, its draws seeded by ``--seed`` and printed. Each is refused
+for a policy whose metadata records none of it (trained without). The imperfections are
+``analysis/robustness.MujocoPerturbation``, the robustness evaluation's code.
 Nothing imported here pulls in Warp or torch (``--check-imports`` asserts it).
 """
 
@@ -56,20 +63,23 @@ from warp_humanoid.deploy.sim2sim import (ModelIndex, actions_to_targets, build_
                                           metadata_from_session, open_onnx_session, policy_inputs, reset_to_init,
                                           rotation_from_quat_wxyz)
 from warp_humanoid.envs.commands import heading_yaw_rate
-from warp_humanoid.envs.randomization import NO_RANDOMIZATION, RandomizationConfig
+from warp_humanoid.envs.randomization import NO_RANDOMIZATION, RandomizationConfig, stream_seed
 from warp_humanoid.envs.terrain import Ground
 from warp_humanoid.robot.kinematics import LegKinematics
 from warp_humanoid.robot.mjcf import load_model
 from warp_humanoid.robot.names import PASSIVE_JOINTS, SIDES
 
 LINKAGE_MOTORS = ("knee_motor", "ankle_upper_motor", "ankle_lower_motor")
+TRAINING = "training"
+"""The value of ``--imperfect`` and ``--latency-ms`` that asks for the imperfections of the training."""
 
 
 class SimulatedRobot:
     """C MuJoCo stand-in for the robot's drivers: sensors in, motor targets out."""
 
     def __init__(self, meta: dict, seed: int = 0, imperfect: Optional[MujocoPerturbation] = None):
-        """``imperfect``: sensor noise and actuation latency (:func:`imperfections`); None: ideal."""
+        """``imperfect``: sensor noise, encoder offsets and actuation latency (:func:`imperfections`;
+        the offsets are drawn here, at its ``begin``); None: ideal."""
         self.m = load_model(meta["variant"])
         self.d = mujoco.MjData(self.m)
         self.substeps = check_model_matches(self.m, meta)
@@ -87,7 +97,8 @@ class SimulatedRobot:
     def read_sensors(self) -> dict:
         """Encoders [rad, rad/s] and pelvis state: position y and height change dz [m] (state
         estimator), quaternion (w, x, y, z), world linear velocity [m/s], body angular velocity [rad/s];
-        the height scan [m] of a terrain policy (an elevation map's reading; here the flat floor)."""
+        the height scan [m] of a terrain policy (an elevation map's reading; here the flat floor).
+        The simulation's true values: an imperfect robot's noise and encoder offsets come in :meth:`sense`."""
         q, v, a, b = self.d.qpos, self.d.qvel, self.ix.pelvis_qadr, self.ix.pelvis_dadr
         out = {"motor_q": q[self.ix.motor_qadr].copy(), "motor_qd": v[self.ix.motor_dadr].copy(),
                "y": float(q[a + 1]), "dz": float(q[a + 2] - self.ix.init_z), "quat_wxyz": q[a + 3:a + 7].copy(),
@@ -101,14 +112,15 @@ class SimulatedRobot:
 
     def wait_control_period(self) -> None:
         """One control period: the drivers track the newest targets, or with a latency the ones of
-        the physics substep that many ms ago."""
+        the physics substep that many ms ago (less the encoder offsets: they drive q + b to them)."""
         for k in range(self.substeps):
             ctrl = self.targets if self.imperfect is None else self.imperfect.ctrl(self.targets, k)
             self.d.ctrl[self.ix.actuator_ids] = ctrl
             mujoco.mj_step(self.m, self.d)
 
     def sense(self, obs: np.ndarray) -> np.ndarray:
-        """The observation as the robot's sensors deliver it: with the training's noise if imperfect."""
+        """The observation as the robot's sensors deliver it: with the training's noise and the encoder
+        offsets on ``motor_q`` if imperfect."""
         return obs if self.imperfect is None else self.imperfect.observe(obs)
 
     def passive_joints(self, side: str) -> np.ndarray:
@@ -116,20 +128,75 @@ class SimulatedRobot:
         return self.d.qpos[self.passive_qadr[side]].copy()
 
 
-def imperfections(meta: dict, sensor_noise: bool, latency_ms: float, seed: int) -> Optional[MujocoPerturbation]:
-    """The sensor noise (the metadata's training half-widths) and the actuation latency [ms] of the
-    simulated robot, or None for neither. UserError for a negative latency, or noise asked of a
-    policy whose metadata records none (it was trained without)."""
+def latency_option(text: str) -> float | str:
+    """The value of ``--latency-ms``: a latency [ms], or ``training`` (drawn from the metadata's range)."""
+    if text == TRAINING:
+        return TRAINING
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is neither a latency [ms] nor {TRAINING!r}") from None
+
+
+def _trained_without(meta: dict, asked_by: str, what: str, key: str) -> UserError:
+    return UserError(f"{asked_by}: the policy of task {meta['task']!r} was trained without {what} "
+                     f"(no randomization.{key} in its metadata)")
+
+
+@dataclass(frozen=True)
+class TrainingLatency:
+    """An actuation latency drawn as the training draws one per world: a whole number of physics
+    steps, uniform over ``RandomizationConfig.latency_steps`` of the metadata's ``latency_s``."""
+
+    steps: int
+    """The drawn latency [physics steps of ``physics_dt``]."""
+    range_steps: tuple[int, int]
+    """(min, max) [physics steps]: ``latency_s`` rounded to steps."""
+    physics_dt: float
+    """The simulated robot's physics step [s] (the metadata's ``physics_dt``)."""
+
+    @property
+    def ms(self) -> float:
+        """The drawn latency [ms]."""
+        return self.steps * self.physics_dt * 1e3
+
+
+def draw_training_latency(meta: dict, seed: int, asked_by: str = "--latency-ms training") -> TrainingLatency:
+    """The latency of one run: k uniform over the integers of ``latency_steps(physics_dt)`` of the
+    metadata's ``randomization.latency_s`` (the training's per-world draw, ``randomizer.draw_kernel``,
+    at the simulated robot's step), from the ``"latency"`` stream of ``seed``. UserError if the
+    metadata records no latency range, or one of 0 ms (trained without)."""
+    lat = (meta.get("randomization") or {}).get("latency_s")
+    if not lat or max(lat) <= 0.0:
+        raise _trained_without(meta, asked_by, "actuation latency", "latency_s above 0 ms")
+    with user_input(f"{asked_by}: the metadata's randomization.latency_s: "):
+        cfg = RandomizationConfig(**{**NO_RANDOMIZATION, "latency_s": tuple(lat), "allow_long_latency": True})
+    dt = float(meta["physics_dt"])
+    lo, hi = cfg.latency_steps(dt)
+    k = int(np.random.default_rng(stream_seed(seed, "latency")).integers(lo, hi + 1))
+    return TrainingLatency(k, (lo, hi), dt)
+
+
+def imperfections(meta: dict, sensor_noise: bool, latency_ms: float, seed: int, encoder_offsets: bool = False,
+                  asked_by: Optional[str] = None) -> Optional[MujocoPerturbation]:
+    """The sensor noise (the metadata's training half-widths), the encoder offsets (half-width the
+    metadata's ``encoder_offset`` [rad]; each motor's drawn at ``begin``, constant for the run) and
+    the actuation latency [ms] of the simulated robot, or None for none. UserError for a negative
+    latency, or noise / offsets asked of a policy whose metadata records none (trained without);
+    ``asked_by``: the option a refusal names (None: ``--sensor-noise`` / ``--encoder-offsets``)."""
     if not (np.isfinite(latency_ms) and latency_ms >= 0.0):
         raise UserError(f"--latency-ms {latency_ms:g} must be a finite latency >= 0")
-    noise = ((meta.get("randomization") or {}).get("obs_noise") or {}) if sensor_noise else {}
+    r = meta.get("randomization") or {}
+    noise = (r.get("obs_noise") or {}) if sensor_noise else {}
     if sensor_noise and not noise:
-        raise UserError(f"--sensor-noise: the policy of task {meta['task']!r} was trained without sensor noise "
-                        "(no randomization.obs_noise in its metadata)")
-    if not noise and latency_ms == 0.0:
+        raise _trained_without(meta, asked_by or "--sensor-noise", "sensor noise", "obs_noise")
+    offset = float(r.get("encoder_offset") or 0.0) if encoder_offsets else 0.0
+    if encoder_offsets and not offset > 0.0:
+        raise _trained_without(meta, asked_by or "--encoder-offsets", "encoder offsets", "encoder_offset above 0")
+    if not noise and offset == 0.0 and latency_ms == 0.0:
         return None
     cfg = RandomizationConfig(**{**NO_RANDOMIZATION, "latency_s": (latency_ms / 1e3, latency_ms / 1e3),
-                                 "allow_long_latency": True, "obs_noise": dict(noise)})
+                                 "allow_long_latency": True, "obs_noise": dict(noise), "encoder_offset": offset})
     return MujocoPerturbation(cfg, meta, seed)
 
 
@@ -214,11 +281,19 @@ def main(argv=None) -> int:
                     help="target heading [rad] about world z, counter-clockwise positive: the yaw-rate command "
                     "follows the metadata's heading law from the IMU heading each step (steerable policies only; "
                     "not with --yaw-rate)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the simulated robot's initial pose (and sensor) noise")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the simulated robot's initial pose noise and of "
+                    "its imperfections (sensor noise, encoder offsets, drawn latency)")
     ap.add_argument("--sensor-noise", action="store_true",
                     help="the simulated sensors add the uniform noise the policy was trained with (metadata)")
-    ap.add_argument("--latency-ms", type=float, default=0.0,
-                    help="the simulated drivers apply each target this many ms late (training: the metadata's range)")
+    ap.add_argument("--encoder-offsets", action="store_true",
+                    help="each simulated motor encoder reads q + b, b drawn once per run uniformly within the "
+                    "metadata's +-encoder_offset [rad]")
+    ap.add_argument("--latency-ms", type=latency_option, default=None, metavar="L",
+                    help="the simulated drivers apply each target L ms late (default 0); 'training': L drawn once "
+                    "per run from the metadata's latency_s range, in physics steps as the training draws it")
+    ap.add_argument("--imperfect", choices=("none", TRAINING), default="none",
+                    help="'training': the simulated robot has every imperfection of the training "
+                    "(--sensor-noise --encoder-offsets --latency-ms training)")
     ap.add_argument("--print-every", type=int, default=40)
     ap.add_argument("--check-imports", action="store_true", help="fail if warp or torch got imported")
     add_debug_option(ap)
@@ -231,6 +306,12 @@ def main(argv=None) -> int:
         raise UserError(f"--policy {args.policy!r} is not an .onnx file; give an exported policy.onnx")
     if args.heading is not None and args.yaw_rate is not None:
         raise UserError("--heading and --yaw-rate both command the yaw rate; give one of them")
+    sensor_noise, encoder_offsets, latency, asked_by = args.sensor_noise, args.encoder_offsets, args.latency_ms, None
+    if args.imperfect == TRAINING:
+        if latency not in (None, TRAINING):
+            raise UserError(f"--imperfect training draws the latency from the training's range; give no "
+                            f"--latency-ms {latency:g} with it (or --latency-ms training)")
+        sensor_noise, encoder_offsets, latency, asked_by = True, True, TRAINING, "--imperfect training"
 
     with user_input("--policy: "):
         session = open_onnx_session(args.policy)
@@ -240,8 +321,14 @@ def main(argv=None) -> int:
         fixed, heading = check_command(meta, (args.vx, args.vy, args.yaw_rate or 0.0)), None
     else:
         fixed, heading = None, heading_command(meta, args.vx, args.vy, args.heading)
+    if args.imperfect == TRAINING and not meta.get("randomization"):
+        raise UserError(f"--imperfect training: the policy of task {meta['task']!r} was trained without "
+                        "imperfections (no randomization block in its metadata); run it without --imperfect")
     input_name = session.get_inputs()[0].name
-    robot = SimulatedRobot(meta, args.seed, imperfections(meta, args.sensor_noise, args.latency_ms, args.seed))
+    drawn = draw_training_latency(meta, args.seed, asked_by or "--latency-ms training") if latency == TRAINING else None
+    latency_ms = drawn.ms if drawn is not None else (latency or 0.0)
+    imperfect = imperfections(meta, sensor_noise, latency_ms, args.seed, encoder_offsets, asked_by)
+    robot = SimulatedRobot(meta, args.seed, imperfect)
     names = meta["motor_names"]
     legs = {s: (LegKinematics(side=s), [names.index(f"{s}_{j}") for j in LINKAGE_MOTORS]) for s in SIDES}
     dt = float(meta["control_dt"])
@@ -263,8 +350,13 @@ def main(argv=None) -> int:
         noise = ", ".join(f"{k} +-{v:g}" for k, v in r["obs_noise"].items() if k in observed)
         print(f"[deploy] trained with actuation latency {r['latency_s'][0] * 1e3:g}-{r['latency_s'][1] * 1e3:g} ms, "
               f"encoder offsets +-{r['encoder_offset']:g} rad, sensor noise (uniform) {noise or 'none'}")
-    print(f"[deploy] simulated robot: sensor noise {'as trained' if args.sensor_noise else 'none'}, "
-          f"actuation latency {args.latency_ms:g} ms")
+    lat = "" if drawn is None else (f" ({drawn.steps} physics steps of {drawn.physics_dt * 1e3:g} ms, drawn "
+                                    f"uniformly from the training's {drawn.range_steps[0]}-{drawn.range_steps[1]} steps)")
+    print(f"[deploy] simulated robot: sensor noise {'as trained' if sensor_noise else 'none'}, "
+          f"actuation latency {latency_ms:g} ms{lat}, encoder offsets {'drawn' if encoder_offsets else 'none'}")
+    if encoder_offsets:
+        print("[deploy] drawn encoder offsets b (the encoders read q + b) [mrad]: "
+              + ", ".join(f"{n} {1e3 * x:+.2f}" for n, x in zip(names, robot.imperfect.encoder_offsets)))
     for k in range(args.steps):
         s = robot.read_sensors()
         command = fixed if heading is None else heading.command(s["quat_wxyz"])

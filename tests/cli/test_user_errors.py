@@ -4,11 +4,13 @@ All checks run before any environment is built, so each case takes milliseconds 
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 import os
 from pathlib import Path
 
 import pytest
+
+from script_module import script_module
 
 ROOT = Path(__file__).resolve().parents[2]
 SYM6_ONNX = ROOT / "policies/sym6/policy.onnx"
@@ -132,10 +134,7 @@ SCRIPTS_ONLY = {"render_results", "deploy_example"}
 
 def tool_main(name: str):
     if name in SCRIPTS_ONLY:
-        spec = importlib.util.spec_from_file_location(f"scripts_{name}", ROOT / "scripts" / f"{name}.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module.main
+        return script_module(name).main
     return importlib.import_module(f"warp_humanoid.cli.{name}").main
 
 

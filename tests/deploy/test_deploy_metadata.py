@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from deploy_policy import TRAINED_VX_RANGE, export_wbc_deploy
+from script_module import script_module
 from warp_humanoid.deploy.export import META_KEY, deployment_metadata
 from warp_humanoid.deploy.sim2sim import read_policy_metadata
 from warp_humanoid.envs.commands import heading_yaw_rate
@@ -66,16 +67,8 @@ def test_deploy_example_refuses_a_command_outside_the_trained_ranges(onnx_path):
 
 
 def _deploy_module():
-    """scripts/deploy_example.py as a module (registered in sys.modules, as its dataclasses need)."""
-    import importlib.util
-
-    if "deploy_example" in sys.modules:
-        return sys.modules["deploy_example"]
-    spec = importlib.util.spec_from_file_location("deploy_example", ROOT / "scripts" / "deploy_example.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    """scripts/deploy_example.py as a module."""
+    return script_module("deploy_example")
 
 
 def test_deploy_example_runs_with_the_training_noise_and_latency(onnx_path):

@@ -20,7 +20,7 @@ from typing import Callable, Optional
 import mujoco
 import numpy as np
 
-from warp_humanoid.envs.randomization import NO_RANDOMIZATION, RandomizationConfig
+from warp_humanoid.envs.randomization import NO_RANDOMIZATION, RandomizationConfig, stream_seed
 from warp_humanoid.envs.terrain_model import friction_geom_ids
 
 TRAINING_NOISE = RandomizationConfig().obs_noise
@@ -88,7 +88,13 @@ class MujocoPerturbation:
     env applies it: :meth:`apply_model` edits the model and runs ``mj_setConst``; the rollout calls
     :meth:`begin` after each reset, :meth:`push` at each control step start, :meth:`ctrl` before
     every ``mj_step`` and :meth:`observe` on each policy observation. ``physics_dt``: the step [s]
-    the rollout's model runs at (None: the metadata's), which counts the substeps of the latency."""
+    the rollout's model runs at (None: the metadata's), which counts the substeps of the latency.
+
+    ``encoder_offset`` > 0 (a half-width, the one term drawn here): :meth:`begin` draws each motor's
+    encoder offset b [rad] uniformly in +-encoder_offset, constant until the next begin, from a
+    stream of its own (``stream_seed(seed, "encoder_offset")`` and the instance), so the push and
+    noise draws of ``seed`` stay those of a perturbation without it; as in training the policy
+    reads q + b (:meth:`observe`) and the PD drives q + b to the target (:meth:`ctrl`: target - b)."""
 
     def __init__(self, cfg: RandomizationConfig, meta: dict, seed: int = 0, physics_dt: Optional[float] = None):
         for name in ("friction", "mass_scale", "payload", "armature_scale", "damping_scale", "kp_scale", "kd_scale",
@@ -96,10 +102,12 @@ class MujocoPerturbation:
             lo, hi = getattr(cfg, name)
             if lo != hi:
                 raise ValueError(f"MujocoPerturbation needs fixed values; RandomizationConfig.{name} = ({lo}, {hi})")
-        if cfg.com_offset or cfg.encoder_offset:
-            raise ValueError("MujocoPerturbation applies no random COM or encoder offset; set them to 0")
-        self.cfg, self.meta = cfg, meta
+        if cfg.com_offset:
+            raise ValueError("MujocoPerturbation applies no random COM offset; set RandomizationConfig.com_offset to 0")
+        self.cfg, self.meta, self.seed = cfg, meta, int(seed)
         self.rng = np.random.default_rng(seed)
+        # b [rad] per motor (metadata motor order) of the current instance; zeros without encoder offsets
+        self.encoder_offsets = np.zeros(len(meta["motor_names"]))
         self.dt = float(meta["control_dt"])
         self.physics_dt = float(meta["physics_dt"] if physics_dt is None else physics_dt)
         self.dec = int(round(self.dt / self.physics_dt))
@@ -124,9 +132,14 @@ class MujocoPerturbation:
         mujoco.mj_setConst(m, d)   # body_subtreemass, body/dof invweight0 of the new masses
 
     def begin(self, d: mujoco.MjData, actuator_ids: np.ndarray, instance: int) -> None:
+        """After a reset of ``instance``: the delayed targets are its reset ctrl, and its encoder
+        offsets are drawn (:attr:`encoder_offsets`)."""
         self.instance = instance
         depth = max(1, math.ceil(self.k / self.dec)) + 1
         self.hist = [d.ctrl[actuator_ids].copy() for _ in range(depth)]
+        if self.cfg.encoder_offset > 0:
+            rng = np.random.default_rng((stream_seed(self.seed, "encoder_offset"), int(instance)))
+            self.encoder_offsets = self.cfg.encoder_offset * rng.uniform(-1.0, 1.0, len(self.meta["motor_names"]))
 
     def push(self, d: mujoco.MjData, k: int, dadr: int, period: float) -> None:
         c = self.cfg
@@ -148,13 +161,17 @@ class MujocoPerturbation:
             d.qvel[dadr + 1] += v * math.sin(a)
 
     def ctrl(self, targets: np.ndarray, substep: int) -> np.ndarray:
-        """The ctrl of ``substep`` (call with substep 0 first in each control step)."""
+        """The ctrl of ``substep`` (call with substep 0 first in each control step): the delayed
+        target, less the encoder offsets if any."""
         if substep == 0:
             self.hist = [np.asarray(targets, dtype=np.float64).copy()] + self.hist[:-1]
         lag = 0 if substep >= self.k else -(-(self.k - substep) // self.dec)
-        return self.hist[min(lag, len(self.hist) - 1)]
+        target = self.hist[min(lag, len(self.hist) - 1)]
+        return target - self.encoder_offsets if self.cfg.encoder_offset > 0 else target
 
     def observe(self, obs: np.ndarray) -> np.ndarray:
+        """The policy observation as the sensors deliver it: uniform noise per entry, and the
+        encoder offsets on ``motor_q`` if any (float32)."""
         from warp_humanoid.deploy.sim2sim import layout_of
 
         sl = layout_of(self.meta).policy_slices()
@@ -163,6 +180,8 @@ class MujocoPerturbation:
             if name in sl and half > 0:
                 n = sl[name].stop - sl[name].start
                 out[sl[name]] += (half * self.rng.uniform(-1.0, 1.0, n)).astype(np.float32)
+        if self.cfg.encoder_offset > 0:
+            out[sl["motor_q"]] += self.encoder_offsets.astype(np.float32)
         return out
 
 
