@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from script_module import script_module
+from script_module import refusal, script_module
 from warp_humanoid.analysis.robustness import PERTURBATIONS, MujocoPerturbation
 from warp_humanoid.deploy.sim2sim import layout_of, read_policy_metadata
 from warp_humanoid.envs.randomization import NO_RANDOMIZATION, RandomizationConfig
@@ -117,13 +117,7 @@ def test_the_training_latency_is_a_uniform_whole_number_of_physics_steps_of_the_
 
 
 def _refusal(mod, capsys, *argv) -> str:
-    capsys.readouterr()
-    with pytest.raises(SystemExit) as exit_:
-        mod.main([str(a) for a in argv])
-    assert exit_.value.code == 2
-    err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1, err
-    return err
+    return refusal(mod.main, capsys, *argv)
 
 
 @pytest.mark.parametrize("args, said", [

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from deploy_policy import TRAINED_VX_RANGE, export_wbc_deploy
-from script_module import script_module
+from script_module import refusal, script_module
 from warp_humanoid.deploy.export import META_KEY, deployment_metadata
 from warp_humanoid.deploy.sim2sim import read_policy_metadata
 from warp_humanoid.envs.commands import heading_yaw_rate
@@ -156,13 +156,7 @@ def test_deploy_example_in_heading_mode_follows_the_heading_law_of_the_measured_
 
 
 def _refusal(mod, capsys, *argv) -> str:
-    capsys.readouterr()
-    with pytest.raises(SystemExit) as exit_:
-        mod.main([str(a) for a in argv])
-    assert exit_.value.code == 2
-    err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1, err
-    return err
+    return refusal(mod.main, capsys, *argv)
 
 
 def test_deploy_example_refuses_heading_with_a_yaw_rate_or_without_the_metadatas_heading_law(onnx_path, tmp_path,
