@@ -552,29 +552,25 @@ def table_robustness(d: _Data) -> str:
     return _table(head, out)
 
 
-ROBUST_SIDE_BY_SIDE = (("`wbc_varying`, b", "policies/wbc_varying/robustness_mujoco.json"),
-                       ("`wbc_varying_robust`, b", "policies/wbc_varying_robust/robustness_mujoco_wbc_varying_b.json"),
-                       ("`wbc_varying_robust`, a", "policies/wbc_varying_robust/robustness_mujoco_wbc_varying_a.json"),
-                       ("`sym6_robust`", "policies/sym6_robust/robustness_mujoco_sym6_robust.json"))
+ROBUST_SCHEDULES = ("a", "b", "c", "d")
+"""The paper's schedules the nominal and the robust ``wbc_varying`` are compared on."""
+ROBUST_SIDE_BY_SIDE = (*((f"`{task}`, {s}", f"policies/{task}/robustness_mujoco_wbc_varying_{s}.json")
+                         for s in ROBUST_SCHEDULES for task in ("wbc_varying", "wbc_varying_robust")),
+                       ("`sym6_robust`, 6 km/h", "policies/sym6_robust/robustness_mujoco_sym6_robust.json"))
 """The C MuJoCo robustness tables of the nominal and the robust committed policies (label: policy,
 schedule), each on its own worlds (``num_worlds`` of the file)."""
 
 
 def table_robust_side_by_side(d: _Data) -> str:
     """Per test perturbation, the nominal ``wbc_varying`` and the robust policies side by side (C
-    MuJoCo, 1 ms): survival and the worst per-segment |v_x error| [m/s] of each. Every table must
-    hold the same perturbations, in the same order."""
+    MuJoCo, 1 ms), one column per policy and schedule: survival / the worst per-segment |v_x error|
+    [m/s]. Every table must hold the same perturbations, in the same order."""
     tables = [(label, rel, d.get(rel, "rows"), d.get(rel, "num_worlds")) for label, rel in ROBUST_SIDE_BY_SIDE]
     names = _same_perturbations([(rel, rows) for _, rel, rows, _ in tables])
-    out = []
-    for name in names:
-        cells = [f"`{name}`"]
-        for _, _, rows, _ in tables:
-            cells += [_pct(rows[name]["survival"]), _worst_segment(rows[name])]
-        out.append(cells)
-    head = ["perturbation"]
-    for label, _, _, worlds in tables:
-        head += [f"{label} ({worlds} worlds): survival", "worst segment \\|v err\\| [m/s]"]
+    out = [[f"`{name}`", *(f"{_pct(rows[name]['survival'])} / {_worst_segment(rows[name])}"
+                           for _, _, rows, _ in tables)] for name in names]
+    head = ["perturbation: survival / worst segment \\|v err\\| [m/s]",
+            *(f"{label} ({worlds} worlds)" for label, _, _, worlds in tables)]
     return _table(head, out)
 
 
