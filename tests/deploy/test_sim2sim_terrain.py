@@ -111,3 +111,28 @@ def test_c_mujoco_observation_and_termination_on_terrain_match_warp():
     assert ep.termination() is None
     ep.d.qpos[a + 2] = ep.origin[2] + ep.index.init_z - 0.55
     assert ep.origin[2] < -0.6 and ep.termination() == "fall"
+
+
+def test_a_terrain_task_is_evaluated_on_the_flat_plane_unless_a_terrain_is_named(monkeypatch):
+    """Without a terrain, both engines evaluate ``wbc_terrain`` (whose own ground is the training
+    grid, a heightfield) on the flat plane: its gait, course and robustness targets are flat-ground
+    targets; a named terrain is used as given."""
+    from warp_humanoid.deploy import sim2sim
+    from warp_humanoid.deploy.policy_io import policy_env
+
+    robust = ROOT / "policies" / "wbc_varying_robust" / "policy.onnx"
+    grounds = []
+    real = sim2sim.policy_model
+    monkeypatch.setattr(sim2sim, "policy_model",
+                        lambda meta, dt=None, terrain=None, integrator=None:
+                        grounds.append(terrain) or real(meta, dt, terrain, integrator))
+    for terrain in ((), (TERRAIN,)):
+        sim2sim.rollout_mujoco(str(robust), 0.05, 1, task="wbc_terrain", noise_hip=0.0, noise_yaw=0.0,
+                               **({"terrain": terrain[0]} if terrain else {}))
+    assert sim2sim.task_ground("wbc_terrain").cfg is not None   # the task's own ground: its grid
+    assert grounds == [None, TERRAIN]
+    env, _, _ = policy_env("wbc_terrain", str(robust), 1, 0.05, "cpu")
+    try:
+        assert env.cfg.terrain is None and env.cfg.randomization is not None
+    finally:
+        env.close()

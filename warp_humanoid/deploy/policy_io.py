@@ -45,14 +45,18 @@ def load_policy(path: str | Path, env, task: str) -> tuple[PolicyFn, Runner | No
 
 
 def nominal_overrides(task: str) -> dict:
-    """EnvConfig overrides that evaluate ``task`` on its nominal model: a robust task's randomization
-    block with every term nominal (no model or gain draws, latency, pushes or observation noise),
-    the code path of ``analysis/robustness.py``'s nominal row and the model C MuJoCo evaluates on;
-    nothing for a task without randomization. Perturbed evaluations: ``evaluate.py --robustness``."""
+    """EnvConfig overrides that evaluate ``task`` on its nominal model and ground: a robust task's
+    randomization block with every term nominal (no model or gain draws, latency, pushes or
+    observation noise), the code path of ``analysis/robustness.py``'s nominal row and the model C
+    MuJoCo evaluates on; a terrain task on the flat plane (``sim2sim.TASK_TERRAIN``: its targets but
+    the terrain tests' are flat-ground targets; ``overrides`` of :func:`policy_env` name a terrain);
+    nothing for a task with neither. Perturbed evaluations: ``evaluate.py --robustness``."""
     from warp_humanoid.envs.randomization import NO_RANDOMIZATION
     from warp_humanoid.envs.registry import make_task_config
 
-    return {} if make_task_config(task).randomization is None else {"randomization": NO_RANDOMIZATION}
+    cfg = make_task_config(task)
+    return {**({} if cfg.randomization is None else {"randomization": NO_RANDOMIZATION}),
+            **({} if cfg.terrain is None else {"terrain": None})}
 
 
 def policy_env(task: str, policy: str | Path, num_envs: int, duration_s: float, device: str | None = None,

@@ -336,7 +336,11 @@ class ModelIndex:
 
 
 TASK_TERRAIN = "task"
-"""``terrain`` argument of the rollouts: the terrain of the task's ``EnvConfig``."""
+"""``terrain`` argument of the rollouts: the terrain of the task's ``EnvConfig`` (a terrain task's
+training grid). Their default is None, the flat plane: every target but a terrain test's is a
+flat-ground target (issue 47: a terrain policy "keeps every flat-ground target"), and the grid's
+flat first row is a heightfield, whose per-prism contacts in C MuJoCo change how the feet are held
+(docs/results.md, "Terrain"); ``evaluate --terrain`` names the test terrains."""
 
 
 def task_ground(task: str, terrain=TASK_TERRAIN) -> Ground:
@@ -473,7 +477,7 @@ class MujocoEpisode:
 
     def __init__(self, policy, seed: int = 0, noise_hip: float = 0.02, noise_yaw: float = 0.02,
                  limits: Optional[TerminationLimits] = None, physics_dt: Optional[float] = None,
-                 terrain=TASK_TERRAIN, integrator: Optional[str] = None):
+                 terrain=None, integrator: Optional[str] = None):
         self.policy = OnnxRuntimePolicy(policy) if isinstance(policy, (str, Path)) else policy
         self.meta = check_metadata(self.policy.metadata)
         self.limits = task_config(self.meta["task"]).termination if limits is None else limits
@@ -603,7 +607,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
                    noise_hip: float = 0.02, noise_yaw: float = 0.02, qpos_frames: Optional[list] = None,
                    task: Optional[str] = None, limits: Optional[TerminationLimits] = None,
                    physics_rate: bool = False, perturb=None, physics_dt: Optional[float] = None,
-                   terrain=TASK_TERRAIN, integrator: Optional[str] = None):
+                   terrain=None, integrator: Optional[str] = None):
     """Run ``policy`` (ONNX path, or a callable obs -> actions with a ``metadata`` dict attribute)
     for ``duration_s`` seconds in ``num_instances`` independent C MuJoCo instances, one after
     the other, and record a ``metrics.Rollout`` (the same arrays ``rollout.record_rollout`` records,
