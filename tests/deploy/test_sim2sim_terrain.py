@@ -136,3 +136,26 @@ def test_a_terrain_task_is_evaluated_on_the_flat_plane_unless_a_terrain_is_named
         assert env.cfg.terrain is None and env.cfg.randomization is not None
     finally:
         env.close()
+
+
+def test_play_runs_on_the_plane_unless_given_a_terrain(script, monkeypatch):
+    """``play`` builds its Warp env on the flat plane (the evaluation's ground) and on
+    ``--terrain NAME``'s preset when given."""
+    from warp_humanoid.deploy import policy_io
+    from warp_humanoid.envs.terrain import terrain_preset
+
+    grounds = []
+    real = policy_io.policy_env
+
+    def recording(*a, **kw):
+        env, act, runner = real(*a, **kw)
+        grounds.append(env.cfg.terrain)
+        return env, act, runner
+
+    monkeypatch.setattr(policy_io, "policy_env", recording)
+    robust = ROOT / "policies" / "wbc_varying_robust" / "policy.onnx"
+    for extra in ((), ("--terrain", "slope_up_10deg")):
+        assert script("play").main(["--task", "wbc_terrain", "--checkpoint", str(robust), "--num-envs", "1",
+                                    "--duration", "0.05", "--schedule", "wbc_varying_b", "--device", "cpu",
+                                    *extra]) == 0
+    assert grounds == [None, terrain_preset("slope_up_10deg")]

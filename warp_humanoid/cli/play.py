@@ -7,6 +7,10 @@
     python scripts/play.py --task wbc_omni --checkpoint logs/wbc_omni/<stamp>/model_<it>.pt --export /tmp/wbc_omni
     python scripts/play.py --task wbc_omni --checkpoint /tmp/wbc_omni/policy.onnx --drive keyboard
 
+Every task plays on the flat plane, the ground of its evaluation; ``--terrain NAME`` plays it on a
+preset of ``envs/terrain.py`` (``training``: a terrain task's training grid; the test terrains), in
+Warp.
+
 A steering task (``wbc_omni``, ``legs_omni``) draws random commands per world; without
 ``--schedule`` or ``--drive`` it plays the scripted 30 s course (``envs/commands.py``) in Warp in
 every world and prints the per-segment tracking, as ``evaluate.py`` does.
@@ -60,6 +64,15 @@ def validate(args) -> None:
             raise UserError(f"{', '.join(given)}: task {args.task!r} draws random commands, so play runs the 30 s "
                             "steering course, which takes none of these; give --schedule TASK (e.g. "
                             "wbc_varying_a) or --drive keyboard --video FILE")
+    if args.terrain is not None:
+        from warp_humanoid.envs.terrain import terrain_preset
+
+        if args.drive:
+            raise UserError("--terrain plays in Warp; --drive runs C MuJoCo on the flat plane: give one of them")
+        try:
+            terrain_preset(args.terrain)
+        except ValueError as e:
+            raise UserError(f"--terrain: {e}") from None
     policy = check_policy(args.checkpoint, args.task, "--checkpoint", onnx_only=bool(args.drive))
     if args.export and policy.kind != "pt":
         raise UserError(f"--export needs a .pt checkpoint, --checkpoint {args.checkpoint!r} is already an export; "
@@ -159,6 +172,8 @@ def main(argv=None) -> int:
     add_output_argument(ap, "--plots", "dir", metavar="DIR", help="write the gait figures (PNG)")
     add_output_argument(ap, "--video", "file", metavar="FILE.mp4", help="record world 0 with MuJoCo's offscreen renderer")
     ap.add_argument("--viewer", action="store_true", help="replay world 0 in the interactive MuJoCo viewer")
+    ap.add_argument("--terrain", metavar="NAME", help="play on this terrain preset of envs/terrain.py (training, "
+                    "slope_up_10deg, ...; default: the flat plane), in Warp")
     ap.add_argument("--drive", choices=("keyboard", "course"), help="steering tasks, .onnx in C MuJoCo: drive "
                     "in real time by arrow keys / WASD (cli/drive.py), or run the scripted 30 s course")
     args = parse_rollout_command_line(ap, argv)
@@ -188,6 +203,7 @@ def main(argv=None) -> int:
 
     from warp_humanoid.envs.commands import course_overrides
     from warp_humanoid.envs.registry import make_task_config, schedule_tasks
+    from warp_humanoid.envs.terrain import terrain_preset
 
     if args.schedule is None and (choices := schedule_tasks(args.task)):
         # one summary needs one schedule in every world: play the task's first (its default)
@@ -200,8 +216,10 @@ def main(argv=None) -> int:
         print(f"[play] task {args.task!r} draws random commands per world; playing the 30 s steering course in "
               "every world (--schedule TASK plays a paper schedule; --drive course runs it in C MuJoCo)")
     with Progress("[play]", "building the environment"):
+        ground = {} if args.terrain is None else {"terrain": terrain_preset(args.terrain)}
         env, act, runner = policy_env(args.task, args.checkpoint, args.num_envs, args.duration, args.device,
-                                      args.schedule, min_episode_s=20.0, overrides=course_overrides() if course else None)
+                                      args.schedule, min_episode_s=20.0,
+                                      overrides={**(course_overrides() if course else {}), **ground})
     if args.export:
         out = export_policy(runner, env, args.task, args.export, training_physics_dt=args.training_physics_dt,
                             training_integrator=args.training_integrator, trained=args.trained_config)
