@@ -443,23 +443,24 @@ class Sweep:
 
     def evaluate(self, name: str) -> None:
         from warp_humanoid.rl.checkpoint import RUN_CONFIG
-        from warp_humanoid.sweep.evaluation import (TRAINING_STEP, dt_label, eval_jobs, resolve_dts, run_jobs,
-                                                    training_integrator, training_step)
+        from warp_humanoid.sweep.evaluation import (EVAL_STEP, TRAINING_STEP, dt_label, eval_jobs, resolve_dts,
+                                                    run_jobs, training_integrator, training_step)
 
         task = self.task_of(name)
         onnx, _ = self.policy_of(name)
         d = self.run_dir(name)
         train_dt, train_int = training_step(d), training_integrator(d)
-        recorded = (d / RUN_CONFIG).is_file()
         if onnx is not None and name in self.meta and self.meta[name]["path"].suffix == ".onnx":
             from warp_humanoid.deploy.sim2sim import read_policy_metadata
             meta = read_policy_metadata(onnx)
-            recorded = recorded or meta.get("training_physics_dt") is not None
-            train_dt = float(meta.get("training_physics_dt") or train_dt)
+            train_dt = meta.get("training_physics_dt") or train_dt
             train_int = meta.get("training_integrator") or train_int
-        if not recorded and TRAINING_STEP in self.desc["eval_dts"]:
-            self.log(f"[sweep] {name}: its training step is not recorded (no {RUN_CONFIG}, no training_physics_dt "
-                     f"in its ONNX): '{TRAINING_STEP}' is judged at {dt_label(train_dt)}")
+        if train_dt is None:
+            train_dt = EVAL_STEP
+            if TRAINING_STEP in self.desc["eval_dts"]:
+                self.log(f"[sweep] {name}: its training step is not recorded (no {RUN_CONFIG}, no "
+                         f"training_physics_dt in its ONNX): '{TRAINING_STEP}' is judged at {dt_label(train_dt)}")
+        train_dt = float(train_dt)
         dts = resolve_dts(tuple(self.desc["eval_dts"]), train_dt)
         jobs = [] if onnx is None else eval_jobs(task, onnx, d / "eval", dts, self.args.eval_envs,
                                                  self.args.eval_duration, (train_dt, train_int))

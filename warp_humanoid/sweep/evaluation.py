@@ -70,12 +70,12 @@ def dt_label(dt: float) -> str:
     return f"{dt * 1e3:g}ms"
 
 
-def training_step(run_dir: Path) -> float:
-    """The physics step [s] a run trained at (``rl/checkpoint.run_physics_dt`` of its ``config.json``;
-    the model's 1 ms without one)."""
+def training_step(run_dir: Path) -> Optional[float]:
+    """The physics step [s] a run trained at (``rl/checkpoint.run_physics_dt`` of its ``config.json``);
+    None without one (unknown)."""
     from warp_humanoid.rl.checkpoint import RUN_CONFIG, run_physics_dt
 
-    return run_physics_dt(run_dir / RUN_CONFIG) or EVAL_STEP
+    return run_physics_dt(run_dir / RUN_CONFIG)
 
 
 def training_integrator(run_dir: Path) -> str:
