@@ -12,6 +12,8 @@ import importlib
 import pytest
 import warp as wp
 
+from script_module import refused_stderr
+
 wp.config.log_level = wp.LOG_WARNING
 
 
@@ -37,11 +39,7 @@ def script_error(script, capsys):
     usage error); returns what it wrote to stderr."""
 
     def refuse(name: str, *argv) -> str:
-        capsys.readouterr()
-        with pytest.raises(SystemExit) as exit_:
-            script(name).main([str(a) for a in argv])
-        assert exit_.value.code == 2, exit_.value.code
-        return capsys.readouterr().err
+        return refused_stderr(script(name).main, capsys, *argv)
 
     return refuse
 

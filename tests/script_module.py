@@ -1,6 +1,6 @@
 """A file of ``scripts/`` that is no console tool (``deploy_example.py``), imported as a module for
-tests that call its functions or its ``main`` in this process, and what such a ``main`` says when
-it refuses its input."""
+tests that call its functions or its ``main`` in this process, and what a tool's or script's
+``main`` says when it refuses its input."""
 
 from __future__ import annotations
 
@@ -29,12 +29,18 @@ def script_module(name: str):
     return sys.modules[key]
 
 
-def refusal(main, capsys, *argv) -> str:
-    """What ``main(argv)`` writes to stderr when it refuses ``argv``: exit status 2 and one line."""
+def refused_stderr(main, capsys, *argv) -> str:
+    """What ``main(argv)`` writes to stderr when it refuses ``argv`` with exit status 2 (a user
+    error, or argparse's usage error)."""
     capsys.readouterr()
     with pytest.raises(SystemExit) as exit_:
         main([str(a) for a in argv])
-    assert exit_.value.code == 2
-    err = capsys.readouterr().err
+    assert exit_.value.code == 2, exit_.value.code
+    return capsys.readouterr().err
+
+
+def refusal(main, capsys, *argv) -> str:
+    """:func:`refused_stderr`, which must be one line (a user error)."""
+    err = refused_stderr(main, capsys, *argv)
     assert len(err.strip().splitlines()) == 1, err
     return err
