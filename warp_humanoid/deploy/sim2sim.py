@@ -472,8 +472,8 @@ class MujocoEpisode:
     step (interactive play, the scripted course). ``policy``: ONNX path or a callable with a
     ``metadata`` attribute; ``limits``: termination limits (None: the metadata task's);
     ``physics_dt``: the physics step [s] (None: the metadata's, :func:`policy_model`); ``terrain``:
-    the ground (:func:`task_ground`; the instance spawns where world 0 of one would); ``integrator``:
-    None = the model's Euler (:func:`policy_model`)."""
+    the ground (:func:`task_ground`; None, the default: the flat plane; the instance spawns where
+    world 0 of one would); ``integrator``: None = the model's Euler (:func:`policy_model`)."""
 
     def __init__(self, policy, seed: int = 0, noise_hip: float = 0.02, noise_yaw: float = 0.02,
                  limits: Optional[TerminationLimits] = None, physics_dt: Optional[float] = None,
@@ -625,7 +625,7 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     the pelvis velocity and the observations as the Warp env applies it. ``physics_dt``: the
     physics step [s], None = the metadata's (:func:`policy_model`); the control period stays
     ``control_dt``, so a finer step runs more substeps per control step. ``terrain``: the ground
-    (:func:`task_ground`: by default the task's); instance i spawns where world i of
+    (:func:`task_ground`: by default the flat plane, :data:`TASK_TERRAIN` the task's); instance i spawns where world i of
     ``num_instances`` Warp worlds would (``Ground.spawn``), and its terminations measure dz
     from the ground under the pelvis. ``integrator``: None = the model's Euler (:func:`policy_model`)."""
     from warp_humanoid.analysis.metrics import Rollout
