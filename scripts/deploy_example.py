@@ -26,7 +26,9 @@ Every control period (T_s from the ONNX metadata, 25 ms):
    ``action_offset`` / ``action_scale`` (Eq. 7); the motor drivers track them with the PD gains
    ``kp`` / ``kd`` and ``torque_limit`` of the metadata (Eq. 8);
 5. report the knee and ankle joint angles, which have no encoders (they sit behind the four-bar
-   linkages), by forward kinematics of the motor angles (``LegKinematics.forward``).
+   linkages), by forward kinematics of the motor angles (``LegKinematics.forward``). Its printed
+   difference to the simulated joints is the soft loop constraints' compliance under load, up to a
+   few hundredths of a radian on the ankle roll while walking (docs/deployment.md), not an FK error.
 
 Here a C MuJoCo simulation of the robot stands in for the hardware (``SimulatedRobot``): its
 position actuators are the motor drivers, and its passive joint angles check the kinematics.
