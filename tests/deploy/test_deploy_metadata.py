@@ -21,6 +21,7 @@ from warp_humanoid.deploy.sim2sim import read_policy_metadata
 from warp_humanoid.envs.commands import heading_yaw_rate
 from warp_humanoid.envs.observation_layout import ENTRY, observation_layout
 from warp_humanoid.envs.registry import make_task_config
+from warp_humanoid.envs.terrain import TerrainConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -121,6 +122,16 @@ def test_the_metadata_carries_the_heading_law_of_the_command_generator(onnx_path
     plain = deployment_metadata("wbc_varying", sched.variant, 0.025, sched.reward.period, sched.clock,
                                 sched.observation, commands=sched.commands)
     assert plain["heading_gain"] is None and plain["heading_max_yaw_rate"] is None
+
+
+def test_the_metadata_names_the_training_ground_the_flat_plane_as_null_and_a_terrain_by_its_config(onnx_path):
+    assert read_policy_metadata(onnx_path)["training_terrain"] is None        # wbc_deploy: the flat plane
+    cfg = make_task_config("wbc_terrain")
+    meta = deployment_metadata("wbc_terrain", cfg.variant, 0.025, cfg.reward.period, cfg.clock, cfg.observation,
+                               terrain=cfg.terrain)
+    recorded = json.loads(json.dumps(meta))["training_terrain"]                 # as the ONNX file stores it
+    assert recorded["geometry"] == cfg.terrain.geometry and recorded["num_rows"] == cfg.terrain.num_rows
+    assert TerrainConfig.of(recorded) == cfg.terrain
 
 
 def _psi_of_quat(q) -> float:

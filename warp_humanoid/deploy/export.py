@@ -25,6 +25,7 @@ from warp_humanoid.envs.commands import CommandConfig
 from warp_humanoid.envs.height_scan import scan_offsets
 from warp_humanoid.envs.observation_layout import ObservationLayout, observation_layout
 from warp_humanoid.envs.randomization import RandomizationConfig
+from warp_humanoid.envs.terrain import TerrainConfig
 from warp_humanoid.robot.mjcf import load_model
 from warp_humanoid.robot.names import motor_names
 
@@ -57,7 +58,8 @@ def heading_law(commands: CommandConfig | None) -> dict:
 def deployment_metadata(task: str, variant: str, control_dt: float, clock_period: float, clock: bool,
                         observation: str = "paper", training_physics_dt: float | None = None,
                         command_ranges: dict | None = None, randomization: RandomizationConfig | None = None,
-                        training_integrator: str | None = None, commands: CommandConfig | None = None) -> dict:
+                        training_integrator: str | None = None, commands: CommandConfig | None = None,
+                        terrain: TerrainConfig | None = None) -> dict:
     """Everything besides the weights that a controller needs to run the policy of ``task``
     (model ``variant``, control period [s], gait clock period T [s], clock observed or not).
     ``obs_layout`` lists the policy entries of the observation layout as [name, start, stop]:
@@ -79,7 +81,10 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
     half-widths ``obs_noise`` per observation entry, actuation ``latency_s`` range, encoder offsets,
     model and gain ranges; ``envs/randomization.py``); None where unknown or absent.
     ``height_scan_offsets``: the heading-frame (dx, dy) [m] of each height-scan column from its
-    foot's sole centre (``envs/height_scan.py``), None without a height scan."""
+    foot's sole centre (``envs/height_scan.py``), None without a height scan.
+    ``training_terrain``: the ground the policy was trained on, ``TerrainConfig.to_dict`` of
+    ``terrain`` (``TerrainConfig.of`` reads it back), None for the paper's flat plane; a file
+    exported before the key was recorded lacks it (unknown)."""
     m = load_model(variant)
     names = motor_names(variant)
     layout = observation_layout(names, clock, observation)
@@ -105,6 +110,7 @@ def deployment_metadata(task: str, variant: str, control_dt: float, clock_period
                                                                for k, (lo, hi) in command_ranges.items()},
         **heading_law(commands),
         "randomization": None if randomization is None else randomization.to_dict(),
+        "training_terrain": None if terrain is None else terrain.to_dict(),
         "notes": "input: the raw observation in obs_layout order, units and frames of obs_units (SI); the "
                  "observation normaliser is inside the network; "
                  "target = action_offset + action_scale * clip(a, -1, 1) (Eq. 7); "

@@ -87,8 +87,9 @@ def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol
     ``training_physics_dt`` [s]: the step the checkpoint was trained at, for the metadata
     (``rl.checkpoint.run_physics_dt``; None: unknown); ``training_integrator`` its integrator
     (``rl.checkpoint.run_integrator``; None: unknown). The metadata's command ranges, heading law
-    (gain, yaw-rate clamp) and randomization are those of ``trained``, the EnvConfig the run trained with
-    (``rl.checkpoint.run_trained_config``), or of the registered task ``task`` where it is None."""
+    (gain, yaw-rate clamp), randomization and training terrain are those of ``trained``, the
+    EnvConfig the run trained with (``rl.checkpoint.run_trained_config``), or of the registered task
+    ``task`` where it is None."""
     from tensordict import TensorDict
 
     from warp_humanoid.deploy.export import OnnxPolicy
@@ -101,7 +102,7 @@ def export_policy(runner: Runner, env, task: str, out_dir: str | Path, check_tol
         trained = make_task_config(task)
     meta = deployment_metadata(task, env.cfg.variant, env.control_dt, env.cfg.reward.period, env.cfg.clock,
                                env.cfg.observation, training_physics_dt, trained.command_ranges, trained.randomization,
-                               training_integrator, commands=trained.commands)
+                               training_integrator, commands=trained.commands, terrain=trained.terrain)
     onnx_path = export_onnx(policy, out_dir / "policy.onnx", meta)
     jit_path = export_torchscript(policy, out_dir / "policy.pt")
     obs = torch.randn(64, env.num_obs, generator=torch.Generator().manual_seed(0)) * 2.0
