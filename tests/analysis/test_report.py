@@ -1,5 +1,6 @@
 """``evaluate --report DIR`` builds the sign-off page of a wbc_deploy policy on the CPU (1 world,
-1 s per item, one perturbation), and its pieces decide what they should."""
+1 s per item, one perturbation, at 1 ms and at its 2.5 ms training step), and its pieces decide
+what they should."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import json
 
 import pytest
 
-from deploy_policy import export_wbc_deploy
+from deploy_policy import TRAINED_STEP, export_wbc_deploy
 from warp_humanoid.analysis.report import EVALUATION_STEP, ReportConfig, course_prefix, report_steps, verdict
 from warp_humanoid.analysis.targets import Check, task_targets
 from warp_humanoid.envs.commands import COURSE, random_courses
@@ -112,24 +113,26 @@ def test_evaluate_report_writes_the_page_its_figures_and_jsons(onnx_path, tmp_pa
     assert script("evaluate").main(args) == 0
     page = (out / "report.md").read_text()
     for engine in ("warp", "mujoco"):
-        assert f"## {engine}, physics step 1 ms" in page
-        for kind in ("velocity", "torque_limits", "contacts"):
-            assert f"({engine}_1ms_{kind}.png)" in page and (out / f"{engine}_1ms_{kind}.png").stat().st_size > 0
-        schedules = json.loads((out / f"{engine}_1ms_schedules.json").read_text())
-        assert list(schedules) == ["wbc_varying_a", "wbc_varying_b", "wbc_varying_c", "wbc_varying_d"]
-        assert schedules["wbc_varying_a"]["physics_rate"]["physics_dt"] == 0.001
-        for m in schedules.values():
-            fracs = m["limit_step_fraction_per_segment"]
-            assert len(fracs) == len(m["velocity"]["segments"]) and all(0.0 <= f <= 1.0 for f in fracs)
-        courses = json.loads((out / f"{engine}_1ms_courses.json").read_text())
-        assert list(courses) == ["scripted", "combined", "random"]
-        assert all(c["duration_s"] == 1.0 and c["engine"] == engine for c in courses.values())
-        assert courses["scripted"]["max_mean_error"]["vx"] is None      # 1 s: no sample after the 1 s settling
-        assert courses["scripted"]["target_checks"]["vx"]["met"] is False
-        robust = json.loads((out / f"{engine}_1ms_robustness.json").read_text())
-        assert list(robust["rows"]) == ["friction_0.3"] and robust["schedule"] == "wbc_varying_b"
-        assert set(robust["rows"]["friction_0.3"]["targets"]) == {"survival", "segments"}
+        for dt, label in ((0.001, "1 ms"), (TRAINED_STEP, "2.5 ms (implicitfast)")):
+            tag = f"{engine}_{dt * 1e3:g}ms"
+            assert f"## {engine}, physics step {label}\n" in page
+            for kind in ("velocity", "torque_limits", "contacts"):
+                assert f"({tag}_{kind}.png)" in page and (out / f"{tag}_{kind}.png").stat().st_size > 0
+            schedules = json.loads((out / f"{tag}_schedules.json").read_text())
+            assert list(schedules) == ["wbc_varying_a", "wbc_varying_b", "wbc_varying_c", "wbc_varying_d"]
+            assert schedules["wbc_varying_a"]["physics_rate"]["physics_dt"] == dt
+            for m in schedules.values():
+                fracs = m["limit_step_fraction_per_segment"]
+                assert len(fracs) == len(m["velocity"]["segments"]) and all(0.0 <= f <= 1.0 for f in fracs)
+            courses = json.loads((out / f"{tag}_courses.json").read_text())
+            assert list(courses) == ["scripted", "combined", "random"]
+            assert all(c["duration_s"] == 1.0 and c["engine"] == engine for c in courses.values())
+            assert courses["scripted"]["max_mean_error"]["vx"] is None   # 1 s: no sample after the 1 s settling
+            assert courses["scripted"]["target_checks"]["vx"]["met"] is False
+            robust = json.loads((out / f"{tag}_robustness.json").read_text())
+            assert list(robust["rows"]) == ["friction_0.3"] and robust["schedule"] == "wbc_varying_b"
+            assert set(robust["rows"]["friction_0.3"]["targets"]) == {"survival", "segments"}
     assert "| wbc_varying_d |" in page and "| friction_0.3 |" in page and "| random |" in page
-    assert "training step 1 ms" in page and "segment_0" in page    # a 1 s rollout has no steady samples: missed
+    assert "training step 2.5 ms" in page and "segment_0" in page   # a 1 s rollout has no steady samples: missed
     assert "items at 1 ms step the model's Euler" in page
     assert "already holds" in script_error("evaluate", *args)

@@ -1,7 +1,7 @@
 """A ``wbc_deploy`` ONNX says what a robot-side controller needs (each observation entry's unit and
 frame, raw inputs, command ranges and heading law, the sensor noise and latency it was trained
-with, its 1 ms training step), and the deployment example drives it from sensor readings and a
-(v_x, v_y, yaw rate) command or a target heading."""
+with, its 2.5 ms training step and integrator, its training ground), and the deployment example
+drives it from sensor readings and a (v_x, v_y, yaw rate) command or a target heading."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deploy_policy import TRAINED_VX_RANGE, export_wbc_deploy
+from deploy_policy import TRAINED_STEP, TRAINED_VX_RANGE, export_wbc_deploy
 from script_module import refusal, script_module
 from warp_humanoid.deploy.export import META_KEY, deployment_metadata
 from warp_humanoid.deploy.sim2sim import read_policy_metadata
@@ -39,7 +39,8 @@ def test_the_metadata_carries_the_command_ranges_noise_latency_and_training_step
                                       "yaw_rate": list(cfg.commands.yaw_rate_range)}
     assert meta["randomization"]["latency_s"] == list(cfg.randomization.latency_s)
     assert meta["randomization"]["obs_noise"] == dict(cfg.randomization.obs_noise)
-    assert meta["training_physics_dt"] == 0.001 and meta["control_dt"] == 0.025
+    assert meta["training_physics_dt"] == TRAINED_STEP and meta["training_integrator"] == "implicitfast"
+    assert meta["control_dt"] == 0.025
     for key in ("kp", "kd", "torque_limit", "action_scale", "action_offset", "motor_names"):
         assert len(meta[key]) == meta["num_actions"] == 14
 
