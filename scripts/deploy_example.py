@@ -227,6 +227,26 @@ def imu_heading(quat_wxyz) -> float:
 
 
 @dataclass(frozen=True)
+class FixedCommand:
+    """A held (v_x, v_y) [m/s, heading frame] and yaw rate [rad/s, world z, counter-clockwise
+    positive]: the command of every control step, whatever the IMU reads."""
+
+    vx: float
+    vy: float
+    yaw_rate: float
+
+    def command(self, quat_wxyz) -> tuple[float, float, float]:
+        return (self.vx, self.vy, self.yaw_rate)
+
+    def describe(self) -> str:
+        return f"command (vx, vy, yaw rate) = ({self.vx:.3f}, {self.vy:.3f}, {self.yaw_rate:.3f}) (m/s, m/s, rad/s)"
+
+    def status(self, quat_wxyz, command: tuple[float, float, float]) -> str:
+        """What a printed control step adds about the steering: nothing for a held command."""
+        return ""
+
+
+@dataclass(frozen=True)
 class HeadingCommand:
     """Heading mode: a held (v_x, v_y) [m/s, heading frame] and a target heading [rad, world z,
     counter-clockwise positive] whose yaw-rate command [rad/s] follows the heading law of the
@@ -245,6 +265,15 @@ class HeadingCommand:
         ``heading_yaw_rate(target, imu_heading(quat_wxyz), gain, max_yaw_rate)``."""
         return (self.vx, self.vy, heading_yaw_rate(self.target, imu_heading(quat_wxyz), self.gain,
                                                    self.max_yaw_rate))
+
+    def describe(self) -> str:
+        return (f"command (vx, vy) = ({self.vx:.3f}, {self.vy:.3f}) m/s, target heading {self.target:+.3f} rad: "
+                f"yaw rate = clip({self.gain:g} * wrap(target - psi), +-{self.max_yaw_rate:g}) rad/s, psi from "
+                "the IMU quaternion")
+
+    def status(self, quat_wxyz, command: tuple[float, float, float]) -> str:
+        """The IMU heading and this step's yaw-rate command, for a printed control step."""
+        return f"psi {imu_heading(quat_wxyz):+.3f} rad, yaw-rate command {command[2]:+.3f} rad/s  "
 
 
 def heading_command(meta: dict, vx: float, vy: float, target: float) -> HeadingCommand:
@@ -320,9 +349,9 @@ def main(argv=None) -> int:
     with user_input(f"--policy {args.policy!r}: "):
         meta = metadata_from_session(session)
     if args.heading is None:
-        fixed, heading = check_command(meta, (args.vx, args.vy, args.yaw_rate or 0.0)), None
+        operator = FixedCommand(*check_command(meta, (args.vx, args.vy, args.yaw_rate or 0.0)))
     else:
-        fixed, heading = None, heading_command(meta, args.vx, args.vy, args.heading)
+        operator = heading_command(meta, args.vx, args.vy, args.heading)
     if args.imperfect == TRAINING and not meta.get("randomization"):
         raise UserError(f"--imperfect training: the policy of task {meta['task']!r} was trained without "
                         "imperfections (no randomization block in its metadata); run it without --imperfect")
@@ -336,14 +365,8 @@ def main(argv=None) -> int:
     dt = float(meta["control_dt"])
     prev = np.zeros(int(meta["num_actions"]))
     fk_err = 0.0
-    if heading is None:
-        said = (f"command (vx, vy, yaw rate) = ({fixed[0]:.3f}, {fixed[1]:.3f}, {fixed[2]:.3f}) (m/s, m/s, rad/s)")
-    else:
-        said = (f"command (vx, vy) = ({heading.vx:.3f}, {heading.vy:.3f}) m/s, target heading {heading.target:+.3f} "
-                f"rad: yaw rate = clip({heading.gain:g} * wrap(target - psi), +-{heading.max_yaw_rate:g}) rad/s, "
-                "psi from the IMU quaternion")
     print(f"[deploy] {meta['task']} ({meta['variant']}): {meta['num_obs']} observations, {len(names)} motors, "
-          f"T_s = {dt * 1e3:.0f} ms, {said}")
+          f"T_s = {dt * 1e3:.0f} ms, {operator.describe()}")
     measured = [key for key in policy_inputs(meta) if key in robot.read_sensors()]   # only what the policy reads
     print(f"[deploy] the policy reads: {', '.join(measured)}")
     if meta.get("randomization"):
@@ -361,7 +384,7 @@ def main(argv=None) -> int:
               + ", ".join(f"{n} {1e3 * x:+.2f}" for n, x in zip(names, robot.imperfect.encoder_offsets)))
     for k in range(args.steps):
         s = robot.read_sensors()
-        command = fixed if heading is None else heading.command(s["quat_wxyz"])
+        command = operator.command(s["quat_wxyz"])
         obs = build_observation(meta, prev_actions=prev, t=k * dt, vx_cmd=command[0], command=command,
                                 **{key: s[key] for key in measured})
         raw = session.run(None, {input_name: robot.sense(obs)[None]})[0][0]
@@ -373,8 +396,7 @@ def main(argv=None) -> int:
         if k % args.print_every == 0 or k == args.steps - 1:
             j = " ".join(f"{side}: knee {joints[side][0]:+.3f} ankle {joints[side][1]:+.3f}/{joints[side][2]:+.3f}"
                          for side in SIDES)
-            steer = "" if heading is None else (f"psi {imu_heading(s['quat_wxyz']):+.3f} rad, yaw-rate command "
-                                                f"{command[2]:+.3f} rad/s  ")
+            steer = operator.status(s["quat_wxyz"], command)
             s = robot.read_sensors()   # simulation truth, for the printout only
             v = heading_velocity(rotation_from_quat_wxyz(s["quat_wxyz"]), s["lin_vel_world"], s["ang_vel_body"])
             print(f"[deploy] t={(k + 1) * dt:6.3f} s  {steer}v (heading) = ({v[0]:+.3f}, {v[1]:+.3f}) m/s, "
