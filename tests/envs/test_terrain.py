@@ -203,7 +203,8 @@ def test_box_terrain_pools_count_four_boxes_per_sole_sphere():
                                         worst_case_sizes)
 
     flat_con, flat_rows = worst_case_sizes(task_model("legs", None))
-    boxes = dataclasses.replace(TERRAINS["training"], geometry="boxes")
+    boxes = TERRAINS["training"]                 # wbc_terrain's grid is built as boxes
+    assert boxes.geometry == "boxes"
     m = task_model("legs", boxes)
     assert len(ground_geom_ids(m)) > 400 and m.nhfield == 10
     per_sphere = GROUND_BOXES_TOUCHED + 1 + GROUND_HFIELDS_TOUCHED * HFIELD_CONTACTS_PER_PAIR

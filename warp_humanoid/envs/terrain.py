@@ -22,7 +22,10 @@ MuJoCo's closed-form sphere-box contact instead of mujoco_warp's GJK / EPA per h
 The boxes do not make training cheaper: each sole sphere is paired with every box in the broad
 phase (the training grid has 444 boxes): measured side by side, `wbc_terrain` trains at 62.6 k
 steps/s on boxes against 65.1 k on the heightfield and 82.9 k on the plane (H200,
-``docs/performance.md``).
+``docs/performance.md``). They train better: ``wbc_terrain``'s grid (``TERRAINS["training"]``) is
+built as boxes because, from the same warm start and 36-38 M steps side by side (H200), the run on
+boxes ended at a mean curriculum level of 6.5 of 9 against 2.6 on the heightfield, and survived the
+boxes test terrains more often in C MuJoCo on every test but rough ground (docs/results.md, Terrain).
 
 The whole-grid heightfield loses accuracy far from its centre: mujoco_warp builds each prism a sole
 sphere meets in the heightfield's frame, in float32. With ``patch_length=16`` (the outer columns'
@@ -558,13 +561,14 @@ TERRAINS: dict[str, TerrainConfig] = {
     "training": TerrainConfig(
         patches=(FlatPatch(), SlopePatch(up=True), SlopePatch(up=False), StairsPatch(up=True),
                  StairsPatch(up=False), RoughPatch()),
-        num_rows=10, patch_length=8.0, patch_width=8.0, border=2.0, run_out=40.0, curriculum=True, max_init_level=2),
+        num_rows=10, patch_length=8.0, patch_width=8.0, border=2.0, run_out=40.0, curriculum=True, max_init_level=2,
+        geometry="boxes"),
 }
 """Named terrains (``EnvConfig.terrain`` / ``--env terrain=NAME``): the fixed test terrains of
 evaluations (one patch, full difficulty); ``flat_heightfield``, their layout at height 0, the
 control that separates what a heightfield's contacts do from what the terrain's shape does (as
 ``geometry="boxes"`` it is the plane); and the training grid of ``wbc_terrain`` (10 levels:
-slopes 0-10 deg, steps 0-6 cm, rough +-0-3 cm; curriculum on)."""
+slopes 0-10 deg, steps 0-6 cm, rough +-0-3 cm; curriculum on), built as boxes (module docstring)."""
 TEST_TERRAINS = ("slope_up_10deg", "slope_down_10deg", "steps_up_6cm", "steps_down_6cm", "rough_3cm")
 
 
