@@ -81,6 +81,7 @@ def test_step_modules_tuple_matches_what_a_step_launches(legs_env, wbc_env):
                 if name.startswith(("mujoco_warp._src.", "warp_humanoid.")) and "__locals__" not in name
                 and any(ctx == dev.context and ex.kernel_hooks for (ctx, _), ex in m.execs.items())}
     launched -= set(sim_module.OPTIONAL_STEP_MODULES)   # an evaluation-only recorder another test may turn on
+    launched -= set(sim_module.IMPLICIT_STEP_MODULES)   # implicitfast steps, which other tests of this process run
     # the robust and terrain tasks' own kernels, which other tests of this process launch (a fresh
     # process stepping sym6 launches exactly STEP_MODULES)
     launched -= {"warp_humanoid.envs.randomizer", "warp_humanoid.envs.mass_derived", "warp_humanoid.envs.terrain_kernels"}

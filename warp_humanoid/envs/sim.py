@@ -35,6 +35,9 @@ STEP_MODULES = tuple(f"mujoco_warp._src.{n}" for n in ("forward", "smooth", "pas
                                            "envs.rewards.kernels", "envs.resets"))
 # Launched only while an evaluation records at the physics rate (envs/substep_recorder.py), never in training.
 OPTIONAL_STEP_MODULES = ("warp_humanoid.envs.substep_recorder",)
+# Launched only by a step with ``integrator="implicitfast"`` (envs/integrator.py): mujoco_warp's
+# velocity derivative of the damping, which the default Euler step never needs.
+IMPLICIT_STEP_MODULES = ("mujoco_warp._src.derivative",)
 _preloaded_devices: set[str] = set()
 
 
@@ -338,4 +341,5 @@ class ControlStepGraph:
 
 
 __all__ = ["Simulation", "SimulationOverflowError", "ControlStepGraph", "worst_case_sizes", "colliding_pairs",
-           "FATAL_OVERFLOW", "STEP_MODULES", "OPTIONAL_STEP_MODULES", "preload_step_modules"]
+           "FATAL_OVERFLOW", "STEP_MODULES", "OPTIONAL_STEP_MODULES", "IMPLICIT_STEP_MODULES",
+           "preload_step_modules"]
