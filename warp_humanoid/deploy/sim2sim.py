@@ -625,9 +625,9 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     the pelvis velocity and the observations as the Warp env applies it. ``physics_dt``: the
     physics step [s], None = the metadata's (:func:`policy_model`); the control period stays
     ``control_dt``, so a finer step runs more substeps per control step. ``terrain``: the ground
-    (:func:`task_ground`: by default the flat plane, :data:`TASK_TERRAIN` the task's); instance i spawns where world i of
-    ``num_instances`` Warp worlds would (``Ground.spawn``), and its terminations measure dz
-    from the ground under the pelvis. ``integrator``: None = the model's Euler (:func:`policy_model`)."""
+    (:func:`task_ground`: by default the flat plane, :data:`TASK_TERRAIN` the task's); instance i
+    spawns where world i of ``num_instances`` Warp worlds would (``Ground.spawn``), and its
+    terminations measure dz from the ground under the pelvis. ``integrator``: None = the model's Euler (:func:`policy_model`)."""
     from warp_humanoid.analysis.metrics import Rollout
     from warp_humanoid.analysis.physics_rate import MujocoSubstepRecorder, PhysicsRateRecord
     from warp_humanoid.robot.spec import default_spec

@@ -24,8 +24,9 @@ phase (the training grid has 444 boxes): measured side by side, `wbc_terrain` tr
 steps/s on boxes against 65.1 k on the heightfield and 82.9 k on the plane (H200,
 ``docs/performance.md``). They train better: ``wbc_terrain``'s grid (``TERRAINS["training"]``) is
 built as boxes because, from the same warm start and 36-38 M steps side by side (H200, one seed
-each), the run on boxes ended at a mean curriculum level of 6.5 of 9 against 2.6 on the heightfield, and survived the
-boxes test terrains more often in C MuJoCo on every test but rough ground (docs/results.md, Terrain).
+each), the run on boxes ended at a mean curriculum level of 6.5 of 9 against 2.6 on the
+heightfield, and survived the boxes test terrains more often in C MuJoCo on every test but rough
+ground (docs/results.md, Terrain).
 
 The whole-grid heightfield loses accuracy far from its centre: mujoco_warp builds each prism a sole
 sphere meets in the heightfield's frame, in float32. With ``patch_length=16`` (the outer columns'
