@@ -143,26 +143,70 @@ def test_settling_on_slope_stairs_and_rough_keeps_the_loops_closed(settled):
     assert ncon.max() <= 32 and ncon.min() >= 4          # 8 sole spheres, up to 4 contacts each on a heightfield
 
 
-def test_the_box_geometry_settles_where_the_heightfield_does(terrain_env, settled):
-    """The same terrain as boxes (``geometry="boxes"``; the rough patch its own heightfield): each
-    world spawns on its flat platform, so both geometries hold the robot at the same height after
-    settling, and the box worlds keep their loops closed."""
+def box_terrain_env(broadphase: str = "nxn"):
+    """:data:`TERRAIN` as boxes (``geometry="boxes"``; the rough patch its own heightfield)."""
     import dataclasses
 
     from warp_humanoid import make_env
 
-    env = make_env("wbc6", 3, "cpu", terrain=dataclasses.replace(TERRAIN, geometry="boxes"))
+    return make_env("wbc6", 3, "cpu", terrain=dataclasses.replace(TERRAIN, geometry="boxes"), broadphase=broadphase)
+
+
+@pytest.fixture(scope="module")
+def box_env():
+    env = box_terrain_env()
+    yield env
+    env.close()
+
+
+def test_the_box_geometry_settles_where_the_heightfield_does(box_env, terrain_env, settled):
+    """Each world spawns on its flat platform, so both geometries hold the robot at the same height
+    after settling, and the box worlds keep their loops closed."""
+    env = box_env
+    assert env.sim.mjm.nhfield == 1 and env.sim.mjm.ngeom > terrain_env.sim.mjm.ngeom + 10
+    env.set_substep_recording(True)
+    env.reset()
+    for _ in range(SETTLE_STEPS):
+        env.step(torch.zeros(env.num_envs, env.num_actions))
+        assert env.substep_recorder.loop_residual.numpy().max() < 1e-3
+    env.check_overflow()
+    np.testing.assert_allclose(env.sim.d.qpos.numpy()[:, 2], terrain_env.sim.d.qpos.numpy()[:, 2], atol=2e-3)
+
+
+def test_sweep_and_prune_finds_the_contacts_all_pairs_does(box_env):
+    """``broadphase="sap_tile"`` on the box terrain steps as mujoco_warp's default all-pairs broad
+    phase does: the same contacts every control step and the same state up to float32 rounding
+    (the pairs reach the solver in another order), under the same non-zero actions."""
+    import mujoco_warp as mjw
+
+    from warp_humanoid.envs.broadphase import BROADPHASES
+
+    assert {n: int(mjw.BroadphaseType[n.upper()]) for n in BROADPHASES} == BROADPHASES
+    sap = box_terrain_env("sap_tile")
     try:
-        assert env.sim.mjm.nhfield == 1 and env.sim.mjm.ngeom > terrain_env.sim.mjm.ngeom + 10
-        env.set_substep_recording(True)
-        env.reset()
-        for _ in range(SETTLE_STEPS):
-            env.step(torch.zeros(env.num_envs, env.num_actions))
-            assert env.substep_recorder.loop_residual.numpy().max() < 1e-3
-        env.check_overflow()
-        np.testing.assert_allclose(env.sim.d.qpos.numpy()[:, 2], terrain_env.sim.d.qpos.numpy()[:, 2], atol=2e-3)
+        assert int(sap.sim.m.opt.broadphase) == BROADPHASES["sap_tile"]
+        assert int(box_env.sim.m.opt.broadphase) == BROADPHASES["nxn"]
+        box_env.set_substep_recording(False)
+        actions = 0.3 * torch.sin(torch.arange(box_env.num_actions, dtype=torch.float32) + 1.0).repeat(3, 1)
+        for env in (box_env, sap):
+            env.reset()
+        for name in ("qpos", "qvel"):                    # the same start, whatever each env drew before
+            wp.copy(getattr(sap.sim.d, name), getattr(box_env.sim.d, name))
+        for _ in range(8):
+            for env in (box_env, sap):
+                env.step(actions)
+            assert (sap.sim.d.nacon.numpy() == box_env.sim.d.nacon.numpy()).all()
+        sap.check_overflow()
+        np.testing.assert_allclose(sap.sim.d.qpos.numpy(), box_env.sim.d.qpos.numpy(), atol=1e-4)
     finally:
-        env.close()
+        sap.close()
+
+
+def test_an_unknown_broadphase_is_refused_in_one_line():
+    from warp_humanoid.envs.config import EnvConfig
+
+    with pytest.raises(ValueError, match=r"^EnvConfig.broadphase 'sap' is not a broad phase; allowed: nxn, "):
+        EnvConfig(broadphase="sap")
 
 
 def test_c_mujoco_settles_where_warp_does(terrain_env, settled):

@@ -45,7 +45,7 @@ import sys
 import time
 from pathlib import Path
 
-from warp_humanoid.cli.errors import add_debug_option, tool_main
+from warp_humanoid.cli.errors import add_debug_option, tool_main, user_input
 from warp_humanoid.cli.output import add_verbose_option
 
 
@@ -366,7 +366,7 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     after = gpu_used_bytes(env.wp_device)
     sim = Simulation(env.cfg.variant, num_envs, env.wp_device, env.sim.nconmax, env.sim.njmax,
                      timestep=env.cfg.timestep, prune_kernels=env.cfg.prune_kernels, terrain=env.cfg.terrain,
-                     integrator=env.cfg.integrator)
+                     integrator=env.cfg.integrator, broadphase=env.cfg.broadphase)
     phys = physics_rate(sim, env.cfg.decimation, steps)
     sim.check_overflow()
     rate = env_rate(env, steps)
@@ -424,9 +424,12 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     from warp_humanoid.cli.output import configure_warp_output
     from warp_humanoid.cli.validate import check_device, check_policy, check_task
+    from warp_humanoid.envs.registry import make_task_config
 
     configure_warp_output(args.verbose, args.device)
     check_task(args.task)
+    with user_input("--env: "):  # the overridden config validates before any world is built
+        make_task_config(args.task, **args.env)
     device = check_device(args.device)
     if args.policy is not None:
         check_policy(args.policy, args.task)

@@ -14,6 +14,7 @@ from typing import Any, Optional, Union
 
 from warp_humanoid.envs.commands import CommandConfig
 from warp_humanoid.envs.fields import field_names, refuse_unknown_fields, replace_fields
+from warp_humanoid.envs.broadphase import DEFAULT_BROADPHASE, check_broadphase
 from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR, check_integrator
 from warp_humanoid.envs.observation_layout import check_observation
 from warp_humanoid.envs.randomization import RandomizationConfig
@@ -43,6 +44,10 @@ class EnvConfig:
     """Physics integrator (``envs/integrator.py``): "euler", the model's (explicit actuator
     damping: the ankle servos ring at a 2.5 ms step), or "implicitfast" (damping implicit, about
     the same cost per step), set on the model before ``put_model``."""
+    broadphase: str = DEFAULT_BROADPHASE
+    """mujoco_warp's collision broad phase (``envs/broadphase.py``): "nxn" (every candidate pair,
+    mujoco_warp's choice for this robot), "sap_tile" or "sap_segmented" (sort and sweep). The
+    same contacts either way; a cost setting for grounds of many geoms (the box terrain)."""
     episode_length_s: float = 20.0
     """Time limit [s]; max_episode_length = round(episode_length_s / T_s) control steps (800)."""
     clock: bool = True
@@ -146,6 +151,7 @@ class EnvConfig:
                                               and math.isfinite(self.timestep) and 0 < self.timestep <= 0.01):
             raise ValueError(f"EnvConfig.timestep must be None or a physics step in (0, 0.01] s, got {self.timestep!r}")
         check_integrator(self.integrator)
+        check_broadphase(self.broadphase)
         for name in ("nconmax", "njmax"):
             v = getattr(self, name)
             if v is not None and (not isinstance(v, int) or v < 1):

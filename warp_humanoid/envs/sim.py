@@ -13,6 +13,7 @@ import mujoco_warp as mjw
 import numpy as np
 import warp as wp
 
+from warp_humanoid.envs.broadphase import BROADPHASES, DEFAULT_BROADPHASE, check_broadphase
 from warp_humanoid.envs.integrator import DEFAULT_INTEGRATOR
 from warp_humanoid.envs.kernel_pruning import select_kernels
 from warp_humanoid.envs.terrain_model import task_model
@@ -184,12 +185,14 @@ class Simulation:
     def __init__(self, variant: str, num_envs: int, device: wp.context.Device, nconmax: Optional[int] = None,
                  njmax: Optional[int] = None, safety: float = 1.5, timestep: Optional[float] = None,
                  batch_fields: tuple[str, ...] = (), prune_kernels: bool = True, terrain=None,
-                 integrator: str = DEFAULT_INTEGRATOR) -> None:
+                 integrator: str = DEFAULT_INTEGRATOR, broadphase: str = DEFAULT_BROADPHASE) -> None:
         """``terrain``: ``EnvConfig.terrain`` (None: the flat plane; ``terrain_model.task_model``).
         ``integrator``: ``EnvConfig.integrator``, set on the model before pruning and ``put_model``.
+        ``broadphase``: ``EnvConfig.broadphase`` (``envs/broadphase.py``), set on the device model.
         ``batch_fields``: model fields that get one row per world (``put_model`` batch sizes,
         the domain randomization's); empty keeps every field shared. ``prune_kernels``:
         ``EnvConfig.prune_kernels`` (:func:`~warp_humanoid.envs.kernel_pruning.select_kernels`)."""
+        check_broadphase(broadphase, "broadphase")
         self.variant = variant
         self.num_envs = int(num_envs)
         self.device = device
@@ -202,6 +205,7 @@ class Simulation:
         select_kernels(self.mjm, prune_kernels)
         with wp.ScopedDevice(device):
             self.m = mjw.put_model(self.mjm, {f: self.num_envs for f in batch_fields} or None)
+            self.m.opt.broadphase = mjw.BroadphaseType(BROADPHASES[broadphase])
             self.d = mjw.make_data(self.mjm, nworld=self.num_envs, nconmax=self.nconmax, njmax=self.njmax)
             self.overflow_flag = wp.zeros(1, dtype=wp.int32)
         self.timestep = float(self.mjm.opt.timestep)
