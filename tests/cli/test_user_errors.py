@@ -94,6 +94,7 @@ CASES = [
     ("benchmark", ["--policy", "{bad}", "--device", "cpu"], "bad.onnx"),
     ("benchmark", ["--num-envs", "0"], "--num-envs"),
     ("benchmark", ["--contact-steps", "0"], "--contact-steps"),
+    ("benchmark", ["--device", "cpu", "--env", "broadphase=sap"], "--env: EnvConfig.broadphase 'sap'"),
     ("reproduce", ["--task", "nope"], "--task 'nope'"),
     ("reproduce", ["--task", "sym6", "--skip-train", "--run-dir", "{empty}", "--out", "{tmp}/o"], "--run-dir '"),
     ("reproduce", ["--task", "sym6", "--eval-envs", "0"], "--eval-envs 0"),
