@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from warp_humanoid.envs.terrain import GEOMETRIES, Ground, SlopePatch, StairsPatch, TerrainConfig
+from warp_humanoid.envs.terrain import GEOMETRIES, FlatPatch, Ground, SlopePatch, StairsPatch, TerrainConfig
 
 ROOT = Path(__file__).resolve().parents[2]
 POLICY = ROOT / "policies" / "wbc_varying" / "policy.onnx"
@@ -111,6 +111,26 @@ def test_c_mujoco_observation_and_termination_on_terrain_match_warp():
     assert ep.termination() is None
     ep.d.qpos[a + 2] = ep.origin[2] + ep.index.init_z - 0.55
     assert ep.origin[2] < -0.6 and ep.termination() == "fall"
+
+
+def test_c_mujoco_holds_the_command_to_the_speed_cap_of_the_patch_under_the_pelvis():
+    """Instances spawned on a capped column run the schedule's speed held to their row's cap, as the
+    Warp env's worlds do (``tests/envs/test_terrain_env.py``); the rollout records the held command."""
+    from warp_humanoid.deploy.sim2sim import MujocoEpisode, rollout_mujoco
+
+    capped = TerrainConfig(patches=(FlatPatch(), FlatPatch(max_speed=(1.0, 0.5))), num_rows=2, patch_length=2.0,
+                           patch_width=2.0, border=1.0, resolution=0.1)
+    r = rollout_mujoco(str(POLICY), 0.1, 4, ((0.0, 1.5),), task="wbc_varying", terrain=capped,
+                       noise_hip=0.0, noise_yaw=0.0)
+    np.testing.assert_allclose(r.vx_cmd, np.broadcast_to([1.5, 1.5, 1.0, 0.5], r.vx_cmd.shape))
+    seen = []
+    ep = MujocoEpisode(str(POLICY), terrain=capped)         # instance 0 of 1: row 0, column 0 (free)
+    col = {name: start for name, start, _ in ep.meta["obs_layout"]}["vx_cmd"]
+    real = ep.policy
+    ep.policy = lambda obs: seen.append(float(obs[0, col])) or real(obs)
+    ep.d.qpos[ep.index.pelvis_qadr] += 2.0                   # onto row 0 of the capped column: 1 m/s
+    ep.step([1.5, 0.0, 0.0])
+    assert seen == [pytest.approx(1.0)]
 
 
 def test_a_terrain_task_is_evaluated_on_the_flat_plane_unless_a_terrain_is_named(monkeypatch):

@@ -10,9 +10,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from warp_humanoid.envs.terrain import (TERRAINS, TEST_TERRAINS, FlatPatch, RoughPatch, SlopePatch, StairsPatch,
-                                        TerrainConfig, curriculum_levels, generate_heights, ground_base,
-                                        initial_levels, terrain_height, terrain_preset, world_columns)
+from warp_humanoid.envs.terrain import (TERRAINS, TEST_TERRAINS, FlatPatch, Ground, RoughPatch, SlopePatch,
+                                        StairsPatch, TerrainConfig, capped_command, curriculum_levels,
+                                        generate_heights, ground_base, initial_levels, speed_cap, speed_caps,
+                                        terrain_height, terrain_preset, world_columns)
 from warp_humanoid.envs.terrain_model import friction_geom_ids, ground_geom_ids, task_model, terrain_xml
 from warp_humanoid.robot.mjcf import asset_path, load_model, model_xml
 
@@ -175,6 +176,54 @@ def test_worlds_on_patches_and_curriculum_rule():
     for levels, rows in (([0, 5, 10, 3, 3, 0, 9], [0] * 7), ([0] * 7, [0, 0, 10, 0, 0, 0, 0]), ([0] * 7, [0] * 6)):
         with pytest.raises(ValueError, match="rows in 0..9"):
             curriculum_levels(levels, **move, random_rows=rows)
+
+
+CAPPED = dataclasses.replace(SMALL, patches=(FlatPatch(), SlopePatch(angle_deg=(0.0, 10.0), max_speed=(2.0, 1.0)),
+                                              StairsPatch(step_height=(0.02, 0.06), max_speed=(0.5, 0.5)),
+                                              RoughPatch(amplitude=(0.01, 0.03), max_speed=[3.0, 1.5])))
+
+
+def test_speed_caps_are_per_patch_and_level_and_found_under_a_point():
+    caps = speed_caps(CAPPED)
+    np.testing.assert_allclose(caps, [[np.inf, 2.0, 0.5, 3.0], [np.inf, 1.5, 0.5, 2.25], [np.inf, 1.0, 0.5, 1.5]])
+    assert np.isinf(speed_caps(TERRAINS["training"])).all()
+    # a point takes the cap of the patch whose square holds it (patch_centre +- half its size); off the grid: none
+    rng = np.random.default_rng(3)
+    sx, sy = CAPPED.size
+    x, y = rng.uniform(-0.5 * sx, 0.5 * sx, 2000), rng.uniform(-0.5 * sy, 0.5 * sy, 2000)
+    want = np.full(x.shape, np.inf)
+    for row in range(CAPPED.num_rows):
+        for col in range(CAPPED.num_cols):
+            cx, cy = CAPPED.patch_centre(row, col)
+            inside = (np.abs(x - cx) < 0.5 * CAPPED.patch_length) & (np.abs(y - cy) < 0.5 * CAPPED.patch_width)
+            want[inside] = caps[row, col]
+    np.testing.assert_array_equal(speed_cap(CAPPED, x, y), want)
+    assert (speed_cap(CAPPED, x, y) < np.inf).mean() > 0.3         # the draw reaches the capped patches
+
+
+def test_capped_command_keeps_the_direction_and_holds_the_planar_speed():
+    rng = np.random.default_rng(4)
+    vx, vy, cap = rng.uniform(-3, 3, 500), rng.uniform(-1, 1, 500), rng.uniform(0.1, 2.5, 500)
+    cx, cy = capped_command(vx, vy, cap)
+    np.testing.assert_allclose(np.hypot(cx, cy), np.minimum(np.hypot(vx, vy), cap), rtol=1e-12)
+    np.testing.assert_allclose(cx * vy - cy * vx, 0.0, atol=1e-12)                 # parallel ...
+    assert (cx * vx + cy * vy >= 0).all()                                          # ... and the same way
+    assert capped_command(0.0, 0.0, 0.5) == (0.0, 0.0) and capped_command(1.0, 0.0, np.inf) == (1.0, 0.0)
+    ground, x_stairs = Ground(CAPPED), CAPPED.patch_centre(0, 2)
+    np.testing.assert_allclose(ground.command(*x_stairs, [-1.5, 0.0, 0.3]), [-0.5, 0.0, 0.3])  # yaw rate kept
+    np.testing.assert_allclose(Ground(None).command(0.0, 0.0, [2.5]), [2.5])
+
+
+def test_speed_caps_of_the_capped_training_grid_and_bad_caps():
+    caps = speed_caps(TERRAINS["training_capped"])
+    kinds = [p.kind for p in TERRAINS["training_capped"].patches]
+    assert np.isinf(caps[:, kinds.index("flat")]).all()
+    np.testing.assert_allclose(caps[0, 1:], 2.78)
+    np.testing.assert_allclose(caps[-1, 1:], [1.11, 1.11, 1.11, 1.11, 1.67])
+    assert TerrainConfig.of(CAPPED.to_dict()) == CAPPED                      # config.json round trip
+    for bad in ((0.0, 1.0), (1.0, 11.0), (1.0,), "fast"):
+        with pytest.raises(ValueError, match=r"^SlopePatch.max_speed must "):
+            SlopePatch(max_speed=bad)
 
 
 def test_env_config_takes_a_terrain_by_name_from_the_command_line():

@@ -313,6 +313,63 @@ def test_curriculum_moves_levels_at_reset_and_logs_them():
         env.close()
 
 
+def test_warp_speed_cap_is_the_numpy_cap_under_a_point():
+    """``speed_cap_at`` of world w's frame is ``terrain.speed_cap`` at that point + w's offset, off the grid too."""
+    from warp_humanoid.envs.terrain import speed_cap
+    from warp_humanoid.envs.terrain_kernels import speed_cap_kernel, terrain_grid
+
+    cfg = TerrainConfig(patches=(FlatPatch(max_speed=(2.0, 1.0)), FlatPatch(), FlatPatch(max_speed=(0.5, 0.5))),
+                        num_rows=3, patch_length=2.0, patch_width=1.0, border=1.0, platform=0.5, resolution=0.1)
+    offset = np.array([cfg.patch_centre(0, 0), cfg.patch_centre(2, 2)])
+    with wp.ScopedDevice("cpu"):
+        grid = terrain_grid(cfg, 2)
+        grid.offset = wp.array(np.c_[offset, np.zeros(2)].astype(np.float32), dtype=wp.vec3)
+        rng = np.random.default_rng(5)
+        xy = rng.uniform([-5.0, -3.0], [5.0, 3.0], size=(600, 2))     # the grid is 8 m x 5 m, centred
+        world = np.arange(len(xy)) % 2
+        out = wp.zeros(len(xy), dtype=float)
+        wp.launch(speed_cap_kernel, len(xy), inputs=[grid, wp.array(world.astype(np.int32), dtype=wp.int32),
+                                                     wp.array((xy - offset[world]).astype(np.float32), dtype=float)],
+                  outputs=[out])
+    ref = speed_cap(cfg, xy[:, 0], xy[:, 1])
+    assert np.isinf(ref).any() and (ref == 1.5).any() and (ref == 0.5).any()
+    np.testing.assert_allclose(out.numpy(), ref, rtol=1e-6)
+    flat = terrain_grid(None, 1)
+    assert flat.on == 0 and np.isinf(flat.speed_cap.numpy()).all()
+
+
+def test_the_command_is_held_to_the_speed_cap_of_the_patch_under_the_pelvis():
+    """Worlds on a capped column get the schedule's 6 km/h held to their row's cap, in the observation,
+    the reward's command and the curriculum's commanded distance; a world that walks onto another
+    patch gets that patch's cap (NumPy reference: ``Ground.command`` at the terrain-frame pelvis)."""
+    from warp_humanoid import make_env
+
+    cfg = TerrainConfig(patches=(FlatPatch(), FlatPatch(max_speed=(1.0, 0.5))), num_rows=2, patch_length=2.0,
+                        patch_width=2.0, border=1.0, resolution=0.1, curriculum=True, max_init_level=1)
+    env = make_env("sym6", 4, "cpu", terrain=cfg)       # columns 0, 0, 1, 1; rows 0, 1, 0, 1
+    ground, v = Ground(cfg), float(env.cfg.command_schedule[0][1])
+
+    def reference():
+        q, offset = env.sim.d.qpos.numpy(), env.terrain.offset.numpy()
+        return [ground.command(q[w, 0] + offset[w, 0], q[w, 1] + offset[w, 1], [v])[0] for w in range(4)]
+
+    try:
+        obs = env.reset()
+        col = env.policy_layout["vx_cmd"]
+        np.testing.assert_allclose(obs["policy"][:, col].numpy().ravel(), [v, v, 1.0, 0.5], rtol=1e-6)
+        q = env.sim.d.qpos.numpy()
+        q[0, 0] += 2.0        # world 0 onto (row 0, column 1): cap 1 m/s
+        q[3, 0] -= 2.0        # world 3 onto (row 1, column 0): no cap
+        env.sim.d.qpos.assign(q)
+        obs, _, _, _ = env.step(torch.zeros(4, env.num_actions))
+        np.testing.assert_allclose(obs["policy"][:, col].numpy().ravel(), [1.0, v, 1.0, v], rtol=1e-6)
+        np.testing.assert_allclose(obs["policy"][:, col].numpy().ravel(), reference(), rtol=1e-6)
+        np.testing.assert_allclose(env.command[:, 0].numpy(), reference(), rtol=1e-6)
+        np.testing.assert_allclose(env.terrain.commanded.numpy(), np.array(reference()) * env.control_dt, rtol=1e-5)
+    finally:
+        env.close()
+
+
 def test_resume_curriculum_respawns_every_world_on_its_level_and_refuses_levels_that_do_not_fit():
     from warp_humanoid import make_env
 

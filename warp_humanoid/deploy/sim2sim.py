@@ -503,8 +503,10 @@ class MujocoEpisode:
         return self.steps * self.control_dt
 
     def step(self, command) -> None:
-        """One control step under ``command`` (v_x, v_y [m/s], yaw rate [rad/s])."""
-        c = np.asarray(command, dtype=np.float64)
+        """One control step under ``command`` (v_x, v_y [m/s], yaw rate [rad/s]), its planar part held
+        to the terrain's speed cap under the pelvis (``Ground.command``), as the Warp env does."""
+        a = self.index.pelvis_qadr
+        c = self.ground.command(self.d.qpos[a], self.d.qpos[a + 1], command)
         obs = observation_from_mujoco(self.m, self.d, self.prev, self.time, float(c[0]), self.meta, self.index,
                                       command=c, ground=self.ground, origin=self.origin)
         self.prev, targets = actions_to_targets(self.policy(obs[None])[0], self.meta)
@@ -626,8 +628,9 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
     physics step [s], None = the metadata's (:func:`policy_model`); the control period stays
     ``control_dt``, so a finer step runs more substeps per control step. ``terrain``: the ground
     (:func:`task_ground`: by default the flat plane, :data:`TASK_TERRAIN` the task's); instance i
-    spawns where world i of ``num_instances`` Warp worlds would (``Ground.spawn``), and its
-    terminations measure dz from the ground under the pelvis. ``integrator``: None = the model's Euler (:func:`policy_model`)."""
+    spawns where world i of ``num_instances`` Warp worlds would (``Ground.spawn``), its terminations
+    measure dz from the ground under the pelvis, and its command is held to the speed cap of the
+    patch under the pelvis (``Ground.command``; ``vx_cmd`` records the held command). ``integrator``: None = the model's Euler (:func:`policy_model`)."""
     from warp_humanoid.analysis.metrics import Rollout
     from warp_humanoid.analysis.physics_rate import MujocoSubstepRecorder, PhysicsRateRecord
     from warp_humanoid.robot.spec import default_spec
@@ -677,8 +680,8 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
             perturb.begin(d, ix.actuator_ids, w)
         prev = np.zeros(M)
         for k in range(steps):
-            obs = observation_from_mujoco(m, d, prev, k * dt, command_at(schedule, k * dt), meta, ix,
-                                          ground=ground, origin=origin)
+            vx_cmd = ground.command(d.qpos[a0], d.qpos[a0 + 1], [command_at(schedule, k * dt)])[0]
+            obs = observation_from_mujoco(m, d, prev, k * dt, vx_cmd, meta, ix, ground=ground, origin=origin)
             if perturb is not None:
                 obs = perturb.observe(obs)
                 perturb.push(d, k, v0, float(meta["clock_period"]))
@@ -701,7 +704,8 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
             t = (k + 1) * dt
             euler, vx = pelvis_angles_and_vx(d.qpos[a0 + 3:a0 + 7], d.qvel[v0:v0 + 6], limits.yaw_free)
             fn = feet.normal_forces(m, d) if fn is None else fn   # the last substep's, recorded already
-            rec["vx"][k, w], rec["vx_cmd"][k, w], rec["euler"][k, w] = vx, command_at(schedule, t), euler
+            rec["vx"][k, w], rec["euler"][k, w] = vx, euler
+            rec["vx_cmd"][k, w] = ground.command(d.qpos[a0], d.qpos[a0 + 1], [command_at(schedule, t)])[0]
             rec["motor_q"][k, w], rec["tau"][k, w] = d.qpos[ix.motor_qadr], d.actuator_force[ix.actuator_ids]
             rec["fn"][k, w], rec["contact"][k, w] = fn, fn > 0.0
             rec["foot_pos"][k, w] = d.xpos[feet.foot_body]

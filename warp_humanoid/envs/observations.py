@@ -31,7 +31,7 @@ import warp as wp
 
 from warp_humanoid.envs.observation_layout import ObservationLayout, critic_layout, policy_layout
 from warp_humanoid.envs.terminations import CAUSES, N_CAUSES, TerminationLimits
-from warp_humanoid.envs.terrain_kernels import TerrainGrid, ground_height
+from warp_humanoid.envs.terrain_kernels import TerrainGrid, ground_height, speed_cap_at
 from warp_humanoid.robot.geometry import cardan_xyz_from_quat, quat_from_wxyz
 
 wp.set_module_options({"enable_backward": False})  # never differentiated: no adjoint code, half the compile time
@@ -264,7 +264,8 @@ def observe_kernel(
     """One world: the policy row (Table 1 or the task's observation), privileged critic row
     (columns at the layout's offsets in ``p``; the sensor observation's ``true_*`` entries are the
     paper's y, dz, Cardan angles and world velocity), the reward inputs (``vel_out``: v_x, v_y and the
-    world-z yaw rate, heading frame in the "heading" geometry; ``cmd_out``: the command) and,
+    world-z yaw rate, heading frame in the "heading" geometry; ``cmd_out``: the command, its planar
+    part held to the terrain's speed cap under the pelvis, ``terrain.speed_caps``) and,
     if ``update_done``, the Sect. 3.5 terminations and the reset mask. Worlds with mask False are
     left untouched (the post-reset pass recomputes only the reset worlds)."""
     w = wp.tid()
@@ -298,6 +299,12 @@ def observe_kernel(
         cmd = ix.cmd_gen[w, 0]
         cmd_vy = ix.cmd_gen[w, 1]
         cmd_wz = ix.cmd_gen[w, 2]
+    # the terrain's speed cap over the pelvis: planar speed held to it, direction kept (flat: inf)
+    cap = speed_cap_at(grid, w, qpos[w, a0], qpos[w, a0 + 1])
+    speed = wp.sqrt(cmd * cmd + cmd_vy * cmd_vy)
+    if speed > cap:
+        cmd = cmd * (cap / speed)
+        cmd_vy = cmd_vy * (cap / speed)
     nm = ix.motor_qadr.shape[0]
 
     if p.o_y >= 0:

@@ -81,14 +81,26 @@ def level_value(r: Range, level: int, num_rows: int) -> float:
     return r[0] + (r[1] - r[0]) * level / (num_rows - 1)
 
 
+def _check_max_speed(owner: str, r) -> Optional[Range]:
+    if r is None:
+        return None
+    a, b = _check_range(owner, "max_speed", r, 0.0, 10.0)
+    if min(a, b) <= 0.0:
+        raise ValueError(f"{owner}.max_speed must be None or speeds in (0, 10] m/s, got {r!r}")
+    return (a, b)
+
+
 @dataclass(frozen=True)
 class FlatPatch:
     """A flat patch at height 0."""
 
+    max_speed: Optional[Range] = None
+    """Command speed cap [m/s] over this patch at row 0 and the last row; None: none (:func:`speed_caps`)."""
     kind: str = "flat"
 
     def __post_init__(self) -> None:
         _check_kind(self, "flat")
+        object.__setattr__(self, "max_speed", _check_max_speed("FlatPatch", self.max_speed))
 
 
 @dataclass(frozen=True)
@@ -98,10 +110,13 @@ class SlopePatch:
     angle_deg: Range = (0.0, 10.0)
     """Slope angle [deg] at row 0 and at the last row (``level_value``)."""
     up: bool = True
+    max_speed: Optional[Range] = None
+    """Command speed cap [m/s] over this patch at row 0 and the last row; None: none (:func:`speed_caps`)."""
     kind: str = "slope"
 
     def __post_init__(self) -> None:
         _check_kind(self, "slope")
+        object.__setattr__(self, "max_speed", _check_max_speed("SlopePatch", self.max_speed))
         object.__setattr__(self, "angle_deg", _check_range("SlopePatch", "angle_deg", self.angle_deg, 0.0, 45.0))
 
 
@@ -116,10 +131,13 @@ class StairsPatch:
     step_depth: float = 0.3
     """Tread depth [m] along x; a multiple of ``TerrainConfig.resolution``."""
     up: bool = True
+    max_speed: Optional[Range] = None
+    """Command speed cap [m/s] over this patch at row 0 and the last row; None: none (:func:`speed_caps`)."""
     kind: str = "stairs"
 
     def __post_init__(self) -> None:
         _check_kind(self, "stairs")
+        object.__setattr__(self, "max_speed", _check_max_speed("StairsPatch", self.max_speed))
         object.__setattr__(self, "step_height", _check_range("StairsPatch", "step_height", self.step_height, 0.0, 0.5))
         if not (isinstance(self.step_depth, (int, float)) and math.isfinite(self.step_depth) and self.step_depth > 0):
             raise ValueError(f"StairsPatch.step_depth must be a finite number > 0 [m], got {self.step_depth!r}")
@@ -135,10 +153,13 @@ class RoughPatch:
     """Half-range [m] of the knot heights at row 0 and at the last row (``level_value``)."""
     knot_spacing: float = 0.1
     """Distance [m] between random knots; a multiple of ``TerrainConfig.resolution``."""
+    max_speed: Optional[Range] = None
+    """Command speed cap [m/s] over this patch at row 0 and the last row; None: none (:func:`speed_caps`)."""
     kind: str = "rough"
 
     def __post_init__(self) -> None:
         _check_kind(self, "rough")
+        object.__setattr__(self, "max_speed", _check_max_speed("RoughPatch", self.max_speed))
         object.__setattr__(self, "amplitude", _check_range("RoughPatch", "amplitude", self.amplitude, 0.0, 0.5))
         if not (isinstance(self.knot_spacing, (int, float)) and math.isfinite(self.knot_spacing)
                 and self.knot_spacing > 0):
@@ -482,6 +503,42 @@ def terrain_height(cfg: TerrainConfig, heights: np.ndarray, x, y) -> np.ndarray:
     return np.where(tx >= ty, lower, upper)
 
 
+def speed_caps(cfg: TerrainConfig) -> np.ndarray:
+    """Command speed cap [m/s] of each patch, float64 (num_rows, num_cols); inf where its
+    ``max_speed`` is None. While the pelvis is over patch (row, col) the planar command
+    |(v_x, v_y)| is held to at most this (:func:`capped_command`); on the border and the run-out
+    it is free. A blind policy cannot see the ground: without caps it is commanded the same
+    speeds on every patch and may settle on one slow gait for all of them; with caps, fast
+    commands come on easy ground only, as an operator would give them."""
+    caps = np.full((cfg.num_rows, cfg.num_cols), np.inf)
+    for col, p in enumerate(cfg.patches):
+        if p.max_speed is not None:
+            caps[:, col] = [level_value(p.max_speed, row, cfg.num_rows) for row in range(cfg.num_rows)]
+    return caps
+
+
+def speed_cap(cfg: TerrainConfig, x, y) -> np.ndarray:
+    """Command speed cap [m/s] at terrain-frame (x, y) (arrays broadcast): the cap of the patch
+    that holds the point (:func:`speed_caps`; a point on a shared edge belongs to the later
+    patch), inf off the grid."""
+    x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+    c0 = cfg.patch_centre(0, 0)
+    col = np.floor((x - c0[0]) / cfg.patch_length + 0.5).astype(int)
+    row = np.floor((y - c0[1]) / cfg.patch_width + 0.5).astype(int)
+    inside = (col >= 0) & (col < cfg.num_cols) & (row >= 0) & (row < cfg.num_rows)
+    caps = speed_caps(cfg)
+    return np.where(inside, caps[np.clip(row, 0, cfg.num_rows - 1), np.clip(col, 0, cfg.num_cols - 1)], np.inf)
+
+
+def capped_command(vx, vy, cap):
+    """(v_x, v_y) [m/s] scaled down to planar speed ``cap`` where faster (arrays broadcast): the
+    direction is kept, a command within the cap is unchanged."""
+    vx, vy, cap = (np.asarray(a, dtype=np.float64) for a in (vx, vy, cap))
+    speed = np.hypot(vx, vy)
+    f = np.where(speed > cap, cap / np.where(speed > 0.0, speed, 1.0), 1.0)
+    return vx * f, vy * f
+
+
 # ------------------------------------------------------------------ worlds on patches
 
 def initial_levels(cfg: TerrainConfig, num_envs: int) -> np.ndarray:
@@ -534,6 +591,18 @@ class Ground:
         """Ground height [m] at world (x, y) (:func:`terrain_height`)."""
         return 0.0 if self.cfg is None else float(terrain_height(self.cfg, self.heights, x, y))
 
+    def command(self, x: float, y: float, command) -> np.ndarray:
+        """``command`` (v_x [, v_y [, yaw rate]]) as the Warp environment gives it to a pelvis at world
+        (x, y): its planar part held to the patch's speed cap (:func:`speed_cap`, :func:`capped_command`);
+        unchanged on the plane and off capped patches. float64 (len(command),)."""
+        c = np.array(command, dtype=np.float64).reshape(-1)
+        if self.cfg is not None:
+            vx, vy = capped_command(c[0], c[1] if c.size > 1 else 0.0, speed_cap(self.cfg, x, y))
+            c[0] = vx
+            if c.size > 1:
+                c[1] = vy
+        return c
+
     def spawn(self, world: int, num_envs: int) -> np.ndarray:
         """(x, y, ground height) [m] where ``world`` of ``num_envs`` starts: the centre of its patch
         (``initial_levels``, ``world_columns``), as the Warp environment places it."""
@@ -552,6 +621,16 @@ def _test(patch: Patch) -> TerrainConfig:
                          platform=1.0, resolution=0.05)
 
 
+def _training(**caps: Range) -> TerrainConfig:
+    """The training grid of ``wbc_terrain``; ``caps``: ``max_speed`` of the slope, stairs and rough patches."""
+    return TerrainConfig(
+        patches=(FlatPatch(), SlopePatch(up=True, max_speed=caps.get("slope")),
+                 SlopePatch(up=False, max_speed=caps.get("slope")), StairsPatch(up=True, max_speed=caps.get("stairs")),
+                 StairsPatch(up=False, max_speed=caps.get("stairs")), RoughPatch(max_speed=caps.get("rough"))),
+        num_rows=10, patch_length=8.0, patch_width=8.0, border=2.0, run_out=40.0, curriculum=True, max_init_level=2,
+        geometry="boxes")
+
+
 TERRAINS: dict[str, TerrainConfig] = {
     "slope_up_10deg": _test(SlopePatch(angle_deg=(10.0, 10.0), up=True)),
     "slope_down_10deg": _test(SlopePatch(angle_deg=(10.0, 10.0), up=False)),
@@ -559,17 +638,17 @@ TERRAINS: dict[str, TerrainConfig] = {
     "steps_down_6cm": _test(StairsPatch(step_height=(0.06, 0.06), step_depth=0.3, up=False)),
     "rough_3cm": _test(RoughPatch(amplitude=(0.03, 0.03))),
     "flat_heightfield": _test(FlatPatch()),
-    "training": TerrainConfig(
-        patches=(FlatPatch(), SlopePatch(up=True), SlopePatch(up=False), StairsPatch(up=True),
-                 StairsPatch(up=False), RoughPatch()),
-        num_rows=10, patch_length=8.0, patch_width=8.0, border=2.0, run_out=40.0, curriculum=True, max_init_level=2,
-        geometry="boxes"),
+    "training": _training(),
+    "training_capped": _training(slope=(2.78, 1.11), stairs=(2.78, 1.11), rough=(2.78, 1.67)),
 }
 """Named terrains (``EnvConfig.terrain`` / ``--env terrain=NAME``): the fixed test terrains of
 evaluations (one patch, full difficulty); ``flat_heightfield``, their layout at height 0, the
 control that separates what a heightfield's contacts do from what the terrain's shape does (as
-``geometry="boxes"`` it is the plane); and the training grid of ``wbc_terrain`` (10 levels:
-slopes 0-10 deg, steps 0-6 cm, rough +-0-3 cm; curriculum on), built as boxes (module docstring)."""
+``geometry="boxes"`` it is the plane); the training grid of ``wbc_terrain`` (10 levels:
+slopes 0-10 deg, steps 0-6 cm, rough +-0-3 cm; curriculum on), built as boxes (module docstring);
+and ``training_capped``, the same grid with command speed caps (:func:`speed_caps`) from 10 km/h on
+row 0 to the speeds the terrain targets judge on the last row: 4 km/h on slopes and stairs, 6 km/h
+on rough ground; flat patches stay free."""
 TEST_TERRAINS = ("slope_up_10deg", "slope_down_10deg", "steps_up_6cm", "steps_down_6cm", "rough_3cm")
 
 
@@ -583,4 +662,4 @@ def terrain_preset(name: str) -> TerrainConfig:
 __all__ = ["FlatPatch", "SlopePatch", "StairsPatch", "RoughPatch", "PATCH_TYPES", "TerrainConfig", "TERRAINS",
            "GEOMETRIES", "GroundBox", "RoughBlock", "ground_base", "ground_boxes", "rough_blocks",
            "TEST_TERRAINS", "terrain_preset", "level_value", "generate_heights", "terrain_height", "initial_levels",
-           "world_columns", "curriculum_levels", "Ground"]
+           "world_columns", "curriculum_levels", "speed_caps", "speed_cap", "capped_command", "Ground"]

@@ -29,7 +29,7 @@ from typing import Optional, Sequence
 import numpy as np
 import warp as wp
 
-from warp_humanoid.envs.terrain import TerrainConfig, generate_heights, initial_levels, world_columns
+from warp_humanoid.envs.terrain import TerrainConfig, generate_heights, initial_levels, speed_caps, world_columns
 
 CURRICULUM_STREAM = 0x2C1B3C6D
 """Mixed into the environment's seed for the curriculum's random rows (:func:`curriculum_seed`)."""
@@ -51,6 +51,7 @@ class TerrainGrid:
     patch_width: float
     num_rows: int
     offset: wp.array(dtype=wp.vec3)  # per world: terrain-frame position of its simulation origin [m] (z 0)
+    speed_cap: wp.array2d(dtype=float)  # (num_rows, num_cols) command speed cap [m/s], inf: none
 
 
 @wp.func
@@ -76,6 +77,27 @@ def ground_height(g: TerrainGrid, w: int, x: float, y: float) -> float:
     if tx >= ty:
         return h00 + tx * (h10 - h00) + ty * (h11 - h10)
     return h00 + ty * (h01 - h00) + tx * (h11 - h01)
+
+
+@wp.func
+def speed_cap_at(g: TerrainGrid, w: int, x: float, y: float) -> float:
+    """Command speed cap [m/s] over point (x, y) of world ``w``'s simulation frame:
+    ``terrain.speed_cap`` at (x, y) + offset; inf without a terrain and off the grid."""
+    if g.on == 0:
+        return wp.inf
+    col = int(wp.floor((x + g.offset[w][0] - g.cx0) / g.patch_length + 0.5))
+    row = int(wp.floor((y + g.offset[w][1] - g.cy0) / g.patch_width + 0.5))
+    if col < 0 or col >= g.speed_cap.shape[1] or row < 0 or row >= g.num_rows:
+        return wp.inf
+    return g.speed_cap[row, col]
+
+
+@wp.kernel
+def speed_cap_kernel(g: TerrainGrid, world: wp.array(dtype=wp.int32), xy: wp.array2d(dtype=float),
+                     out: wp.array(dtype=float)):
+    """Point i: the command speed cap over ``xy[i]`` of world ``world[i]``'s simulation frame."""
+    i = wp.tid()
+    out[i] = speed_cap_at(g, world[i], xy[i, 0], xy[i, 1])
 
 
 @wp.kernel
@@ -183,6 +205,7 @@ def terrain_grid(cfg: Optional[TerrainConfig], num_envs: int = 1) -> TerrainGrid
         g.inv_res = 1.0
         g.patch_length = g.patch_width = 1.0
         g.on, g.num_rows = 0, 1
+        g.speed_cap = wp.full((1, 1), np.inf, dtype=float)
         return g
     g.heights = wp.array(generate_heights(cfg).astype(np.float32), dtype=float)
     sx, sy = cfg.size
@@ -192,6 +215,7 @@ def terrain_grid(cfg: Optional[TerrainConfig], num_envs: int = 1) -> TerrainGrid
     g.cx0, g.cy0 = float(c[0]), float(c[1])
     g.patch_length, g.patch_width = float(cfg.patch_length), float(cfg.patch_width)
     g.on, g.num_rows = 1, cfg.num_rows
+    g.speed_cap = wp.array(speed_caps(cfg).astype(np.float32), dtype=float)
     return g
 
 
@@ -290,6 +314,6 @@ class TerrainState:
                       outputs=[self.commanded])
 
 
-__all__ = ["TerrainGrid", "ground_height", "ground_height_kernel", "random_row", "curriculum_kernel",
+__all__ = ["TerrainGrid", "ground_height", "ground_height_kernel", "speed_cap_at", "speed_cap_kernel", "random_row", "curriculum_kernel",
            "advance_draws_kernel", "spawn_kernel", "place_ground_kernel", "commanded_distance_kernel",
            "CURRICULUM_STREAM", "curriculum_seed", "terrain_grid", "TerrainState"]
