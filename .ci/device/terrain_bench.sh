@@ -1,6 +1,8 @@
 # The cost of the terrain against the plane, and of each broad phase on the box terrain
 # (envs/broadphase.py): benchmark.py with the train split at 4096 worlds on a walking policy's
-# states, flat wbc_varying_robust first, then wbc_terrain with each broad phase, while LIMIT allows.
+# states, flat wbc_varying_robust first, then wbc_terrain with each broad phase, while LIMIT allows;
+# each row with the per-kernel GPU time of 5 eager control steps (--kernel-profile), to say which
+# kernels the terrain adds.
 #   CK=.gpu/ck/wbc_varying_robust_committed.pt LIMIT=560 bash .ci/device/terrain_bench.sh
 source .ci/device/lib.sh
 : "${CK:?CK=<checkpoint whose walking states the rows step>}"
@@ -8,7 +10,7 @@ bench() {  # NAME TASK [ENV OVERRIDES]
   local name=$1 task=$2; shift 2
   [ $(left) -gt 90 ] || { echo "skipped $name: $(left) s left"; return; }
   run $name $(( $(left) - 20 )) python scripts/benchmark.py --device cuda --num-envs 4096 --steps 20 --train-split 2 \
-    --json --policy $CK --task $task ${@:+--env "$@"}
+    --kernel-profile 5 --json --policy $CK --task $task ${@:+--env "$@"}
 }
 bench flat wbc_varying_robust
 bench boxes_nxn wbc_terrain broadphase=nxn

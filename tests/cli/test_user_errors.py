@@ -95,6 +95,8 @@ CASES = [
     ("benchmark", ["--num-envs", "0"], "--num-envs"),
     ("benchmark", ["--contact-steps", "0"], "--contact-steps"),
     ("benchmark", ["--device", "cpu", "--env", "broadphase=sap"], "--env: EnvConfig.broadphase 'sap'"),
+    ("benchmark", ["--device", "cpu", "--kernel-profile", "5"], "--kernel-profile needs a CUDA device"),
+    ("benchmark", ["--kernel-profile", "-1"], "--kernel-profile must be >= 0"),
     ("reproduce", ["--task", "nope"], "--task 'nope'"),
     ("reproduce", ["--task", "sym6", "--skip-train", "--run-dir", "{empty}", "--out", "{tmp}/o"], "--run-dir '"),
     ("reproduce", ["--task", "sym6", "--eval-envs", "0"], "--eval-envs 0"),

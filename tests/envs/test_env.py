@@ -558,6 +558,21 @@ def test_benchmark_script_runs_on_cpu(capsys, script):
     assert out["policy_nefc_mean"] >= 18 + 4 * out["policy_contacts_per_world_mean"] - 1e-9
 
 
+def test_benchmark_kernel_table_sums_each_kernel_per_control_step():
+    from types import SimpleNamespace as Activity
+
+    from warp_humanoid.cli.benchmark import kernel_table
+
+    timed = [Activity(name="forward kernel solve", elapsed=2.0), Activity(name="forward kernel narrowphase", elapsed=1.0),
+             Activity(name="forward kernel solve", elapsed=4.0), Activity(name="memcpy DtoD", elapsed=0.5),
+             Activity(name="forward kernel observe", elapsed=0.1)]
+    table = kernel_table(timed, steps=2, top=2)
+    assert list(table) == ["solve", "narrowphase", "other"]           # largest first, the rest summed
+    assert table == pytest.approx({"solve": 3.0, "narrowphase": 0.5, "other": 0.3})
+    assert kernel_table(timed, steps=1) == pytest.approx({"solve": 6.0, "narrowphase": 1.0, "memcpy DtoD": 0.5,
+                                                          "observe": 0.1})
+
+
 # ------------------------------------------------------------------------------ CUDA (skipped without a GPU)
 cuda = pytest.mark.skipif(not (wp.is_cuda_available() and torch.cuda.is_available()), reason="needs a CUDA GPU")
 
@@ -584,6 +599,20 @@ def test_cuda_graph_env_matches_eager_and_handles_nan():
     assert d[5].item() == 1 and r[5].item() == 0.0 and float(ex["log"]["nonfinite_resets"]) == 1.0
     assert torch.isfinite(o["critic"]).all() and torch.isfinite(r).all()
     graph.check_overflow()
+
+
+@cuda
+def test_cuda_kernel_profile_times_the_physics_and_our_kernels():
+    """``benchmark --kernel-profile``: Warp's activity timing of eager control steps names mujoco_warp's
+    solver and our observation kernel, and the per-step total is positive."""
+    from warp_humanoid.cli.benchmark import kernel_profile
+
+    env = make_env("sym6", 64, "cuda:0")
+    out = kernel_profile(env, 2, top=10_000)
+    names = list(out["kernel_ms_per_step"])
+    assert out["kernel_total_ms_per_step"] > 0 and "other" not in names
+    assert any("observe_kernel" in n for n in names) and any("linesearch" in n for n in names), names
+    env.close()
 
 
 @cuda

@@ -31,6 +31,10 @@ count: what our loop closures cost.
   policy's deterministic actions instead of random ones, i.e. on the states a training visits once the robot walks;
   policy_ratio divides by the init-pose physics rate (the ratio's definition above), and
   policy_same_state_ratio by the bare physics on those states. Policy inference is not timed.
+* kernel_ms_per_step (with ``--kernel-profile N``, CUDA only): GPU milliseconds per control step of
+  each kernel (and copy / memset), from Warp's activity timing of N control steps run eagerly
+  (no graph), largest first, the ones past the largest 20 summed as ``other``; which kernels a
+  terrain or a randomization adds. Kernel time only: launch overhead is what the graph removes.
 * iter_*_s (with ``--train-split``): seconds per PPO iteration of the ``fast`` preset by part;
   sync_free_iter_*_s the same with ``warp_humanoid.rl.ppo.SyncFreePPO`` as the algorithm, and on
   CUDA cuda_graph_iter_*_s with ``GraphedPPO``.
@@ -45,7 +49,7 @@ import sys
 import time
 from pathlib import Path
 
-from warp_humanoid.cli.errors import add_debug_option, tool_main, user_input
+from warp_humanoid.cli.errors import UserError, add_debug_option, tool_main, user_input
 from warp_humanoid.cli.output import add_verbose_option
 
 
@@ -74,6 +78,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     ap.add_argument("--contact-steps", type=int, default=200, metavar="N",
                     help="control steps over which the contact and constraint-row use is taken (default 200: 5 s "
                          "of walking at 25 ms; untimed)")
+    ap.add_argument("--kernel-profile", type=int, default=0, metavar="N",
+                    help="also time N eager control steps per kernel with Warp's CUDA activity timing "
+                         "(kernel_ms_per_step; CUDA only)")
     ap.add_argument("--json", action="store_true", help="print one JSON line per world count instead of a table")
     add_verbose_option(ap)
     add_debug_option(ap)
@@ -84,6 +91,8 @@ def parse_args(argv=None) -> argparse.Namespace:
         ap.error(f"--num-envs must be an int or a comma-separated list of ints, got {args.num_envs!r}")
     if min(args.num_envs) < 1 or args.steps < 1 or args.contact_steps < 1:
         ap.error("--num-envs, --steps and --contact-steps must be >= 1")
+    if args.kernel_profile < 0:
+        ap.error(f"--kernel-profile must be >= 0 control steps, got {args.kernel_profile}")
     from warp_humanoid.cli.run_config import ENV_FIELDS_SET_ELSEWHERE
     from warp_humanoid.envs.config import EnvConfig
     from warp_humanoid.cli.overrides import parse_overrides
@@ -293,6 +302,48 @@ def step_split(env, steps: int) -> dict:
     return {f"step_{name}_ms": 1e3 * v / steps for name, v in spent.items()}
 
 
+KERNEL_TABLE_TOP = 20
+"""Kernels listed by name in ``kernel_ms_per_step``; the rest are summed as ``other``."""
+
+
+def kernel_table(results, steps: int, top: int = KERNEL_TABLE_TOP) -> dict[str, float]:
+    """Milliseconds per control step by activity name from Warp's timing ``results`` (objects with
+    ``name`` and ``elapsed`` [ms], ``wp.timing_end``'s) over ``steps`` control steps: summed per
+    name (Warp's "forward kernel " prefix dropped), largest first, all past the ``top`` largest as
+    ``other``."""
+    total: dict[str, float] = {}
+    for r in results:
+        name = r.name.removeprefix("forward kernel ")
+        total[name] = total.get(name, 0.0) + float(r.elapsed) / steps
+    ranked = sorted(total.items(), key=lambda kv: -kv[1])
+    table = dict(ranked[:top])
+    if len(ranked) > top:
+        table["other"] = sum(v for _, v in ranked[top:])
+    return table
+
+
+def kernel_profile(env, steps: int, top: int = KERNEL_TABLE_TOP) -> dict:
+    """Per-kernel GPU time of ``steps`` control steps (:func:`kernel_table` with ``top``), the three
+    parts of ``env.control_step_parts`` run eagerly under random actions after one untimed step;
+    with the total of all timed activities per step."""
+    import torch
+    import warp as wp
+
+    gen = torch.Generator(device=env.device).manual_seed(3)
+    parts = env.control_step_parts().values()
+    for k in range(steps + 1):
+        env._t_actions_in.copy_(torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2 - 1)
+        if k == 1:
+            wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_KERNEL_BUILTIN | wp.TIMING_MEMCPY | wp.TIMING_MEMSET)
+        with wp.ScopedDevice(env.wp_device):
+            for part in parts:
+                part()
+    results = wp.timing_end()
+    env.check_overflow()
+    table = kernel_table(results, steps, top)
+    return {"kernel_ms_per_step": table, "kernel_total_ms_per_step": sum(table.values())}
+
+
 def train_split(env, iterations: int, ppo_update: str = "rsl_rl") -> dict:
     """Seconds per PPO iteration of the ``fast`` preset on ``env`` (its update run by the class that
     ``ppo_update`` names, ``warp_humanoid.rl.ppo.PPO_UPDATES``), by part, timed with a device
@@ -347,10 +398,10 @@ def train_split(env, iterations: int, ppo_update: str = "rsl_rl") -> dict:
 
 def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool, split_iters: int = 0,
             timestep: float | None = None, policy: str | None = None, env_fields: dict | None = None,
-            contact_steps: int = 200) -> dict:
+            contact_steps: int = 200, profile_steps: int = 0) -> dict:
     """One row: physics and env rates (and the humanoid's) at ``num_envs`` worlds; ``env_fields``:
     EnvConfig overrides (``--env``), applied after ``timestep``; ``contact_steps``: the window of
-    :func:`constraint_use`."""
+    :func:`constraint_use`; ``profile_steps``: those of :func:`kernel_profile` (0: none)."""
     import gc
 
     import warp as wp
@@ -394,6 +445,8 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
                     "policy_ratio": env_p * env.cfg.decimation / phys, "policy_physics_steps_per_s": phys_p,
                     "policy_same_state_ratio": env_p * env.cfg.decimation / phys_p})
         out.update({f"policy_{k}": v for k, v in constraint_use(env, contact_steps, act).items()})
+    if profile_steps:
+        out.update(kernel_profile(env, profile_steps))
     if compare_humanoid:
         hum = humanoid_physics_rate(num_envs, env.wp_device, env.cfg.decimation, steps, env.cfg.prune_kernels)
         out["humanoid_physics_steps_per_s"] = hum
@@ -431,6 +484,8 @@ def main(argv=None) -> int:
     with user_input("--env: "):  # the overridden config validates before any world is built
         make_task_config(args.task, **args.env)
     device = check_device(args.device)
+    if args.kernel_profile and not device.startswith("cuda"):
+        raise UserError(f"--kernel-profile needs a CUDA device (Warp's activity timing is CUDA-only), got --device {device}")
     if args.policy is not None:
         check_policy(args.policy, args.task)
     if device.startswith("cuda"):
@@ -439,7 +494,7 @@ def main(argv=None) -> int:
         wp.set_mempool_release_threshold(device, 0)  # freed worlds go back, so per-count memory deltas are real
     for n in args.num_envs:
         out = measure(args.task, n, device, args.steps, args.compare_humanoid, args.train_split, args.timestep,
-                      args.policy, args.env, args.contact_steps)
+                      args.policy, args.env, args.contact_steps, args.kernel_profile)
         if args.json:
             print(json.dumps(out), flush=True)
         else:
