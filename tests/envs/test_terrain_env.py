@@ -357,15 +357,19 @@ def test_the_command_is_held_to_the_speed_cap_of_the_patch_under_the_pelvis():
         obs = env.reset()
         col = env.policy_layout["vx_cmd"]
         np.testing.assert_allclose(obs["policy"][:, col].numpy().ravel(), [v, v, 1.0, 0.5], rtol=1e-6)
+        assert float(env.step(torch.zeros(4, env.num_actions))[3]["log"]["Curriculum/command_capped_fraction"]) == 0.5
         q = env.sim.d.qpos.numpy()
         q[0, 0] += 2.0        # world 0 onto (row 0, column 1): cap 1 m/s
         q[3, 0] -= 2.0        # world 3 onto (row 1, column 0): no cap
         env.sim.d.qpos.assign(q)
-        obs, _, _, _ = env.step(torch.zeros(4, env.num_actions))
+        obs, _, _, extras = env.step(torch.zeros(4, env.num_actions))
         np.testing.assert_allclose(obs["policy"][:, col].numpy().ravel(), [1.0, v, 1.0, v], rtol=1e-6)
+        assert float(extras["log"]["Curriculum/command_capped_fraction"]) == 0.5
         np.testing.assert_allclose(obs["policy"][:, col].numpy().ravel(), reference(), rtol=1e-6)
         np.testing.assert_allclose(env.command[:, 0].numpy(), reference(), rtol=1e-6)
-        np.testing.assert_allclose(env.terrain.commanded.numpy(), np.array(reference()) * env.control_dt, rtol=1e-5)
+        # the commanded distance adds each step's held command: [v, v, 1, 0.5], then [1, v, 1, v]
+        held = np.array([v + 1.0, 2 * v, 2.0, 0.5 + v])
+        np.testing.assert_allclose(env.terrain.commanded.numpy(), held * env.control_dt, rtol=1e-5)
     finally:
         env.close()
 

@@ -254,7 +254,7 @@ def observe_kernel(
     # outputs
     obs_policy: wp.array2d(dtype=float), obs_critic: wp.array2d(dtype=float),
     vx: wp.array(dtype=float), vx_cmd: wp.array(dtype=float), vel_out: wp.array2d(dtype=float),
-    cmd_out: wp.array2d(dtype=float), y_out: wp.array(dtype=float),
+    cmd_out: wp.array2d(dtype=float), cmd_capped: wp.array(dtype=wp.int32), y_out: wp.array(dtype=float),
     dz_out: wp.array(dtype=float), euler_out: wp.array2d(dtype=float), motor_q: wp.array2d(dtype=float),
     motor_qd: wp.array2d(dtype=float), foot_vel: wp.array2d(dtype=float), foot_z: wp.array2d(dtype=float),
     foot_contact: wp.array2d(dtype=wp.int32), t_out: wp.array(dtype=float),
@@ -265,7 +265,8 @@ def observe_kernel(
     (columns at the layout's offsets in ``p``; the sensor observation's ``true_*`` entries are the
     paper's y, dz, Cardan angles and world velocity), the reward inputs (``vel_out``: v_x, v_y and the
     world-z yaw rate, heading frame in the "heading" geometry; ``cmd_out``: the command, its planar
-    part held to the terrain's speed cap under the pelvis, ``terrain.speed_caps``) and,
+    part held to the terrain's speed cap under the pelvis, ``terrain.speed_caps``; ``cmd_capped``: 1
+    where the cap held it) and,
     if ``update_done``, the Sect. 3.5 terminations and the reset mask. Worlds with mask False are
     left untouched (the post-reset pass recomputes only the reset worlds)."""
     w = wp.tid()
@@ -302,9 +303,11 @@ def observe_kernel(
     # the terrain's speed cap over the pelvis: planar speed held to it, direction kept (flat: inf)
     cap = speed_cap_at(grid, w, qpos[w, a0], qpos[w, a0 + 1])
     speed = wp.sqrt(cmd * cmd + cmd_vy * cmd_vy)
+    cmd_capped[w] = 0
     if speed > cap:
         cmd = cmd * (cap / speed)
         cmd_vy = cmd_vy * (cap / speed)
+        cmd_capped[w] = 1
     nm = ix.motor_qadr.shape[0]
 
     if p.o_y >= 0:

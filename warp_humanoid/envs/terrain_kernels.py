@@ -314,6 +314,6 @@ class TerrainState:
                       outputs=[self.commanded])
 
 
-__all__ = ["TerrainGrid", "ground_height", "ground_height_kernel", "speed_cap_at", "speed_cap_kernel", "random_row", "curriculum_kernel",
-           "advance_draws_kernel", "spawn_kernel", "place_ground_kernel", "commanded_distance_kernel",
-           "CURRICULUM_STREAM", "curriculum_seed", "terrain_grid", "TerrainState"]
+__all__ = ["TerrainGrid", "ground_height", "ground_height_kernel", "speed_cap_at", "speed_cap_kernel", "random_row",
+           "curriculum_kernel", "advance_draws_kernel", "spawn_kernel", "place_ground_kernel",
+           "commanded_distance_kernel", "CURRICULUM_STREAM", "curriculum_seed", "terrain_grid", "TerrainState"]

@@ -54,6 +54,7 @@ from warp_humanoid.envs.height_scan import scan_offsets
 from warp_humanoid.envs.sim import ControlStepGraph, Simulation, preload_step_modules
 from warp_humanoid.envs.kernel_pruning import select_kernels
 from warp_humanoid.envs.terrain_model import ground_geom_ids, task_model
+from warp_humanoid.envs.terrain import speed_caps
 from warp_humanoid.envs.terrain_kernels import TerrainState
 
 
@@ -230,6 +231,7 @@ class HumanoidVecEnv(VecEnv):
         self._vx, self._vx_cmd, self._y, self._dz, self._t = z(N), z(N), z(N), z(N), z(N)
         self._euler = z(N, 3)
         self._vel, self._cmd = z(N, 3), z(N, 3)   # reward inputs: (v_x, v_y, yaw rate) and the command
+        self._cmd_capped = wp.zeros(N, dtype=wp.int32)   # 1: the terrain's speed cap holds the command
         # command generator state (envs/commands.py): draws so far, next draw time [s], heading mode and target
         self._cmd_draws, self._cmd_next_t = z(N, dtype=wp.int32), z(N)
         self._cmd_heading_on, self._cmd_heading_target = z(N, dtype=wp.int32), z(N)
@@ -268,6 +270,8 @@ class HumanoidVecEnv(VecEnv):
         self._t_cmd_gen, self._t_cmd_next_t = t(self._ix.cmd_gen), t(self._cmd_next_t)
         self._t_cmd_heading_on, self._t_cmd_heading_target = t(self._cmd_heading_on), t(self._cmd_heading_target)
         self._t_terrain_level = t(self.terrain.level) if self.terrain.on else None
+        self._t_cmd_capped = t(self._cmd_capped) if self.terrain.on and np.isfinite(
+            speed_caps(self.terrain.cfg)).any() else None
         self.reward_terms = {name: self._t_terms[:, k] for k, name in enumerate(TERM_NAMES)}
         t_step_terms = t(self._step_terms)
         self.reward_terms.update({name: t_step_terms[k] for k, name in enumerate(STEP_TERM_NAMES)})
@@ -287,7 +291,8 @@ class HumanoidVecEnv(VecEnv):
                   inputs=[self._p, self._ix, mask, 1 if update_done else 0, d.qpos, d.qvel, d.geom_xpos, d.cvel,
                           d.subtree_com, self._ep_steps, self._ep_len_buf, self._foot_fn, self._act, self._nonfinite,
                           self.terrain.grid, self.terrain.origin],
-                  outputs=[self._obs_policy, self._obs_critic, self._vx, self._vx_cmd, self._vel, self._cmd, self._y,
+                  outputs=[self._obs_policy, self._obs_critic, self._vx, self._vx_cmd, self._vel, self._cmd,
+                           self._cmd_capped, self._y,
                            self._dz, self._euler,
                            self._motor_q, self._motor_qd, self._foot_vel, self._foot_z, self._foot_contact, self._t,
                            self._causes, self._done, self._time_out, self._reset_mask])
@@ -620,7 +625,9 @@ class HumanoidVecEnv(VecEnv):
     def _episode_log(self) -> dict[str, torch.Tensor]:
         """Sync-free log scalars: the per-step mean of each weighted reward term over the last
         completed episode of every world that completed one (``Episode_Reward/<term>``),
-        this step's termination counts by cause, non-finite resets and the leg-overlap rate."""
+        this step's termination counts by cause, non-finite resets and the leg-overlap rate; on a
+        terrain with a curriculum its level distribution, with speed caps the share of worlds whose
+        command a cap holds (``Curriculum/*``)."""
         has = self._t_has_last
         means = (self._t_last_ep * has[:, None]).sum(0) / has.sum().clamp(min=1.0)
         logged = logged_terms(self.cfg.reward.weight)
@@ -638,6 +645,8 @@ class HumanoidVecEnv(VecEnv):
             log["Curriculum/terrain_level"] = level.float().mean()
             log["Curriculum/terrain_level_max"] = level.max().float()
             log["Curriculum/terrain_top_fraction"] = (level == self.terrain.cfg.num_rows - 1).float().mean()
+        if self._t_cmd_capped is not None:      # worlds whose command a patch's speed cap holds now
+            log["Curriculum/command_capped_fraction"] = self._t_cmd_capped.float().mean()
         return log
 
     @property
