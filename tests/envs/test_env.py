@@ -84,7 +84,8 @@ def test_step_modules_tuple_matches_what_a_step_launches(legs_env, wbc_env):
     launched -= set(sim_module.IMPLICIT_STEP_MODULES)   # implicitfast steps, which other tests of this process run
     # the robust and terrain tasks' own kernels, which other tests of this process launch (a fresh
     # process stepping sym6 launches exactly STEP_MODULES)
-    launched -= {"warp_humanoid.envs.randomizer", "warp_humanoid.envs.mass_derived", "warp_humanoid.envs.terrain_kernels"}
+    launched -= {"warp_humanoid.envs.randomizer", "warp_humanoid.envs.mass_derived", "warp_humanoid.envs.terrain_kernels",
+                 "mujoco_warp._src.collision_core"}    # the last: heightfield contacts, terrain tasks only
     launched -= {"warp_humanoid.envs.rewards.helper_kernels"}   # the gait metrics' kernels, which evaluations launch
     listed = set(sim_module.STEP_MODULES)
     # an extra name can also come from another test of this process launching a module on the CPU
