@@ -23,7 +23,7 @@ def test_unknown_terrain_is_refused_in_one_line(script_error):
                        "--terrain", "moon", "--engine", "mujoco")
     assert err.strip().splitlines() == ["error: --terrain: unknown terrain 'moon'; known: slope_up_10deg, "
                                         "slope_down_10deg, steps_up_6cm, steps_down_6cm, rough_3cm, flat_heightfield, "
-                                        "training"]
+                                        "training, training_capped"]
 
 
 @pytest.mark.parametrize("engine", ["mujoco", "warp"])
