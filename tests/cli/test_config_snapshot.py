@@ -38,6 +38,7 @@ def expected(task: str, preset: str) -> dict:
     entry["env_cfg"]["prune_kernels"] = True  # compile only the kernels the model launches (envs/kernel_pruning.py)
     entry["env_cfg"]["integrator"] = "euler"  # the model's own integrator (envs/integrator.py)
     entry["env_cfg"]["broadphase"] = "nxn"  # mujoco_warp's all-pairs broad phase (envs/broadphase.py)
+    entry["env_cfg"]["solver_iterations"] = None  # the model's solver iteration limit
     entry["env_cfg"]["reward"].update({"w_vy_tracking": 0.0, "w_yaw_rate_tracking": 0.0, "symmetry_max_vy": 0.1,
                                        "symmetry_max_yaw_rate": 0.1})
     # the motor-limit terms, off (weight 0) in every task of the snapshot

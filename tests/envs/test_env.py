@@ -556,6 +556,8 @@ def test_benchmark_script_runs_on_cpu(capsys, script):
         # the loop closures keep the solver busy: at least one iteration, at most the model's limit
         assert 1.0 <= out[f"{prefix}solver_iters_mean"] <= out[f"{prefix}solver_iters_max"] <= max_iters
     assert out["policy_contacts_per_world_mean"] >= 1.0
+    # the loops' accuracy in the same windows: a walking policy keeps them within 1 mm
+    assert 0.0 < out["policy_loop_residual_max_m"] < 1e-3 and out["loop_residual_max_m"] > 0.0
     assert out["policy_nefc_mean"] >= 18 + 4 * out["policy_contacts_per_world_mean"] - 1e-9
 
 

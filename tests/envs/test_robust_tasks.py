@@ -29,3 +29,39 @@ def test_a_robust_world_off_the_corridor_or_turned_around_keeps_walking():
     _, _, dones, _ = env.step(torch.zeros(3, env.num_actions))
     assert dones.tolist() == [0, 0, 0]
     env.close()
+
+
+def test_a_solver_iteration_cap_of_two_binds_on_randomized_worlds_and_keeps_the_loops_closed():
+    """``EnvConfig.solver_iterations=2`` on the robust task walking its committed policy (16 randomized
+    worlds, 1 s): some world needs more than 2 Newton iterations without the cap (the last physics step
+    of each control step, ``solver_niter``), none runs more with it, and every world keeps walking
+    with its loops closed to < 1 mm at every physics step."""
+    from pathlib import Path
+
+    import pytest
+
+    from warp_humanoid.deploy.policy_io import load_policy
+    from warp_humanoid.envs.make import make_env
+
+    ckpt = Path(__file__).resolve().parents[2] / "policies" / "wbc_varying_robust" / "checkpoint.pt"
+    most = {}
+    for cap in (None, 2):
+        env = make_env("wbc_varying_robust", 16, "cpu", seed=3, solver_iterations=cap)
+        try:
+            assert env.sim.m.opt.iterations == (20 if cap is None else 2)
+            act, _ = load_policy(ckpt, env, "wbc_varying_robust")
+            env.set_substep_recording(True)
+            obs, iters, gap = env.reset(), [], 0.0
+            for _ in range(40):
+                with torch.inference_mode():
+                    obs, _, done, _ = env.step(act(obs["policy"]))
+                assert not done.any()
+                iters.append(env.sim.d.solver_niter.numpy().max())
+                gap = max(gap, float(env.substep_recorder.loop_residual.numpy().max()))
+            most[cap] = max(iters)
+            assert gap < 1e-3
+        finally:
+            env.close()
+    assert most[None] > 2 and most[2] == 2
+    with pytest.raises(ValueError, match=r"^EnvConfig.solver_iterations must be None or an int in 1..100, got 0$"):
+        make_task_config("wbc_varying_robust", solver_iterations=0)

@@ -26,7 +26,8 @@ count: what our loop closures cost.
   (``--env nconmax=... njmax=...`` or ``size_safety_factor`` change them); untimed.
 * solver_iters_*: constraint-solver iterations of the last physics step of each control step,
   the mean over worlds and the largest world's (mujoco_warp iterates every world's kernels until
-  the last world converges, so the largest is what the step pays); untimed.
+  the last world converges, so the largest is what the step pays), and loop_residual_max_m, the
+  largest loop-closure gap meanwhile (what a coarser step or a solver cap costs); untimed.
 * policy_* (with ``--policy``): the same-state timing and the constraint use with a trained
   policy's deterministic actions instead of random ones, i.e. on the states a training visits once the robot walks;
   policy_ratio divides by the init-pose physics rate (the ratio's definition above), and
@@ -247,13 +248,17 @@ def constraint_use(env, steps: int, act=None) -> dict:
     (the pool's mean and peak fill, divided by the world count) and constraint rows per world
     (mean and largest). Loop closures, active joint limits and 4 pyramidal rows per contact. And the
     solver iterations of each control step's last physics step: their mean over worlds and steps,
-    and the mean over steps of the largest world's (``solver_iters_mean`` / ``solver_iters_max``)."""
+    and the mean over steps of the largest world's (``solver_iters_mean`` / ``solver_iters_max``);
+    and what those settings cost in accuracy, the largest loop-closure gap of any world at any
+    physics step (``loop_residual_max_m`` [m], the physics-rate record's)."""
     import numpy as np
     import torch
 
     gen = torch.Generator(device=env.device).manual_seed(3)
     obs = env.get_observations()["policy"]
-    nacon, nefc, niter = [], [], []
+    nacon, nefc, niter, gap = [], [], [], 0.0
+    recording = env.substep_recorder is not None
+    env.set_substep_recording(True)
     for _ in range(steps):
         a = (torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2.0 - 1.0
              if act is None else act(obs))
@@ -261,12 +266,15 @@ def constraint_use(env, steps: int, act=None) -> dict:
         nacon.append(int(env.sim.d.nacon.numpy()[0]))
         nefc.append(env.sim.d.nefc.numpy().copy())
         niter.append(env.sim.d.solver_niter.numpy().copy())
+        gap = max(gap, float(env.substep_recorder.loop_residual.numpy().max()))
+    env.set_substep_recording(recording)
     env.check_overflow()
     nacon, nefc = np.asarray(nacon, dtype=np.float64) / env.num_envs, np.asarray(nefc)
     niter = np.asarray(niter, dtype=np.float64)
     return {"contacts_per_world_mean": float(nacon.mean()), "contacts_per_world_peak": float(nacon.max()),
             "nefc_mean": float(nefc.mean()), "nefc_max": int(nefc.max()),
-            "solver_iters_mean": float(niter.mean()), "solver_iters_max": float(niter.max(axis=1).mean())}
+            "solver_iters_mean": float(niter.mean()), "solver_iters_max": float(niter.max(axis=1).mean()),
+            "loop_residual_max_m": gap}
 
 
 def step_split(env, steps: int) -> dict:
@@ -417,7 +425,8 @@ def measure(task: str, num_envs: int, device, steps: int, compare_humanoid: bool
     after = gpu_used_bytes(env.wp_device)
     sim = Simulation(env.cfg.variant, num_envs, env.wp_device, env.sim.nconmax, env.sim.njmax,
                      timestep=env.cfg.timestep, prune_kernels=env.cfg.prune_kernels, terrain=env.cfg.terrain,
-                     integrator=env.cfg.integrator, broadphase=env.cfg.broadphase)
+                     integrator=env.cfg.integrator, broadphase=env.cfg.broadphase,
+                     solver_iterations=env.cfg.solver_iterations)
     phys = physics_rate(sim, env.cfg.decimation, steps)
     sim.check_overflow()
     rate = env_rate(env, steps)

@@ -48,6 +48,11 @@ class EnvConfig:
     """mujoco_warp's collision broad phase (``envs/broadphase.py``): "nxn" (every candidate pair,
     mujoco_warp's choice for this robot), "sap_tile" or "sap_segmented" (sort and sweep). The
     same contacts either way; a cost setting for grounds of many geoms (the box terrain)."""
+    solver_iterations: Optional[int] = None
+    """Cap on the constraint solver's Newton iterations per physics step; None keeps the model's
+    (20, which Newton never reaches: it converges in 1-3). mujoco_warp iterates every world until
+    the slowest one converges, so a cap of 2 bounds what the slowest world costs all others; the
+    loops stay within 1 mm at 2, not at 1 (``docs/performance.md``). C MuJoCo evaluation keeps 20."""
     episode_length_s: float = 20.0
     """Time limit [s]; max_episode_length = round(episode_length_s / T_s) control steps (800)."""
     clock: bool = True
@@ -152,6 +157,9 @@ class EnvConfig:
             raise ValueError(f"EnvConfig.timestep must be None or a physics step in (0, 0.01] s, got {self.timestep!r}")
         check_integrator(self.integrator)
         check_broadphase(self.broadphase)
+        v = self.solver_iterations
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= 100):
+            raise ValueError(f"EnvConfig.solver_iterations must be None or an int in 1..100, got {v!r}")
         for name in ("nconmax", "njmax"):
             v = getattr(self, name)
             if v is not None and (not isinstance(v, int) or v < 1):

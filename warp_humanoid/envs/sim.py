@@ -185,10 +185,14 @@ class Simulation:
     def __init__(self, variant: str, num_envs: int, device: wp.context.Device, nconmax: Optional[int] = None,
                  njmax: Optional[int] = None, safety: float = 1.5, timestep: Optional[float] = None,
                  batch_fields: tuple[str, ...] = (), prune_kernels: bool = True, terrain=None,
-                 integrator: str = DEFAULT_INTEGRATOR, broadphase: str = DEFAULT_BROADPHASE) -> None:
+                 integrator: str = DEFAULT_INTEGRATOR, broadphase: str = DEFAULT_BROADPHASE,
+                 solver_iterations: Optional[int] = None) -> None:
         """``terrain``: ``EnvConfig.terrain`` (None: the flat plane; ``terrain_model.task_model``).
         ``integrator``: ``EnvConfig.integrator``, set on the model before pruning and ``put_model``.
         ``broadphase``: ``EnvConfig.broadphase`` (``envs/broadphase.py``), set on the device model.
+        ``solver_iterations``: ``EnvConfig.solver_iterations`` (None: the model's), set on the model
+        before ``put_model``; a cap also silences mujoco_warp's "iterations limit reached" warning,
+        which it then reports every step by design.
         ``batch_fields``: model fields that get one row per world (``put_model`` batch sizes,
         the domain randomization's); empty keeps every field shared. ``prune_kernels``:
         ``EnvConfig.prune_kernels`` (:func:`~warp_humanoid.envs.kernel_pruning.select_kernels`)."""
@@ -199,6 +203,8 @@ class Simulation:
         self.mjm = task_model(variant, terrain, integrator)
         if timestep is not None:
             self.mjm.opt.timestep = float(timestep)
+        if solver_iterations is not None:
+            self.mjm.opt.iterations = int(solver_iterations)
         ncon, nrows = worst_case_sizes(self.mjm)
         self.nconmax = int(nconmax) if nconmax is not None else max(1, math.ceil(safety * ncon))
         self.njmax = int(njmax) if njmax is not None else max(1, math.ceil(safety * nrows))
@@ -206,6 +212,8 @@ class Simulation:
         with wp.ScopedDevice(device):
             self.m = mjw.put_model(self.mjm, {f: self.num_envs for f in batch_fields} or None)
             self.m.opt.broadphase = mjw.BroadphaseType(BROADPHASES[broadphase])
+            if solver_iterations is not None:
+                self.m.opt.warn_overflow &= ~int(mjw.OverflowType.ITERATIONS)
             self.d = mjw.make_data(self.mjm, nworld=self.num_envs, nconmax=self.nconmax, njmax=self.njmax)
             self.overflow_flag = wp.zeros(1, dtype=wp.int32)
         self.timestep = float(self.mjm.opt.timestep)

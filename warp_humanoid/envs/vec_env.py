@@ -94,7 +94,7 @@ class HumanoidVecEnv(VecEnv):
             from warp_humanoid.envs.randomizer import BATCH_FIELDS, Randomizer
         self.sim = sim = Simulation(cfg.variant, N, self.wp_device, cfg.nconmax, cfg.njmax, cfg.size_safety_factor,
                                     cfg.timestep, BATCH_FIELDS if rz_cfg is not None else (), cfg.prune_kernels,
-                                    cfg.terrain, cfg.integrator, cfg.broadphase)
+                                    cfg.terrain, cfg.integrator, cfg.broadphase, cfg.solver_iterations)
         lap("simulation")  # MJCF -> MjModel, put_model, make_data
         mjm = sim.mjm
         self.motor_names = motor_names(cfg.variant)
