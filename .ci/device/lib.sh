@@ -29,3 +29,11 @@ collect_runs() {
   for d in /tmp/runs/*; do [ -f $d/timing.json ] && cp $d/timing.json $OUT/logs/$(basename $d)_timing.json && echo "$(basename $d): $(cat $d/timing.json | tr -d '\n' | cut -c1-500)"; done
   tar czf $OUT/runs.tgz --exclude='*.pt' -C /tmp runs 2>/dev/null
 }
+# One benchmark.py row at 4096 worlds on the walking states of checkpoint $CK, with the train split
+# and the per-kernel profile, while more than 90 s of LIMIT are left: bench_row NAME TASK [ENV OVERRIDES]
+bench_row() {
+  local name=$1 task=$2; shift 2
+  [ $(left) -gt 90 ] || { echo "skipped $name: $(left) s left"; return; }
+  run $name $(( $(left) - 20 )) python scripts/benchmark.py --device cuda --num-envs 4096 --steps 20 --train-split 2 \
+    --kernel-profile 5 --json --policy $CK --task $task ${@:+--env "$@"}
+}

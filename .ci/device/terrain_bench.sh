@@ -6,14 +6,8 @@
 #   CK=.gpu/ck/wbc_varying_robust_committed.pt LIMIT=560 bash .ci/device/terrain_bench.sh
 source .ci/device/lib.sh
 : "${CK:?CK=<checkpoint whose walking states the rows step>}"
-bench() {  # NAME TASK [ENV OVERRIDES]
-  local name=$1 task=$2; shift 2
-  [ $(left) -gt 90 ] || { echo "skipped $name: $(left) s left"; return; }
-  run $name $(( $(left) - 20 )) python scripts/benchmark.py --device cuda --num-envs 4096 --steps 20 --train-split 2 \
-    --kernel-profile 5 --json --policy $CK --task $task ${@:+--env "$@"}
-}
-bench flat wbc_varying_robust
-bench boxes_nxn wbc_terrain broadphase=nxn
-bench boxes_sap_tile wbc_terrain broadphase=sap_tile
-bench boxes_sap_segmented wbc_terrain broadphase=sap_segmented
+bench_row flat wbc_varying_robust
+bench_row boxes_nxn wbc_terrain broadphase=nxn
+bench_row boxes_sap_tile wbc_terrain broadphase=sap_tile
+bench_row boxes_sap_segmented wbc_terrain broadphase=sap_segmented
 echo "done, left $(left) s"
