@@ -219,7 +219,7 @@ def test_speed_caps_of_the_capped_training_grid_and_bad_caps():
     kinds = [p.kind for p in TERRAINS["training_capped"].patches]
     assert np.isinf(caps[:, kinds.index("flat")]).all()
     np.testing.assert_allclose(caps[0, 1:], 2.78)
-    np.testing.assert_allclose(caps[-1, 1:], [1.11, 1.11, 1.11, 1.11, 1.67])
+    np.testing.assert_allclose(caps[-1, 1:], 1.67)
     assert TerrainConfig.of(CAPPED.to_dict()) == CAPPED                      # config.json round trip
     for bad in ((0.0, 1.0), (1.0, 11.0), (1.0,), "fast"):
         with pytest.raises(ValueError, match=r"^SlopePatch.max_speed must "):

@@ -639,16 +639,16 @@ TERRAINS: dict[str, TerrainConfig] = {
     "rough_3cm": _test(RoughPatch(amplitude=(0.03, 0.03))),
     "flat_heightfield": _test(FlatPatch()),
     "training": _training(),
-    "training_capped": _training(slope=(2.78, 1.11), stairs=(2.78, 1.11), rough=(2.78, 1.67)),
+    "training_capped": _training(slope=(2.78, 1.67), stairs=(2.78, 1.67), rough=(2.78, 1.67)),
 }
 """Named terrains (``EnvConfig.terrain`` / ``--env terrain=NAME``): the fixed test terrains of
 evaluations (one patch, full difficulty); ``flat_heightfield``, their layout at height 0, the
 control that separates what a heightfield's contacts do from what the terrain's shape does (as
 ``geometry="boxes"`` it is the plane); the training grid of ``wbc_terrain`` (10 levels:
 slopes 0-10 deg, steps 0-6 cm, rough +-0-3 cm; curriculum on), built as boxes (module docstring);
-and ``training_capped``, the same grid with command speed caps (:func:`speed_caps`) from 10 km/h on
-row 0 to the speeds the terrain targets judge on the last row: 4 km/h on slopes and stairs, 6 km/h
-on rough ground; flat patches stay free."""
+and ``training_capped``, the same grid with command speed caps (:func:`speed_caps`) on its slopes,
+stairs and rough ground, from 10 km/h on row 0 to 6 km/h on the last row, the top speed of the
+schedule the terrain targets judge (b); flat patches stay free."""
 TEST_TERRAINS = ("slope_up_10deg", "slope_down_10deg", "steps_up_6cm", "steps_down_6cm", "rough_3cm")
 
 
