@@ -40,7 +40,7 @@ def test_a_tuple_value_goes_in_brackets_and_a_nested_env_key_reaches_train_as_a_
     assert r.name == "wbc_deploy_s0_vx_range-1.1__3.3_fast_fraction0.3"
     argv = r.train_argv("D")
     assert argv[argv.index("--env") + 1:] == ["commands.vx_range=-1.1, 3.3", "commands.fast_fraction=0.3"]
-    for bad, what in (("env.commands.vx_range=[0,1", "without its ']'"), ("env.commands.vx_range=0,1]", "without its '\['"),
+    for bad, what in (("env.commands.vx_range=[0,1", "without its ']'"), ("env.commands.vx_range=0,1]", r"without its '\['"),
                       ("env.commands.vx_range=[[0,1]]", "do not nest"), ("env.commands.vx_range=[0,1]x", "whole value")):
         with pytest.raises(ValueError, match=what):
             parse_grid([bad])
