@@ -679,8 +679,8 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
         if perturb is not None:
             perturb.begin(d, ix.actuator_ids, w)
         prev = np.zeros(M)
+        vx_cmd = ground.command(d.qpos[a0], d.qpos[a0 + 1], [command_at(schedule, 0.0)])[0]
         for k in range(steps):
-            vx_cmd = ground.command(d.qpos[a0], d.qpos[a0 + 1], [command_at(schedule, k * dt)])[0]
             obs = observation_from_mujoco(m, d, prev, k * dt, vx_cmd, meta, ix, ground=ground, origin=origin)
             if perturb is not None:
                 obs = perturb.observe(obs)
@@ -705,7 +705,9 @@ def rollout_mujoco(policy: str | Path | Callable, duration_s: float, num_instanc
             euler, vx = pelvis_angles_and_vx(d.qpos[a0 + 3:a0 + 7], d.qvel[v0:v0 + 6], limits.yaw_free)
             fn = feet.normal_forces(m, d) if fn is None else fn   # the last substep's, recorded already
             rec["vx"][k, w], rec["euler"][k, w] = vx, euler
-            rec["vx_cmd"][k, w] = ground.command(d.qpos[a0], d.qpos[a0 + 1], [command_at(schedule, t)])[0]
+            # the command at t, after the step: recorded, and what the next step observes
+            vx_cmd = ground.command(d.qpos[a0], d.qpos[a0 + 1], [command_at(schedule, t)])[0]
+            rec["vx_cmd"][k, w] = vx_cmd
             rec["motor_q"][k, w], rec["tau"][k, w] = d.qpos[ix.motor_qadr], d.actuator_force[ix.actuator_ids]
             rec["fn"][k, w], rec["contact"][k, w] = fn, fn > 0.0
             rec["foot_pos"][k, w] = d.xpos[feet.foot_body]

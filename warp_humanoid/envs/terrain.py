@@ -517,16 +517,16 @@ def speed_caps(cfg: TerrainConfig) -> np.ndarray:
     return caps
 
 
-def speed_cap(cfg: TerrainConfig, x, y) -> np.ndarray:
+def speed_cap(cfg: TerrainConfig, x, y, caps: Optional[np.ndarray] = None) -> np.ndarray:
     """Command speed cap [m/s] at terrain-frame (x, y) (arrays broadcast): the cap of the patch
-    that holds the point (:func:`speed_caps`; a point on a shared edge belongs to the later
-    patch), inf off the grid."""
+    that holds the point (:func:`speed_caps`, or ``caps`` where the caller holds them already; a
+    point on a shared edge belongs to the later patch), inf off the grid."""
     x, y = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
     c0 = cfg.patch_centre(0, 0)
     col = np.floor((x - c0[0]) / cfg.patch_length + 0.5).astype(int)
     row = np.floor((y - c0[1]) / cfg.patch_width + 0.5).astype(int)
     inside = (col >= 0) & (col < cfg.num_cols) & (row >= 0) & (row < cfg.num_rows)
-    caps = speed_caps(cfg)
+    caps = speed_caps(cfg) if caps is None else caps
     return np.where(inside, caps[np.clip(row, 0, cfg.num_rows - 1), np.clip(col, 0, cfg.num_cols - 1)], np.inf)
 
 
@@ -580,12 +580,15 @@ def curriculum_levels(levels, distance, commanded_distance, fell, num_rows: int,
 
 
 class Ground:
-    """The ground of a task in NumPy (C MuJoCo rollouts, tests): ``height(x, y)`` and the spawn
-    point of a world; ``Ground(None)`` is the flat plane (height 0, spawn at the origin)."""
+    """The ground of a task in NumPy (C MuJoCo rollouts, tests): ``height(x, y)``, the command a
+    pelvis there gets and the spawn point of a world; ``Ground(None)`` is the flat plane (height 0,
+    no speed cap, spawn at the origin)."""
 
     def __init__(self, cfg: Optional[TerrainConfig]) -> None:
         self.cfg = cfg
         self.heights = None if cfg is None else generate_heights(cfg)
+        self.caps = None if cfg is None else speed_caps(cfg)
+        self._capped = self.caps is not None and bool(np.isfinite(self.caps).any())
 
     def height(self, x, y) -> float:
         """Ground height [m] at world (x, y) (:func:`terrain_height`)."""
@@ -596,8 +599,8 @@ class Ground:
         (x, y): its planar part held to the patch's speed cap (:func:`speed_cap`, :func:`capped_command`);
         unchanged on the plane and off capped patches. float64 (len(command),)."""
         c = np.array(command, dtype=np.float64).reshape(-1)
-        if self.cfg is not None:
-            vx, vy = capped_command(c[0], c[1] if c.size > 1 else 0.0, speed_cap(self.cfg, x, y))
+        if self._capped:
+            vx, vy = capped_command(c[0], c[1] if c.size > 1 else 0.0, speed_cap(self.cfg, x, y, self.caps))
             c[0] = vx
             if c.size > 1:
                 c[1] = vy
