@@ -183,21 +183,25 @@ def gpu_used_bytes(device) -> int | None:
     return total - free
 
 
+def random_actions(env, gen):
+    """Actions uniform in [-1, 1] for every world of ``env`` ((N, num_actions) on its device), from
+    the torch generator ``gen``: what the benchmark's timings without a policy step with."""
+    import torch
+
+    return torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2.0 - 1.0
+
+
 def env_rate(env, steps: int) -> float:
     """Control steps per second over all worlds (full env.step with random actions)."""
     import torch
 
     gen = torch.Generator(device=env.device).manual_seed(0)
-
-    def actions():
-        return torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2.0 - 1.0
-
     for _ in range(2):
-        env.step(actions())
+        env.step(random_actions(env, gen))
     _sync(env.wp_device)
     t0 = time.perf_counter()
     for _ in range(steps):
-        env.step(actions())
+        env.step(random_actions(env, gen))
     _sync(env.wp_device)
     rate = env.num_envs * steps / (time.perf_counter() - t0)
     env.check_overflow()
@@ -222,10 +226,7 @@ def same_state_rates(env, steps: int, act=None) -> tuple[float, float]:
     obs = env.get_observations()["policy"]
     t_env = t_phys = 0.0
     for k in range(steps + 2):
-        if act is None:
-            a = torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2.0 - 1.0
-        else:
-            a = act(obs)
+        a = random_actions(env, gen) if act is None else act(obs)
         _sync(env.wp_device)
         t0 = time.perf_counter()
         obs = env.step(a)[0]["policy"]
@@ -260,8 +261,7 @@ def constraint_use(env, steps: int, act=None) -> dict:
     recording = env.substep_recorder is not None
     env.set_substep_recording(True)
     for _ in range(steps):
-        a = (torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2.0 - 1.0
-             if act is None else act(obs))
+        a = random_actions(env, gen) if act is None else act(obs)
         obs = env.step(a)[0]["policy"]
         nacon.append(int(env.sim.d.nacon.numpy()[0]))
         nefc.append(env.sim.d.nefc.numpy().copy())
@@ -298,7 +298,7 @@ def step_split(env, steps: int) -> dict:
     gen = torch.Generator(device=env.device).manual_seed(2)
     spent = dict.fromkeys(graphs, 0.0)
     for k in range(steps + 2):
-        env._t_actions_in.copy_(torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2 - 1)
+        env._t_actions_in.copy_(random_actions(env, gen))
         for name, g in graphs.items():
             _sync(env.wp_device)
             t0 = time.perf_counter()
@@ -340,7 +340,7 @@ def kernel_profile(env, steps: int, top: int = KERNEL_TABLE_TOP) -> dict:
     gen = torch.Generator(device=env.device).manual_seed(3)
     parts = env.control_step_parts().values()
     for k in range(steps + 1):
-        env._t_actions_in.copy_(torch.rand(env.num_envs, env.num_actions, device=env.device, generator=gen) * 2 - 1)
+        env._t_actions_in.copy_(random_actions(env, gen))
         if k == 1:
             wp.timing_begin(cuda_filter=wp.TIMING_KERNEL | wp.TIMING_KERNEL_BUILTIN | wp.TIMING_MEMCPY | wp.TIMING_MEMSET)
         with wp.ScopedDevice(env.wp_device):
