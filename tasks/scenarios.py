@@ -319,16 +319,18 @@ the yaw-free "heading" geometry with v_y / yaw-rate tracking toward zero (``ROBU
 
 
 TERRAIN_TARGETS = TerrainTargets((
-    TerrainTest("slope_up_10deg", speeds_kmh=(4.0,), speed_tol=0.2),
-    TerrainTest("slope_down_10deg", speeds_kmh=(4.0,), speed_tol=0.2),
-    TerrainTest("steps_up_6cm", survival=0.95),
-    TerrainTest("steps_down_6cm", survival=0.95),
+    TerrainTest("slope_up_10deg", speeds_kmh=(4.0,), speed_tol=0.2, survival_up_to_kmh=4.0),
+    TerrainTest("slope_down_10deg", speeds_kmh=(4.0,), speed_tol=0.2, survival_up_to_kmh=4.0),
+    TerrainTest("steps_up_6cm", survival=0.95, survival_up_to_kmh=4.0),
+    TerrainTest("steps_down_6cm", survival=0.95, survival_up_to_kmh=4.0),
     TerrainTest("rough_3cm", pelvis_rms_deg=3.0),
 ), geometry="boxes")
-"""The blind terrain bar (issue 47), each test on schedule b (standing, 2, 4, 6 km/h): 10 deg slopes up
-and down survived with the 4 km/h segment within 0.2 m/s; 6 cm steps up and down (2 and 4 km/h, and
-the rest of b) survived by >= 95 % of worlds; +-3 cm rough ground survived with pelvis roll and
-pitch < 3 deg RMS. Judged on ``boxes``: a riser is a vertical face, as on real stairs, and C MuJoCo
+"""The blind terrain bar (issue 47), each test on schedule b (standing, 2, 4, 6 km/h for 5 s each):
+10 deg slopes up and down survived through the 4 km/h segment, which tracks within 0.2 m/s; 6 cm
+steps up and down survived through standing, 2 and 4 km/h by >= 95 % of worlds; +-3 cm rough ground
+survived through all of b (6 km/h included) with pelvis roll and pitch < 3 deg RMS. Survival on
+slopes and steps is judged at the end of the 4 km/h segment (``TerrainTest.survival_up_to_kmh``),
+the speeds the issue names for them. Judged on ``boxes``: a riser is a vertical face, as on real stairs, and C MuJoCo
 gives a sole sphere one contact per box, where on a heightfield it gives one per prism it reaches
 (up to 6 at one point, so the support's stiffness depends on where a foot lands; docs/results.md,
 "Terrain"). Rough ground is a heightfield on either ground."""

@@ -137,6 +137,11 @@ class TerrainTest:
     speed_tol: Optional[float] = None
     """[m/s] |mean v_x - v_x^cmd| of each segment commanded at one of ``speeds_kmh``."""
     survival: float = 1.0
+    survival_up_to_kmh: Optional[float] = None
+    """[km/h] Judge ``survival`` at the end of the last segment before the first one commanded faster
+    than this (issue 47 asks the steps "at 2-4 km/h" and the slopes "at 4 km/h": schedule b's 6 km/h
+    segment is not theirs); None: at the end of the rollout. A report without per-segment survival
+    (older) is judged at its end, which is never more lenient."""
     pelvis_rms_deg: Optional[float] = None
     """[deg] Pelvis roll and pitch RMS strictly below this; None: not a target."""
     max_loop_residual_mm: Optional[float] = 1.0
@@ -150,10 +155,11 @@ class TerrainTest:
     without the key (older) is judged on its whole-rollout gap where every world survived, else missed."""
 
     def __post_init__(self):
-        v = self.max_loop_residual_mm
-        if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-                                  and v > 0):
-            raise ValueError(f"TerrainTest.max_loop_residual_mm must be a finite bound > 0 [mm] or None, got {v!r}")
+        for name, unit in (("max_loop_residual_mm", "mm"), ("survival_up_to_kmh", "km/h")):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+                                      and v > 0):
+                raise ValueError(f"TerrainTest.{name} must be a finite bound > 0 [{unit}] or None, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -258,10 +264,25 @@ def robustness_checks(row: dict, t: RobustnessTargets) -> dict[str, Check]:
     return {"survival": Check(row.get("survival"), t.survival, ">="), "segments": Check(worst, t.segment_tol)}
 
 
+def judged_survival(report: dict, up_to_kmh: Optional[float]) -> Optional[float]:
+    """A terrain report's survival: the fraction of worlds alive at the end of the rollout, or, with
+    ``up_to_kmh``, at the end of the last segment before the first commanded faster than that
+    (``velocity[i].survival``; the end of the rollout where no segment is faster or the report has no
+    per-segment survival; None where the first segment is already faster: nothing to judge)."""
+    segs = report.get("velocity") or []
+    if up_to_kmh is None or not segs or any("survival" not in s for s in segs):
+        return report.get("survival")
+    fast = next((i for i, s in enumerate(segs) if s.get("cmd") is not None and s["cmd"] > up_to_kmh / 3.6 + 1e-6),
+                None)
+    if fast is None:
+        return report.get("survival")
+    return segs[fast - 1]["survival"] if fast > 0 else None
+
+
 def terrain_checks(report: dict, t: TerrainTest) -> dict[str, Check]:
     """The checks of ``t`` on a terrain evaluation's report (``analysis/terrain_eval.terrain_report``);
     ``loop_residual`` in mm (``TerrainTest.max_loop_residual_mm``)."""
-    out = {"survival": Check(report.get("survival"), t.survival, ">=")}
+    out = {"survival": Check(judged_survival(report, t.survival_up_to_kmh), t.survival, ">=")}
     if t.speeds_kmh and t.speed_tol is not None:
         wanted = [v / 3.6 for v in t.speeds_kmh]
         errs = [None if s.get("mean_vx") is None else abs(s["mean_vx"] - s["cmd"]) for s in report.get("velocity") or []
@@ -287,7 +308,7 @@ def all_met(checks: dict[str, Check]) -> bool:
 
 __all__ = ["TOP_SPEED_MIN", "STANDING_MAX", "AERIAL_MIN", "GAIT_HZ_TOL", "Check", "GaitTargets", "CourseTargets",
            "RobustnessTargets", "TerrainTest", "TerrainTargets", "TaskTargets", "gait_checks", "course_checks",
-           "robustness_checks", "terrain_checks", "all_met",
+           "robustness_checks", "judged_survival", "terrain_checks", "all_met",
            "task_targets"]
 
 

@@ -13,6 +13,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Optional
 
+import numpy as np
+
 from warp_humanoid.envs.terrain import terrain_preset
 
 
@@ -27,23 +29,39 @@ def survivors_loop_residual(rollout) -> Optional[float]:
     return float(rollout.physics.loop_residual[:, survived].max()) if survived.any() else None
 
 
+def survival_at(rollout, times_s) -> list[float]:
+    """Fraction of worlds alive (``metrics.live_mask``) at the last sample before each time [s] of
+    ``times_s`` (a segment's end: the survival of everything up to it)."""
+    from warp_humanoid.analysis.metrics import live_mask
+
+    live = live_mask(rollout)
+    idx = [max(int(np.searchsorted(rollout.t, t - 1e-9)) - 1, 0) for t in times_s]
+    return [float(live[k].mean()) for k in idx]
+
+
 def terrain_report(metrics: dict, task: str, engine: str, terrain: str, geometry: str,
-                   survivors_residual_m: Optional[float]) -> dict:
+                   survivors_residual_m: Optional[float], segment_survival: Optional[list] = None) -> dict:
     """What a terrain evaluation reports, from ``gait_metrics``' dict: ``geometry`` (the ground's
     ``TerrainConfig.geometry``; a report without the key predates it: ``"heightfield"``),
     ``survival`` (fraction of
     worlds alive at the end), ``mean_time_alive_s``, ``velocity`` (per command segment: cmd,
-    mean_vx, mean_error [m/s]), ``pelvis_tilt_deg`` (roll / pitch RMS and max |.|),
+    mean_vx, mean_error [m/s], and with ``segment_survival`` (:func:`survival_at` its ends) the
+    fraction alive at its end, ``survival``), ``pelvis_tilt_deg`` (roll / pitch RMS and max |.|),
     ``loop_residual_m`` (largest loop-closure gap over the steady window and over the whole
     rollout, ``analysis/physics_rate.py``, and over the whole rollout of the worlds that survived
     it, ``survivors_residual_m`` of :func:`survivors_loop_residual`; a report without that key
     predates it), and the gait metrics under ``gait_metrics``."""
     pel, phys = metrics["pelvis"], metrics.get("physics_rate") or {}
+    segments = metrics["velocity"]["segments"]
+    if segment_survival is not None and len(segment_survival) != len(segments):
+        raise ValueError(f"terrain_report: {len(segment_survival)} segment survivals for {len(segments)} segments")
+    velocity = [{k: s[k] for k in ("start", "end", "cmd", "mean_vx", "mean_error")} for s in segments]
+    for v, alive in zip(velocity, segment_survival or ()):
+        v["survival"] = alive
     return {
         "task": task, "engine": engine, "terrain": terrain, "geometry": geometry,
         "survival": metrics["survival"], "mean_time_alive_s": metrics["mean_time_alive_s"],
-        "velocity": [{k: s[k] for k in ("start", "end", "cmd", "mean_vx", "mean_error")}
-                     for s in metrics["velocity"]["segments"]],
+        "velocity": velocity,
         "pelvis_tilt_deg": {k: pel[k] for k in ("roll_rms_deg", "roll_max_abs_deg", "pitch_rms_deg",
                                                 "pitch_max_abs_deg")},
         "loop_residual_m": {"steady": phys.get("loop_residual_m"),
@@ -88,10 +106,12 @@ def evaluate_terrain(task: str, policy: str, terrain: str, engine: str = "warp",
         env.close()
     else:
         raise ValueError(f"unknown engine {engine!r}; allowed: warp, mujoco")
-    report = terrain_report(gait_metrics(rollout, reward_cfg, steady_after=steady_after), task, engine, terrain,
-                            ground.geometry, survivors_loop_residual(rollout))
+    metrics = gait_metrics(rollout, reward_cfg, steady_after=steady_after)
+    ends = [s["end"] for s in metrics["velocity"]["segments"]]
+    report = terrain_report(metrics, task, engine, terrain, ground.geometry, survivors_loop_residual(rollout),
+                            survival_at(rollout, ends))
     report["physics_dt"] = rollout.physics.physics_dt
     return report
 
 
-__all__ = ["survivors_loop_residual", "terrain_report", "evaluate_terrain"]
+__all__ = ["survivors_loop_residual", "survival_at", "terrain_report", "evaluate_terrain"]
