@@ -12,8 +12,8 @@ import pytest
 
 from warp_humanoid.envs.terrain import (TERRAINS, TEST_TERRAINS, FlatPatch, Ground, RoughPatch, SlopePatch,
                                         StairsPatch, TerrainConfig, capped_command, curriculum_levels,
-                                        generate_heights, ground_base, initial_levels, speed_cap, speed_caps,
-                                        terrain_height, terrain_preset, world_columns)
+                                        generate_heights, ground_base, has_speed_caps, initial_levels, speed_cap,
+                                        speed_caps, terrain_height, terrain_preset, world_columns)
 from warp_humanoid.envs.terrain_model import friction_geom_ids, ground_geom_ids, task_model, terrain_xml
 from warp_humanoid.robot.mjcf import asset_path, load_model, model_xml
 
@@ -221,6 +221,10 @@ def test_speed_caps_of_the_capped_training_grid_and_bad_caps():
     np.testing.assert_allclose(caps[0, 1:], 2.78)
     np.testing.assert_allclose(caps[-1, 1:], 1.67)
     assert TerrainConfig.of(CAPPED.to_dict()) == CAPPED                      # config.json round trip
+    for name, cfg in TERRAINS.items():   # has_speed_caps: a finite entry of the cap table
+        assert has_speed_caps(cfg) == bool(np.isfinite(speed_caps(cfg)).any()), name
+    assert has_speed_caps(TERRAINS["training_capped"]) and not has_speed_caps(TERRAINS["training"])
+    assert has_speed_caps(CAPPED) and not has_speed_caps(None)
     for bad in ((0.0, 1.0), (1.0, 11.0), (1.0,), "fast"):
         with pytest.raises(ValueError, match=r"^SlopePatch.max_speed must "):
             SlopePatch(max_speed=bad)

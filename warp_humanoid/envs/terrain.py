@@ -517,6 +517,12 @@ def speed_caps(cfg: TerrainConfig) -> np.ndarray:
     return caps
 
 
+def has_speed_caps(cfg: Optional[TerrainConfig]) -> bool:
+    """Whether some patch of ``cfg`` caps the command (:func:`speed_caps` has a finite entry); False
+    on the plane (None)."""
+    return cfg is not None and any(p.max_speed is not None for p in cfg.patches)
+
+
 def speed_cap(cfg: TerrainConfig, x, y, caps: Optional[np.ndarray] = None) -> np.ndarray:
     """Command speed cap [m/s] at terrain-frame (x, y) (arrays broadcast): the cap of the patch
     that holds the point (:func:`speed_caps`, or ``caps`` where the caller holds them already; a
@@ -588,7 +594,7 @@ class Ground:
         self.cfg = cfg
         self.heights = None if cfg is None else generate_heights(cfg)
         self.caps = None if cfg is None else speed_caps(cfg)
-        self._capped = self.caps is not None and bool(np.isfinite(self.caps).any())
+        self._capped = has_speed_caps(cfg)
 
     def height(self, x, y) -> float:
         """Ground height [m] at world (x, y) (:func:`terrain_height`)."""
@@ -665,4 +671,4 @@ def terrain_preset(name: str) -> TerrainConfig:
 __all__ = ["FlatPatch", "SlopePatch", "StairsPatch", "RoughPatch", "PATCH_TYPES", "TerrainConfig", "TERRAINS",
            "GEOMETRIES", "GroundBox", "RoughBlock", "ground_base", "ground_boxes", "rough_blocks",
            "TEST_TERRAINS", "terrain_preset", "level_value", "generate_heights", "terrain_height", "initial_levels",
-           "world_columns", "curriculum_levels", "speed_caps", "speed_cap", "capped_command", "Ground"]
+           "world_columns", "curriculum_levels", "speed_caps", "has_speed_caps", "speed_cap", "capped_command", "Ground"]

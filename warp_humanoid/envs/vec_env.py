@@ -54,7 +54,7 @@ from warp_humanoid.envs.height_scan import scan_offsets
 from warp_humanoid.envs.sim import ControlStepGraph, Simulation, preload_step_modules
 from warp_humanoid.envs.kernel_pruning import select_kernels
 from warp_humanoid.envs.terrain_model import ground_geom_ids, task_model
-from warp_humanoid.envs.terrain import speed_caps
+from warp_humanoid.envs.terrain import has_speed_caps
 from warp_humanoid.envs.terrain_kernels import TerrainState
 
 
@@ -270,8 +270,7 @@ class HumanoidVecEnv(VecEnv):
         self._t_cmd_gen, self._t_cmd_next_t = t(self._ix.cmd_gen), t(self._cmd_next_t)
         self._t_cmd_heading_on, self._t_cmd_heading_target = t(self._cmd_heading_on), t(self._cmd_heading_target)
         self._t_terrain_level = t(self.terrain.level) if self.terrain.on else None
-        self._t_cmd_capped = t(self._cmd_capped) if self.terrain.on and np.isfinite(
-            speed_caps(self.terrain.cfg)).any() else None
+        self._t_cmd_capped = t(self._cmd_capped) if self.terrain.on and has_speed_caps(self.terrain.cfg) else None
         self.reward_terms = {name: self._t_terms[:, k] for k, name in enumerate(TERM_NAMES)}
         t_step_terms = t(self._step_terms)
         self.reward_terms.update({name: t_step_terms[k] for k, name in enumerate(STEP_TERM_NAMES)})
