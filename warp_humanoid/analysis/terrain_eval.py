@@ -40,24 +40,23 @@ def survival_at(rollout, times_s) -> list[float]:
 
 
 def terrain_report(metrics: dict, task: str, engine: str, terrain: str, geometry: str,
-                   survivors_residual_m: Optional[float], segment_survival: Optional[list] = None) -> dict:
+                   survivors_residual_m: Optional[float], segment_survival: list[float]) -> dict:
     """What a terrain evaluation reports, from ``gait_metrics``' dict: ``geometry`` (the ground's
     ``TerrainConfig.geometry``; a report without the key predates it: ``"heightfield"``),
     ``survival`` (fraction of
     worlds alive at the end), ``mean_time_alive_s``, ``velocity`` (per command segment: cmd,
-    mean_vx, mean_error [m/s], and with ``segment_survival`` (:func:`survival_at` its ends) the
-    fraction alive at its end, ``survival``), ``pelvis_tilt_deg`` (roll / pitch RMS and max |.|),
+    mean_vx, mean_error [m/s], and ``survival``, the fraction alive at its end: ``segment_survival``,
+    :func:`survival_at` the segment ends), ``pelvis_tilt_deg`` (roll / pitch RMS and max |.|),
     ``loop_residual_m`` (largest loop-closure gap over the steady window and over the whole
     rollout, ``analysis/physics_rate.py``, and over the whole rollout of the worlds that survived
     it, ``survivors_residual_m`` of :func:`survivors_loop_residual`; a report without that key
     predates it), and the gait metrics under ``gait_metrics``."""
     pel, phys = metrics["pelvis"], metrics.get("physics_rate") or {}
     segments = metrics["velocity"]["segments"]
-    if segment_survival is not None and len(segment_survival) != len(segments):
+    if len(segment_survival) != len(segments):
         raise ValueError(f"terrain_report: {len(segment_survival)} segment survivals for {len(segments)} segments")
-    velocity = [{k: s[k] for k in ("start", "end", "cmd", "mean_vx", "mean_error")} for s in segments]
-    for v, alive in zip(velocity, segment_survival or ()):
-        v["survival"] = alive
+    velocity = [{**{k: s[k] for k in ("start", "end", "cmd", "mean_vx", "mean_error")}, "survival": alive}
+                for s, alive in zip(segments, segment_survival)]
     return {
         "task": task, "engine": engine, "terrain": terrain, "geometry": geometry,
         "survival": metrics["survival"], "mean_time_alive_s": metrics["mean_time_alive_s"],
